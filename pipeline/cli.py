@@ -1,0 +1,160 @@
+"""The ``pipeline`` command: one subcommand per stage, plus ``check`` and ``reproduce``.
+
+The CLI only wires: it reads ``params.yaml``, builds the typed configs and the executor, calls the
+stage functions and prints where the outputs went. Bad input ends with one clear line per
+problem and a non-zero exit code, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from pipeline.config import ConfigError, load_params, section
+from pipeline.executors import make_executor
+
+OUTPUTS = {
+    "raw recordings": "data/raw/*.mcap",
+    "record view": "out/rerun/record.rrd",
+}
+
+
+def _executor(args: argparse.Namespace):
+    return make_executor(args.executor, args.workers, getattr(args, "scheduler", None))
+
+
+def _add_executor_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--executor",
+        choices=["serial", "local", "dask"],
+        default="local",
+        help="where per-trial work runs (default: local processes)",
+    )
+    p.add_argument("--workers", type=int, default=None, help="number of workers (default: cores)")
+    p.add_argument(
+        "--scheduler", default=None, help="Dask scheduler address (with --executor dask)"
+    )
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    from sim.human import CohortConfig
+
+    from stages.ingest import read_recording
+    from stages.record import record_cohort
+    from stages.record_view import write_record_view
+
+    params = load_params(args.params)
+    raw = dict(section(params, "record", args.params))
+    for key, value in (
+        ("n_subjects", args.subjects),
+        ("n_trials", args.trials),
+        ("seed", args.seed),
+    ):
+        if value is not None:
+            raw[key] = value
+    cohort = CohortConfig.from_dict(raw)
+    ex = _executor(args)
+    paths = record_cohort(cohort, args.out, lambda f, xs: ex.map(f, xs, desc="record"))
+    print(f"record: wrote {len(paths)} recordings to {args.out}/")
+    if args.rerun:
+        view = write_record_view(read_recording(paths[0]), args.rerun)
+        print(f"record: raw streams of {paths[0].name} in {view}")
+    return 0
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from stages.ingest import RecordingError, list_recordings, read_recording
+
+    files = list_recordings(args.paths)
+    if not files:
+        print("check: no recordings given", file=sys.stderr)
+        return 1
+    bad = 0
+    for path in files:
+        try:
+            rec = read_recording(path)
+        except RecordingError as exc:
+            bad += 1
+            print(str(exc))
+            continue
+        if rec.partial:
+            bad += 1
+            for note in rec.notes:
+                if note.startswith("truncated"):
+                    print(f"{path}: -: truncated: {note} (partial trial)")
+        elif args.verbose:
+            print(
+                f"{path}: ok ({rec.n_messages} messages{'; ' if rec.notes else ''}"
+                f"{'; '.join(rec.notes)})"
+            )
+    print(f"check: {len(files) - bad} of {len(files)} recordings ok", file=sys.stderr)
+    return 1 if bad else 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    env = dict(os.environ)
+    bindir = str(Path(sys.executable).parent)
+    env["PATH"] = bindir + os.pathsep + env.get("PATH", "")
+    env.setdefault("DVC_NO_ANALYTICS", "1")
+    env.setdefault("RERUN_ANALYTICS", "0")
+    dvc = shutil.which("dvc", path=env["PATH"]) or "dvc"
+    cmd = [dvc, "repro", *args.targets]
+    if args.force:
+        cmd.append("--force")
+    print("reproduce: " + " ".join(cmd), flush=True)
+    rc = subprocess.call(cmd, env=env)
+    if rc != 0:
+        print(f"reproduce: dvc repro failed with exit code {rc}", file=sys.stderr)
+        return rc
+    print("\nreproduce: done. Outputs:")
+    for what, where in OUTPUTS.items():
+        print(f"  {what:<22} {where}")
+    print("Open a .rrd file with `.venv/bin/rerun out/rerun/<stage>.rrd`.")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="pipeline",
+        description="Learning robot reach-and-grasp from human demonstration.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("record", help="generate a synthetic cohort as MCAP recordings")
+    p.add_argument("--out", type=Path, default=Path("data/raw"), help="output folder")
+    p.add_argument("--subjects", type=int, default=None, help="number of subjects")
+    p.add_argument("--trials", type=int, default=None, help="trials per subject and condition")
+    p.add_argument("--seed", type=int, default=None, help="cohort seed")
+    p.add_argument("--params", type=Path, default=Path("params.yaml"))
+    p.add_argument("--rerun", type=Path, default=None, help="write a .rrd view of the first trial")
+    _add_executor_args(p)
+    p.set_defaults(func=cmd_record)
+
+    p = sub.add_parser("check", help="validate recordings against the format")
+    p.add_argument("paths", nargs="+", type=Path, help="MCAP files or folders of them")
+    p.add_argument("-v", "--verbose", action="store_true", help="also list the good files")
+    p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("reproduce", help="run the whole pipeline (dvc repro)")
+    p.add_argument("targets", nargs="*", help="stages to reproduce (default: all)")
+    p.add_argument("--force", action="store_true", help="rerun stages even if unchanged")
+    p.set_defaults(func=cmd_reproduce)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    os.environ.setdefault("RERUN_ANALYTICS", "0")
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except ConfigError as exc:
+        print(f"pipeline: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("pipeline: interrupted", file=sys.stderr)
+        return 130
