@@ -209,7 +209,7 @@ def test_check_good_files_exit_zero(tmp_path):
 
 def test_check_reports_every_bad_case_one_line_each(tmp_path):
     paths = []
-    for i, (case, (make, error, topic)) in enumerate(BAD_CASES.items()):
+    for i, (make, _, _) in enumerate(BAD_CASES.values()):
         d = tmp_path / f"c{i}"
         d.mkdir()
         paths.append(make(d))
