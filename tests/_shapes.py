@@ -1,0 +1,106 @@
+"""Synthetic curved demonstrations (LASA-like 2D shapes, 3D spirals) for the model tests.
+
+Each shape is a path ``P(s)``, s in [0, 1], in polar/cylindrical coordinates with a radius that
+decreases monotonically to the attractor at the origin (a quadratic-Lyapunov-compatible motion,
+as SEDS requires), timed with an ease-out profile ``s(tau) = 1 - (1 - tau)^3`` so that each demo
+ends at the attractor with zero velocity. Demos vary in start angle, scale, shape parameter and
+duration. 2D shapes are in LASA-like units (mm, r ~ 40), 3D shapes in metres (r ~ 0.3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+N_DEMOS = 7
+N_SAMPLES = 1000
+N_TRAIN = 4
+
+
+@dataclass(frozen=True)
+class ShapeDemo:
+    """One demonstration: pos (N, d), vel (N, d), dt (s)."""
+
+    pos: np.ndarray
+    vel: np.ndarray
+    dt: float
+
+
+def _polar_2d(name: str, s: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    th0 = rng.normal(0.0, 0.15)
+    r0 = 40.0 * rng.uniform(0.85, 1.15)
+    if name == "angle":  # inward, a sharp-ish turn half way, inward again
+        r = r0 * (1.0 - s)
+        th = th0 + 1.6 + rng.normal(0, 0.05) - 1.6 / (1.0 + np.exp(-(s - 0.45) / 0.06))
+    elif name == "c_shape":  # half circle while shrinking
+        r = r0 * (1.0 - s) ** 0.8
+        th = th0 + np.pi / 2 + (np.pi + rng.normal(0, 0.08)) * s
+    elif name == "s_shape":  # curvature changes sign
+        r = r0 * (1.0 - s)
+        th = th0 + 2.0 + 0.9 * np.sin(2.0 * np.pi * s + rng.normal(0, 0.05)) * (1.0 - s)
+    else:
+        raise ValueError(name)
+    return np.stack([r * np.cos(th), r * np.sin(th)], axis=1)
+
+
+def _cyl_3d(name: str, s: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    th0 = rng.normal(0.0, 0.15)
+    r0 = 0.3 * rng.uniform(0.85, 1.15)
+    z0 = 0.25 * rng.uniform(0.85, 1.15)
+    if name == "spiral":  # conical spiral, 1.25 turns
+        r = r0 * (1.0 - s)
+        th = th0 + (2.5 * np.pi + rng.normal(0, 0.1)) * s
+        z = z0 * (1.0 - s) ** 1.3
+    elif name == "bent":  # 3D arc: swings sideways while descending
+        r = r0 * (1.0 - s) ** 0.9
+        th = th0 + 1.5 * np.sin(np.pi * s) + 0.8 * s
+        z = z0 * (1.0 - s) ** 2
+    else:
+        raise ValueError(name)
+    return np.stack([r * np.cos(th), r * np.sin(th), z], axis=1)
+
+
+SHAPES_2D = ("angle", "c_shape", "s_shape")
+SHAPES_3D = ("spiral", "bent")
+SHAPES = SHAPES_2D + SHAPES_3D
+
+
+def make_demos(
+    name: str, n_demos: int = N_DEMOS, n_samples: int = N_SAMPLES, seed: int = 0
+) -> list[ShapeDemo]:
+    """``n_demos`` demonstrations of shape ``name`` with ``n_samples`` samples each."""
+    rng = np.random.default_rng([seed, SHAPES.index(name)])
+    demos = []
+    for _ in range(n_demos):
+        duration = rng.uniform(2.5, 3.5)
+        tau = np.linspace(0.0, 1.0, n_samples)
+        s = 1.0 - (1.0 - tau) ** 3
+        pos = _polar_2d(name, s, rng) if name in SHAPES_2D else _cyl_3d(name, s, rng)
+        dt = duration / (n_samples - 1)
+        vel = np.gradient(pos, dt, axis=0, edge_order=2)
+        vel[-1] = 0.0
+        demos.append(ShapeDemo(pos=pos, vel=vel, dt=dt))
+    return demos
+
+
+def split(demos: list[ShapeDemo]) -> tuple[list[ShapeDemo], list[ShapeDemo]]:
+    """4 train / 3 test."""
+    return demos[:N_TRAIN], demos[N_TRAIN:]
+
+
+def stack(demos: list[ShapeDemo]) -> tuple[np.ndarray, np.ndarray]:
+    """Concatenate positions and velocities of several demos."""
+    return np.vstack([d.pos for d in demos]), np.vstack([d.vel for d in demos])
+
+
+def velocity_errors(v_hat: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+    """(velocity RMSE: mean over samples of the RMS over dims, direction error mean |1 - cos|).
+
+    Samples with zero demonstrated velocity are left out of the direction error.
+    """
+    rmse = float(np.mean(np.sqrt(np.mean((v_hat - v) ** 2, axis=1))))
+    nv, nh = np.linalg.norm(v, axis=1), np.linalg.norm(v_hat, axis=1)
+    ok = (nv > 1e-9) & (nh > 1e-12)
+    cos = np.sum(v_hat[ok] * v[ok], axis=1) / (nv[ok] * nh[ok])
+    return rmse, float(np.mean(np.abs(1.0 - cos)))
