@@ -1,0 +1,144 @@
+"""The eye camera: projection of world points, retinal error, and a gaze controller.
+
+The camera sits at the ``r_eye`` link frame of the iCub URDF, whose axes follow the pinhole
+convention: ``z`` along the optical axis, ``x`` to the image right, ``y`` to the image bottom.
+Image coordinates ``(u, v)`` are pixels from the top-left corner; the retinal error of a point
+is its projection minus the image centre (px), i.e. ``xi_e`` of the CDS (DESIGN.md; paper
+section IV.B: the gaze is the image centre, so gaze point minus target = -(target - centre); we
+keep the sign "target minus centre", whose attractor is the same, 0).
+
+The gaze controller drives the eye (``eyes_tilt``; version: ``r_eye_pan_joint`` =
+``l_eye_pan_joint``) and neck (``neck_pitch``, ``neck_yaw``) joints so that the retinal error
+changes at a desired rate ``xi_e_dot`` (px/s), through the image Jacobian of the point
+(interaction matrix) times the eye-link Jacobian, solved by weighted damped least squares (eyes
+move more than the neck).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as pb
+from numpy.typing import ArrayLike, NDArray
+
+from sim.robot.icub_model import JointInfo
+
+#: Joints the gaze controller moves, in the order of its velocity vector.
+GAZE_JOINTS: tuple[str, ...] = ("eyes_tilt", "r_eye_pan_joint", "neck_pitch", "neck_yaw")
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    """Pinhole intrinsics (iCub's 320 x 240 eye cameras, focal length in px)."""
+
+    width: int = 320
+    height: int = 240
+    focal_px: float = 257.0
+    eye_weight: float = 1.0
+    neck_weight: float = 0.3
+    damping: float = 1.0
+
+
+def project(
+    points_world: ArrayLike,
+    cam_pos: ArrayLike,
+    cam_rot: ArrayLike,
+    config: CameraConfig,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Project world points (n, 3) into the image: pixels (n, 2) and depth (n,) along z (m).
+
+    ``cam_rot`` (3, 3) has the camera axes as columns (world frame).
+    """
+    p = np.atleast_2d(np.asarray(points_world, dtype=float))
+    local = (p - np.asarray(cam_pos, dtype=float)) @ np.asarray(cam_rot, dtype=float)
+    z = local[:, 2]
+    uv = config.focal_px * local[:, :2] / z[:, None]
+    uv = uv + np.array([config.width / 2.0, config.height / 2.0])
+    return uv, z
+
+
+def interaction_matrix(point_cam: ArrayLike, focal_px: float) -> NDArray[np.float64]:
+    """d(u, v)/d(v_c, w_c) (2, 6) for a static point at ``point_cam`` (camera frame, m).
+
+    The camera twist (linear ``v_c``, angular ``w_c``) is in the camera frame; the point moves
+    as ``P_dot = -v_c - w_c x P`` relative to the camera.
+    """
+    x, y, z = np.asarray(point_cam, dtype=float)
+    d_uv_dp = focal_px * np.array([[1.0 / z, 0.0, -x / z**2], [0.0, 1.0 / z, -y / z**2]])
+    skew = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])  # [P]x
+    # P_dot = -v + [P]x w
+    return d_uv_dp @ np.hstack([-np.eye(3), skew])
+
+
+class EyeCamera:
+    """Camera at the eye link of one body, with the gaze controller (see module docstring)."""
+
+    def __init__(
+        self,
+        body: int,
+        client: int,
+        joints: dict[str, JointInfo],
+        eye_link: int,
+        config: CameraConfig | None = None,
+    ) -> None:
+        self.body = body
+        self.client = client
+        self.eye_link = eye_link
+        self.config = config or CameraConfig()
+        movable = sorted(joints.values(), key=lambda j: j.index)
+        self._dof_indices = [j.index for j in movable]
+        col = {j.name: k for k, j in enumerate(movable)}
+        self.columns = np.array([col[n] for n in GAZE_JOINTS])
+        self.lower = np.array([joints[n].lower for n in GAZE_JOINTS])
+        self.upper = np.array([joints[n].upper for n in GAZE_JOINTS])
+        c = self.config
+        self.weights = np.array([c.eye_weight, c.eye_weight, c.neck_weight, c.neck_weight])
+
+    def pose(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Camera position (3,) and axes (3, 3, columns) in the world frame."""
+        s = pb.getLinkState(
+            self.body, self.eye_link, computeForwardKinematics=True, physicsClientId=self.client
+        )
+        return np.asarray(s[4]), np.array(pb.getMatrixFromQuaternion(s[5])).reshape(3, 3)
+
+    def project(self, points_world: ArrayLike) -> tuple[NDArray, NDArray]:
+        """Pixels (n, 2) and depths (n,) of world points (n, 3) in the current eye image."""
+        pos, rot = self.pose()
+        return project(points_world, pos, rot, self.config)
+
+    def retinal_error(self, point_world: ArrayLike) -> NDArray[np.float64]:
+        """``xi_e`` (2,): projection of the point minus the image centre (px)."""
+        uv, _ = self.project(point_world)
+        return uv[0] - np.array([self.config.width / 2.0, self.config.height / 2.0])
+
+    def image_jacobian(self, point_world: ArrayLike) -> NDArray[np.float64]:
+        """d xi_e / d q_gaze (2, 4) for a static world point, q_gaze in GAZE_JOINTS order."""
+        s = pb.getLinkState(
+            self.body, self.eye_link, computeForwardKinematics=True, physicsClientId=self.client
+        )
+        pos = np.asarray(s[4])
+        rot = np.array(pb.getMatrixFromQuaternion(s[5])).reshape(3, 3)
+        com_rot = np.array(pb.getMatrixFromQuaternion(s[1])).reshape(3, 3)
+        local = com_rot.T @ (pos - np.asarray(s[0]))
+        states = pb.getJointStates(self.body, self._dof_indices, physicsClientId=self.client)
+        q = [st[0] for st in states]
+        zeros = [0.0] * len(q)
+        lin, ang = pb.calculateJacobian(
+            self.body, self.eye_link, local.tolist(), q, zeros, zeros, physicsClientId=self.client
+        )
+        _, quat = pb.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+        r_base = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)  # Jacobian: base frame
+        twist_world = np.vstack([r_base @ np.asarray(lin), r_base @ np.asarray(ang)])
+        twist_world = twist_world[:, self.columns]
+        twist_cam = np.vstack([rot.T @ twist_world[:3], rot.T @ twist_world[3:]])
+        p_cam = rot.T @ (np.asarray(point_world, dtype=float) - pos)
+        return interaction_matrix(p_cam, self.config.focal_px) @ twist_cam
+
+    def gaze_velocity(self, point_world: ArrayLike, xi_e_dot: ArrayLike) -> NDArray[np.float64]:
+        """Joint velocities (4,) in GAZE_JOINTS order (rad/s) giving retinal-error rate
+        ``xi_e_dot`` (2,) (px/s) for the point, by weighted damped least squares."""
+        jac = self.image_jacobian(point_world)
+        w = np.diag(self.weights)
+        a = jac @ w @ jac.T + self.config.damping**2 * np.eye(2)
+        return w @ jac.T @ np.linalg.solve(a, np.asarray(xi_e_dot, dtype=float))

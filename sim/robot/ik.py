@@ -1,0 +1,171 @@
+"""Cartesian control of the palm centre: damped-least-squares IK with a rest-posture null space.
+
+One call of :meth:`PalmIK.update` is one control step. With the task error ``e`` (palm position,
+and optionally palm orientation, world frame) and the Jacobian ``J`` of the palm centre w.r.t. the
+torso + right-arm joints (PyBullet ``calculateJacobian`` at the measured state),
+
+    dq = J^T (J J^T + lambda^2 I)^-1 (K e)  +  (I - J^+ J) K_n S^T (q_rest - S q)
+
+where ``S`` selects the four rest joints of the paper (section IV.B.3: torso pitch, torso yaw,
+shoulder abduction ``r_shoulder_roll`` and flexion ``r_shoulder_pitch``) and ``q_rest`` is the
+rest posture (e.g. the posterior mean of P(q | x)). The command is integrated,
+``q_cmd <- clip(q_cmd + dq)``, so a gravity sag of the position servos is removed by the outer
+Cartesian loop. Per-step joint displacement is limited to ``max_dq`` (rad).
+
+Frames: world frame, metres; the palm centre is a fixed point of the ``r_hand`` link frame
+(:data:`PALM_OFFSET`), the palm normal is the ``-y`` axis of that frame, the fingers point along
+``-x`` and the index-to-little axis is ``-z``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as pb
+from numpy.typing import ArrayLike, NDArray
+
+from sim.robot.icub_model import REACH_JOINTS, REST_JOINTS, JointInfo
+
+#: Palm centre in the ``r_hand`` link frame (m): on the palm surface, between the finger bases
+#: and the wrist.
+PALM_OFFSET: NDArray[np.float64] = np.array([-0.040, -0.010, 0.015])
+
+
+@dataclass(frozen=True)
+class IKConfig:
+    """Gains of the palm IK (units: 1/control step for gains, rad for damping and limits)."""
+
+    gain: float = 0.5
+    orientation_gain: float = 0.5
+    orientation_weight: float = 0.3
+    damping: float = 0.02
+    null_gain: float = 0.05
+    max_dq: float = 0.05
+
+
+def rotation_error(r_current: NDArray[np.float64], r_target: NDArray[np.float64]) -> NDArray:
+    """Axis-angle vector (rad, world frame) rotating ``r_current`` onto ``r_target`` (3x3 each)."""
+    r_err = r_target @ r_current.T
+    cos_angle = np.clip((np.trace(r_err) - 1.0) / 2.0, -1.0, 1.0)
+    angle = float(np.arccos(cos_angle))
+    axis = np.array(
+        [r_err[2, 1] - r_err[1, 2], r_err[0, 2] - r_err[2, 0], r_err[1, 0] - r_err[0, 1]]
+    )
+    s = np.linalg.norm(axis)
+    if s < 1e-9:
+        if angle < 1e-6:
+            return np.zeros(3)
+        # 180 degrees: axis from the symmetric part
+        _, v = np.linalg.eigh(r_err + r_err.T)
+        return angle * v[:, -1]
+    return angle * axis / s
+
+
+def _base_rotation(body: int, client: int) -> NDArray[np.float64]:
+    _, quat = pb.getBasePositionAndOrientation(body, physicsClientId=client)
+    return np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
+
+
+class PalmIK:
+    """Damped-least-squares palm controller on torso + right arm for one PyBullet body.
+
+    Parameters
+    ----------
+    body, client : PyBullet body and physics client ids.
+    joints : movable joints by name (from :func:`sim.robot.icub_model.joint_table`).
+    hand_link : link index of ``r_hand``.
+    config : gains.
+    """
+
+    def __init__(
+        self,
+        body: int,
+        client: int,
+        joints: dict[str, JointInfo],
+        hand_link: int,
+        config: IKConfig | None = None,
+    ) -> None:
+        self.body = body
+        self.client = client
+        self.config = config or IKConfig()
+        self.hand_link = hand_link
+        movable = sorted(joints.values(), key=lambda j: j.index)
+        self._dof_indices = [j.index for j in movable]
+        col = {j.name: k for k, j in enumerate(movable)}
+        self.columns = np.array([col[n] for n in REACH_JOINTS])
+        self.joint_indices = [joints[n].index for n in REACH_JOINTS]
+        self.lower = np.array([joints[n].lower for n in REACH_JOINTS])
+        self.upper = np.array([joints[n].upper for n in REACH_JOINTS])
+        self.rest_select = np.array([REACH_JOINTS.index(n) for n in REST_JOINTS])
+
+    # -- kinematics at the current simulated state --------------------------------------------
+    def all_positions(self) -> list[float]:
+        states = pb.getJointStates(self.body, self._dof_indices, physicsClientId=self.client)
+        return [s[0] for s in states]
+
+    def palm_pose(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Palm centre (3,) in world frame (m) and the ``r_hand`` rotation matrix (3, 3)."""
+        s = pb.getLinkState(
+            self.body, self.hand_link, computeForwardKinematics=True, physicsClientId=self.client
+        )
+        rot = np.array(pb.getMatrixFromQuaternion(s[5])).reshape(3, 3)
+        return np.asarray(s[4]) + rot @ PALM_OFFSET, rot
+
+    def jacobian(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Linear (3, 10) and angular (3, 10) Jacobians of the palm centre w.r.t. REACH_JOINTS."""
+        s = pb.getLinkState(
+            self.body, self.hand_link, computeForwardKinematics=True, physicsClientId=self.client
+        )
+        com_rot = np.array(pb.getMatrixFromQuaternion(s[1])).reshape(3, 3)
+        palm, _ = self.palm_pose()
+        local = com_rot.T @ (palm - np.asarray(s[0]))  # calculateJacobian wants the COM frame
+        q = self.all_positions()
+        zeros = [0.0] * len(q)
+        lin, ang = pb.calculateJacobian(
+            self.body, self.hand_link, local.tolist(), q, zeros, zeros, physicsClientId=self.client
+        )
+        r_base = _base_rotation(self.body, self.client)  # calculateJacobian: base frame
+        return (r_base @ np.asarray(lin))[:, self.columns], (r_base @ np.asarray(ang))[
+            :, self.columns
+        ]
+
+    def measured(self) -> NDArray[np.float64]:
+        states = pb.getJointStates(self.body, self.joint_indices, physicsClientId=self.client)
+        return np.array([s[0] for s in states])
+
+    # -- control --------------------------------------------------------------------------------
+    def update(
+        self,
+        q_cmd: ArrayLike,
+        target_xyz: ArrayLike,
+        rest_q: ArrayLike | None = None,
+        target_rot: ArrayLike | None = None,
+    ) -> NDArray[np.float64]:
+        """One DLS step; returns the new joint command (10,) in REACH_JOINTS order (rad).
+
+        ``target_xyz``: palm centre target (world, m). ``rest_q``: (4,) rest posture of
+        REST_JOINTS (rad) or None for no null-space term. ``target_rot``: (3, 3) desired
+        ``r_hand`` orientation or None for position only.
+        """
+        cfg = self.config
+        q_cmd = np.asarray(q_cmd, dtype=float)
+        palm, rot = self.palm_pose()
+        jl, ja = self.jacobian()
+        err = cfg.gain * (np.asarray(target_xyz, dtype=float) - palm)
+        jac = jl
+        if target_rot is not None:
+            w = cfg.orientation_weight
+            e_rot = cfg.orientation_gain * rotation_error(rot, np.asarray(target_rot, dtype=float))
+            err = np.concatenate([err, w * e_rot])
+            jac = np.vstack([jl, w * ja])
+        jjt = jac @ jac.T + cfg.damping**2 * np.eye(jac.shape[0])
+        j_pinv = jac.T @ np.linalg.solve(jjt, np.eye(jac.shape[0]))
+        dq = j_pinv @ err
+        if rest_q is not None:
+            q = self.measured()
+            pull = np.zeros(len(q))
+            pull[self.rest_select] = np.asarray(rest_q, dtype=float) - q[self.rest_select]
+            dq = dq + (np.eye(len(q)) - j_pinv @ jac) @ (cfg.null_gain * pull)
+        dq = np.clip(dq, -cfg.max_dq, cfg.max_dq)
+        return np.clip(q_cmd + dq, self.lower, self.upper)

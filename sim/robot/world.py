@@ -1,0 +1,413 @@
+"""The simulated world: reduced iCub, table, target and obstacle cylinders (PyBullet DIRECT).
+
+Frames and units
+----------------
+World frame: metres, radians, z up, origin on the ground plane right below the iCub root link
+(pelvis); the robot faces +x and its right arm is on the -y side. The table is a static box whose
+top is horizontal; objects are upright cylinders whose position is their centre (3D, world
+frame). ``table_frame`` is the world frame translated to (0, 0, table top height): positions
+"on the table" are reported in the world frame throughout.
+
+Control (a controller-agnostic API for the CDS, one call of each per control step):
+``set_palm_target(xyz, rest_q)`` (palm centre, world m; rest posture of the 4 rest joints, rad),
+``set_hand(q9)`` (9 motor closures in [0, 1]), ``gaze_step(xi_e_dot)`` (desired retinal-error
+rate, px/s), then ``step()`` (one control step = ``control_substeps`` physics steps of
+``1 / physics_hz`` s). State: ``palm_position()``, ``eye_retinal_error()``, ``hand_closure()``.
+No constraint or weld ever holds an object: grasps are by contact friction only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pybullet as pb
+from numpy.typing import ArrayLike, NDArray
+
+from sim.robot import hand as hand_map
+from sim.robot.camera import GAZE_JOINTS, CameraConfig, EyeCamera
+from sim.robot.icub_model import (
+    ACTIVE_JOINTS,
+    ARM_JOINTS,
+    EYE_JOINTS,
+    HAND_JOINTS,
+    HAND_LINKS,
+    NECK_JOINTS,
+    REACH_JOINTS,
+    TORSO_JOINTS,
+    joint_table,
+    link_table,
+    reduced_urdf,
+)
+from sim.robot.ik import IKConfig, PalmIK
+
+OBJECT_NAMES: tuple[str, ...] = ("target", "obstacle")
+
+
+@dataclass(frozen=True)
+class ObjectConfig:
+    """An upright cylinder (m, kg; friction coefficients dimensionless)."""
+
+    radius: float = 0.025
+    height: float = 0.12
+    mass: float = 0.08
+    lateral_friction: float = 1.2
+    spinning_friction: float = 0.002
+    rolling_friction: float = 0.0
+    rgba: tuple[float, float, float, float] = (0.8, 0.1, 0.1, 1.0)
+
+
+def _default_obstacle() -> ObjectConfig:
+    return ObjectConfig(radius=0.02, height=0.16, mass=0.10, rgba=(0.9, 0.8, 0.2, 1.0))
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Everything tunable about the world (see module docstring for frames and units)."""
+
+    physics_hz: float = 240.0
+    control_substeps: int = 4
+    solver_iterations: int = 50
+    robot_base_xyz: tuple[float, float, float] = (0.0, 0.0, 0.64)
+    table_center_xy: tuple[float, float] = (0.33, -0.05)
+    table_size: tuple[float, float, float] = (0.40, 0.70, 0.04)
+    table_height: float = 0.60
+    table_friction: float = 0.6
+    target: ObjectConfig = field(default_factory=ObjectConfig)
+    obstacle: ObjectConfig = field(default_factory=_default_obstacle)
+    finger_friction: float = 1.5
+    torso_force: float = 60.0
+    arm_force: float = 30.0
+    hand_force: float = 1.5
+    head_force: float = 10.0
+    arm_position_gain: float = 0.3
+    hand_position_gain: float = 0.2
+    hand_max_velocity: float = 2.0
+    #: start posture (rad) of the REACH_JOINTS (torso pitch, roll, yaw, then the 7 arm joints)
+    home_q: tuple[float, ...] = (0.0, 0.0, 0.0, -0.6, 0.4, 0.3, 1.2, 0.0, 0.0, 0.0)
+    ik: IKConfig = field(default_factory=IKConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    cache_dir: str | None = None
+
+
+class World:
+    """A PyBullet DIRECT world with the reduced iCub, a table, a target and an obstacle."""
+
+    def __init__(self, config: WorldConfig | None = None) -> None:
+        self.config = cfg = config or WorldConfig()
+        self.client = c = pb.connect(pb.DIRECT)
+        pb.setGravity(0, 0, -9.81, physicsClientId=c)
+        pb.setPhysicsEngineParameter(
+            fixedTimeStep=1.0 / cfg.physics_hz,
+            numSolverIterations=cfg.solver_iterations,
+            physicsClientId=c,
+        )
+        self.dt = cfg.control_substeps / cfg.physics_hz
+        plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
+        self.ground = pb.createMultiBody(0, plane, physicsClientId=c)
+        self.robot = pb.loadURDF(
+            str(reduced_urdf(cfg.cache_dir)),
+            list(cfg.robot_base_xyz),
+            pb.getQuaternionFromEuler((0.0, 0.0, np.pi)),
+            useFixedBase=True,
+            flags=pb.URDF_MERGE_FIXED_LINKS,
+            physicsClientId=c,
+        )
+        self.joints = joint_table(self.robot, c)
+        self.links = link_table(self.robot, c)
+        missing = [n for n in ACTIVE_JOINTS if n not in self.joints]
+        if missing:
+            raise RuntimeError(f"reduced iCub URDF lacks joints {missing}")
+        self.hand_link_ids = {self.links[n]: n for n in HAND_LINKS}
+        for link in self.hand_link_ids:
+            pb.changeDynamics(
+                self.robot, link, lateralFriction=cfg.finger_friction, physicsClientId=c
+            )
+        half = np.asarray(cfg.table_size) / 2.0
+        tbox = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half.tolist(), physicsClientId=c)
+        tvis = pb.createVisualShape(
+            pb.GEOM_BOX, halfExtents=half.tolist(), rgbaColor=[0.6, 0.45, 0.3, 1], physicsClientId=c
+        )
+        self.table = pb.createMultiBody(0, tbox, tvis, [0, 0, 0], physicsClientId=c)
+        pb.changeDynamics(self.table, -1, lateralFriction=cfg.table_friction, physicsClientId=c)
+        self.objects = {
+            "target": self._make_cylinder(cfg.target),
+            "obstacle": self._make_cylinder(cfg.obstacle),
+        }
+        self.ik = PalmIK(self.robot, c, self.joints, self.links["r_hand"], cfg.ik)
+        self.camera = EyeCamera(self.robot, c, self.joints, self.links["r_eye"], cfg.camera)
+        self._idx = {n: self.joints[n].index for n in ACTIVE_JOINTS}
+        self._hand_lower = np.array([self.joints[n].lower for n in HAND_JOINTS])
+        self._hand_upper = np.array([self.joints[n].upper for n in HAND_JOINTS])
+        self._gaze_lower = self.camera.lower
+        self._gaze_upper = self.camera.upper
+        self.table_top = cfg.table_height
+        self.reset(target_xyz=None)
+
+    # -- construction ---------------------------------------------------------------------------
+    def _make_cylinder(self, oc: ObjectConfig) -> int:
+        c = self.client
+        col = pb.createCollisionShape(
+            pb.GEOM_CYLINDER, radius=oc.radius, height=oc.height, physicsClientId=c
+        )
+        vis = pb.createVisualShape(
+            pb.GEOM_CYLINDER,
+            radius=oc.radius,
+            length=oc.height,
+            rgbaColor=list(oc.rgba),
+            physicsClientId=c,
+        )
+        body = pb.createMultiBody(oc.mass, col, vis, [0, 0, -1], physicsClientId=c)
+        pb.changeDynamics(
+            body,
+            -1,
+            lateralFriction=oc.lateral_friction,
+            spinningFriction=oc.spinning_friction,
+            rollingFriction=oc.rolling_friction,
+            physicsClientId=c,
+        )
+        return body
+
+    def close(self) -> None:
+        """Disconnect the physics client."""
+        if self.client >= 0 and pb.isConnected(self.client):
+            pb.disconnect(self.client)
+        self.client = -1
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- reset ------------------------------------------------------------------------------------
+    def reset(
+        self,
+        target_xyz: ArrayLike | None,
+        obstacle_xyz: ArrayLike | None = None,
+        table_height: float | None = None,
+        settle_steps: int = 20,
+    ) -> None:
+        """Robot to the home posture, table and objects placed, commands cleared.
+
+        ``target_xyz`` / ``obstacle_xyz``: (x, y) on the table or (x, y, z) cylinder centres
+        (world, m); with a 3-vector for the target, the table top is moved to
+        ``z - height / 2`` so that the target stands on it (a 3-D workspace). None parks the
+        object away from the scene (below the ground plane, frozen).
+        """
+        cfg = self.config
+        c = self.client
+        if target_xyz is not None and len(target_xyz) == 3:
+            table_height = float(target_xyz[2]) - cfg.target.height / 2.0
+        self.table_top = cfg.table_height if table_height is None else float(table_height)
+        tz = self.table_top - cfg.table_size[2] / 2.0
+        pb.resetBasePositionAndOrientation(
+            self.table, [*cfg.table_center_xy, tz], [0, 0, 0, 1], physicsClientId=c
+        )
+        for name, xyz in (("target", target_xyz), ("obstacle", obstacle_xyz)):
+            self.place_object(name, xyz)
+        for k, n in enumerate(REACH_JOINTS):
+            pb.resetJointState(self.robot, self._idx[n], cfg.home_q[k], 0.0, physicsClientId=c)
+        for n in HAND_JOINTS + NECK_JOINTS + EYE_JOINTS:
+            pb.resetJointState(self.robot, self._idx[n], 0.0, 0.0, physicsClientId=c)
+        self.q_reach = np.asarray(cfg.home_q, dtype=float).copy()
+        self.q9 = hand_map.OPEN.copy()
+        self.q_gaze = np.zeros(len(GAZE_JOINTS))
+        self.time = 0.0
+        self.n_steps = 0
+        self._hand_q = self._hand_targets()
+        q_hand = self._hand_q
+        for k, n in enumerate(HAND_JOINTS):
+            pb.resetJointState(self.robot, self._idx[n], q_hand[k], 0.0, physicsClientId=c)
+        for _ in range(settle_steps):
+            self._apply_motors()
+            pb.stepSimulation(physicsClientId=c)
+
+    def place_object(self, name: str, xyz: ArrayLike | None) -> None:
+        """Put an object at ``xyz`` (centre, world m; 2-vector = standing on the table), at rest.
+
+        None parks it below the ground, out of reach. Used for perturbations (object jumps).
+        """
+        body = self.objects[name]
+        oc = self.config.target if name == "target" else self.config.obstacle
+        if xyz is None:
+            pos = [5.0 + OBJECT_NAMES.index(name), 0.0, -1.0]
+            pb.resetBasePositionAndOrientation(body, pos, [0, 0, 0, 1], physicsClientId=self.client)
+            pb.changeDynamics(body, -1, mass=0.0, physicsClientId=self.client)
+        else:
+            p = np.asarray(xyz, dtype=float)
+            z = self.table_top + oc.height / 2.0 + 1e-4 if len(p) == 2 else p[2]
+            pb.changeDynamics(body, -1, mass=oc.mass, physicsClientId=self.client)
+            pb.resetBasePositionAndOrientation(
+                body, [p[0], p[1], z], [0, 0, 0, 1], physicsClientId=self.client
+            )
+        pb.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
+
+    move_object = place_object
+
+    # -- commands -----------------------------------------------------------------------------
+    def set_palm_target(
+        self,
+        xyz: ArrayLike,
+        rest_q: ArrayLike | None = None,
+        rotation: ArrayLike | None = None,
+    ) -> None:
+        """One IK step toward palm centre ``xyz`` (world, m); see :class:`sim.robot.ik.PalmIK`.
+
+        ``rest_q``: (4,) rest posture of (torso pitch, torso yaw, shoulder roll, shoulder pitch),
+        rad. ``rotation``: (3, 3) desired ``r_hand`` frame, e.g. :meth:`grasp_rotation`.
+        """
+        self.q_reach = self.ik.update(self.q_reach, xyz, rest_q, rotation)
+
+    def set_hand(self, q9: ArrayLike, closure: bool = True) -> None:
+        """Command the 9 hand motors: closures in [0, 1] (default) or motor angles (rad)."""
+        q = np.asarray(q9, dtype=float)
+        self.q9 = np.clip(q, 0.0, 1.0) if closure else hand_map.motor_to_closure(q)
+
+    def gaze_step(self, xi_e_dot: ArrayLike, point: ArrayLike | None = None) -> None:
+        """Move eyes + neck so that the retinal error of ``point`` (default: the target
+        centre) changes at ``xi_e_dot`` (2,) px/s during the next control step."""
+        p = self.object_position("target") if point is None else np.asarray(point, dtype=float)
+        qd = self.camera.gaze_velocity(p, xi_e_dot)
+        self.q_gaze = np.clip(self.q_gaze + qd * self.dt, self._gaze_lower, self._gaze_upper)
+
+    # -- stepping -------------------------------------------------------------------------------
+    def _hand_targets(self) -> NDArray[np.float64]:
+        motor = hand_map.closure_to_motor(self.q9)
+        return hand_map.motor_to_joints(motor, self._hand_lower, self._hand_upper)
+
+    def _apply_motors(self) -> None:
+        cfg = self.config
+        c = self.client
+        n_t = len(TORSO_JOINTS)
+        reach_idx = [self._idx[n] for n in REACH_JOINTS]
+        forces = [cfg.torso_force] * n_t + [cfg.arm_force] * len(ARM_JOINTS)
+        pb.setJointMotorControlArray(
+            self.robot,
+            reach_idx,
+            pb.POSITION_CONTROL,
+            targetPositions=self.q_reach.tolist(),
+            forces=forces,
+            positionGains=[cfg.arm_position_gain] * len(reach_idx),
+            physicsClientId=c,
+        )
+        # fingers: a rate-limited target so that closing is slow and contacts stop it
+        target = self._hand_targets()
+        step = cfg.hand_max_velocity / cfg.physics_hz
+        self._hand_q = self._hand_q + np.clip(target - self._hand_q, -step, step)
+        hand_idx = [self._idx[n] for n in HAND_JOINTS]
+        pb.setJointMotorControlArray(
+            self.robot,
+            hand_idx,
+            pb.POSITION_CONTROL,
+            targetPositions=self._hand_q.tolist(),
+            forces=[cfg.hand_force] * len(hand_idx),
+            positionGains=[cfg.hand_position_gain] * len(hand_idx),
+            physicsClientId=c,
+        )
+        g = self.q_gaze
+        head_idx = [self._idx[n] for n in (*GAZE_JOINTS, "l_eye_pan_joint", "neck_roll")]
+        head_q = [g[0], g[1], g[2], g[3], g[1], 0.0]
+        pb.setJointMotorControlArray(
+            self.robot,
+            head_idx,
+            pb.POSITION_CONTROL,
+            targetPositions=head_q,
+            forces=[cfg.head_force] * len(head_idx),
+            physicsClientId=c,
+        )
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` control steps (each ``control_substeps`` physics steps)."""
+        for _ in range(n):
+            for _ in range(self.config.control_substeps):
+                self._apply_motors()
+                pb.stepSimulation(physicsClientId=self.client)
+            self.time += self.dt
+            self.n_steps += 1
+
+    # -- state ----------------------------------------------------------------------------------
+    def palm_position(self) -> NDArray[np.float64]:
+        """Palm centre (3,), world frame, m."""
+        return self.ik.palm_pose()[0]
+
+    def palm_rotation(self) -> NDArray[np.float64]:
+        """``r_hand`` frame axes (3, 3, columns), world frame; palm normal = -column 1."""
+        return self.ik.palm_pose()[1]
+
+    def object_position(self, name: str) -> NDArray[np.float64]:
+        """Centre of object ``name`` (3,), world frame, m."""
+        pos, _ = pb.getBasePositionAndOrientation(self.objects[name], physicsClientId=self.client)
+        return np.asarray(pos)
+
+    def object_tilt(self, name: str) -> float:
+        """Angle (rad) between the object's axis and the vertical."""
+        _, quat = pb.getBasePositionAndOrientation(self.objects[name], physicsClientId=self.client)
+        rot = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
+        return float(np.arccos(np.clip(rot[2, 2], -1.0, 1.0)))
+
+    def eye_retinal_error(self, point: ArrayLike | None = None) -> NDArray[np.float64]:
+        """``xi_e`` (2,): target (or ``point``) projection minus image centre, px."""
+        p = self.object_position("target") if point is None else point
+        return self.camera.retinal_error(p)
+
+    def hand_closure(self) -> NDArray[np.float64]:
+        """Measured 9 hand motor closures (least squares from the 20 finger joints)."""
+        idx = [self._idx[n] for n in HAND_JOINTS]
+        q = np.array(
+            [s[0] for s in pb.getJointStates(self.robot, idx, physicsClientId=self.client)]
+        )
+        return hand_map.motor_to_closure(hand_map.joints_to_motor(q))
+
+    def reach_positions(self) -> NDArray[np.float64]:
+        """Measured REACH_JOINTS angles (10,), rad."""
+        return self.ik.measured()
+
+    # -- contacts -------------------------------------------------------------------------------
+    def contact_links(self, name: str) -> set[str]:
+        """Names of robot links touching object ``name`` (``"table"`` for the table)."""
+        body = self.table if name == "table" else self.objects[name]
+        pts = pb.getContactPoints(self.robot, body, physicsClientId=self.client)
+        inv = {v: k for k, v in self.links.items()}
+        return {inv[p[3]] for p in pts}
+
+    def hand_contacts(self, name: str) -> set[str]:
+        """Hand links (palm, finger segments) touching object ``name``."""
+        return {n for n in self.contact_links(name) if n in HAND_LINKS}
+
+    def touching(self, a: str, b: str) -> bool:
+        """Whether bodies ``a`` and ``b`` ("target", "obstacle", "table", "robot") touch."""
+        bodies = {**self.objects, "table": self.table, "robot": self.robot}
+        pts = pb.getContactPoints(bodies[a], bodies[b], physicsClientId=self.client)
+        return len(pts) > 0
+
+    def min_distance(self, a: str, b: str, max_distance: float = 0.5) -> float:
+        """Smallest distance (m) between bodies ``a`` and ``b`` (negative = penetration)."""
+        bodies = {**self.objects, "table": self.table, "robot": self.robot}
+        pts = pb.getClosestPoints(bodies[a], bodies[b], max_distance, physicsClientId=self.client)
+        return min((p[8] for p in pts), default=max_distance)
+
+    def n_constraints(self) -> int:
+        """Number of user constraints in the world (always 0: no welds)."""
+        return pb.getNumConstraints(physicsClientId=self.client)
+
+    # -- grasp geometry -----------------------------------------------------------------------
+    @staticmethod
+    def grasp_rotation(approach_yaw: float) -> NDArray[np.float64]:
+        """``r_hand`` frame for a side power grasp of an upright cylinder.
+
+        Palm normal horizontal at yaw ``approach_yaw`` (rad, from +x toward +y), index finger
+        on top (hand ``+z`` = world up), fingers pointing along palm-normal x up.
+        """
+        n = np.array([np.cos(approach_yaw), np.sin(approach_yaw), 0.0])
+        y_l = -n
+        z_l = np.array([0.0, 0.0, 1.0])
+        x_l = np.cross(y_l, z_l)
+        return np.column_stack([x_l, y_l, z_l])
+
+    def grasp_point(self, approach_yaw: float, gap: float = 0.004, height: float = 0.0) -> NDArray:
+        """Palm centre (world, m) for grasping the target: on the side opposite to the palm
+        normal at the cylinder surface plus ``gap``, ``height`` above the target centre."""
+        c = self.object_position("target")
+        n = np.array([np.cos(approach_yaw), np.sin(approach_yaw), 0.0])
+        return c - n * (self.config.target.radius + gap) + np.array([0.0, 0.0, height])
