@@ -11,8 +11,9 @@ basis, so ``s -> 0`` with ``x`` and the goal is always reached. ``u`` enters the
 
 - Fingers: potential ``rho (1 + exp(d_i / sigma_c^2))^-1`` of the distance ``d_i`` from the
   fingertip to the edge line, force ``c_i = rho exp(d_i/sigma_c^2) / (1 + exp(d_i/sigma_c^2))^2
-  >= 0``: with ``w >= 0`` it only ever opens the fingers (the finger DMP's ``y`` grows when the
-  finger opens).
+  >= 0`` (as printed: the derivative with respect to ``d_i sigma_c^-2``, i.e. without the
+  chain-rule factor ``sigma_c^-2``, which ``rho`` absorbs): with ``w >= 0`` it only opens the
+  fingers (the finger DMP's ``y`` grows when the finger opens).
 - Hand: potential ``rho exp(-0.5 d_i^T d_i / sigma_d^2)`` of the offset vector ``d_i`` from the
   edge line to the end effector ``q``; radial force ``c_i = rho d_i sigma_d^-2 exp(...)``, of
   which the paper keeps the ``Y`` component (``Y_p`` of the task frame, ``axis=1``).
