@@ -129,6 +129,9 @@ class ConditionalGMM:
         mp = np.einsum("ki,kij->kj", self.means_in, self.prec_chol).reshape(-1)
         object.__setattr__(self, "_mp_flat", mp)
         object.__setattr__(self, "_b_flat", np.ascontiguousarray(self.coef.reshape(k * n_out, n_in)))
+        # block-summing matrix: (z * z) @ g_sum = -0.5 * per-component squared Mahalanobis
+        g_sum = np.kron(np.eye(k), np.full((n_in, 1), -0.5))
+        object.__setattr__(self, "_g_sum", g_sum)
         object.__setattr__(self, "_c_flat", self.intercept.reshape(-1).copy())
         object.__setattr__(self, "_shape", (k, n_in, n_out))
 
@@ -164,12 +167,10 @@ class ConditionalGMM:
 
     def predict_one(self, x: np.ndarray) -> np.ndarray:
         """Fast path for one query x (n_in,) -> (n_out,); a handful of small numpy calls."""
-        k, n_in, n_out = self._shape
         z = x @ self._p_flat - self._mp_flat
-        z *= z
-        s = self.log_norm - 0.5 * z.reshape(k, n_in).sum(axis=1)
-        s = np.exp(s - s.max())
-        return (s / s.sum()) @ (self._b_flat @ x + self._c_flat).reshape(k, n_out)
+        s = (z * z) @ self._g_sum + self.log_norm
+        e = np.exp(s - s.max())
+        return (e @ (self._b_flat @ x + self._c_flat).reshape(self._shape[0], -1)) / e.sum()
 
 
 def log_responsibilities(

@@ -44,7 +44,7 @@ from sklearn.mixture import GaussianMixture
 
 from models.gmr import ConditionalGMM
 
-__all__ = ["SEDS", "SedsShapes", "mse_objective", "likelihood_objective", "pack", "unpack"]
+__all__ = ["SEDS", "SedsShapes", "likelihood_objective", "mse_objective", "pack", "unpack"]
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
 
@@ -149,27 +149,27 @@ def _chain_A(gA: np.ndarray, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _gauss_terms(Z: np.ndarray, mu: np.ndarray, L: np.ndarray):
-    """Mahalanobis pieces of N(z; mu_k, L L^T): D (N,K,d), Linv, Sinv, logdet, maha (N,K)."""
+    """Pieces of N(z; mu_k, L L^T) in (K, N, ...) layout: D, Sinv, logdet (K,), maha (K, N)."""
     d = L.shape[1]
     Linv = np.linalg.inv(L)
     Sinv = Linv.transpose(0, 2, 1) @ Linv
-    D = Z[:, None, :] - mu[None]
-    Y = np.einsum("kij,nkj->nki", Linv, D)
-    maha = np.einsum("nki,nki->nk", Y, Y)
+    D = Z[None, :, :] - mu[:, None, :]
+    Y = D @ Linv.transpose(0, 2, 1)
+    maha = np.sum(Y * Y, axis=2)
     logdet = 2.0 * np.log(L[:, np.arange(d), np.arange(d)]).sum(axis=1)
     return D, Sinv, logdet, maha
 
 
 def _cov_grad(g: np.ndarray, D: np.ndarray, Sinv: np.ndarray) -> np.ndarray:
-    """d/dSigma_k of sum_n g_nk log N(d_nk; 0, Sigma_k): 0.5 sum g (S^-1 d d^T S^-1 - S^-1)."""
-    E = np.einsum("kij,nkj->nki", Sinv, D)
-    return 0.5 * (np.einsum("nk,nki,nkj->kij", g, E, E) - g.sum(axis=0)[:, None, None] * Sinv)
+    """d/dSigma_k of sum_n g_kn log N(d_kn; 0, Sigma_k): 0.5 sum g (S^-1 d d^T S^-1 - S^-1)."""
+    E = D @ Sinv
+    return 0.5 * ((g[:, :, None] * E).transpose(0, 2, 1) @ E - g.sum(axis=1)[:, None, None] * Sinv)
 
 
-def _softmax_rows(s: np.ndarray) -> np.ndarray:
-    s = s - s.max(axis=1, keepdims=True)
-    e = np.exp(s)
-    return e / e.sum(axis=1, keepdims=True)
+def _softmax_cols(s: np.ndarray) -> np.ndarray:
+    """Softmax over components (axis 0) of s (K, N)."""
+    e = np.exp(s - s.max(axis=0, keepdims=True))
+    return e / e.sum(axis=0, keepdims=True)
 
 
 def mse_objective(
@@ -180,17 +180,16 @@ def mse_objective(
     pi, mu, L, M, A = p["pi"], p["mu"], p["L"], p["M"], p["A"]
     n = Z.shape[0]
     D, Sinv, logdet, maha = _gauss_terms(Z, mu, L)
-    h = _softmax_rows(np.log(pi)[None] - 0.5 * logdet[None] - 0.5 * maha)
-    Yk = np.einsum("kij,nj->nki", A, Z)
-    f = np.einsum("nk,nki->ni", h, Yk)
+    h = _softmax_cols(np.log(pi)[:, None] - 0.5 * logdet[:, None] - 0.5 * maha)  # (K, N)
+    Yk = Z[None] @ A.transpose(0, 2, 1)  # (K, N, d): A_k z_n
+    f = np.sum(h[:, :, None] * Yk, axis=0)
     r = f - U
-    J = 0.5 * np.einsum("ni,ni->", r, r) / n
-    gA = np.einsum("nk,ni,nj->kij", h, r, Z) / n
-    g = h * np.einsum("nki,ni->nk", Yk - f[:, None, :], r) / n  # dJ/ds_nk
-    g_logits = g.sum(axis=0) - pi * g.sum()
-    g_mu = np.einsum("kij,nk,nkj->ki", Sinv, g, D)
-    gS = _cov_grad(g, D, Sinv)
-    gL = _tril_grad_to_flat(2.0 * gS @ L, L)
+    J = 0.5 * float(np.sum(r * r)) / n
+    gA = (h[:, :, None] * r[None]).transpose(0, 2, 1) @ Z / n
+    g = h * np.sum((Yk - f[None]) * r[None], axis=2) / n  # dJ/ds_kn
+    g_logits = g.sum(axis=1) - pi * g.sum()
+    g_mu = np.einsum("kij,kj->ki", Sinv, np.sum(g[:, :, None] * D, axis=1))
+    gL = _tril_grad_to_flat(2.0 * _cov_grad(g, D, Sinv) @ L, L)
     gM, gW = _chain_A(gA, M)
     return J, np.concatenate([g_logits, g_mu.ravel(), gL.ravel(), gM.ravel(), gW.ravel()])
 
@@ -203,27 +202,27 @@ def likelihood_objective(
     pi, mu, L, M, A, R = p["pi"], p["mu"], p["L"], p["M"], p["A"], p["R"]
     n, d = Z.shape
     D, Sinv, logdet, maha = _gauss_terms(Z, mu, L)
-    Ek = U[:, None, :] - np.einsum("kij,nj->nki", A, Z)  # velocity residuals e_nk
+    Ek = U[None] - Z[None] @ A.transpose(0, 2, 1)  # velocity residuals e_kn
     Rinv = np.linalg.inv(R)
     Ninv = Rinv.transpose(0, 2, 1) @ Rinv
-    Ye = np.einsum("kij,nkj->nki", Rinv, Ek)
-    maha_e = np.einsum("nki,nki->nk", Ye, Ye)
+    Ye = Ek @ Rinv.transpose(0, 2, 1)
+    maha_e = np.sum(Ye * Ye, axis=2)
     logdet_n = 2.0 * np.log(R[:, np.arange(d), np.arange(d)]).sum(axis=1)
     t = (
-        np.log(pi)[None]
-        - 0.5 * (logdet + logdet_n)[None]
+        np.log(pi)[:, None]
+        - 0.5 * (logdet + logdet_n)[:, None]
         - 0.5 * (maha + maha_e)
         - d * _LOG_2PI
     )
-    tmax = t.max(axis=1, keepdims=True)
-    lse = tmax[:, 0] + np.log(np.exp(t - tmax).sum(axis=1))
-    J = -lse.mean()
-    g = -np.exp(t - lse[:, None]) / n  # dJ/dt_nk
-    g_logits = g.sum(axis=0) - pi * g.sum()
-    g_mu = np.einsum("kij,nk,nkj->ki", Sinv, g, D)
+    tmax = t.max(axis=0, keepdims=True)
+    lse = tmax[0] + np.log(np.exp(t - tmax).sum(axis=0))
+    J = -float(lse.mean())
+    g = -np.exp(t - lse[None]) / n  # dJ/dt_kn
+    g_logits = g.sum(axis=1) - pi * g.sum()
+    g_mu = np.einsum("kij,kj->ki", Sinv, np.sum(g[:, :, None] * D, axis=1))
     gL = _tril_grad_to_flat(2.0 * _cov_grad(g, D, Sinv) @ L, L)
     gR = _tril_grad_to_flat(2.0 * _cov_grad(g, Ek, Ninv) @ R, R)
-    gA = np.einsum("nk,nki,nj->kij", g, np.einsum("kij,nkj->nki", Ninv, Ek), Z)
+    gA = (g[:, :, None] * (Ek @ Ninv)).transpose(0, 2, 1) @ Z
     gM, gW = _chain_A(gA, M)
     return J, np.concatenate(
         [g_logits, g_mu.ravel(), gL.ravel(), gM.ravel(), gW.ravel(), gR.ravel()]
@@ -247,9 +246,9 @@ def stable_projection(A: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray
 
 
 def _weighted_cov_factor(E: np.ndarray, w: np.ndarray, floor: float) -> np.ndarray:
-    """Cholesky factors of responsibility-weighted covariances of residuals E (N, K, d)."""
+    """Cholesky factors of weighted covariances of residuals E (K, N, d), weights w (K, N)."""
     d = E.shape[2]
-    cov = np.einsum("nk,nki,nkj->kij", w, E, E) / np.maximum(w.sum(axis=0), 1e-12)[:, None, None]
+    cov = (w[:, :, None] * E).transpose(0, 2, 1) @ E / np.maximum(w.sum(axis=1), 1e-12)[:, None, None]
     cov += floor * np.eye(d)
     return np.linalg.cholesky(cov)
 
@@ -384,8 +383,8 @@ class SEDS:
         R = None
         if with_noise:
             Ak = -(M @ M.transpose(0, 2, 1)) - eps * np.eye(d) + skew
-            E = U[:, None, :] - np.einsum("kij,nj->nki", Ak, Z)
-            R = _weighted_cov_factor(E, h, 1e-4)
+            E = U[None] - Z[None] @ Ak.transpose(0, 2, 1)
+            R = _weighted_cov_factor(E, h.T, 1e-4)
         return pack(logits, mu, np.linalg.cholesky(Sxx), M, skew, R)
 
     def _set_from_normalised(self, theta, shapes, eps, Z, U, x_star, s_x, tau) -> None:
@@ -396,9 +395,9 @@ class SEDS:
         if shapes.with_noise:
             N_n = p["R"] @ p["R"].transpose(0, 2, 1)
         else:  # velocity noise: responsibility-weighted residual covariance
-            D, _, logdet, maha = _gauss_terms(Z, p["mu"], p["L"])
-            h = _softmax_rows(np.log(p["pi"])[None] - 0.5 * logdet[None] - 0.5 * maha)
-            E = U[:, None, :] - np.einsum("kij,nj->nki", A_n, Z)
+            _, _, logdet, maha = _gauss_terms(Z, p["mu"], p["L"])
+            h = _softmax_cols(np.log(p["pi"])[:, None] - 0.5 * logdet[:, None] - 0.5 * maha)
+            E = U[None] - Z[None] @ A_n.transpose(0, 2, 1)
             R = _weighted_cov_factor(E, h, 1e-6)
             N_n = R @ R.transpose(0, 2, 1)
         A = A_n / tau

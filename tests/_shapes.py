@@ -104,3 +104,43 @@ def velocity_errors(v_hat: np.ndarray, v: np.ndarray) -> tuple[float, float]:
     ok = (nv > 1e-9) & (nh > 1e-12)
     cos = np.sum(v_hat[ok] * v[ok], axis=1) / (nv[ok] * nh[ok])
     return rmse, float(np.mean(np.abs(1.0 - cos)))
+
+
+def make_cds_demos(
+    n_demos: int = 10, dt: float = 0.01, gaze_fraction: float = 0.45, seed: int = 0
+) -> list[dict]:
+    """Synthetic eye/arm/hand reaches in the target frame (attractors at 0).
+
+    The gaze (retinal error, px) converges at ``gaze_fraction`` of the reach duration, the arm
+    (palm - target, m) follows a curved path, the hand (9 joints - grasp, rad) closes as a
+    function of the arm's distance with a small pre-shape opening. All end at rest at zero.
+    """
+    rng = np.random.default_rng([seed, 99])
+    demos = []
+    for _ in range(n_demos):
+        duration = rng.uniform(1.2, 1.8)
+        n = int(round(duration / dt)) + 1
+        tau = np.linspace(0.0, 1.0, n)
+        # gaze: eased saccade-like approach, done at gaze_fraction of the reach
+        tau_e = np.minimum(tau / gaze_fraction, 1.0)
+        s_e = 1.0 - (1.0 - tau_e) ** 3
+        ang = rng.uniform(0, 2 * np.pi)
+        e0 = rng.uniform(120.0, 180.0) * np.array([np.cos(ang), np.sin(ang)])
+        bend = 0.3 * np.sin(np.pi * s_e) * rng.choice([-1.0, 1.0])
+        c, s = np.cos(bend), np.sin(bend)
+        xi_e = (1.0 - s_e)[:, None] * np.stack([c * e0[0] - s * e0[1], s * e0[0] + c * e0[1]], 1)
+        # arm: curved approach
+        s_a = 1.0 - (1.0 - tau) ** 3
+        a0 = np.array([0.30, -0.12, 0.15]) + rng.normal(0, 0.03, 3)
+        perp = np.cross(a0, [0.0, 0.0, 1.0])
+        perp /= np.linalg.norm(perp)
+        xi_a = (1.0 - s_a)[:, None] * a0 + (0.12 * s_a * (1.0 - s_a))[:, None] * perp
+        # hand: closes with the arm's distance, pre-shape opening on the way
+        r = np.linalg.norm(xi_a, axis=1) / np.linalg.norm(xi_a[0])
+        h0 = rng.normal(0.6, 0.08, 9)
+        pre = rng.normal(0.15, 0.03, 9)
+        xi_h = r[:, None] ** 0.8 * h0 + (pre * 0.0)[None] + (np.sin(np.pi * r) * r)[:, None] * pre
+        for arr in (xi_e, xi_a, xi_h):
+            arr[-1] = 0.0
+        demos.append({"xi_e": xi_e, "xi_a": xi_a, "xi_h": xi_h, "dt": dt})
+    return demos
