@@ -79,7 +79,7 @@ class CDSRollout:
 
 
 def convergence_time(traj: np.ndarray, dt: float, rel_threshold: float = 0.05) -> float:
-    """First time (s) at which ||traj_t|| falls under ``rel_threshold * ||traj_0||``; inf if never."""
+    """First time (s) at which ||traj_t|| <= rel_threshold * ||traj_0||; inf if never."""
     norms = np.linalg.norm(np.asarray(traj, dtype=float), axis=1)
     below = np.flatnonzero(norms <= rel_threshold * norms[0])
     return float(below[0] * dt) if below.size else math.inf
@@ -183,9 +183,7 @@ class CDS:
         starts = {k: np.mean([np.linalg.norm(p[0][k][0]) for p in parsed]) for k in _DIMS}
         self.eye_tol_ = cfg.eye_tol if cfg.eye_tol is not None else cfg.rel_tol * starts["xi_e"]
         self.arm_tol_ = cfg.arm_tol if cfg.arm_tol is not None else cfg.rel_tol * starts["xi_a"]
-        self.hand_tol_ = (
-            cfg.hand_tol if cfg.hand_tol is not None else cfg.rel_tol * starts["xi_h"]
-        )
+        self.hand_tol_ = cfg.hand_tol if cfg.hand_tol is not None else cfg.rel_tol * starts["xi_h"]
         self._finalize()
         return self
 

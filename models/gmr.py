@@ -128,7 +128,9 @@ class ConditionalGMM:
         object.__setattr__(self, "_p_flat", p_flat)
         mp = np.einsum("ki,kij->kj", self.means_in, self.prec_chol).reshape(-1)
         object.__setattr__(self, "_mp_flat", mp)
-        object.__setattr__(self, "_b_flat", np.ascontiguousarray(self.coef.reshape(k * n_out, n_in)))
+        object.__setattr__(
+            self, "_b_flat", np.ascontiguousarray(self.coef.reshape(k * n_out, n_in))
+        )
         # block-summing matrix: (z * z) @ g_sum = -0.5 * per-component squared Mahalanobis
         g_sum = np.kron(np.eye(k), np.full((n_in, 1), -0.5))
         object.__setattr__(self, "_g_sum", g_sum)
@@ -160,9 +162,7 @@ class ConditionalGMM:
         if self.cond_cov is None:
             raise ValueError("conditional covariances were not precomputed (cond_cov is None)")
         dev = mu - mean[:, None, :]
-        cov = np.einsum("nk,kab->nab", h, self.cond_cov) + np.einsum(
-            "nk,nka,nkb->nab", h, dev, dev
-        )
+        cov = np.einsum("nk,kab->nab", h, self.cond_cov) + np.einsum("nk,nka,nkb->nab", h, dev, dev)
         return mean, cov
 
     def predict_one(self, x: np.ndarray) -> np.ndarray:

@@ -94,13 +94,11 @@ def load_lasa(path: str | Path) -> list[LasaDemo]:
             raise LasaFormatError(f"{where}: missing field 'vel'")
         vel = _matrix(_field(item, "vel"), "vel", where, d)
         acc_val = _field(item, "acc")
-        acc = (
-            np.gradient(vel, dt, axis=0)
-            if acc_val is None
-            else _matrix(acc_val, "acc", where, d)
-        )
+        acc = np.gradient(vel, dt, axis=0) if acc_val is None else _matrix(acc_val, "acc", where, d)
         for name, arr in (("vel", vel), ("acc", acc)):
             if arr.shape[0] != n:
-                raise LasaFormatError(f"{where}: '{name}' has {arr.shape[0]} samples, 'pos' has {n}")
+                raise LasaFormatError(
+                    f"{where}: '{name}' has {arr.shape[0]} samples, 'pos' has {n}"
+                )
         demos.append(LasaDemo(pos=pos, vel=vel, acc=acc, t=t, dt=dt))
     return demos

@@ -248,7 +248,9 @@ def stable_projection(A: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray
 def _weighted_cov_factor(E: np.ndarray, w: np.ndarray, floor: float) -> np.ndarray:
     """Cholesky factors of weighted covariances of residuals E (K, N, d), weights w (K, N)."""
     d = E.shape[2]
-    cov = (w[:, :, None] * E).transpose(0, 2, 1) @ E / np.maximum(w.sum(axis=1), 1e-12)[:, None, None]
+    cov = (
+        (w[:, :, None] * E).transpose(0, 2, 1) @ E / np.maximum(w.sum(axis=1), 1e-12)[:, None, None]
+    )
     cov += floor * np.eye(d)
     return np.linalg.cholesky(cov)
 
@@ -298,7 +300,9 @@ class SEDS:
     # ------------------------------------------------------------------ fitting
     def _validate(self, X, X_dot, attractor):
         if self.objective not in _OBJECTIVES:
-            raise ValueError(f"objective must be one of {sorted(_OBJECTIVES)}, got {self.objective!r}")
+            raise ValueError(
+                f"objective must be one of {sorted(_OBJECTIVES)}, got {self.objective!r}"
+            )
         X = np.asarray(X, dtype=float)
         X_dot = np.asarray(X_dot, dtype=float)
         if X.ndim != 2 or X.shape != X_dot.shape:
@@ -356,7 +360,9 @@ class SEDS:
     def _choose_k(self, ZU: np.ndarray, seed: int) -> int:
         if self.n_components != "auto":
             if not isinstance(self.n_components, int | np.integer) or self.n_components < 1:
-                raise ValueError(f"n_components must be a positive int or 'auto', got {self.n_components!r}")
+                raise ValueError(
+                    f"n_components must be a positive int or 'auto', got {self.n_components!r}"
+                )
             return int(self.n_components)
         best_k, best_bic = 1, np.inf
         for k in range(1, self.max_auto_components + 1):
@@ -407,8 +413,9 @@ class SEDS:
         Sdx = A @ Sxx
         Sdd = Sdx @ A.transpose(0, 2, 1) + (s_x / tau) ** 2 * N_n
         cov = np.block([[Sxx, Sdx.transpose(0, 2, 1)], [Sdx, Sdd]])
-        self._set_params(p["pi"], np.hstack([mu_x, mu_d]), 0.5 * (cov + cov.transpose(0, 2, 1)),
-                         A, x_star)
+        self._set_params(
+            p["pi"], np.hstack([mu_x, mu_d]), 0.5 * (cov + cov.transpose(0, 2, 1)), A, x_star
+        )
         self.n_components_ = shapes.n_components
         self.n_dims_ = d
         self.length_scale_ = s_x
@@ -437,7 +444,11 @@ class SEDS:
         Sdx = self.covariances_[:, d:, :d]
         cond_cov = Sdd - Sdx @ self.A_.transpose(0, 2, 1)
         self.conditional_ = ConditionalGMM(
-            log_norm, self.means_[:, :d].copy(), P, self.A_.copy(), self.b_.copy(),
+            log_norm,
+            self.means_[:, :d].copy(),
+            P,
+            self.A_.copy(),
+            self.b_.copy(),
             0.5 * (cond_cov + cond_cov.transpose(0, 2, 1)),
         )
 
@@ -460,7 +471,7 @@ class SEDS:
         return self._check_fitted().predict_one(np.asarray(x, dtype=float))
 
     def rollout(self, x0: np.ndarray, dt: float, n_steps: int) -> np.ndarray:
-        """Forward-Euler integration from x0 (d,) -> (n_steps+1, d), or (n, d) -> (n_steps+1, n, d)."""
+        """Forward Euler from x0 (d,) -> (n_steps+1, d), or (n, d) -> (n_steps+1, n, d)."""
         cond = self._check_fitted()
         x0 = np.asarray(x0, dtype=float)
         if x0.shape[-1] != self.n_dims_ or x0.ndim > 2:

@@ -119,7 +119,7 @@ def make_cds_demos(
     demos = []
     for _ in range(n_demos):
         duration = rng.uniform(1.2, 1.8)
-        n = int(round(duration / dt)) + 1
+        n = round(duration / dt) + 1
         tau = np.linspace(0.0, 1.0, n)
         # gaze: eased saccade-like approach, done at gaze_fraction of the reach
         tau_e = np.minimum(tau / gaze_fraction, 1.0)

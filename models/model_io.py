@@ -1,0 +1,263 @@
+"""Versioned, self-describing model files without pickle.
+
+One ``.npz`` per model: an entry ``__header__`` holding a JSON document (format name, format
+version, model class, hyper-parameters, fitted scalars, dimensions, the list of arrays, producer)
+and one entry per named array. Files are written to a temporary name in the same directory and
+renamed, so a reader never sees a partial file. Loading uses ``allow_pickle=False``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from models.cds import CDS, CDSConfig
+from models.gmr import GMR
+from models.rest_posture import RestPostureModel
+from models.seds import SEDS
+
+__all__ = ["FORMAT", "FORMAT_VERSION", "ModelFileError", "load_model", "read_header", "save_model"]
+
+FORMAT = "reach-grasp-model"
+FORMAT_VERSION = 1
+_SUPPORTED_VERSIONS = (1,)
+_HEADER_KEY = "__header__"
+
+
+class ModelFileError(ValueError):
+    """A model file is missing, malformed, of another format or of an unsupported version."""
+
+
+# ------------------------------------------------------------------ per-class (de)serialisers
+def _gmr_dump(m: GMR, prefix: str = "") -> tuple[dict, dict]:
+    arrays = {
+        f"{prefix}priors": m.priors_,
+        f"{prefix}means": m.means_,
+        f"{prefix}covariances": m.covariances_,
+    }
+    fitted = {"n_dims": int(m.n_dims_)}
+    if hasattr(m, "i_in_"):
+        fitted["i_in"] = [int(i) for i in m.i_in_]
+        fitted["i_out"] = [int(i) for i in m.i_out_]
+    hyper = {
+        "n_components": m.n_components,
+        "random_state": m.random_state,
+        "reg_covar": m.reg_covar,
+        "max_iter": m.max_iter,
+    }
+    return {"hyper_parameters": hyper, "fitted": fitted}, arrays
+
+
+def _gmr_load(head: dict, arrays: dict, prefix: str = "") -> GMR:
+    m = GMR(**head["hyper_parameters"])
+    m._set_params(
+        arrays[f"{prefix}priors"], arrays[f"{prefix}means"], arrays[f"{prefix}covariances"]
+    )
+    if "i_in" in head["fitted"]:
+        m.precompute(head["fitted"]["i_in"], head["fitted"]["i_out"])
+    return m
+
+
+_SEDS_FITTED = (
+    "n_iter_",
+    "converged_",
+    "objective_value_",
+    "fit_time_",
+    "length_scale_",
+    "time_scale_",
+)
+
+
+def _seds_dump(m: SEDS, prefix: str = "") -> tuple[dict, dict]:
+    arrays = {
+        f"{prefix}priors": m.priors_,
+        f"{prefix}means": m.means_,
+        f"{prefix}covariances": m.covariances_,
+        f"{prefix}A": m.A_,
+        f"{prefix}attractor": m.attractor_,
+    }
+    hyper = {
+        k: getattr(m, k)
+        for k in (
+            "n_components",
+            "objective",
+            "max_iter",
+            "tol",
+            "random_state",
+            "stability_margin",
+            "max_samples",
+            "max_auto_components",
+        )
+    }
+    fitted = {"n_dims": int(m.n_dims_), "n_components": int(m.n_components_)}
+    for k in _SEDS_FITTED:
+        if hasattr(m, k):
+            v = getattr(m, k)
+            fitted[k] = bool(v) if isinstance(v, bool | np.bool_) else float(v)
+    return {"hyper_parameters": hyper, "fitted": fitted}, arrays
+
+
+def _seds_load(head: dict, arrays: dict, prefix: str = "") -> SEDS:
+    m = SEDS(**head["hyper_parameters"])
+    m._set_params(
+        arrays[f"{prefix}priors"],
+        arrays[f"{prefix}means"],
+        arrays[f"{prefix}covariances"],
+        arrays[f"{prefix}A"],
+        arrays[f"{prefix}attractor"],
+    )
+    for k in _SEDS_FITTED:
+        if k in head["fitted"]:
+            setattr(m, k, head["fitted"][k])
+    if "n_iter_" in head["fitted"]:
+        m.n_iter_ = int(m.n_iter_)
+    return m
+
+
+def _rest_dump(m: RestPostureModel) -> tuple[dict, dict]:
+    g_head, arrays = _gmr_dump(m.gmr_, "gmr.")
+    hyper = {
+        "n_components": m.n_components,
+        "random_state": m.random_state,
+        "reg_covar": m.reg_covar,
+    }
+    return {"hyper_parameters": hyper, "fitted": {"n_dims": 7, "gmr": g_head}}, arrays
+
+
+def _rest_load(head: dict, arrays: dict) -> RestPostureModel:
+    m = RestPostureModel(**head["hyper_parameters"])
+    m.gmr_ = _gmr_load(head["fitted"]["gmr"], arrays, "gmr.")
+    m._finalize()
+    return m
+
+
+_CDS_PARTS = {
+    "eye_": (_seds_dump, _seds_load),
+    "arm_": (_seds_dump, _seds_load),
+    "hand_": (_seds_dump, _seds_load),
+    "coupling_ea_": (_gmr_dump, _gmr_load),
+    "coupling_ah_": (_gmr_dump, _gmr_load),
+}
+
+
+def _cds_dump(m: CDS) -> tuple[dict, dict]:
+    fitted: dict = {
+        "n_dims": {"xi_e": 2, "xi_a": 3, "xi_h": 9},
+        "eye_tol": m.eye_tol_,
+        "arm_tol": m.arm_tol_,
+        "hand_tol": m.hand_tol_,
+    }
+    arrays: dict = {}
+    for name, (dump, _) in _CDS_PARTS.items():
+        part_head, part_arrays = dump(getattr(m, name), f"{name.rstrip('_')}.")
+        fitted[name.rstrip("_")] = part_head
+        arrays.update(part_arrays)
+    hyper = {"config": m.get_config(), "random_state": m.random_state}
+    return {"hyper_parameters": hyper, "fitted": fitted}, arrays
+
+
+def _cds_load(head: dict, arrays: dict) -> CDS:
+    hyper = head["hyper_parameters"]
+    m = CDS(CDSConfig(**hyper["config"]), random_state=hyper["random_state"])
+    for name, (_, load) in _CDS_PARTS.items():
+        key = name.rstrip("_")
+        setattr(m, name, load(head["fitted"][key], arrays, f"{key}."))
+    m.eye_tol_ = head["fitted"]["eye_tol"]
+    m.arm_tol_ = head["fitted"]["arm_tol"]
+    m.hand_tol_ = head["fitted"]["hand_tol"]
+    m._finalize()
+    return m
+
+
+_REGISTRY: dict[str, tuple[type, Callable, Callable]] = {
+    "GMR": (GMR, _gmr_dump, _gmr_load),
+    "SEDS": (SEDS, _seds_dump, _seds_load),
+    "RestPostureModel": (RestPostureModel, _rest_dump, _rest_load),
+    "CDS": (CDS, _cds_dump, _cds_load),
+}
+
+
+# ------------------------------------------------------------------------------- public API
+def save_model(path: str | Path, model, *, created_by: str = "models.model_io") -> Path:
+    """Write a fitted GMR, SEDS, RestPostureModel or CDS to ``path`` (.npz); returns the path."""
+    name = type(model).__name__
+    if name not in _REGISTRY or not isinstance(model, _REGISTRY[name][0]):
+        raise TypeError(f"cannot save {name}; supported: {sorted(_REGISTRY)}")
+    try:
+        head, arrays = _REGISTRY[name][1](model)
+    except AttributeError as exc:
+        raise ValueError(f"{name} is not fitted; fit it before saving ({exc})") from exc
+    header = {
+        "format": FORMAT,
+        "version": FORMAT_VERSION,
+        "class": name,
+        "module": type(model).__module__,
+        "created_by": created_by,
+        **head,
+        "arrays": {
+            k: {"shape": list(np.shape(v)), "dtype": str(np.asarray(v).dtype)}
+            for k, v in sorted(arrays.items())
+        },
+    }
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    payload = {_HEADER_KEY: np.array(json.dumps(header, sort_keys=True))}
+    payload.update({k: np.asarray(v) for k, v in arrays.items()})
+    try:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **payload)
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def _open(path: Path) -> tuple[dict, dict]:
+    if not path.exists():
+        raise FileNotFoundError(f"model file not found: {path}")
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            data = {k: npz[k] for k in npz.files}
+    except Exception as exc:
+        raise ModelFileError(f"{path}: not a readable .npz model file ({exc})") from exc
+    if _HEADER_KEY not in data:
+        raise ModelFileError(f"{path}: no '{_HEADER_KEY}' entry; not a {FORMAT} file")
+    try:
+        header = json.loads(str(data.pop(_HEADER_KEY)))
+    except json.JSONDecodeError as exc:
+        raise ModelFileError(f"{path}: header is not valid JSON ({exc})") from exc
+    if not isinstance(header, dict) or header.get("format") != FORMAT:
+        raise ModelFileError(f"{path}: format is {header.get('format')!r}, expected {FORMAT!r}")
+    if header.get("version") not in _SUPPORTED_VERSIONS:
+        raise ModelFileError(
+            f"{path}: format version {header.get('version')!r} is not supported (this code reads "
+            f"versions {list(_SUPPORTED_VERSIONS)}); re-train or upgrade the package"
+        )
+    return header, data
+
+
+def read_header(path: str | Path) -> dict:
+    """The JSON header of a model file (validated format and version)."""
+    return _open(Path(path))[0]
+
+
+def load_model(path: str | Path):
+    """Load a model written by :func:`save_model`; no pickle involved."""
+    path = Path(path)
+    header, arrays = _open(path)
+    cls = header.get("class")
+    if cls not in _REGISTRY:
+        raise ModelFileError(f"{path}: unknown model class {cls!r}; known: {sorted(_REGISTRY)}")
+    missing = sorted(set(header.get("arrays", {})) - set(arrays))
+    if missing:
+        raise ModelFileError(f"{path}: arrays listed in the header are missing: {missing}")
+    try:
+        return _REGISTRY[cls][2](header, arrays)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ModelFileError(f"{path}: inconsistent {cls} file ({exc})") from exc
