@@ -1,0 +1,360 @@
+"""Eye-arm lag per trial (Lukic et al., section III.B).
+
+Notation: per trial, ``t`` (s) is the time since the clean trial's motion onset (the first sample
+of ``samples.parquet``), ``xi_e`` (px) the retinal error of the target (gaze minus target),
+``xi_a`` (m) the hand centre minus the target in the table frame.
+
+* Gaze arrival ``t_gaze``: the first time ``||xi_e||`` falls under the fixation threshold and
+  stays under it for at least ``min_dwell_s`` (a fixation, not a saccade passing by). The
+  crossing is interpolated linearly between samples; samples lost to blinks (NaN) are skipped.
+* Arm arrival ``t_arm``: the time the hand comes to rest on the target. Human reaches end with
+  zero velocity and acceleration (Flash & Hogan's minimum-jerk model), so the remaining
+  displacement near the end behaves as ``r(t) = r_f + c3 tau^3 + c4 tau^4 + c5 tau^5`` with
+  ``tau = t_arm - t`` (and ``r = r_f`` after ``t_arm``). :func:`arm_arrival_time` fits this tail to
+  the last part of the approach, per axis with a shared ``t_arm`` (method ``"tail"``, default);
+  ``"speed"`` takes the last time the hand speed falls under a fraction of its peak, ``"grasp"``
+  the end of the clean trial.
+* Lag to the target (percent): ``100 * t_gaze / t_arm``.
+* Obstacle trials: gaze reaches the obstacle (``||gaze - obstacle||`` under the same threshold)
+  at ``t_gaze_obstacle``; the hand's closest approach to the obstacle is at ``t_closest``
+  (minimum of ``||hand - obstacle||``, refined by a parabola through the three samples around the
+  minimum); lag to the obstacle = ``100 * t_gaze_obstacle / t_closest``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import minimize_scalar
+
+ARM_METHODS = ("tail", "speed", "grasp")
+ONSET_METHODS = ("fit", "clean")
+CROSSINGS = ("linear", "midpoint")
+
+
+@dataclass(frozen=True)
+class LagParams:
+    """Detection parameters of the lag analysis (``params.yaml`` ``analysis:``).
+
+    ``fixation_threshold_px``: retinal error under which the gaze is on an object (px);
+    ``min_dwell_s``: how long it must stay under (s); ``arm_method``: one of ``ARM_METHODS``;
+    ``arm_tail_fraction``: the tail fit uses the samples whose remaining hand-target distance is
+    under this fraction of the initial distance; ``arm_speed_fraction``: threshold of the
+    ``"speed"`` method as a fraction of the peak hand speed; ``onset_method``: ``"fit"`` refits
+    the motion onset to the start of the reach (:func:`arm_onset_time`), ``"clean"`` takes the
+    preprocessing's onset (the first clean sample, t = 0); ``gaze_crossing``: how the entry
+    under the fixation threshold is placed between two samples (:func:`first_entry_time`).
+    """
+
+    fixation_threshold_px: float = 25.0
+    min_dwell_s: float = 0.08
+    arm_method: str = "tail"
+    arm_tail_fraction: float = 0.4
+    arm_speed_fraction: float = 0.05
+    onset_method: str = "clean"
+    gaze_crossing: str = "linear"
+
+    def __post_init__(self) -> None:
+        if self.fixation_threshold_px <= 0:
+            raise ValueError(f"fixation_threshold_px must be > 0, got {self.fixation_threshold_px}")
+        if self.min_dwell_s < 0:
+            raise ValueError(f"min_dwell_s must be >= 0, got {self.min_dwell_s}")
+        if self.arm_method not in ARM_METHODS:
+            raise ValueError(f"arm_method must be one of {ARM_METHODS}, got {self.arm_method!r}")
+        if self.onset_method not in ONSET_METHODS:
+            raise ValueError(
+                f"onset_method must be one of {ONSET_METHODS}, got {self.onset_method!r}"
+            )
+        if self.gaze_crossing not in CROSSINGS:
+            raise ValueError(
+                f"gaze_crossing must be one of {CROSSINGS}, got {self.gaze_crossing!r}"
+            )
+        if not 0.05 <= self.arm_tail_fraction <= 0.9:
+            raise ValueError(
+                f"arm_tail_fraction must be in [0.05, 0.9], got {self.arm_tail_fraction}"
+            )
+        if not 0 < self.arm_speed_fraction < 0.5:
+            raise ValueError(
+                f"arm_speed_fraction must be in (0, 0.5), got {self.arm_speed_fraction}"
+            )
+
+
+def first_entry_time(
+    t: np.ndarray,
+    dist: np.ndarray,
+    threshold: float,
+    min_dwell_s: float = 0.0,
+    crossing: str = "linear",
+) -> float:
+    """First time ``dist`` drops under ``threshold`` and stays under for ``min_dwell_s``.
+
+    ``t`` (n,) increasing times (s), ``dist`` (n,) distances; NaN samples (blinks) are skipped. The
+    entry crossing between the last sample above and the first under the threshold is
+    interpolated linearly (``crossing="linear"``, right when the saccade spans several samples) or
+    taken at the midpoint of the two samples (``"midpoint"``, unbiased when the saccade is faster
+    than the sampling interval); the exit crossing is interpolated linearly. A dwell that lasts to
+    the end of the trial counts even when shorter than ``min_dwell_s``. Returns NaN if never.
+    """
+    if crossing not in CROSSINGS:
+        raise ValueError(f"crossing must be one of {CROSSINGS}, got {crossing!r}")
+    t = np.asarray(t, dtype=float)
+    d = np.asarray(dist, dtype=float)
+    ok = np.isfinite(d) & np.isfinite(t)
+    t, d = t[ok], d[ok]
+    if len(t) == 0:
+        return float("nan")
+    under = d < threshold
+    edges = np.diff(np.r_[0, under.astype(np.int8), 0])
+    starts = np.flatnonzero(edges == 1)  # first index under
+    ends = np.flatnonzero(edges == -1)  # first index above again (or len)
+
+    def linear(i: int) -> float:  # crossing between samples i-1 and i
+        d0, d1 = d[i - 1], d[i]
+        w = (threshold - d0) / (d1 - d0) if d1 != d0 else 0.0
+        return float(t[i - 1] + w * (t[i] - t[i - 1]))
+
+    for i0, i1 in zip(starts, ends, strict=True):
+        if i0 == 0:
+            t_in = float(t[0])
+        elif crossing == "midpoint":
+            t_in = 0.5 * float(t[i0 - 1] + t[i0])
+        else:
+            t_in = linear(i0)
+        if i1 == len(t):
+            return t_in
+        if linear(i1) - t_in >= min_dwell_s:
+            return t_in
+    return float("nan")
+
+
+def _tail_cost(t: np.ndarray, r: np.ndarray, t_end: float) -> float:
+    """Residual sum of squares of the quintic-tail model with a given end time (all axes)."""
+    tau = np.clip(t_end - t, 0.0, None)
+    basis = np.stack([np.ones_like(tau), tau**3, tau**4, tau**5], axis=1)
+    coef, *_ = np.linalg.lstsq(basis, r, rcond=None)
+    res = r - basis @ coef
+    return float(np.sum(res**2))
+
+
+def arm_arrival_time(
+    t: np.ndarray,
+    xi_a: np.ndarray,
+    method: str = "tail",
+    tail_fraction: float = 0.4,
+    speed_fraction: float = 0.05,
+) -> float:
+    """Time (s, same origin as ``t``) when the hand reaches the target.
+
+    ``t`` (n,), ``xi_a`` (n, 3) hand minus target (m). See the module docstring for the methods.
+    """
+    t = np.asarray(t, dtype=float)
+    xi_a = np.asarray(xi_a, dtype=float)
+    ok = np.all(np.isfinite(xi_a), axis=1)
+    t, xi_a = t[ok], xi_a[ok]
+    if len(t) < 6:
+        return float("nan")
+    if method == "grasp":
+        return float(t[-1])
+    if method == "speed":
+        v = np.linalg.norm(np.gradient(xi_a, t, axis=0), axis=1)
+        i_peak = int(np.argmax(v))
+        thr = speed_fraction * v[i_peak]
+        below = np.flatnonzero(v[i_peak:] < thr)
+        if len(below) == 0:
+            return float(t[-1])
+        i = i_peak + int(below[0])
+        w = (v[i - 1] - thr) / (v[i - 1] - v[i])
+        return float(t[i - 1] + w * (t[i] - t[i - 1]))
+    if method != "tail":
+        raise ValueError(f"unknown arm arrival method {method!r}; choose from {ARM_METHODS}")
+    dist = np.linalg.norm(xi_a, axis=1)
+    far = np.flatnonzero(dist >= tail_fraction * dist[0])
+    i0 = int(far[-1]) + 1 if len(far) else 0
+    i0 = min(i0, len(t) - 6)
+    return _fit_end_time(t[i0:], xi_a[i0:], margin=0.02)
+
+
+def _fit_end_time(t: np.ndarray, r: np.ndarray, margin: float) -> float:
+    """End time of the quintic-tail model fitted to ``r`` (n, n_dims) at times ``t`` (n,),
+    searched in ``[t[0] + 0.02, t[-1] + margin]`` (s)."""
+    lo, hi = float(t[0]) + 0.02, float(t[-1]) + margin
+    grid = np.linspace(lo, hi, 60)
+    costs = np.array([_tail_cost(t, r, g) for g in grid])
+    k = int(np.argmin(costs))
+    a, b = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
+    res = minimize_scalar(
+        lambda g: _tail_cost(t, r, g), bounds=(a, b), method="bounded", options={"xatol": 1e-5}
+    )
+    return float(res.x)
+
+
+def arm_onset_time(t: np.ndarray, xi_a: np.ndarray, head_fraction: float = 0.4) -> float:
+    """Motion onset (s, same origin as ``t``) from the start of the reach.
+
+    The mirror image of the ``"tail"`` arrival fit: a reach starts with zero velocity and
+    acceleration, so the displacement from the start behaves as ``c3 u^3 + c4 u^4 + c5 u^5``
+    with ``u = t - t_onset``; fitted to the samples whose travelled distance is under
+    ``head_fraction`` of the whole reach. The onset may lie before the first sample (the fit
+    extrapolates), which makes the lag independent of the preprocessing's onset detector.
+    """
+    t = np.asarray(t, dtype=float)
+    xi_a = np.asarray(xi_a, dtype=float)
+    ok = np.all(np.isfinite(xi_a), axis=1)
+    t, xi_a = t[ok], xi_a[ok]
+    if len(t) < 6:
+        return float("nan")
+    travelled = np.linalg.norm(xi_a - xi_a[0], axis=1)
+    total = float(np.linalg.norm(xi_a[-1] - xi_a[0]))
+    near = np.flatnonzero(travelled <= head_fraction * total)
+    i1 = max(int(near[-1]) + 1 if len(near) else 6, 6)
+    tt, rr = t[:i1], xi_a[:i1]
+    # Time reversal turns the start into an end: fit the tail of the reversed samples.
+    return -_fit_end_time(-tt[::-1], rr[::-1], margin=0.2)
+
+
+def closest_approach_time(t: np.ndarray, dist: np.ndarray) -> tuple[float, float]:
+    """(time, distance) of the minimum of a sampled distance, refined by a parabola."""
+    t = np.asarray(t, dtype=float)
+    d = np.asarray(dist, dtype=float)
+    ok = np.isfinite(d)
+    t, d = t[ok], d[ok]
+    if len(t) == 0:
+        return float("nan"), float("nan")
+    i = int(np.argmin(d))
+    if 0 < i < len(t) - 1:
+        t3, d3 = t[i - 1 : i + 2], d[i - 1 : i + 2]
+        c2, c1, c0 = np.polyfit(t3 - t3[1], d3, 2)
+        if c2 > 0:
+            dt = float(np.clip(-c1 / (2 * c2), t3[0] - t3[1], t3[2] - t3[1]))
+            return float(t3[1] + dt), float(c0 + c1 * dt + c2 * dt * dt)
+    return float(t[i]), float(d[i])
+
+
+def trial_lag(trial: pd.DataFrame, params: LagParams) -> dict[str, float]:
+    """Lag figures of one clean trial (rows of ``samples.parquet`` of one ``trial_id``).
+
+    Returns ``t_onset``, ``t_gaze_target``, ``t_arm_at_target``, ``movement_time_s``,
+    ``lag_target`` (percent, from the onset), and for obstacle
+    trials ``t_gaze_obstacle``, ``t_closest_obstacle``, ``lag_obstacle`` (percent) and
+    ``d_min_obstacle`` (m); NaN where not defined. Times in s since the trial's onset.
+    """
+    trial = trial.sort_values("t")
+    t = trial["t"].to_numpy(float)
+    e = np.hypot(trial["xi_e_u"].to_numpy(float), trial["xi_e_v"].to_numpy(float))
+    xi_a = trial[["xi_a_x", "xi_a_y", "xi_a_z"]].to_numpy(float)
+    t_g = first_entry_time(
+        t, e, params.fixation_threshold_px, params.min_dwell_s, params.gaze_crossing
+    )
+    t_a = arm_arrival_time(
+        t, xi_a, params.arm_method, params.arm_tail_fraction, params.arm_speed_fraction
+    )
+    t0 = arm_onset_time(t, xi_a, params.arm_tail_fraction) if params.onset_method == "fit" else 0.0
+    out = {
+        "t_onset": t0,
+        "t_gaze_target": t_g,
+        "t_arm_at_target": t_a,
+        "movement_time_s": t_a - t0,
+        "lag_target": _pct(t_g - t0, t_a - t0),
+        "t_gaze_obstacle": float("nan"),
+        "t_closest_obstacle": float("nan"),
+        "lag_obstacle": float("nan"),
+        "d_min_obstacle": float("nan"),
+    }
+    obstacle = trial[["obstacle_x", "obstacle_y", "obstacle_z"]].to_numpy(float)
+    if np.isfinite(obstacle).all(axis=1).any():
+        hand = trial[["hand_x", "hand_y", "hand_z"]].to_numpy(float)
+        t_c, d_min = closest_approach_time(t, np.linalg.norm(hand - obstacle, axis=1))
+        g_o = np.hypot(
+            trial["gaze_obstacle_u"].to_numpy(float), trial["gaze_obstacle_v"].to_numpy(float)
+        )
+        t_go = first_entry_time(
+            t, g_o, params.fixation_threshold_px, params.min_dwell_s, params.gaze_crossing
+        )
+        out.update(
+            t_gaze_obstacle=t_go,
+            t_closest_obstacle=t_c,
+            lag_obstacle=_pct(t_go - t0, t_c - t0),
+            d_min_obstacle=d_min,
+        )
+    return out
+
+
+def trial_lags(samples: pd.DataFrame, trials: pd.DataFrame, params: LagParams) -> pd.DataFrame:
+    """One row per kept trial: ids, condition, movement time and the lag figures.
+
+    ``samples``: ``samples.parquet``; ``trials``: ``trials.parquet`` (rejected trials and trials
+    without samples are left out). Columns: trial_id, subject, trial, condition, duration_s,
+    and those of :func:`trial_lag`.
+    """
+    kept = trials[~trials["rejected"].astype(bool)]
+    rows = []
+    groups = dict(tuple(samples.groupby("trial_id", sort=False)))
+    for rec in kept.itertuples(index=False):
+        g = groups.get(rec.trial_id)
+        if g is None or len(g) == 0:
+            continue
+        row = {
+            "trial_id": rec.trial_id,
+            "subject": rec.subject,
+            "trial": int(rec.trial),
+            "condition": rec.condition,
+            "duration_s": float(rec.duration_s),
+        }
+        row.update(trial_lag(g, params))
+        rows.append(row)
+    cols = [
+        "trial_id",
+        "subject",
+        "trial",
+        "condition",
+        "duration_s",
+        "movement_time_s",
+        "t_onset",
+        "t_gaze_target",
+        "t_arm_at_target",
+        "lag_target",
+        "t_gaze_obstacle",
+        "t_closest_obstacle",
+        "lag_obstacle",
+        "d_min_obstacle",
+    ]
+    return pd.DataFrame(rows, columns=cols)
+
+
+def summarise_lags(lags: pd.DataFrame) -> dict[str, dict[str, float]]:
+    """Per condition: mean and sd (ddof=1) of the target lag (percent), the trial count, and the
+    movement-time variability (sd as percent of the mean). ``to_obstacle``: the obstacle lag.
+    """
+    out: dict[str, dict[str, float]] = {}
+    for cond, g in lags.groupby("condition", sort=True):
+        lag = g["lag_target"].dropna()
+        mt = g["movement_time_s"].dropna()
+        dur = g["duration_s"].dropna()
+        out[str(cond)] = {
+            "mean": _mean(lag),
+            "sd": _sd(lag),
+            "n": len(lag),
+            "n_undetected": int(g["lag_target"].isna().sum()),
+            "movement_time_mean_s": _mean(mt),
+            "duration_cv_pct": 100.0 * _sd(mt) / _mean(mt) if len(mt) > 1 else float("nan"),
+            "trial_duration_cv_pct": 100.0 * _sd(dur) / _mean(dur)
+            if len(dur) > 1
+            else float("nan"),
+        }
+    obs = lags["lag_obstacle"].dropna()
+    out["to_obstacle"] = {"mean": _mean(obs), "sd": _sd(obs), "n": len(obs)}
+    return out
+
+
+def _pct(num: float, den: float) -> float:
+    return 100.0 * num / den if np.isfinite(den) and den > 0 else float("nan")
+
+
+def _mean(x: pd.Series) -> float:
+    return float(np.mean(x)) if len(x) else float("nan")
+
+
+def _sd(x: pd.Series) -> float:
+    return float(np.std(x, ddof=1)) if len(x) > 1 else float("nan")
