@@ -1,0 +1,112 @@
+# Synthetic human cohort (sim.human, stage `record`). Defaults follow section III of Lukic et al.
+# Units: SI, radians; positions in the table frame (x right, y away from the subject, z up).
+record:
+  seed: 20240607
+  n_subjects: 3
+  n_trials: 8
+  conditions: [free, obstacle]
+  handedness: right
+  randomise_order: true
+  # master-clock time line; movement time lognormal with the paper's CV per condition
+  timing:
+    pre_cue_s: [0.5, 1.0]
+    reaction_time_s: [0.2, 0.4]
+    movement_time_free_s: 1.15
+    movement_time_obstacle_s: 1.35
+    movement_time_cv_free: 0.1362
+    movement_time_cv_obstacle: 0.1235
+    subject_speed_sd: 0.0
+    grasp_delay_s: [0.06, 0.14]
+    post_grasp_s: 0.5
+  # table markers (m); safety distance 0.142 +- 0.01 m; head-camera pose for the gaze image
+  scene:
+    hand_start: [0.0, 0.0, 0.03]
+    target: [0.05, 0.32, 0.08]
+    obstacle: [0.13, 0.14, 0.09]
+    placement_sd_m: 0.004
+    d_safety_mean_m: 0.142
+    d_safety_sd_m: 0.01
+    via_elevation_deg: 30.0
+    camera:
+      width: 640
+      height: 480
+      fx: 520.0
+      fy: 520.0
+      cx: 320.0
+      cy: 240.0
+      position: [0.04, -0.3, 0.5]
+      look_at: [0.03, 0.16, 0.0]
+  # gaze landing lags (fraction of movement time): subject effect via subject_lag_means,
+  # obstacle effect via obstacle_lag_effect (0 = none, as in the paper)
+  gaze:
+    lag_mean: 0.4557
+    subject_lag_means: [0.389, 0.456, 0.523]
+    subject_lag_sd: 0.067
+    lag_sd_free: 0.13
+    lag_sd_obstacle: 0.085
+    obstacle_lag_effect: 0.0
+    obstacle_fixation_lag_offset: 0.0276
+    lag_sd_to_obstacle: 0.13
+    lag_correlation: 0.8
+    lag_bounds: [0.12, 0.9]
+    fixation_radius_px: 25.0
+    saccade_base_s: 0.025
+    saccade_per_deg_s: 0.0022
+    min_dwell_s: 0.08
+    blink_rate: 0.8
+    blink_max: 3
+    blink_duration_s: [0.1, 0.3]
+    blink_margin_s: 0.15
+  # arm model (m) and IK rest postures (rad, order of IMU_JOINTS)
+  arm:
+    trunk_base: [-0.12, -0.25, -0.2]
+    shoulder_offset: [0.18, 0.0, 0.52]
+    upper_arm_m: 0.3
+    forearm_m: 0.26
+    hand_offset: [0.0, 0.015, -0.08]
+    joint_weights: [6.0, 3.0, 3.0, 1.0, 1.0, 1.5, 1.0, 2.0, 3.0, 3.0]
+    rest_start: [0.0, 0.02, 0.0, -0.15, 0.16, 0.28, 1.7, 0.2, 0.0, 0.15]
+    rest_goal_free: [0.0, 0.12, 0.04, 0.6, 0.1, 0.12, 0.7, 0.3, 0.0, 0.03]
+    rest_goal_obstacle: [0.0, 0.0, 0.04, 1.3, 0.1, 0.12, 0.85, 0.3, 0.0, 0.03]
+    rest_via_obstacle: [0.0, 0.25, 0.15, 0.2, 0.4, 0.0, 0.3, 0.0, 0.0, 0.0]
+    posture_trial_sd: 0.1
+    ik_damping: 0.001
+    ik_null_gain: 0.8
+    ik_max_iter: 200
+    ik_tol_m: 1.0e-06
+  # preshape postures (rad, order of HAND_DOF) and glove calibration spread
+  hand:
+    rest: [0.3, 0.3, 0.3, 0.4, 0.4, 0.45, 0.45, 0.5, 0.1]
+    open: [0.8, 0.05, 0.05, 0.05, 0.05, 0.05, 0.05, 0.1, 0.35]
+    grasp: [0.9, 0.5, 0.4, 0.7, 0.6, 0.75, 0.6, 0.9, 0.15]
+    peak_fraction: [0.6, 0.8]
+    peak_scale_sd: 0.08
+    glove_gain_sd: 0.08
+    glove_crosstalk_sd: 15.0
+    glove_offset_range: [300.0, 1200.0]
+  # t_device = t_master * (1 + drift) + offset; sync pulse k at master_t0_s + k * sync_period_s
+  clocks:
+    master_t0_s: 0.0
+    offset_range_s: [0.02, 0.35]
+    drift_sd: 3.0e-05
+    sample_jitter_s: 0.0003
+    sync_period_s: 1.0
+    sync_jitter_s: 0.0001
+  # nominal device rates (Hz)
+  rates:
+    gaze: 25.0
+    imu: 25.0
+    glove: 25.0
+    stereo: 100.0
+  # white-noise sd per field, spikes (k sd), dropped / duplicated sample fractions
+  sensors:
+    gaze_px: 3.0
+    object_px: 1.0
+    imu_rad: 0.008
+    glove_counts: 5.0
+    stereo_hand_m: 0.003
+    stereo_object_m: 0.002
+    spike_fraction: 0.005
+    spike_sigma: [6.0, 12.0]
+    drop_fraction: 0.01
+    duplicate_fraction: 0.005
