@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import linalg
 from sklearn.mixture import GaussianMixture
+from threadpoolctl import threadpool_limits  # a scikit-learn dependency
 
 __all__ = [
     "GMR",
@@ -85,7 +86,9 @@ def fit_gmm(
         tol=tol,
         random_state=random_state,
         init_params="kmeans",
-    ).fit(X)
+    )
+    with threadpool_limits(limits=1):  # small arrays: threaded BLAS only adds contention
+        gmm.fit(X)
     return gmm.weights_.copy(), gmm.means_.copy(), gmm.covariances_.copy()
 
 

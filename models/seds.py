@@ -36,11 +36,14 @@ criterion of an EM fit of the normalised joint data ``[z, u]``.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import minimize
+from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
+from threadpoolctl import threadpool_limits  # a scikit-learn dependency
 
 from models.gmr import ConditionalGMM
 
@@ -318,7 +321,15 @@ class SEDS:
         return X, X_dot, x_star
 
     def fit(self, X: np.ndarray, X_dot: np.ndarray, attractor: np.ndarray | None = None) -> SEDS:
-        """Fit on concatenated demonstrations X, X_dot (n_samples, n_dims); attractor default 0."""
+        """Fit on concatenated demonstrations X, X_dot (n_samples, n_dims); attractor default 0.
+
+        Runs with BLAS limited to one thread: the arrays are small and multi-threaded BLAS only
+        adds contention (about 5x slower on a busy 2-core machine).
+        """
+        with threadpool_limits(limits=1):
+            return self._fit(X, X_dot, attractor)
+
+    def _fit(self, X: np.ndarray, X_dot: np.ndarray, attractor: np.ndarray | None) -> SEDS:
         t0 = time.perf_counter()
         X, X_dot, x_star = self._validate(X, X_dot, attractor)
         rng = np.random.default_rng(self.random_state)
@@ -377,7 +388,10 @@ class SEDS:
         """EM on [z, u]; A_k by responsibility-weighted least squares, projected to be stable."""
         d = ZU.shape[1] // 2
         Z, U = ZU[:, :d], ZU[:, d:]
-        gm = GaussianMixture(K, covariance_type="full", reg_covar=1e-6, random_state=seed).fit(ZU)
+        gm = GaussianMixture(K, covariance_type="full", reg_covar=1e-6, random_state=seed)
+        with warnings.catch_warnings():  # an unconverged EM is only a starting point here
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            gm.fit(ZU)
         h = gm.predict_proba(ZU)
         mu = gm.means_[:, :d]
         Sxx = gm.covariances_[:, :d, :d] + 1e-6 * np.eye(d)
@@ -480,9 +494,10 @@ class SEDS:
         out[0] = x0
         x = x0.copy()
         step = cond.predict_one if x0.ndim == 1 else cond.predict
-        for t in range(n_steps):
-            x = x + dt * step(x)
-            out[t + 1] = x
+        with threadpool_limits(limits=1):
+            for t in range(n_steps):
+                x = x + dt * step(x)
+                out[t + 1] = x
         return out
 
     def is_stable(self) -> bool:
