@@ -1,0 +1,114 @@
+"""Lag detection: fixation entry, arm arrival, closest approach, and the per-trial lags."""
+
+import numpy as np
+import pytest
+from analysis_fixture import FixtureCohort, make_clean_tables
+
+from analysis.lag import (
+    LagParams,
+    arm_arrival_time,
+    closest_approach_time,
+    first_entry_time,
+    summarise_lags,
+    trial_lags,
+)
+
+
+def _min_jerk(s):
+    s = np.clip(s, 0, 1)
+    return s**3 * (10 - 15 * s + 6 * s**2)
+
+
+def test_first_entry_interpolates_linearly():
+    t = np.arange(0, 1.0, 0.1)
+    d = np.maximum(100 - 100 * t, 0)  # crosses 25 at t = 0.75
+    assert first_entry_time(t, d, 25.0) == pytest.approx(0.75)
+
+
+def test_first_entry_skips_a_pass_shorter_than_the_dwell():
+    t = np.arange(0, 1.0, 0.04)
+    d = np.full_like(t, 100.0)
+    d[5] = 10.0  # one sample under: a saccade passing by (0.04..0.08 s)
+    d[15:] = 5.0  # the real fixation
+    assert first_entry_time(t, d, 25.0, min_dwell_s=0.08) == pytest.approx(
+        t[14] + (100 - 25) / 95 * 0.04
+    )
+    assert first_entry_time(t, d, 25.0, min_dwell_s=0.0) < t[5]
+
+
+def test_first_entry_ignores_blinks_and_reports_never():
+    t = np.arange(0, 1.0, 0.04)
+    d = np.full_like(t, 100.0)
+    d[10:] = 5.0
+    d[12:15] = np.nan  # a blink during the fixation does not break it
+    assert first_entry_time(t, d, 25.0, min_dwell_s=0.2) == pytest.approx(t[9] + 75 / 95 * 0.04)
+    assert np.isnan(first_entry_time(t, np.full_like(t, 100.0), 25.0))
+
+
+def test_midpoint_crossing_is_between_the_samples():
+    t = np.arange(0, 1.0, 0.04)
+    d = np.where(t < 0.5, 200.0, 2.0)
+    assert first_entry_time(t, d, 25.0, crossing="midpoint") == pytest.approx(0.5)  # 0.48|0.52
+
+
+@pytest.mark.parametrize("T", [0.9, 1.2, 1.5])
+def test_tail_fit_finds_the_end_of_a_minimum_jerk_reach(T):
+    rng = np.random.default_rng(1)
+    t = np.arange(0, T + 0.1, 0.04)  # 25 Hz; the end is between samples
+    x0, xf = np.array([0.0, 0.0, 0.03]), np.array([0.05, 0.32, 0.08])
+    x = x0 + (xf - x0) * _min_jerk(t / T)[:, None] + 0.0003 * rng.standard_normal((len(t), 3))
+    t_end = arm_arrival_time(t, x - xf, method="tail")
+    assert t_end == pytest.approx(T, abs=0.02)
+    # the speed threshold ends early, the trial end (grasp) late
+    assert arm_arrival_time(t, x - xf, method="speed") < T - 0.03
+    assert arm_arrival_time(t, x - xf, method="grasp") == pytest.approx(t[-1])
+
+
+def test_closest_approach_refines_between_samples():
+    t = np.arange(0, 1, 0.04)
+    d = 0.1 + (t - 0.513) ** 2
+    tc, dc = closest_approach_time(t, d)
+    assert tc == pytest.approx(0.513, abs=1e-9)
+    assert dc == pytest.approx(0.1, abs=1e-9)
+
+
+def test_trial_lags_recover_the_fixture_truth():
+    trials, samples, truth = make_clean_tables(FixtureCohort(seed=3))
+    lags = trial_lags(samples, trials, LagParams())
+    d = lags.merge(truth.drop(columns=["subject", "condition"]), on="trial_id")
+    assert len(d) == len(truth)
+    err = d["lag_target"] - 100 * d["gaze_lag_target"]
+    assert abs(err.mean()) < 2.0 and err.abs().max() < 5.0
+    per_subject = d.assign(e=err).groupby("subject")["e"].mean().abs()
+    assert per_subject.max() < 2.0
+    obs = d[d["condition"] == "obstacle"]
+    err_o = obs["lag_obstacle"] - 100 * obs["gaze_lag_obstacle"]
+    assert obs["lag_obstacle"].notna().all() and err_o.abs().mean() < 3.0
+    assert d.loc[d["condition"] == "free", "lag_obstacle"].isna().all()
+    mt = (d["movement_time_s"] - d["movement_time"]).abs()
+    assert mt.median() < 0.02
+
+
+def test_rejected_trials_are_left_out():
+    trials, samples, _ = make_clean_tables(FixtureCohort(n_subjects=2, n_trials=2))
+    trials.loc[0, ["rejected", "reason"]] = [True, "too many gaps"]
+    lags = trial_lags(samples, trials, LagParams())
+    assert trials.loc[0, "trial_id"] not in set(lags["trial_id"])
+    assert len(lags) == len(trials) - 1
+
+
+def test_summary_per_condition():
+    trials, samples, truth = make_clean_tables(FixtureCohort(seed=4, movement_time_cv=0.15))
+    s = summarise_lags(trial_lags(samples, trials, LagParams()))
+    assert set(s) == {"free", "obstacle", "to_obstacle"}
+    assert s["free"]["n"] == 24 and s["obstacle"]["n"] == 24
+    true_cv = 100 * truth.groupby("condition")["movement_time"].agg(lambda x: x.std() / x.mean())
+    for cond in ("free", "obstacle"):
+        assert s[cond]["duration_cv_pct"] == pytest.approx(true_cv[cond], abs=2.0)
+
+
+def test_bad_params_are_rejected():
+    with pytest.raises(ValueError, match="arm_method"):
+        LagParams(arm_method="magic")
+    with pytest.raises(ValueError, match="fixation_threshold_px"):
+        LagParams(fixation_threshold_px=0)
