@@ -1,0 +1,137 @@
+"""CDS (Algorithm 1): convergence to the three attractors, coupling semantics, gaze-arm lag."""
+
+import copy
+import dataclasses
+
+import numpy as np
+import pytest
+
+from models.cds import CDS, CDSConfig, convergence_lag, convergence_time
+from tests._shapes import make_cds_demos
+
+HUMAN_LAG_PCT = 45.0  # Lukic et al. section III.B: 44.45 % (obstacle), 46.69 % (free)
+
+
+@pytest.fixture(scope="module")
+def demos():
+    return make_cds_demos(n_demos=10, dt=0.01, gaze_fraction=0.45, seed=0)
+
+
+@pytest.fixture(scope="module")
+def model(demos):
+    return CDS(CDSConfig(max_iter=300), random_state=0).fit(demos)
+
+
+def _roll(model, demo, factor=10):
+    n = factor * len(demo["xi_e"])
+    return model.rollout(demo["xi_e"][0], demo["xi_a"][0], demo["xi_h"][0], demo["dt"], n)
+
+
+def test_sub_models_are_stable(model):
+    for ds in (model.eye_, model.arm_, model.hand_):
+        assert np.all(np.linalg.eigvalsh(ds.A_ + ds.A_.transpose(0, 2, 1)) < 0)
+
+
+def test_rollouts_reach_all_three_attractors(model, demos):
+    lags, demo_lags = [], []
+    for demo in demos:
+        r = _roll(model, demo)
+        assert np.linalg.norm(r.xi_e[-1]) <= model.eye_tol_
+        assert np.linalg.norm(r.xi_a[-1]) <= model.arm_tol_
+        assert np.linalg.norm(r.xi_h[-1]) <= model.hand_tol_
+        lags.append(model.lag(r))
+        demo_lags.append(convergence_lag(demo["xi_e"], demo["xi_a"], demo["dt"]))
+    print(
+        f"\n[cds] gaze-arm lag (5 % thresholds): rollouts {np.mean(lags):.1f} +- "
+        f"{np.std(lags):.1f} %, demos {np.mean(demo_lags):.1f} %, human ~{HUMAN_LAG_PCT:.0f} %"
+    )
+    # the gaze leads the arm in every reproduction
+    assert all(0.0 < lag < 100.0 for lag in lags)
+
+
+def test_perturbed_starts_converge(model, demos):
+    rng = np.random.default_rng(5)
+    for _ in range(8):
+        d = demos[int(rng.integers(len(demos)))]
+        xe0 = d["xi_e"][0] * rng.uniform(0.3, 2.0) + rng.normal(0, 30.0, 2)
+        xa0 = d["xi_a"][0] * rng.uniform(0.5, 1.5) + rng.normal(0, 0.05, 3)
+        xh0 = d["xi_h"][0] + rng.normal(0, 0.2, 9)
+        r = model.rollout(xe0, xa0, xh0, 0.01, 3000)
+        assert np.linalg.norm(r.xi_e[-1]) <= model.eye_tol_
+        assert np.linalg.norm(r.xi_a[-1]) <= model.arm_tol_
+        assert np.linalg.norm(r.xi_h[-1]) <= model.hand_tol_
+
+
+def test_step_is_algorithm_1(model, demos):
+    d = demos[3]
+    state = (d["xi_e"][0], d["xi_a"][0], d["xi_h"][0])
+    dt = 0.02
+    xe, xa, xh = model.step(state, dt)
+    xe_ref = state[0] + dt * model.eye_.predict(state[0][None])[0]
+    psi_e = np.array([[np.linalg.norm(xe_ref)]])
+    xa_des = model.coupling_ea_.predict(psi_e)[0] - model.offset_a_
+    xa_ref = state[1] + dt * model.arm_.predict((state[1] - xa_des)[None])[0]
+    psi_a = np.array([[np.linalg.norm(xa_ref)]])
+    xh_des = model.coupling_ah_.predict(psi_a)[0] - model.offset_h_
+    xh_ref = state[2] + dt * model.hand_.predict((state[2] - xh_des)[None])[0]
+    np.testing.assert_allclose(xe, xe_ref, atol=1e-12)
+    np.testing.assert_allclose(xa, xa_ref, atol=1e-12)
+    np.testing.assert_allclose(xh, xh_ref, atol=1e-12)
+
+
+def test_step_does_not_modify_inputs(model, demos):
+    state = tuple(demos[0][k][0].copy() for k in ("xi_e", "xi_a", "xi_h"))
+    before = tuple(s.copy() for s in state)
+    model.step(state, 0.01)
+    for s, b in zip(state, before, strict=True):
+        np.testing.assert_array_equal(s, b)
+
+
+def test_anchored_couplings_vanish_at_the_master_attractor(model):
+    np.testing.assert_allclose(model.desired_arm(np.zeros(2)), 0.0, atol=1e-12)
+    np.testing.assert_allclose(model.desired_hand(np.zeros(3)), 0.0, atol=1e-12)
+
+
+def _with(model, **changes):
+    m = copy.copy(model)
+    m.config = dataclasses.replace(model.config, **changes)
+    m._finalize()
+    return m
+
+
+def test_alpha_modulates_arm_speed(model, demos):
+    d = demos[1]
+    t_slow = convergence_time(_roll(model, d).xi_a, d["dt"])
+    t_fast = convergence_time(_roll(_with(model, alpha_a=2.0), d).xi_a, d["dt"])
+    assert t_fast < 0.95 * t_slow  # the arm is also paced by the gaze through the coupling
+
+
+def test_gaze_at_target_does_not_move(model):
+    tiny = np.array([0.5 * model.eye_tol_, 0.0])
+    xe, _, _ = model.step((tiny, np.full(3, 0.1), np.full(9, 0.1)), 0.01)
+    np.testing.assert_array_equal(xe, tiny)
+
+
+def test_without_anchoring_the_arm_stops_short(model, demos):
+    """The paper's plain coupling converges to E[xi_a | 0], not to the target (see module doc)."""
+    plain = _with(model, anchor_couplings=False)
+    r = _roll(plain, demos[0])
+    assert np.linalg.norm(r.xi_a[-1]) > 10 * model.arm_tol_
+
+
+def test_convergence_lag_on_demos_matches_generator(demos):
+    lags = [convergence_lag(d["xi_e"], d["xi_a"], d["dt"]) for d in demos]
+    assert abs(np.mean(lags) - 45.0) < 3.0
+    assert convergence_time(np.ones((5, 2)), 0.1) == np.inf
+
+
+def test_bad_demos():
+    good = make_cds_demos(n_demos=1)[0]
+    with pytest.raises(ValueError, match="missing 'xi_h'"):
+        CDS().fit([{k: v for k, v in good.items() if k != "xi_h"}])
+    with pytest.raises(ValueError, match=r"'xi_a' must be"):
+        CDS().fit([{**good, "xi_a": good["xi_a"][:, :2]}])
+    with pytest.raises(ValueError, match="dt"):
+        CDS().fit([{**good, "dt": -1.0}])
+    with pytest.raises(RuntimeError, match="not fitted"):
+        CDS().step((np.zeros(2), np.zeros(3), np.zeros(9)), 0.01)
