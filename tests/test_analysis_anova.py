@@ -53,7 +53,7 @@ def test_anova_matches_sums_of_squares_by_definition(seed):
 
 
 def test_assumption_checks_and_tukey():
-    y, df = _balanced(np.random.default_rng(5), eff_a=(0.0, 0.0, 15.0))
+    _, df = _balanced(np.random.default_rng(5), eff_a=(0.0, 0.0, 15.0))
     res = two_way_anova(df)
     assert res["shapiro"]["p"] > 0.01  # Gaussian residuals
     assert 0 <= res["levene"]["p"] <= 1
@@ -68,13 +68,13 @@ def test_assumption_checks_and_tukey():
 
 def test_levene_detects_unequal_variances():
     rng = np.random.default_rng(6)
-    y, df = _balanced(rng, n=20)
+    _, df = _balanced(rng, n=20)
     df.loc[df.obstacle == "obstacle", "lag"] = 45 + 25 * rng.standard_normal(60)
     assert two_way_anova(df)["levene"]["p"] < 0.01
 
 
 def test_unbalanced_design_uses_type_ii():
-    y, df = _balanced(np.random.default_rng(7))
+    _, df = _balanced(np.random.default_rng(7))
     res = two_way_anova(df.drop(index=[0, 1, 2, 20]))
     assert res["n"] == len(df) - 4
     assert res["table"]["residual"]["df"] == len(df) - 4 - 6
