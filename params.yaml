@@ -40,8 +40,8 @@ record:
   # obstacle effect via obstacle_lag_effect (0 = none, as in the paper)
   gaze:
     lag_mean: 0.4557
-    subject_lag_means: [0.389, 0.456, 0.523]
-    subject_lag_sd: 0.067
+    subject_lag_means: [0.375, 0.456, 0.537]
+    subject_lag_sd: 0.08
     lag_sd_free: 0.13
     lag_sd_obstacle: 0.085
     obstacle_lag_effect: 0.0

@@ -208,8 +208,8 @@ class GazeConfig:
     """
 
     lag_mean: float = 0.4557
-    subject_lag_means: tuple[float, ...] = (0.389, 0.456, 0.523)
-    subject_lag_sd: float = 0.067
+    subject_lag_means: tuple[float, ...] = (0.375, 0.456, 0.537)
+    subject_lag_sd: float = 0.08
     lag_sd_free: float = 0.13
     lag_sd_obstacle: float = 0.085
     obstacle_lag_effect: float = 0.0
