@@ -17,8 +17,8 @@ of ``samples.parquet``), ``xi_e`` (px) the retinal error of the target (gaze min
 * Lag to the target (percent): ``100 * t_gaze / t_arm``.
 * Obstacle trials: gaze reaches the obstacle (``||gaze - obstacle||`` under the same threshold)
   at ``t_gaze_obstacle``; the hand's closest approach to the obstacle is at ``t_closest``
-  (minimum of ``||hand - obstacle||``, refined by a parabola through the three samples around the
-  minimum); lag to the obstacle = ``100 * t_gaze_obstacle / t_closest``.
+  (minimum of ``||hand - obstacle||``, refined by a parabola through the squared distances of the
+  three samples around the minimum); lag to the obstacle = ``100 * t_gaze_obstacle / t_closest``.
 """
 
 from __future__ import annotations
@@ -215,7 +215,11 @@ def arm_onset_time(t: np.ndarray, xi_a: np.ndarray, head_fraction: float = 0.4) 
 
 
 def closest_approach_time(t: np.ndarray, dist: np.ndarray) -> tuple[float, float]:
-    """(time, distance) of the minimum of a sampled distance, refined by a parabola."""
+    """(time, distance) of the minimum of a sampled distance, refined below the sampling grid.
+
+    A parabola through the squared distances of the three samples around the minimum (exact
+    for a hand moving on a straight line at constant velocity near the closest approach).
+    """
     t = np.asarray(t, dtype=float)
     d = np.asarray(dist, dtype=float)
     ok = np.isfinite(d)
@@ -224,11 +228,12 @@ def closest_approach_time(t: np.ndarray, dist: np.ndarray) -> tuple[float, float
         return float("nan"), float("nan")
     i = int(np.argmin(d))
     if 0 < i < len(t) - 1:
-        t3, d3 = t[i - 1 : i + 2], d[i - 1 : i + 2]
+        t3, d3 = t[i - 1 : i + 2], d[i - 1 : i + 2] ** 2
         c2, c1, c0 = np.polyfit(t3 - t3[1], d3, 2)
         if c2 > 0:
             dt = float(np.clip(-c1 / (2 * c2), t3[0] - t3[1], t3[2] - t3[1]))
-            return float(t3[1] + dt), float(c0 + c1 * dt + c2 * dt * dt)
+            d2 = c0 + c1 * dt + c2 * dt * dt
+            return float(t3[1] + dt), float(np.sqrt(max(d2, 0.0)))
     return float(t[i]), float(d[i])
 
 

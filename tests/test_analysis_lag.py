@@ -66,7 +66,7 @@ def test_tail_fit_finds_the_end_of_a_minimum_jerk_reach(T):
 
 def test_closest_approach_refines_between_samples():
     t = np.arange(0, 1, 0.04)
-    d = 0.1 + (t - 0.513) ** 2
+    d = np.hypot(0.1, 0.6 * (t - 0.513))  # straight line at 0.6 m/s passing 0.1 m away
     tc, dc = closest_approach_time(t, d)
     assert tc == pytest.approx(0.513, abs=1e-9)
     assert dc == pytest.approx(0.1, abs=1e-9)
