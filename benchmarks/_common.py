@@ -20,14 +20,26 @@ def best_of(fn: Callable[[], object], repeat: int = 3) -> float:
     return best
 
 
-def row(metric: str, unit: str, ours: float, peer: float | None = None, peer_name: str | None = None,
-        higher_is_better: bool = True) -> dict:
+def row(
+    metric: str,
+    unit: str,
+    ours: float,
+    peer: float | None = None,
+    peer_name: str | None = None,
+    higher_is_better: bool = True,
+) -> dict:
     """One result; ``ratio`` is ours/peer for rates (higher is better), peer/ours for times."""
     ratio = None
     if peer is not None and ours and peer:
         ratio = ours / peer if higher_is_better else peer / ours
-    return {"metric": metric, "unit": unit, "ours": ours, "peer": peer, "peer_name": peer_name,
-            "ratio": ratio}
+    return {
+        "metric": metric,
+        "unit": unit,
+        "ours": ours,
+        "peer": peer,
+        "peer_name": peer_name,
+        "ratio": ratio,
+    }
 
 
 def write(name: str, rows: list[dict]) -> Path:

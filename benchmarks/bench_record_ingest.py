@@ -10,13 +10,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import yaml  # noqa: E402
-from _common import best_of, row, write  # noqa: E402
-from mcap.reader import make_reader  # noqa: E402
+import yaml
+from _common import best_of, row, write
+from mcap.reader import make_reader
 
-from sim.human import CohortConfig  # noqa: E402
-from stages.ingest import ingest_paths, read_recording  # noqa: E402
-from stages.record import record_cohort  # noqa: E402
+from sim.human import CohortConfig
+from stages.ingest import ingest_paths, read_recording
+from stages.record import record_cohort
 
 
 def raw_mcap_read(paths: list[Path]) -> int:
@@ -42,8 +42,13 @@ def main() -> None:
         mb = sum(p.stat().st_size for p in paths) / 1e6
     rows = [
         row("recordings written per second (1 core)", "rec/s", len(paths) / t_record),
-        row("messages ingested per second (1 core)", "msg/s", n_ours / t_ours,
-            n_msgs / t_raw, "mcap raw iter_messages"),
+        row(
+            "messages ingested per second (1 core)",
+            "msg/s",
+            n_ours / t_ours,
+            n_msgs / t_raw,
+            "mcap raw iter_messages",
+        ),
         row("cohort size", "MB", mb),
         row("messages per cohort", "msg", float(n_msgs)),
     ]

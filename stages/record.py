@@ -61,7 +61,7 @@ def _payloads(topic: str, stream: Mapping[str, np.ndarray]) -> list[bytes]:
 
 
 def _metadata_records(trial: Any) -> list[tuple[str, dict[str, str]]]:
-    meta = {str(k): str(v) for k, v in trial.metadata.items()}
+    meta = {str(k): v if isinstance(v, str) else json.dumps(v) for k, v in trial.metadata.items()}
     meta["format"] = fmt.FORMAT_NAME
     meta["format_version"] = str(fmt.FORMAT_VERSION)
     return [

@@ -28,18 +28,40 @@ def _cohort(n_subjects=1, n_trials=2, seed=7):
 
 
 def _run(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "pipeline", *args], capture_output=True,
-                          text=True, timeout=300, cwd=cwd)
+    return subprocess.run(
+        [sys.executable, "-m", "pipeline", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=cwd,
+    )
 
 
 def test_cli_record_writes_one_valid_file_per_trial(tmp_path):
     out = tmp_path / "raw"
-    res = _run("record", "--out", str(out), "--subjects", "2", "--trials", "1", "--seed", "5",
-               "--executor", "serial", "--rerun", str(tmp_path / "record.rrd"))
+    res = _run(
+        "record",
+        "--out",
+        str(out),
+        "--subjects",
+        "2",
+        "--trials",
+        "1",
+        "--seed",
+        "5",
+        "--executor",
+        "serial",
+        "--rerun",
+        str(tmp_path / "record.rrd"),
+    )
     assert res.returncode == 0, res.stderr
     names = sorted(p.name for p in out.glob("*.mcap"))
-    assert names == ["S01_T01_free.mcap", "S01_T01_obstacle.mcap", "S02_T01_free.mcap",
-                     "S02_T01_obstacle.mcap"]
+    assert names == [
+        "S01_T01_free.mcap",
+        "S01_T01_obstacle.mcap",
+        "S02_T01_free.mcap",
+        "S02_T01_obstacle.mcap",
+    ]
     ingest = ingest_paths([out])
     assert not ingest.errors and len(ingest.recordings) == 4
     assert {r.metadata["condition"] for r in ingest.recordings} == {"free", "obstacle"}
