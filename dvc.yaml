@@ -11,3 +11,16 @@ stages:
     outs:
       - data/raw
       - out/rerun/record.rrd
+  dmp:
+    cmd: pipeline dmp --params params.yaml --out out/rerun/dmp.rrd --metrics out/metrics/dmp.json
+    deps:
+      - stages/dmp_demo.py
+      - models/dmp
+      - models/ecvd
+    params:
+      - dmp
+    outs:
+      - out/rerun/dmp.rrd
+    metrics:
+      - out/metrics/dmp.json:
+          cache: false

@@ -110,3 +110,7 @@ record:
     spike_sigma: [6.0, 12.0]
     drop_fraction: 0.01
     duplicate_fraction: 0.005
+
+# DMP + ECVD detractor-field demonstration scene (stage `dmp`, Kroemer et al.)
+dmp:
+  seed: 0

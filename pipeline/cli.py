@@ -21,6 +21,7 @@ from pipeline.executors import make_executor
 OUTPUTS = {
     "raw recordings": "data/raw/*.mcap",
     "record view": "out/rerun/record.rrd",
+    "DMP + ECVD scene": "out/rerun/dmp.rrd",
 }
 
 
@@ -43,7 +44,6 @@ def _add_executor_args(p: argparse.ArgumentParser) -> None:
 
 def cmd_record(args: argparse.Namespace) -> int:
     from sim.human import CohortConfig
-
     from stages.ingest import read_recording
     from stages.record import record_cohort
     from stages.record_view import write_record_view
@@ -57,7 +57,10 @@ def cmd_record(args: argparse.Namespace) -> int:
     ):
         if value is not None:
             raw[key] = value
-    cohort = CohortConfig.from_dict(raw)
+    try:
+        cohort = CohortConfig.from_dict(raw)
+    except ValueError as exc:
+        raise ConfigError(f"{args.params}: {exc}") from None
     ex = _executor(args)
     paths = record_cohort(cohort, args.out, lambda f, xs: ex.map(f, xs, desc="record"))
     print(f"record: wrote {len(paths)} recordings to {args.out}/")
@@ -94,6 +97,29 @@ def cmd_check(args: argparse.Namespace) -> int:
             )
     print(f"check: {len(files) - bad} of {len(files)} recordings ok", file=sys.stderr)
     return 1 if bad else 0
+
+
+def _write_json(path: Path, data: dict) -> None:
+    import json
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+    tmp.replace(path)
+
+
+def cmd_dmp(args: argparse.Namespace) -> int:
+    from stages.dmp_demo import log_dmp_demo
+
+    params = load_params(args.params)
+    seed = args.seed if args.seed is not None else int(section(params, "dmp", args.params)["seed"])
+    summary = log_dmp_demo(args.out, seed)
+    if args.metrics:
+        _write_json(args.metrics, summary)
+    print(f"dmp: DMP reach with and without the ECVD detractor field in {args.out}")
+    for k, v in summary.items():
+        print(f"  {k}: {v:.4f}")
+    return 0
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
@@ -139,6 +165,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("paths", nargs="+", type=Path, help="MCAP files or folders of them")
     p.add_argument("-v", "--verbose", action="store_true", help="also list the good files")
     p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("dmp", help="DMP + ECVD detractor-field demonstration scene (Rerun)")
+    p.add_argument("--out", type=Path, default=Path("out/rerun/dmp.rrd"))
+    p.add_argument("--metrics", type=Path, default=None, help="write clearances as JSON here")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--params", type=Path, default=Path("params.yaml"))
+    p.set_defaults(func=cmd_dmp)
 
     p = sub.add_parser("reproduce", help="run the whole pipeline (dvc repro)")
     p.add_argument("targets", nargs="*", help="stages to reproduce (default: all)")
