@@ -11,9 +11,14 @@ from stages.recording_format import IMU_JOINTS
 
 
 def test_amplitude_is_max_minus_min():
-    df = pd.DataFrame({"trial_id": ["a"] * 3 + ["b"] * 3, "subject": "S01",
-                       "condition": ["free"] * 3 + ["obstacle"] * 3,
-                       "j": [0.1, 0.5, 0.3, -0.2, 0.0, 0.4]})
+    df = pd.DataFrame(
+        {
+            "trial_id": ["a"] * 3 + ["b"] * 3,
+            "subject": "S01",
+            "condition": ["free"] * 3 + ["obstacle"] * 3,
+            "j": [0.1, 0.5, 0.3, -0.2, 0.0, 0.4],
+        }
+    )
     amp = joint_amplitudes(df, ["j"]).set_index("trial_id")
     assert amp.loc["a", "j"] == pytest.approx(0.4)
     assert amp.loc["b", "j"] == pytest.approx(0.6)
@@ -62,9 +67,15 @@ def test_safety_distance_matches_the_fixture_truth():
 def test_safety_of_a_known_path():
     t = np.arange(0, 1, 0.04)
     hand = np.stack([0.1 + 0.0 * t, t - 0.5, 0.0 * t], 1) + OBSTACLE  # passes at 0.1 m, t = 0.5
-    df = pd.DataFrame({"trial_id": "x", "subject": "S01", "t": t,
-                       **{f"hand_{c}": hand[:, k] for k, c in enumerate("xyz")},
-                       **{f"obstacle_{c}": OBSTACLE[k] for k, c in enumerate("xyz")}})
+    df = pd.DataFrame(
+        {
+            "trial_id": "x",
+            "subject": "S01",
+            "t": t,
+            **{f"hand_{c}": hand[:, k] for k, c in enumerate("xyz")},
+            **{f"obstacle_{c}": OBSTACLE[k] for k, c in enumerate("xyz")},
+        }
+    )
     d = min_obstacle_distance(df)
     assert d["d_min"].iloc[0] == pytest.approx(0.1, abs=1e-4)
     assert d["t_min"].iloc[0] == pytest.approx(0.5, abs=0.01)
