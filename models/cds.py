@@ -229,7 +229,9 @@ class CDS:
         self._check_fitted()
         cfg = self._cfg
         f_e, c_ea, f_a, c_ah, f_h = self._fast
-        xi_e, xi_a, xi_h = (np.asarray(s, dtype=float) for s in state)
+        xi_e, xi_a, xi_h = state
+        if not (type(xi_e) is np.ndarray and type(xi_a) is np.ndarray and type(xi_h) is np.ndarray):
+            xi_e, xi_a, xi_h = (np.asarray(s, dtype=float) for s in state)
         # gaze
         n_e = math.sqrt(float(xi_e @ xi_e))
         if n_e > self.eye_tol_:

@@ -157,8 +157,13 @@ class ConditionalGMM:
         The covariance is that of the mixture ``p(z_out | z_in)`` (law of total covariance).
         """
         X_in = np.atleast_2d(np.asarray(X_in, dtype=float))
-        h = self.responsibilities(X_in)  # (n, K)
-        mu = np.einsum("koi,ni->nko", self.coef, X_in) + self.intercept[None]  # (n, K, n_out)
+        k, _, n_out = self._shape
+        # same algebra as log_responsibilities, on the flat layouts (two BLAS products)
+        z = X_in @ self._p_flat - self._mp_flat
+        s = (z * z) @ self._g_sum + self.log_norm
+        h = np.exp(s - s.max(axis=1, keepdims=True))
+        h /= h.sum(axis=1, keepdims=True)  # (n, K)
+        mu = (X_in @ self._b_flat.T + self._c_flat).reshape(-1, k, n_out)  # (n, K, n_out)
         mean = np.einsum("nk,nko->no", h, mu)
         if not return_cov:
             return mean
