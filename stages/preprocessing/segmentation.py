@@ -1,0 +1,127 @@
+"""Segmentation of a trial: motion onset, grasp and the normalised phase s.
+
+Onset: the hand speed |v(t)| (m/s, from the stereo spline's derivative) first exceeds a
+threshold for a minimum time after the start cue; since a reach starts with zero velocity and
+acceleration, the speed grows as (t - t_onset)^2 there (minimum jerk, Flash & Hogan 1985:
+v(s) = 30 D/T s^2 (1 - s)^2), so sqrt(|v|) is a quadratic in t that vanishes at the onset. The
+quadratic is fitted between two fractions of the peak speed on the rising flank and its root is
+the onset (exact for a minimum-jerk start, and free of the threshold's delay).
+
+Grasp: the ``grasped`` event (master clock); without it, the first time after the peak speed at
+which the hand is within ``at_target_m`` of the target and the hand DoF have covered
+``closed_fraction`` of their way from the widest opening to the final (grasp) posture.
+
+Phase: s = (t - t_onset) / (t_grasp - t_onset) in [0, 1] (eq. 1 of the CDS paper's time
+normalisation).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class SegmentationError(ValueError):
+    """No motion onset or grasp could be found."""
+
+
+def first_sustained(mask: np.ndarray, n_min: int) -> int:
+    """Index of the first sample that starts a run of at least ``n_min`` True values, or -1."""
+    if n_min <= 1:
+        idx = np.flatnonzero(mask)
+        return int(idx[0]) if idx.size else -1
+    m = np.concatenate([[False], mask, [False]]).astype(np.int8)
+    starts = np.flatnonzero(np.diff(m) == 1)
+    ends = np.flatnonzero(np.diff(m) == -1)
+    long = np.flatnonzero(ends - starts >= n_min)
+    return int(starts[long[0]]) if long.size else -1
+
+
+def detect_onset(
+    t: np.ndarray,
+    speed: np.ndarray,
+    t_cue: float,
+    threshold: float,
+    min_motion_s: float,
+    fit_fractions: tuple[float, float],
+) -> float:
+    """Motion onset (s, master clock) from hand speed ``speed`` (m/s) on a uniform grid ``t``."""
+    after = t >= t_cue
+    if not after.any():
+        raise SegmentationError("no hand data after the start cue")
+    dt = float(t[1] - t[0])
+    i0 = int(np.flatnonzero(after)[0])
+    n_min = max(int(round(min_motion_s / dt)), 1)
+    j = first_sustained(speed[i0:] > threshold, n_min)
+    if j < 0:
+        raise SegmentationError(
+            f"no motion: hand speed never exceeds {threshold:g} m/s for {min_motion_s:g} s "
+            f"after the start cue (max {float(np.max(speed[i0:])):.3f} m/s)"
+        )
+    i_cross = i0 + j
+    # peak of this movement: the maximum before the speed falls back below the threshold
+    below = np.flatnonzero(speed[i_cross:] < threshold)
+    i_stop = i_cross + (int(below[0]) if below.size else speed.size - i_cross)
+    i_peak = i_cross + int(np.argmax(speed[i_cross:i_stop]))
+    v_peak = float(speed[i_peak])
+    lo, hi = fit_fractions
+    rising = speed[i0 : i_peak + 1]
+    above_hi = np.flatnonzero(rising >= hi * v_peak)
+    i_hi = i0 + int(above_hi[0])
+    below_lo = np.flatnonzero(speed[i0:i_hi] <= lo * v_peak)
+    i_lo = i0 + (int(below_lo[-1]) if below_lo.size else 0)
+    sel = slice(i_lo, i_hi + 1)
+    tt, yy = t[sel], np.sqrt(np.maximum(speed[sel], 0.0))
+    onset = np.nan
+    if tt.size >= 4:
+        tc = tt[0]
+        c2, c1, c0 = np.polyfit(tt - tc, yy, 2)
+        roots = np.roots([c2, c1, c0])
+        real = roots[np.isreal(roots)].real + tc
+        cand = real[(real <= tt[0] + 1e-9) & (real >= t_cue - 0.5)]
+        if cand.size:
+            onset = float(cand.max())
+    if not np.isfinite(onset) and tt.size >= 2:
+        c1, c0 = np.polyfit(tt, yy, 1)
+        if c1 > 0:
+            onset = float(-c0 / c1)
+    if not np.isfinite(onset):
+        onset = float(t[i_lo])
+    return float(np.clip(onset, t_cue, t[i_cross]))
+
+
+def detect_grasp_fallback(
+    t: np.ndarray,
+    dist_to_target: np.ndarray,
+    hand_dof: np.ndarray,
+    t_after: float,
+    at_target_m: float,
+    closed_fraction: float,
+) -> float:
+    """Grasp time (s) without a ``grasped`` event: hand at the target and the glove closed.
+
+    ``t`` uniform grid (s), ``dist_to_target`` (n,) m, ``hand_dof`` (n, 9) rad; only times after
+    ``t_after`` (the peak speed) count.
+    """
+    q_end = hand_dof[-1]
+    d = np.linalg.norm(hand_dof - q_end, axis=1)
+    after = t >= t_after
+    if not after.any():
+        raise SegmentationError("no data after the peak hand speed")
+    i_open = int(np.flatnonzero(after)[0]) + int(np.argmax(d[after]))
+    d_open = d[i_open]
+    closing = np.zeros(t.size, dtype=bool)
+    if d_open > 0:
+        closing[i_open:] = (1.0 - d[i_open:] / d_open) >= closed_fraction
+    ok = after & closing & (dist_to_target <= at_target_m)
+    idx = np.flatnonzero(ok)
+    if not idx.size:
+        raise SegmentationError(
+            f"no grasp: no 'grasped' event and the hand never is within {at_target_m:g} m of "
+            f"the target with the glove closed"
+        )
+    return float(t[idx[0]])
+
+
+def phase(t: np.ndarray, t_onset: float, t_grasp: float) -> np.ndarray:
+    """Normalised phase s = (t - t_onset) / (t_grasp - t_onset), clipped to [0, 1]."""
+    return np.clip((np.asarray(t, dtype=float) - t_onset) / (t_grasp - t_onset), 0.0, 1.0)

@@ -1,0 +1,514 @@
+"""One trial from raw recording to clean 25 Hz samples: ``preprocess_trial(recording, cfg)``.
+
+Steps (each timed): per device stream, duplicate sequence numbers are dropped, spikes removed
+(``outliers``), the moving average applied (``smoothing``); the clocks are fitted from the sync
+pulses or, for a device without pulses, by cross-correlating its motion with the stereo hand
+speed (``clocks``); each channel gets a smoothing spline on the master clock (``splines``) and
+gaps are checked (``gaps``); the glove counts become the 9 hand DoF (``hand_calibration``); onset
+and grasp are found (``segmentation``) and the states are evaluated on the common grid
+(``states``). A data problem never raises: the trial comes back with ``rejected=True`` and the
+reason. With ground truth (synthetic recordings), every step is scored against it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from stages import recording_format as fmt
+from stages.ingest import Recording
+
+from . import clocks as clk
+from . import hand_calibration as hc
+from . import outliers, segmentation, smoothing, splines, states
+from .config import DEVICES, PreprocessConfig
+from .gaps import edge_gaps, find_gaps
+
+STREAM_COLUMNS: dict[str, tuple[str, ...]] = {
+    "/gaze": ("gaze_u", "gaze_v", "target_u", "target_v", "obstacle_u", "obstacle_v"),
+    "/imu/joints": fmt.IMU_JOINTS,
+    "/glove": fmt.GLOVE_SENSORS,
+    "/stereo/points": (
+        "hand_x", "hand_y", "hand_z", "target_x", "target_y", "target_z",
+        "obstacle_x", "obstacle_y", "obstacle_z",
+    ),
+}
+"""Channels of each topic, in the order of the payload fields (= the rig's channel numbers)."""
+
+TOPIC_OF: dict[str, str] = {spec.device: t for t, spec in fmt.TOPICS.items() if t in STREAM_COLUMNS}
+
+TRIAL_COLUMNS: tuple[str, ...] = (
+    "trial_id", "subject", "trial", "condition", "file", "duration_s", "n_samples", "partial",
+    "rejected", "reason", "flags", "n_spikes_removed", "max_gap_s", "sync_residual_ms",
+    "sync_method",
+    *(f"offset_ms_{d}" for d in DEVICES), *(f"drift_ppm_{d}" for d in DEVICES),
+    "t_onset_s", "t_grasp_s",
+)
+
+
+def sample_columns() -> list[str]:
+    """Column order of ``samples.parquet``."""
+    cols = ["trial_id", "subject", "condition", "t", "s",
+            "xi_e_u", "xi_e_v", "xi_e_dot_u", "xi_e_dot_v", "gaze_obstacle_u", "gaze_obstacle_v",
+            "xi_a_x", "xi_a_y", "xi_a_z", "xi_a_dot_x", "xi_a_dot_y", "xi_a_dot_z",
+            "hand_x", "hand_y", "hand_z", "target_x", "target_y", "target_z",
+            "obstacle_x", "obstacle_y", "obstacle_z"]
+    cols += [f"xi_h_{i}" for i in range(9)] + [f"xi_h_dot_{i}" for i in range(9)]
+    cols += [f"q_h_{i}" for i in range(9)] + list(fmt.IMU_JOINTS)
+    return cols
+
+
+class TrialRejected(Exception):
+    """A data problem that quarantines the trial (caught in ``preprocess_trial``)."""
+
+
+@dataclass
+class Stream:
+    """One device stream through the steps. Times in s; ``x`` (n, k) channels."""
+
+    device: str
+    t_dev: np.ndarray
+    seq: np.ndarray
+    raw: np.ndarray
+    x: np.ndarray | None = None
+    spikes: np.ndarray | None = None
+    sigma: np.ndarray | None = None
+    clock: clk.ClockFit | None = None
+    spline: splines.ChannelSplines | None = None
+
+    @property
+    def t_master(self) -> np.ndarray:
+        assert self.clock is not None
+        return self.clock.to_master(self.t_dev)
+
+
+@dataclass
+class TrialResult:
+    """Output of one trial: the ``trials.parquet`` row, its samples (None when rejected), the
+    comparison with the ground truth (None without truth), per-step times (s) and, on request,
+    the raw-vs-clean series for the Rerun view."""
+
+    row: dict[str, Any]
+    samples: pd.DataFrame | None
+    truth: dict[str, Any] | None = None
+    timings: dict[str, float] = field(default_factory=dict)
+    view: dict[str, Any] | None = None
+
+
+class _Timer:
+    def __init__(self) -> None:
+        self.times: dict[str, float] = {}
+        self._t = time.perf_counter()
+
+    def lap(self, name: str) -> None:
+        now = time.perf_counter()
+        self.times[name] = self.times.get(name, 0.0) + now - self._t
+        self._t = now
+
+
+def _empty_row(rec_path, metadata: dict[str, str] | None) -> dict[str, Any]:
+    from pathlib import Path
+
+    path = Path(rec_path)
+    meta = metadata or {}
+    try:
+        trial = int(meta.get("trial", -1))
+    except ValueError:
+        trial = -1
+    row: dict[str, Any] = {c: np.nan for c in TRIAL_COLUMNS}
+    row.update(
+        trial_id=path.stem, subject=str(meta.get("subject", "")), trial=trial,
+        condition=str(meta.get("condition", "")), file=path.name, n_samples=0, partial=False,
+        rejected=False, reason="", flags="", n_spikes_removed=0, sync_method="",
+    )
+    return row
+
+
+def rejected_row(path, reason: str, metadata: dict[str, str] | None = None) -> dict[str, Any]:
+    """A ``trials.parquet`` row of a trial that could not be used (e.g. an unreadable file)."""
+    row = _empty_row(path, metadata)
+    row.update(rejected=True, reason=reason)
+    return row
+
+
+# ------------------------------------------------------------------------------------ steps
+
+
+def _streams(rec: Recording) -> dict[str, Stream]:
+    out = {}
+    for topic, cols in STREAM_COLUMNS.items():
+        f = rec.frames[topic]
+        seq = f["seq"].to_numpy(dtype=np.int64)
+        keep = np.ones(seq.size, dtype=bool)
+        keep[1:] = np.diff(seq) != 0  # a re-sent sample (same seq) counts once
+        t = f["log_time_ns"].to_numpy(dtype=np.int64)[keep] * 1e-9
+        raw = f[list(cols)].to_numpy(dtype=float)[keep] if set(cols) <= set(f.columns) else None
+        if raw is None:
+            raw = np.column_stack(
+                [f[c].to_numpy(dtype=float)[keep] if c in f else np.full(keep.sum(), np.nan)
+                 for c in cols]
+            )
+        dev = fmt.TOPICS[topic].device
+        out[dev] = Stream(dev, t, seq[keep], raw)
+    return out
+
+
+def _clean(st: Stream, cfg: PreprocessConfig) -> None:
+    rate = fmt.TOPICS[TOPIC_OF[st.device]].rate_hz
+    oc = cfg.outliers
+    width = outliers.window_samples(oc.window_s[st.device], rate)
+    x, mask, _ = outliers.hampel(
+        st.t_dev, st.raw, width, oc.threshold, oc.min_scale[st.device], oc.n_passes,
+        oc.method[st.device], oc.prepass_threshold, oc.bandwidth_s[st.device],
+    )
+    st.spikes = mask
+    # noise sd from second differences of the despiked series (robust; white noise: var 6 s^2)
+    sigma = np.full(x.shape[1], np.nan)
+    ok = np.isfinite(x).all(axis=0)
+    if len(x) > 3 and ok.any():
+        sigma[ok] = outliers.second_difference_sd(x[:, ok])
+    w = cfg.smoothing.window_s[st.device]
+    st.x = smoothing.moving_average(st.t_dev, x, w)
+    st.sigma = sigma / smoothing.noise_reduction(st.t_dev, w)
+
+
+def _fit_spline(st: Stream, cfg: PreprocessConfig, x: np.ndarray, sigma: np.ndarray):
+    return splines.fit_splines(
+        st.t_master, x, sigma, cfg.spline.smoothing[st.device], cfg.spline.degree
+    )
+
+
+def _motion_signal(spl: splines.ChannelSplines, t: np.ndarray, cols: slice) -> np.ndarray:
+    v = spl(t, der=1)[:, cols]
+    return np.linalg.norm(v, axis=1)
+
+
+def _sync(rec: Recording, streams: dict[str, Stream], cfg: PreprocessConfig) -> list[str]:
+    """Clock fit of every device; returns the devices that had no usable pulses."""
+    cc = cfg.clocks
+    meta = rec.metadata
+    t0 = float(meta.get("sync_t0_master_s", cc.pulse_t0_s))
+    period = float(meta.get("sync_period_s", cc.pulse_period_s))
+    sync = rec.frames.get("/sync")
+    missing = []
+    for dev, st in streams.items():
+        if sync is None:
+            missing.append(dev)
+            continue
+        sel = (sync["device"] == dev).to_numpy()
+        try:
+            st.clock = clk.fit_pulses(
+                sync["log_time_ns"].to_numpy(dtype=np.int64)[sel] * 1e-9,
+                sync["pulse"].to_numpy()[sel], t0, period, cc.outlier_ms, cc.min_pulses,
+            )
+        except clk.ClockError:
+            missing.append(dev)
+    return missing
+
+
+def _xcorr_sync(
+    streams: dict[str, Stream], missing: list[str], cfg: PreprocessConfig, pinv: np.ndarray
+) -> None:
+    """Clocks of devices without pulses from their motion against a synced device's motion."""
+    cc = cfg.clocks
+    motion_dev = ["stereo", "imu", "glove"]
+    unsyncable = [d for d in missing if d not in motion_dev]
+    if unsyncable:
+        raise TrialRejected(
+            f"no sync pulses for {', '.join(unsyncable)} and no motion signal to align it by"
+        )
+    ref_order = [cc.reference] + [d for d in motion_dev if d != cc.reference]
+    refs = [d for d in ref_order if d not in missing and d in motion_dev]
+    if not refs:
+        raise TrialRejected(
+            f"no sync pulses for {', '.join(missing)}: no device to align the motion to"
+        )
+    ref = streams[refs[0]]
+    ref.spline = _device_spline(ref, cfg, pinv)
+    t_ref = np.arange(ref.t_master[0], ref.t_master[-1], 1.0 / cc.xcorr_rate_hz)
+    y_ref = _speed(ref, t_ref)
+    for dev in missing:
+        st = streams[dev]
+        # motion of the device on its own clock: spline in device time (identity clock)
+        st.clock = clk.ClockFit(0.0, 0.0, 0.0, "identity")
+        spl = _device_spline(st, cfg, pinv)
+        t_dev = np.arange(st.t_dev[0], st.t_dev[-1], 1.0 / cc.xcorr_rate_hz)
+        y_dev = np.linalg.norm(spl(t_dev, der=1), axis=1)
+        st.clock = clk.fit_xcorr(t_ref, y_ref, t_dev, y_dev, cc.xcorr_rate_hz, cc.xcorr_max_lag_s)
+
+
+def _speed(st: Stream, t: np.ndarray) -> np.ndarray:
+    if st.device == "stereo":
+        return _motion_signal(st.spline, t, slice(0, 3))
+    return np.linalg.norm(st.spline(t, der=1), axis=1)
+
+
+def _device_spline(st: Stream, cfg: PreprocessConfig, pinv: np.ndarray):
+    if st.device == "glove":
+        q = hc.counts_to_dof(st.x, 0.0, pinv)  # offset does not matter for the derivative
+        return _fit_spline(st, cfg, q, hc.dof_noise_sd(pinv, st.sigma))
+    if st.device == "imu":
+        return _fit_spline(st, cfg, st.x, st.sigma)
+    return _fit_spline(st, cfg, st.x, st.sigma)
+
+
+# ------------------------------------------------------------------------------------ truth
+
+
+def _truth_spikes(rec: Recording, streams: dict[str, Stream]) -> dict[str, int]:
+    tp = fn = fp = clean = 0
+    for dev, st in streams.items():
+        topic = TOPIC_OF[dev]
+        truth = np.asarray(rec.truth.get("spikes", {}).get(topic, []), dtype=np.int64)
+        k = st.raw.shape[1]
+        present = np.isfinite(st.raw)
+        is_spike = np.zeros_like(present)
+        if truth.size:
+            row_of = {int(s): i for i, s in enumerate(st.seq)}
+            rows = np.array([row_of.get(int(s), -1) for s in truth[:, 0]])
+            ok = (rows >= 0) & (truth[:, 1] < k)
+            is_spike[rows[ok], truth[ok, 1]] = True
+        det = st.spikes & present
+        tp += int((det & is_spike).sum())
+        fn += int((~det & is_spike & present).sum())
+        fp += int((det & ~is_spike).sum())
+        clean += int((present & ~is_spike).sum())
+    return {"spikes_tp": tp, "spikes_fn": fn, "spikes_fp": fp, "clean_samples": clean}
+
+
+def _truth_hand(rec: Recording, st: Stream) -> dict[str, float]:
+    sig = rec.truth["signals"]["/stereo/points"]
+    t_true = np.asarray(sig["t_master"], dtype=float)
+    hand_true = np.asarray(sig["hand"], dtype=float)
+    t0, t1 = rec.truth["t_onset"], rec.truth["t_grasp"]
+    rows = np.flatnonzero((t_true[st.seq] >= t0) & (t_true[st.seq] <= t1))
+    seq = st.seq[rows]
+    raw_err = st.raw[rows, :3] - hand_true[seq]
+    clean_err = st.spline(t_true[seq])[:, :3] - hand_true[seq]
+    return {
+        "hand_sse_raw": float((raw_err**2).sum()),
+        "hand_sse_clean": float((clean_err**2).sum()),
+        "hand_n": int(raw_err.size),
+    }
+
+
+# ------------------------------------------------------------------------------------ trial
+
+
+def preprocess_trial(rec: Recording, cfg: PreprocessConfig, with_view: bool = False) -> TrialResult:
+    """Clean, synchronise, segment and resample one trial (see the module docstring).
+
+    Never raises for data problems: a bad trial returns ``row["rejected"] = True`` and the reason.
+    """
+    timer = _Timer()
+    row = _empty_row(rec.path, rec.metadata)
+    row["partial"] = bool(rec.partial)
+    flags: list[str] = []
+    truth: dict[str, Any] | None = None
+    streams: dict[str, Stream] = {}
+    try:
+        streams = _streams(rec)
+        for st in streams.values():
+            if st.t_dev.size < 8:
+                raise TrialRejected(f"{TOPIC_OF[st.device]}: only {st.t_dev.size} samples")
+        timer.lap("read_streams")
+        for st in streams.values():
+            _clean(st, cfg)
+        row["n_spikes_removed"] = int(sum(int(st.spikes.sum()) for st in streams.values()))
+        timer.lap("outliers_smoothing")
+
+        # glove calibration (needed for the glove's motion signal)
+        if rec.glove_calibration is None:
+            raise TrialRejected("no glove calibration in the recording metadata")
+        offset = np.asarray(rec.glove_calibration["offset"], dtype=float)
+        gain = np.asarray(rec.glove_calibration["gain"], dtype=float)
+        dead = hc.dead_sensors(
+            streams["glove"].raw, cfg.glove.dead_sd_counts, cfg.glove.saturated_fraction
+        )
+        pinv, cond = hc.calibration_pinv(gain, ~dead)
+        if dead.any():
+            names = ", ".join(np.asarray(fmt.GLOVE_SENSORS)[dead])
+            if cond > cfg.glove.max_condition:
+                raise TrialRejected(
+                    f"dead glove sensor(s) {names}: the hand DoF are not observable from the "
+                    f"others (condition number {cond:.3g})"
+                )
+            flags.append(f"dead glove sensor(s) {names} left out of the calibration")
+        timer.lap("glove_calibration")
+
+        missing = _sync(rec, streams, cfg)
+        if missing:
+            _xcorr_sync(streams, missing, cfg, pinv)
+            flags.append(f"clock of {', '.join(missing)} from motion cross-correlation")
+        fits = {d: streams[d].clock for d in DEVICES}
+        for d, f in fits.items():
+            row[f"offset_ms_{d}"] = f.offset_s * 1e3
+            row[f"drift_ppm_{d}"] = f.drift * 1e6
+        row["sync_method"] = "xcorr" if missing else "pulses"
+        row["sync_residual_ms"] = float(max(f.residual_ms for f in fits.values()))
+        timer.lap("clocks")
+
+        for st in streams.values():
+            st.spline = _device_spline(st, cfg, pinv)
+        timer.lap("splines")
+
+        events = rec.frames["/events"]
+        ev_t = events["log_time_ns"].to_numpy(dtype=np.int64) * 1e-9
+        ev = events["event"].astype(str).to_numpy()
+        if not (ev == "start_cue").any():
+            raise TrialRejected("no start_cue event")
+        t_cue = float(ev_t[ev == "start_cue"][0])
+        grasp_ev = ev_t[(ev == "grasped") & (ev_t > t_cue)]
+        stereo = streams["stereo"]
+        t_end = float(min(st.t_master[-1] for st in streams.values()))
+        sc = cfg.segmentation
+        tg = np.arange(t_cue, t_end, 1.0 / sc.speed_rate_hz)
+        if tg.size < 10:
+            raise TrialRejected("the recording ends at the start cue")
+        speed = _speed(stereo, tg)
+        t_onset = segmentation.detect_onset(
+            tg, speed, t_cue, sc.onset_speed_mps, sc.min_motion_s, sc.fit_fractions
+        )
+        if grasp_ev.size:
+            t_grasp = float(grasp_ev[0])
+        else:
+            i_peak = int(np.argmax(speed))
+            hs = stereo.spline(tg)
+            dist = np.linalg.norm(hs[:, 0:3] - hs[:, 3:6], axis=1)
+            q = streams["glove"].spline(tg)  # DoF up to a constant
+            t_grasp = segmentation.detect_grasp_fallback(
+                tg, dist, q, float(tg[i_peak]), sc.at_target_m, sc.closed_fraction
+            )
+            flags.append("no grasped event: grasp from hand at target with the glove closed")
+        if t_grasp <= t_onset:
+            raise TrialRejected(
+                f"grasp at {t_grasp:.3f} s is not after the motion onset at {t_onset:.3f} s"
+            )
+        row["t_onset_s"], row["t_grasp_s"] = t_onset, t_grasp
+        row["duration_s"] = t_grasp - t_onset
+        timer.lap("segmentation")
+
+        # gaps inside the trial window
+        w0, w1 = t_cue, t_grasp + cfg.gaps.margin_s
+        max_gap = 0.0
+        for st in streams.values():
+            topic = TOPIC_OF[st.device]
+            period = 1.0 / fmt.TOPICS[topic].rate_hz
+            gaps = find_gaps(st.t_master, period, cfg.gaps.gap_factor).within(w0, w1)
+            g = max(gaps.max_duration(), edge_gaps(st.t_master, w0, w1))
+            max_gap = max(max_gap, g)
+            if g > cfg.gaps.max_gap_s[st.device]:
+                where = gaps.start[np.argmax(gaps.duration)] if gaps.start.size else w0
+                raise TrialRejected(
+                    f"{topic}: gap of {g:.3f} s at t={where:.3f} s (master) exceeds "
+                    f"{cfg.gaps.max_gap_s[st.device]:g} s"
+                )
+        row["max_gap_s"] = max_gap
+        timer.lap("gaps")
+
+        samples = _samples(rec, streams, row, t_onset, t_grasp, offset, pinv, cfg)
+        row["n_samples"] = len(samples)
+        timer.lap("states")
+    except (TrialRejected, segmentation.SegmentationError, clk.ClockError) as exc:
+        row.update(rejected=True, reason=str(exc), n_samples=0)
+        samples = None
+    except (ValueError, np.linalg.LinAlgError) as exc:  # numerical trouble with odd data
+        row.update(rejected=True, reason=f"{type(exc).__name__}: {exc}", n_samples=0)
+        samples = None
+    row["flags"] = "; ".join(flags)
+
+    if rec.truth and "clocks" in rec.truth and streams and all(
+        st.spikes is not None for st in streams.values()
+    ):
+        truth = _truth(rec, streams, row)
+        timer.lap("truth")
+    view = _view(rec, streams, row) if with_view and samples is not None else None
+    return TrialResult(row=row, samples=samples, truth=truth, timings=timer.times, view=view)
+
+
+def _samples(rec, streams, row, t_onset, t_grasp, offset, pinv, cfg) -> pd.DataFrame:
+    dur = t_grasp - t_onset
+    t = t_onset + np.arange(0.0, dur + 1e-9, 1.0 / cfg.grid_hz)
+    s = segmentation.phase(t, t_onset, t_grasp)
+    gz, gz_d = streams["gaze"].spline(t), streams["gaze"].spline(t, der=1)
+    st, st_d = streams["stereo"].spline(t), streams["stereo"].spline(t, der=1)
+    gl = streams["glove"].spline
+    q = gl(t) + _dof_offset(offset, pinv)
+    q_dot = gl(t, der=1)
+    q_grasp = gl(np.array([t_grasp]))[0] + _dof_offset(offset, pinv)
+    imu = streams["imu"].spline(t)
+    xi_e = states.eye_state(gz[:, 0:2], gz[:, 2:4])
+    xi_e_dot = states.eye_state(gz_d[:, 0:2], gz_d[:, 2:4])
+    xi_a = states.arm_state(st[:, 0:3], st[:, 3:6])
+    xi_a_dot = states.arm_state(st_d[:, 0:3], st_d[:, 3:6])
+    xi_h = states.hand_state(q, q_grasp)
+    data: dict[str, Any] = {
+        "t": t - t_onset, "s": s,
+        "xi_e_u": xi_e[:, 0], "xi_e_v": xi_e[:, 1],
+        "xi_e_dot_u": xi_e_dot[:, 0], "xi_e_dot_v": xi_e_dot[:, 1],
+        "gaze_obstacle_u": gz[:, 0] - gz[:, 4], "gaze_obstacle_v": gz[:, 1] - gz[:, 5],
+    }
+    for i, ax in enumerate("xyz"):
+        data[f"xi_a_{ax}"] = xi_a[:, i]
+    for i, ax in enumerate("xyz"):
+        data[f"xi_a_dot_{ax}"] = xi_a_dot[:, i]
+    for j, name in enumerate(STREAM_COLUMNS["/stereo/points"]):
+        data[name] = st[:, j]
+    for i in range(9):
+        data[f"xi_h_{i}"] = xi_h[:, i]
+    for i in range(9):
+        data[f"xi_h_dot_{i}"] = q_dot[:, i]
+    for i in range(9):
+        data[f"q_h_{i}"] = q[:, i]
+    for j, name in enumerate(fmt.IMU_JOINTS):
+        data[name] = imu[:, j]
+    df = pd.DataFrame(data)
+    df.insert(0, "condition", row["condition"])
+    df.insert(0, "subject", row["subject"])
+    df.insert(0, "trial_id", row["trial_id"])
+    return df[sample_columns()]
+
+
+def _dof_offset(offset: np.ndarray, pinv: np.ndarray) -> np.ndarray:
+    """The constant that turns pinv @ counts into pinv @ (counts - offset)."""
+    return -(pinv @ offset)
+
+
+def _truth(rec: Recording, streams: dict[str, Stream], row: dict[str, Any]) -> dict[str, Any]:
+    tr = rec.truth
+    out: dict[str, Any] = {"trial_id": row["trial_id"], "rejected": row["rejected"]}
+    out.update(_truth_spikes(rec, streams))
+    if all(st.clock is not None for st in streams.values()):
+        for d in DEVICES:
+            c = tr["clocks"][d]
+            out[f"offset_error_ms_{d}"] = (streams[d].clock.offset_s - c["offset_s"]) * 1e3
+            out[f"drift_error_ppm_{d}"] = (streams[d].clock.drift - c["drift"]) * 1e6
+            out[f"clock_method_{d}"] = streams[d].clock.method
+    if np.isfinite(row["t_onset_s"]):
+        out["onset_error_ms"] = (row["t_onset_s"] - tr["t_onset"]) * 1e3
+        out["grasp_error_ms"] = (row["t_grasp_s"] - tr["t_grasp"]) * 1e3
+    if streams["stereo"].spline is not None and "signals" in tr:
+        out.update(_truth_hand(rec, streams["stereo"]))
+    return out
+
+
+def _view(rec: Recording, streams: dict[str, Stream], row: dict[str, Any]) -> dict[str, Any]:
+    """Raw (despiked=False) and cleaned series on the master clock for the Rerun view."""
+    out: dict[str, Any] = {"trial_id": row["trial_id"], "t_onset": row["t_onset_s"],
+                           "t_grasp": row["t_grasp_s"], "series": {}}
+    for dev, cols in (("stereo", (0, 1, 2)), ("gaze", (0, 1)), ("imu", (3, 6))):
+        st = streams[dev]
+        names = STREAM_COLUMNS[TOPIC_OF[dev]]
+        t_raw = st.t_master
+        t_c = np.arange(t_raw[0], t_raw[-1], 0.01)
+        clean = st.spline(t_c)
+        for j in cols:
+            out["series"][f"{dev}/{names[j]}"] = {
+                "t_raw": t_raw, "raw": st.raw[:, j], "t_clean": t_c, "clean": clean[:, j],
+                "spikes": t_raw[st.spikes[:, j]], "spike_values": st.raw[st.spikes[:, j], j],
+            }
+    return out
