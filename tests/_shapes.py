@@ -94,18 +94,6 @@ def stack(demos: list[ShapeDemo]) -> tuple[np.ndarray, np.ndarray]:
     return np.vstack([d.pos for d in demos]), np.vstack([d.vel for d in demos])
 
 
-def velocity_errors(v_hat: np.ndarray, v: np.ndarray) -> tuple[float, float]:
-    """(velocity RMSE: mean over samples of the RMS over dims, direction error mean |1 - cos|).
-
-    Samples with zero demonstrated velocity are left out of the direction error.
-    """
-    rmse = float(np.mean(np.sqrt(np.mean((v_hat - v) ** 2, axis=1))))
-    nv, nh = np.linalg.norm(v, axis=1), np.linalg.norm(v_hat, axis=1)
-    ok = (nv > 1e-9) & (nh > 1e-12)
-    cos = np.sum(v_hat[ok] * v[ok], axis=1) / (nv[ok] * nh[ok])
-    return rmse, float(np.mean(np.abs(1.0 - cos)))
-
-
 def make_cds_demos(
     n_demos: int = 10, dt: float = 0.01, gaze_fraction: float = 0.45, seed: int = 0
 ) -> list[dict]:
