@@ -10,7 +10,8 @@ where ``S`` selects the four rest joints of the paper (section IV.B.3: torso pit
 shoulder abduction ``r_shoulder_roll`` and flexion ``r_shoulder_pitch``) and ``q_rest`` is the
 rest posture (e.g. the posterior mean of P(q | x)). The command is integrated,
 ``q_cmd <- clip(q_cmd + dq)``, so a gravity sag of the position servos is removed by the outer
-Cartesian loop. Per-step joint displacement is limited to ``max_dq`` (rad).
+Cartesian loop. Per-step joint displacement is limited to ``max_dq`` (rad) and the command may
+lead the measured joints by at most ``max_lead`` (rad, anti wind-up when the arm is blocked).
 
 Frames: world frame, metres; the palm centre is a fixed point of the ``r_hand`` link frame
 (:data:`PALM_OFFSET`), the palm normal is the ``-y`` axis of that frame, the fingers point along
@@ -29,7 +30,7 @@ from sim.robot.icub_model import REACH_JOINTS, REST_JOINTS, JointInfo
 
 #: Palm centre in the ``r_hand`` link frame (m): on the palm surface, between the finger bases
 #: and the wrist.
-PALM_OFFSET: NDArray[np.float64] = np.array([-0.040, -0.010, 0.015])
+PALM_OFFSET: NDArray[np.float64] = np.array([-0.070, -0.009, 0.015])
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,7 @@ class IKConfig:
     damping: float = 0.02
     null_gain: float = 0.05
     max_dq: float = 0.05
+    max_lead: float = 0.25
 
 
 def rotation_error(r_current: NDArray[np.float64], r_target: NDArray[np.float64]) -> NDArray:
@@ -168,4 +170,7 @@ class PalmIK:
             pull[self.rest_select] = np.asarray(rest_q, dtype=float) - q[self.rest_select]
             dq = dq + (np.eye(len(q)) - j_pinv @ jac) @ (cfg.null_gain * pull)
         dq = np.clip(dq, -cfg.max_dq, cfg.max_dq)
-        return np.clip(q_cmd + dq, self.lower, self.upper)
+        # anti wind-up: the command never leads the measured joints by more than max_lead
+        q_meas = self.measured()
+        q_new = np.clip(q_cmd + dq, q_meas - cfg.max_lead, q_meas + cfg.max_lead)
+        return np.clip(q_new, self.lower, self.upper)

@@ -18,6 +18,10 @@ No constraint or weld ever holds an object: grasps are by contact friction only.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -44,12 +48,31 @@ from sim.robot.ik import IKConfig, PalmIK
 OBJECT_NAMES: tuple[str, ...] = ("target", "obstacle")
 
 
+@contextlib.contextmanager
+def _quiet_stdout() -> Iterator[None]:
+    """Silence C-level stdout (PyBullet's URDF loader) for the duration of the block."""
+    sys.stdout.flush()
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # captured / replaced stdout
+        yield
+        return
+    saved = os.dup(fd)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), fd)
+            yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
 @dataclass(frozen=True)
 class ObjectConfig:
     """An upright cylinder (m, kg; friction coefficients dimensionless)."""
 
-    radius: float = 0.025
-    height: float = 0.12
+    radius: float = 0.020
+    height: float = 0.18
     mass: float = 0.08
     lateral_friction: float = 1.2
     spinning_friction: float = 0.002
@@ -58,7 +81,7 @@ class ObjectConfig:
 
 
 def _default_obstacle() -> ObjectConfig:
-    return ObjectConfig(radius=0.02, height=0.16, mass=0.10, rgba=(0.9, 0.8, 0.2, 1.0))
+    return ObjectConfig(radius=0.02, height=0.20, mass=0.10, rgba=(0.9, 0.8, 0.2, 1.0))
 
 
 @dataclass(frozen=True)
@@ -71,20 +94,23 @@ class WorldConfig:
     robot_base_xyz: tuple[float, float, float] = (0.0, 0.0, 0.64)
     table_center_xy: tuple[float, float] = (0.33, -0.05)
     table_size: tuple[float, float, float] = (0.40, 0.70, 0.04)
-    table_height: float = 0.60
+    table_height: float = 0.58
     table_friction: float = 0.6
     target: ObjectConfig = field(default_factory=ObjectConfig)
     obstacle: ObjectConfig = field(default_factory=_default_obstacle)
     finger_friction: float = 1.5
     torso_force: float = 60.0
     arm_force: float = 30.0
-    hand_force: float = 1.5
+    hand_force: float = 2.0
+    thumb_force: float = 4.0
     head_force: float = 10.0
     arm_position_gain: float = 0.3
     hand_position_gain: float = 0.2
     hand_max_velocity: float = 2.0
     #: start posture (rad) of the REACH_JOINTS (torso pitch, roll, yaw, then the 7 arm joints)
-    home_q: tuple[float, ...] = (0.0, 0.0, 0.0, -0.6, 0.4, 0.3, 1.2, 0.0, 0.0, 0.0)
+    home_q: tuple[float, ...] = (0.0, 0.0, 0.0, -0.1, 0.45, -0.6, 1.5, -0.5, 0.4, 0.0)
+    #: start gaze (rad) of (eyes_tilt, eye pan, neck_pitch, neck_yaw): looking down at the table
+    home_gaze: tuple[float, float, float, float] = (-0.2, 0.0, -0.35, 0.0)
     ik: IKConfig = field(default_factory=IKConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     cache_dir: str | None = None
@@ -94,8 +120,17 @@ class World:
     """A PyBullet DIRECT world with the reduced iCub, a table, a target and an obstacle."""
 
     def __init__(self, config: WorldConfig | None = None) -> None:
-        self.config = cfg = config or WorldConfig()
-        self.client = c = pb.connect(pb.DIRECT)
+        self.config = config or WorldConfig()
+        self.client = pb.connect(pb.DIRECT)
+        self._urdf = str(reduced_urdf(self.config.cache_dir))
+        self._build()
+        self.reset(target_xyz=None)
+
+    def _build(self) -> None:
+        """(Re)create every body in an empty simulation."""
+        cfg = self.config
+        c = self.client
+        pb.resetSimulation(physicsClientId=c)
         pb.setGravity(0, 0, -9.81, physicsClientId=c)
         pb.setPhysicsEngineParameter(
             fixedTimeStep=1.0 / cfg.physics_hz,
@@ -105,14 +140,15 @@ class World:
         self.dt = cfg.control_substeps / cfg.physics_hz
         plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
         self.ground = pb.createMultiBody(0, plane, physicsClientId=c)
-        self.robot = pb.loadURDF(
-            str(reduced_urdf(cfg.cache_dir)),
-            list(cfg.robot_base_xyz),
-            pb.getQuaternionFromEuler((0.0, 0.0, np.pi)),
-            useFixedBase=True,
-            flags=pb.URDF_MERGE_FIXED_LINKS,
-            physicsClientId=c,
-        )
+        with _quiet_stdout():  # the URDF merger prints every merged link
+            self.robot = pb.loadURDF(
+                self._urdf,
+                list(cfg.robot_base_xyz),
+                pb.getQuaternionFromEuler((0.0, 0.0, np.pi)),
+                useFixedBase=True,
+                flags=pb.URDF_MERGE_FIXED_LINKS,
+                physicsClientId=c,
+            )
         self.joints = joint_table(self.robot, c)
         self.links = link_table(self.robot, c)
         missing = [n for n in ACTIVE_JOINTS if n not in self.joints]
@@ -137,12 +173,16 @@ class World:
         self.ik = PalmIK(self.robot, c, self.joints, self.links["r_hand"], cfg.ik)
         self.camera = EyeCamera(self.robot, c, self.joints, self.links["r_eye"], cfg.camera)
         self._idx = {n: self.joints[n].index for n in ACTIVE_JOINTS}
+        self._hand_forces = [
+            cfg.thumb_force if "thumb" in n else cfg.hand_force for n in HAND_JOINTS
+        ]
         self._hand_lower = np.array([self.joints[n].lower for n in HAND_JOINTS])
         self._hand_upper = np.array([self.joints[n].upper for n in HAND_JOINTS])
         self._gaze_lower = self.camera.lower
         self._gaze_upper = self.camera.upper
         self.table_top = cfg.table_height
-        self.reset(target_xyz=None)
+        for name in OBJECT_NAMES:
+            self.place_object(name, None)
 
     # -- construction ---------------------------------------------------------------------------
     def _make_cylinder(self, oc: ObjectConfig) -> int:
@@ -187,16 +227,21 @@ class World:
         obstacle_xyz: ArrayLike | None = None,
         table_height: float | None = None,
         settle_steps: int = 20,
+        rebuild: bool = True,
     ) -> None:
         """Robot to the home posture, table and objects placed, commands cleared.
 
         ``target_xyz`` / ``obstacle_xyz``: (x, y) on the table or (x, y, z) cylinder centres
         (world, m); with a 3-vector for the target, the table top is moved to
         ``z - height / 2`` so that the target stands on it (a 3-D workspace). None parks the
-        object away from the scene (below the ground plane, frozen).
+        object away from the scene (below the ground plane, frozen). ``rebuild`` recreates the
+        simulation from scratch (about 1 s) so that a trial never depends on the trials before
+        it (PyBullet's saveState / restoreState does not restore the contact-pair cache order).
         """
         cfg = self.config
         c = self.client
+        if rebuild:
+            self._build()
         if target_xyz is not None and len(target_xyz) == 3:
             table_height = float(target_xyz[2]) - cfg.target.height / 2.0
         self.table_top = cfg.table_height if table_height is None else float(table_height)
@@ -210,9 +255,13 @@ class World:
             pb.resetJointState(self.robot, self._idx[n], cfg.home_q[k], 0.0, physicsClientId=c)
         for n in HAND_JOINTS + NECK_JOINTS + EYE_JOINTS:
             pb.resetJointState(self.robot, self._idx[n], 0.0, 0.0, physicsClientId=c)
+        self.q_gaze = np.asarray(cfg.home_gaze, dtype=float).copy()
+        for n, q in zip(
+            (*GAZE_JOINTS, "l_eye_pan_joint"), (*self.q_gaze, self.q_gaze[1]), strict=True
+        ):
+            pb.resetJointState(self.robot, self._idx[n], q, 0.0, physicsClientId=c)
         self.q_reach = np.asarray(cfg.home_q, dtype=float).copy()
         self.q9 = hand_map.OPEN.copy()
-        self.q_gaze = np.zeros(len(GAZE_JOINTS))
         self.time = 0.0
         self.n_steps = 0
         self._hand_q = self._hand_targets()
@@ -301,7 +350,7 @@ class World:
             hand_idx,
             pb.POSITION_CONTROL,
             targetPositions=self._hand_q.tolist(),
-            forces=[cfg.hand_force] * len(hand_idx),
+            forces=self._hand_forces,
             positionGains=[cfg.hand_position_gain] * len(hand_idx),
             physicsClientId=c,
         )
@@ -405,7 +454,7 @@ class World:
         x_l = np.cross(y_l, z_l)
         return np.column_stack([x_l, y_l, z_l])
 
-    def grasp_point(self, approach_yaw: float, gap: float = 0.004, height: float = 0.0) -> NDArray:
+    def grasp_point(self, approach_yaw: float, gap: float = 0.003, height: float = 0.0) -> NDArray:
         """Palm centre (world, m) for grasping the target: on the side opposite to the palm
         normal at the cylinder surface plus ``gap``, ``height`` above the target centre."""
         c = self.object_position("target")
