@@ -1,0 +1,76 @@
+"""The analysis on the synthetic rig through the real chain: record -> preprocess -> analyze.
+
+The default cohort (3 subjects x 8 trials x 2 conditions, ~15 s end to end) must show the subject
+effect the generator plants and no obstacle effect; a cohort generated with an obstacle effect
+must show that effect. Uses ``stages.preprocessing.preprocess_trial`` trial by trial.
+"""
+
+import pandas as pd
+import pytest
+
+from sim.human import CohortConfig
+from stages.analyze import AnalysisConfig, analyze, read_truths
+from stages.ingest import read_recording
+from stages.record import record_cohort
+
+pytestmark = pytest.mark.slow
+
+
+def _chain(tmp_path, cohort: CohortConfig):
+    from stages.preprocessing import PreprocessConfig, preprocess_trial
+
+    raw = tmp_path / "raw"
+    paths = record_cohort(cohort, raw)
+    cfg = PreprocessConfig.from_dict({})
+    rows, samples = [], []
+    for p in paths:
+        r = preprocess_trial(read_recording(p), cfg)
+        rows.append(r.row)
+        if r.samples is not None and len(r.samples):
+            samples.append(r.samples)
+    trials = pd.DataFrame(rows)
+    res, lags = analyze(
+        trials, pd.concat(samples, ignore_index=True), AnalysisConfig(), read_truths(trials, raw)
+    )
+    return res, lags
+
+
+@pytest.fixture(scope="module")
+def default_cohort(tmp_path_factory):
+    return _chain(tmp_path_factory.mktemp("rig"), CohortConfig())
+
+
+def test_default_cohort_subject_effect_and_no_obstacle_effect(default_cohort):
+    res, _ = default_cohort
+    assert res["n_trials"]["analysed"] == 48
+    assert res["anova"]["subject"]["p"] < 0.05
+    assert res["anova"]["obstacle"]["p"] > 0.05
+    assert res["d_safety"]["mean"] == pytest.approx(0.142, abs=0.01)
+    assert abs(res["truth"]["d_safety_mm"]["bias"]) < 2.0
+
+
+def test_default_cohort_effort_finds_the_posture_joints(default_cohort):
+    res, _ = default_cohort
+    # the rig's rest posture differs between conditions in trunk pitch/yaw and shoulder
+    # flexion/abduction (sim.human ArmConfig), the joints the paper found
+    assert {"trunk_pitch", "trunk_yaw", "shoulder_flexion", "shoulder_abduction"} <= set(
+        res["effort"]["joints_differ"]
+    )
+
+
+@pytest.mark.xfail(
+    reason="preprocess t_onset_s is ~80 ms early on the default cohort (issue 3); "
+    "with the true onset the per-subject error is 0.4 pp",
+    strict=False,
+)
+def test_default_cohort_lag_matches_the_truth(default_cohort):
+    res, _ = default_cohort
+    assert res["truth"]["lag_error_pp_max"] <= 2.0
+
+
+def test_cohort_with_an_obstacle_effect(tmp_path):
+    raw = CohortConfig().to_dict()
+    raw["gaze"]["obstacle_lag_effect"] = 0.12
+    res, _ = _chain(tmp_path, CohortConfig.from_dict(raw))
+    assert res["anova"]["obstacle"]["p"] < 0.05
+    assert res["lag"]["obstacle"]["mean"] > res["lag"]["free"]["mean"] + 5.0
