@@ -167,7 +167,7 @@ class SegmentationConfig:
 
     onset_speed_mps: float = 0.05
     min_motion_s: float = 0.1
-    fit_fractions: tuple[float, float] = (0.08, 0.4)
+    fit_fractions: tuple[float, float] = (0.2, 0.5)
     at_target_m: float = 0.03
     closed_fraction: float = 0.9
     speed_rate_hz: float = 500.0

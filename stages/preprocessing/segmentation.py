@@ -43,8 +43,14 @@ def detect_onset(
     threshold: float,
     min_motion_s: float,
     fit_fractions: tuple[float, float],
+    velocity: np.ndarray | None = None,
 ) -> float:
-    """Motion onset (s, master clock) from hand speed ``speed`` (m/s) on a uniform grid ``t``."""
+    """Motion onset (s, master clock) from hand speed ``speed`` (m/s) on a uniform grid ``t``.
+
+    With ``velocity`` (n, 3) m/s, the quadratic is fitted to the velocity's component along the
+    early movement direction (the direction at the upper fit fraction) instead of the speed:
+    the norm of a noisy velocity is biased upwards near rest, the component is not.
+    """
     after = t >= t_cue
     if not after.any():
         raise SegmentationError("no hand data after the start cue")
@@ -69,8 +75,15 @@ def detect_onset(
     i_hi = i0 + int(above_hi[0])
     below_lo = np.flatnonzero(speed[i0:i_hi] <= lo * v_peak)
     i_lo = i0 + (int(below_lo[-1]) if below_lo.size else 0)
+    if velocity is not None:
+        u = velocity[i_hi] / max(float(np.linalg.norm(velocity[i_hi])), 1e-12)
+        along = velocity @ u
+        below_lo = np.flatnonzero(along[i0:i_hi] <= lo * v_peak)
+        i_lo = i0 + (int(below_lo[-1]) if below_lo.size else 0)
+    else:
+        along = speed
     sel = slice(i_lo, i_hi + 1)
-    tt, yy = t[sel], np.sqrt(np.maximum(speed[sel], 0.0))
+    tt, yy = t[sel], np.sqrt(np.maximum(along[sel], 0.0))
     onset = np.nan
     if tt.size >= 4:
         tc = tt[0]

@@ -369,9 +369,10 @@ def preprocess_trial(rec: Recording, cfg: PreprocessConfig, with_view: bool = Fa
         tg = np.arange(t_cue, t_end, 1.0 / sc.speed_rate_hz)
         if tg.size < 10:
             raise TrialRejected("the recording ends at the start cue")
-        speed = _speed(stereo, tg)
+        vel = stereo.spline(tg, der=1)[:, 0:3]
+        speed = np.linalg.norm(vel, axis=1)
         t_onset = segmentation.detect_onset(
-            tg, speed, t_cue, sc.onset_speed_mps, sc.min_motion_s, sc.fit_fractions
+            tg, speed, t_cue, sc.onset_speed_mps, sc.min_motion_s, sc.fit_fractions, vel
         )
         if grasp_ev.size:
             t_grasp = float(grasp_ev[0])
