@@ -1,1 +1,13 @@
-"""analysis package."""
+"""Analysis of the human recordings (Lukic et al., section III.B) and the statistical report.
+
+Notation (DESIGN.md): per clean trial, ``t`` (s) since the motion onset, ``s`` in [0, 1] the
+normalised phase (onset to grasp), ``xi_e`` (px) the retinal error of the target (gaze minus
+target), ``xi_a`` (m) the hand centre minus the target (table frame).
+
+Modules: ``lag`` (gaze arrival at the target / obstacle as a percentage of the arm's movement
+time / time to the closest approach), ``anova`` (two-way ANOVA subject x obstacle, Type II SS,
+assumption checks, Tukey HSD), ``effort`` (joint amplitudes and the per-joint obstacle test with
+Holm correction), ``safety`` (minimum hand-obstacle distance), ``truth`` (estimated against the
+synthetic generator's truth), ``figures`` (plot functions that take an axis and data) and
+``report`` (the self-contained HTML page and its Markdown twin).
+"""

@@ -168,7 +168,9 @@ def plot_effort(ax, effort: Mapping[str, Any]) -> None:
     )
     for i, j in enumerate(joints):
         if effort["joints"][j]["differs"]:
-            ax.text(i, 1.05 * top, "*", ha="center", fontsize=14)
+            ax.text(i, 1.04 * top, "*", ha="center", va="bottom", fontsize=12)
+    if top > 0:
+        ax.set_ylim(0, 1.18 * top)
     ax.set_xticks(x, [j.replace("_", " ") for j in joints], rotation=35, ha="right", fontsize=8)
     ax.set_ylabel("joint amplitude max - min (rad)")
     ax.set_title(f"Joint effort ({effort['test']}, Holm, * = differs)")
