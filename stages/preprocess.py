@@ -80,40 +80,60 @@ def metrics(results: list[TrialResult]) -> dict[str, Any]:
     fn = sum(t["spikes_fn"] for t in truths)
     fp = sum(t["spikes_fp"] for t in truths)
     clean = sum(t["clean_samples"] for t in truths)
-    off = [t.get(f"offset_error_ms_{d}") for t in kept for d in DEVICES
-           if t.get(f"clock_method_{d}") == "pulses"]
-    off_x = [t.get(f"offset_error_ms_{d}") for t in kept for d in DEVICES
-             if t.get(f"clock_method_{d}") == "xcorr"]
+    off = [
+        t.get(f"offset_error_ms_{d}")
+        for t in kept
+        for d in DEVICES
+        if t.get(f"clock_method_{d}") == "pulses"
+    ]
+    off_x = [
+        t.get(f"offset_error_ms_{d}")
+        for t in kept
+        for d in DEVICES
+        if t.get(f"clock_method_{d}") == "xcorr"
+    ]
     n = sum(t.get("hand_n", 0) for t in kept)
     sse_raw = sum(t.get("hand_sse_raw", 0.0) for t in kept)
     sse_clean = sum(t.get("hand_sse_clean", 0.0) for t in kept)
-    out.update({
-        "clock_offset_error_ms": _max_abs(off),
-        "clock_offset_error_ms_xcorr": _max_abs(off_x),
-        "drift_error_ppm": _max_abs([t.get(f"drift_error_ppm_{d}") for t in kept
-                                     for d in DEVICES]),
-        "spike_recall": tp / (tp + fn) if tp + fn else None,
-        "spike_false_positive_rate": fp / clean if clean else None,
-        "n_true_spikes": int(tp + fn),
-        "hand_rmse_raw_mm": float(np.sqrt(sse_raw / n) * 1e3) if n else None,
-        "hand_rmse_clean_mm": float(np.sqrt(sse_clean / n) * 1e3) if n else None,
-        "hand_rmse_ratio": float(np.sqrt(sse_raw / sse_clean)) if sse_clean > 0 else None,
-        "onset_error_ms": _max_abs([t.get("onset_error_ms") for t in kept]),
-        "onset_error_ms_mean": float(np.mean([t["onset_error_ms"] for t in kept]))
-        if kept else None,
-        "grasp_error_ms": _max_abs([t.get("grasp_error_ms") for t in kept]),
-    })
+    out.update(
+        {
+            "clock_offset_error_ms": _max_abs(off),
+            "clock_offset_error_ms_xcorr": _max_abs(off_x),
+            "drift_error_ppm": _max_abs(
+                [t.get(f"drift_error_ppm_{d}") for t in kept for d in DEVICES]
+            ),
+            "spike_recall": tp / (tp + fn) if tp + fn else None,
+            "spike_false_positive_rate": fp / clean if clean else None,
+            "n_true_spikes": int(tp + fn),
+            "hand_rmse_raw_mm": float(np.sqrt(sse_raw / n) * 1e3) if n else None,
+            "hand_rmse_clean_mm": float(np.sqrt(sse_clean / n) * 1e3) if n else None,
+            "hand_rmse_ratio": float(np.sqrt(sse_raw / sse_clean)) if sse_clean > 0 else None,
+            "onset_error_ms": _max_abs([t.get("onset_error_ms") for t in kept]),
+            "onset_error_ms_mean": float(np.mean([t["onset_error_ms"] for t in kept]))
+            if kept
+            else None,
+            "grasp_error_ms": _max_abs([t.get("grasp_error_ms") for t in kept]),
+        }
+    )
     return out
 
 
 def tables(results: list[TrialResult]) -> tuple[pd.DataFrame, pd.DataFrame]:
     """The trials table (every trial) and the samples table (kept trials)."""
     trials = pd.DataFrame([r.row for r in results], columns=list(TRIAL_COLUMNS))
-    trials = trials.astype({"trial": "int64", "n_samples": "int64", "partial": bool,
-                            "rejected": bool, "n_spikes_removed": "int64"})
+    trials = trials.astype(
+        {
+            "trial": "int64",
+            "n_samples": "int64",
+            "partial": bool,
+            "rejected": bool,
+            "n_spikes_removed": "int64",
+        }
+    )
     parts = [r.samples for r in results if r.samples is not None]
-    samples = (pd.concat(parts, ignore_index=True) if parts
-               else pd.DataFrame(columns=sample_columns()))
+    samples = (
+        pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=sample_columns())
+    )
     return trials, samples
 
 
@@ -142,8 +162,14 @@ def write_rerun(results: list[TrialResult], path: Path | str) -> Path:
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     stream = rr.RecordingStream("reach_grasp_preprocess", recording_id="preprocess")
     stream.save(tmp)
-    stream.log("/", rr.TextDocument("Preprocessing: raw (device samples mapped to the master "
-                                    "clock) against cleaned (spline) signals"), static=True)
+    stream.log(
+        "/",
+        rr.TextDocument(
+            "Preprocessing: raw (device samples mapped to the master "
+            "clock) against cleaned (spline) signals"
+        ),
+        static=True,
+    )
     for r in results:
         if r.view is None:
             continue

@@ -84,8 +84,12 @@ def _normalised(x: np.ndarray) -> np.ndarray:
 
 
 def xcorr_lag(
-    t_ref: np.ndarray, y_ref: np.ndarray, t_dev: np.ndarray, y_dev: np.ndarray,
-    rate_hz: float, max_lag_s: float,
+    t_ref: np.ndarray,
+    y_ref: np.ndarray,
+    t_dev: np.ndarray,
+    y_dev: np.ndarray,
+    rate_hz: float,
+    max_lag_s: float,
 ) -> tuple[float, float]:
     """Lag L (s) that best aligns ``y_dev(t_dev)`` with ``y_ref(t_ref)``: y_dev(t + L) ~ y_ref(t).
 

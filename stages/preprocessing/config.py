@@ -56,7 +56,10 @@ class OutlierConfig:
     n_passes: int = 6
     method: dict[str, str] = field(
         default_factory=lambda: {
-            "gaze": "median", "imu": "spline", "glove": "spline", "stereo": "spline"
+            "gaze": "median",
+            "imu": "spline",
+            "glove": "spline",
+            "stereo": "spline",
         }
     )
 
@@ -64,16 +67,27 @@ class OutlierConfig:
         _per_device(f"{where}.window_s", self.window_s, 0.0, lo_open=True)
         _per_device(f"{where}.min_scale", self.min_scale, 0.0, lo_open=True)
         _check(self.threshold > 0, f"{where}.threshold", "must be > 0", self.threshold)
-        _check(1 <= self.n_passes <= 10, f"{where}.n_passes", "must be in [1, 10]",
-               self.n_passes)
-        _check(set(self.method) == set(DEVICES), f"{where}.method",
-               f"must give exactly {list(DEVICES)}", self.method)
+        _check(1 <= self.n_passes <= 10, f"{where}.n_passes", "must be in [1, 10]", self.n_passes)
+        _check(
+            set(self.method) == set(DEVICES),
+            f"{where}.method",
+            f"must give exactly {list(DEVICES)}",
+            self.method,
+        )
         for d, m in self.method.items():
-            _check(m in ("median", "quadratic", "spline"), f"{where}.method.{d}",
-                   "must be 'median', 'quadratic' or 'spline'", m)
+            _check(
+                m in ("median", "quadratic", "spline"),
+                f"{where}.method.{d}",
+                "must be 'median', 'quadratic' or 'spline'",
+                m,
+            )
         _per_device(f"{where}.bandwidth_s", self.bandwidth_s, 0.0, lo_open=True)
-        _check(self.prepass_threshold > 0, f"{where}.prepass_threshold",
-               "must be > 0", self.prepass_threshold)
+        _check(
+            self.prepass_threshold > 0,
+            f"{where}.prepass_threshold",
+            "must be > 0",
+            self.prepass_threshold,
+        )
 
 
 @dataclass(frozen=True)
@@ -141,16 +155,29 @@ class ClockSyncConfig:
     xcorr_max_lag_s: float = 0.5
 
     def validate(self, where: str) -> None:
-        _check(self.pulse_period_s > 0, f"{where}.pulse_period_s", "must be > 0",
-               self.pulse_period_s)
+        _check(
+            self.pulse_period_s > 0, f"{where}.pulse_period_s", "must be > 0", self.pulse_period_s
+        )
         _check(self.min_pulses >= 2, f"{where}.min_pulses", "must be >= 2", self.min_pulses)
         _check(self.outlier_ms > 0, f"{where}.outlier_ms", "must be > 0", self.outlier_ms)
-        _check(self.reference in DEVICES, f"{where}.reference", f"must be one of {DEVICES}",
-               self.reference)
-        _check(self.xcorr_rate_hz >= 50, f"{where}.xcorr_rate_hz", "must be >= 50 Hz",
-               self.xcorr_rate_hz)
-        _check(self.xcorr_max_lag_s > 0, f"{where}.xcorr_max_lag_s", "must be > 0",
-               self.xcorr_max_lag_s)
+        _check(
+            self.reference in DEVICES,
+            f"{where}.reference",
+            f"must be one of {DEVICES}",
+            self.reference,
+        )
+        _check(
+            self.xcorr_rate_hz >= 50,
+            f"{where}.xcorr_rate_hz",
+            "must be >= 50 Hz",
+            self.xcorr_rate_hz,
+        )
+        _check(
+            self.xcorr_max_lag_s > 0,
+            f"{where}.xcorr_max_lag_s",
+            "must be > 0",
+            self.xcorr_max_lag_s,
+        )
 
 
 @dataclass(frozen=True)
@@ -173,17 +200,33 @@ class SegmentationConfig:
     speed_rate_hz: float = 500.0
 
     def validate(self, where: str) -> None:
-        _check(self.onset_speed_mps > 0, f"{where}.onset_speed_mps", "must be > 0",
-               self.onset_speed_mps)
+        _check(
+            self.onset_speed_mps > 0,
+            f"{where}.onset_speed_mps",
+            "must be > 0",
+            self.onset_speed_mps,
+        )
         _check(self.min_motion_s >= 0, f"{where}.min_motion_s", "must be >= 0", self.min_motion_s)
         lo, hi = self.fit_fractions
-        _check(0 < lo < hi < 1, f"{where}.fit_fractions", "must be 0 < low < high < 1",
-               self.fit_fractions)
+        _check(
+            0 < lo < hi < 1,
+            f"{where}.fit_fractions",
+            "must be 0 < low < high < 1",
+            self.fit_fractions,
+        )
         _check(self.at_target_m > 0, f"{where}.at_target_m", "must be > 0", self.at_target_m)
-        _check(0 < self.closed_fraction <= 1, f"{where}.closed_fraction", "must be in (0, 1]",
-               self.closed_fraction)
-        _check(self.speed_rate_hz >= 50, f"{where}.speed_rate_hz", "must be >= 50 Hz",
-               self.speed_rate_hz)
+        _check(
+            0 < self.closed_fraction <= 1,
+            f"{where}.closed_fraction",
+            "must be in (0, 1]",
+            self.closed_fraction,
+        )
+        _check(
+            self.speed_rate_hz >= 50,
+            f"{where}.speed_rate_hz",
+            "must be >= 50 Hz",
+            self.speed_rate_hz,
+        )
 
 
 @dataclass(frozen=True)
@@ -198,12 +241,16 @@ class GloveConfig:
     max_condition: float = 1e3
 
     def validate(self, where: str) -> None:
-        _check(self.dead_sd_counts >= 0, f"{where}.dead_sd_counts", "must be >= 0",
-               self.dead_sd_counts)
-        _check(0 < self.saturated_fraction <= 1, f"{where}.saturated_fraction",
-               "must be in (0, 1]", self.saturated_fraction)
-        _check(self.max_condition > 1, f"{where}.max_condition", "must be > 1",
-               self.max_condition)
+        _check(
+            self.dead_sd_counts >= 0, f"{where}.dead_sd_counts", "must be >= 0", self.dead_sd_counts
+        )
+        _check(
+            0 < self.saturated_fraction <= 1,
+            f"{where}.saturated_fraction",
+            "must be in (0, 1]",
+            self.saturated_fraction,
+        )
+        _check(self.max_condition > 1, f"{where}.max_condition", "must be > 1", self.max_condition)
 
 
 @dataclass(frozen=True)
@@ -225,10 +272,10 @@ class PreprocessConfig:
         self.validate()
 
     def validate(self, where: str = "preprocess") -> None:
-        _check(1 <= self.grid_hz <= 1000, f"{where}.grid_hz", "must be in [1, 1000] Hz",
-               self.grid_hz)
-        _check(self.rerun_trials >= 0, f"{where}.rerun_trials", "must be >= 0",
-               self.rerun_trials)
+        _check(
+            1 <= self.grid_hz <= 1000, f"{where}.grid_hz", "must be in [1, 1000] Hz", self.grid_hz
+        )
+        _check(self.rerun_trials >= 0, f"{where}.rerun_trials", "must be >= 0", self.rerun_trials)
         for f in dataclasses.fields(self):
             sub = getattr(self, f.name)
             if dataclasses.is_dataclass(sub):
@@ -267,7 +314,10 @@ def _coerce(tp: Any, value: Any, where: str) -> Any:
         args = typing.get_args(tp)
         if len(value) != len(args):
             raise PreprocessConfigError(f"{where}: must have {len(args)} entries, got {value!r}")
-        return tuple(_coerce(a, v, f"{where}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+        return tuple(
+            _coerce(a, v, f"{where}[{i}]")
+            for i, (a, v) in enumerate(zip(args, value, strict=False))
+        )
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise PreprocessConfigError(f"{where}: must be an integer, got {value!r}")
@@ -296,8 +346,10 @@ def _build(cls: type, data: Any, where: str) -> Any:
     kwargs = {k: _coerce(hints[k], v, f"{where}.{k}") for k, v in data.items()}
     # Per-device mappings given partially keep the defaults of the other devices.
     for f in dataclasses.fields(cls):
-        if f.name in kwargs and isinstance(kwargs[f.name], dict) and not dataclasses.is_dataclass(
-            hints[f.name]
+        if (
+            f.name in kwargs
+            and isinstance(kwargs[f.name], dict)
+            and not dataclasses.is_dataclass(hints[f.name])
         ):
             default = f.default_factory() if f.default_factory is not dataclasses.MISSING else {}
             kwargs[f.name] = {**default, **kwargs[f.name]}

@@ -40,6 +40,7 @@ class Gaps:
         i = np.clip(np.searchsorted(self.start, t, side="right") - 1, 0, None)
         return (t > self.start[i]) & (t < self.end[i])
 
+
 def find_gaps(t: np.ndarray, period_s: float, gap_factor: float) -> Gaps:
     """Intervals between consecutive samples ``t`` (s) longer than ``gap_factor * period_s``."""
     t = np.asarray(t, dtype=float)

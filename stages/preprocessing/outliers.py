@@ -12,13 +12,13 @@ prediction ``p_i`` comes from the ``width - 1`` neighbours of i (i itself left o
 * ``"quadratic"``: the least-squares quadratic through the neighbours, evaluated at t_i
   (leave-one-out Savitzky-Golay, Savitzky & Golay 1964); unbiased for the curvature of smooth
   movements (at the first and last ``width // 2`` samples, where the window is one-sided, the
-  neighbours' median). In each pass only the largest residual within a window is flagged, so a spike's
-  pull on its neighbours' predictions never flags the neighbours.
+  neighbours' median). In each pass only the largest residual within a window is flagged, so a
+  spike's pull on its neighbours' predictions never flags the neighbours.
 
 * ``"spline"``: a neighbour-median pass at ``prepass_threshold`` marks the large spikes; then a
   penalised smoothing spline of kernel width ``bandwidth_s`` is fitted to the inliers (outliers
-  imputed from the previous fit), and the inliers are re-chosen as the samples within ``threshold`` sds of it,
-  until they stop changing. The spline averages over many more samples than a local window,
+  imputed from the previous fit), and the inliers are re-chosen as the samples within
+  ``threshold`` sds of it, until they stop changing. The spline averages over many more samples than a local window,
   so its prediction noise is small and a spike of a few sds stands out; the outliers never
   pull it.
 
@@ -49,7 +49,7 @@ def robust_scale(r: np.ndarray, axis: int = 0, nan: bool = False) -> np.ndarray:
 
 def window_samples(window_s: float, rate_hz: float, minimum: int = 5) -> int:
     """An odd number of samples covering ``window_s`` at ``rate_hz`` (at least ``minimum``)."""
-    n = max(int(round(window_s * rate_hz)), minimum)
+    n = max(round(window_s * rate_hz), minimum)
     return n if n % 2 == 1 else n + 1
 
 
@@ -113,16 +113,23 @@ def second_difference_sd(x: np.ndarray) -> np.ndarray:
 
 
 def robust_spline_outliers(
-    t: np.ndarray, x: np.ndarray, init_mask: np.ndarray, init_fill: np.ndarray,
-    threshold: float, n_passes: int, bandwidth_s: float, min_scale: float = 0.0, n_pad: int = 5,
+    t: np.ndarray,
+    x: np.ndarray,
+    init_mask: np.ndarray,
+    init_fill: np.ndarray,
+    threshold: float,
+    n_passes: int,
+    bandwidth_s: float,
+    min_scale: float = 0.0,
+    n_pad: int = 5,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Outliers of each column of x (n, k) against a penalised smoothing spline of the inliers.
 
     The spline minimises sum (y_i - f(t_i))^2 + lam * int f''^2 with lam = rate * bandwidth^4
     (its equivalent kernel is about ``bandwidth_s`` wide, Silverman 1984), all channels at once.
     Outliers (starting from ``init_mask``, valued ``init_fill``) are replaced by the current
-    spline's value before each fit, and re-chosen as the samples more than ``threshold`` robust sds off it, until the set
-    stops changing (at most ``n_passes`` fits). The ends are continued by point reflection about
+    spline's value before each fit, and re-chosen as the samples more than ``threshold`` robust
+    sds off it, until the set stops changing (at most ``n_passes`` fits). The ends are continued by point reflection about
     the median of the first / last samples, so the spline cannot bend to an end spike.
     Returns the outlier mask and the residual scale of each column.
     """

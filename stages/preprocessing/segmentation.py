@@ -56,7 +56,7 @@ def detect_onset(
         raise SegmentationError("no hand data after the start cue")
     dt = float(t[1] - t[0])
     i0 = int(np.flatnonzero(after)[0])
-    n_min = max(int(round(min_motion_s / dt)), 1)
+    n_min = max(round(min_motion_s / dt), 1)
     j = first_sustained(speed[i0:] > threshold, n_min)
     if j < 0:
         raise SegmentationError(

@@ -33,8 +33,15 @@ STREAM_COLUMNS: dict[str, tuple[str, ...]] = {
     "/imu/joints": fmt.IMU_JOINTS,
     "/glove": fmt.GLOVE_SENSORS,
     "/stereo/points": (
-        "hand_x", "hand_y", "hand_z", "target_x", "target_y", "target_z",
-        "obstacle_x", "obstacle_y", "obstacle_z",
+        "hand_x",
+        "hand_y",
+        "hand_z",
+        "target_x",
+        "target_y",
+        "target_z",
+        "obstacle_x",
+        "obstacle_y",
+        "obstacle_z",
     ),
 }
 """Channels of each topic, in the order of the payload fields (= the rig's channel numbers)."""
@@ -42,21 +49,58 @@ STREAM_COLUMNS: dict[str, tuple[str, ...]] = {
 TOPIC_OF: dict[str, str] = {spec.device: t for t, spec in fmt.TOPICS.items() if t in STREAM_COLUMNS}
 
 TRIAL_COLUMNS: tuple[str, ...] = (
-    "trial_id", "subject", "trial", "condition", "file", "duration_s", "n_samples", "partial",
-    "rejected", "reason", "flags", "n_spikes_removed", "max_gap_s", "sync_residual_ms",
+    "trial_id",
+    "subject",
+    "trial",
+    "condition",
+    "file",
+    "duration_s",
+    "n_samples",
+    "partial",
+    "rejected",
+    "reason",
+    "flags",
+    "n_spikes_removed",
+    "max_gap_s",
+    "sync_residual_ms",
     "sync_method",
-    *(f"offset_ms_{d}" for d in DEVICES), *(f"drift_ppm_{d}" for d in DEVICES),
-    "t_onset_s", "t_grasp_s",
+    *(f"offset_ms_{d}" for d in DEVICES),
+    *(f"drift_ppm_{d}" for d in DEVICES),
+    "t_onset_s",
+    "t_grasp_s",
 )
 
 
 def sample_columns() -> list[str]:
     """Column order of ``samples.parquet``."""
-    cols = ["trial_id", "subject", "condition", "t", "s",
-            "xi_e_u", "xi_e_v", "xi_e_dot_u", "xi_e_dot_v", "gaze_obstacle_u", "gaze_obstacle_v",
-            "xi_a_x", "xi_a_y", "xi_a_z", "xi_a_dot_x", "xi_a_dot_y", "xi_a_dot_z",
-            "hand_x", "hand_y", "hand_z", "target_x", "target_y", "target_z",
-            "obstacle_x", "obstacle_y", "obstacle_z"]
+    cols = [
+        "trial_id",
+        "subject",
+        "condition",
+        "t",
+        "s",
+        "xi_e_u",
+        "xi_e_v",
+        "xi_e_dot_u",
+        "xi_e_dot_v",
+        "gaze_obstacle_u",
+        "gaze_obstacle_v",
+        "xi_a_x",
+        "xi_a_y",
+        "xi_a_z",
+        "xi_a_dot_x",
+        "xi_a_dot_y",
+        "xi_a_dot_z",
+        "hand_x",
+        "hand_y",
+        "hand_z",
+        "target_x",
+        "target_y",
+        "target_z",
+        "obstacle_x",
+        "obstacle_y",
+        "obstacle_z",
+    ]
     cols += [f"xi_h_{i}" for i in range(9)] + [f"xi_h_dot_{i}" for i in range(9)]
     cols += [f"q_h_{i}" for i in range(9)] + list(fmt.IMU_JOINTS)
     return cols
@@ -121,9 +165,18 @@ def _empty_row(rec_path, metadata: dict[str, str] | None) -> dict[str, Any]:
         trial = -1
     row: dict[str, Any] = {c: np.nan for c in TRIAL_COLUMNS}
     row.update(
-        trial_id=path.stem, subject=str(meta.get("subject", "")), trial=trial,
-        condition=str(meta.get("condition", "")), file=path.name, n_samples=0, partial=False,
-        rejected=False, reason="", flags="", n_spikes_removed=0, sync_method="",
+        trial_id=path.stem,
+        subject=str(meta.get("subject", "")),
+        trial=trial,
+        condition=str(meta.get("condition", "")),
+        file=path.name,
+        n_samples=0,
+        partial=False,
+        rejected=False,
+        reason="",
+        flags="",
+        n_spikes_removed=0,
+        sync_method="",
     )
     return row
 
@@ -149,8 +202,10 @@ def _streams(rec: Recording) -> dict[str, Stream]:
         raw = f[list(cols)].to_numpy(dtype=float)[keep] if set(cols) <= set(f.columns) else None
         if raw is None:
             raw = np.column_stack(
-                [f[c].to_numpy(dtype=float)[keep] if c in f else np.full(keep.sum(), np.nan)
-                 for c in cols]
+                [
+                    f[c].to_numpy(dtype=float)[keep] if c in f else np.full(keep.sum(), np.nan)
+                    for c in cols
+                ]
             )
         dev = fmt.TOPICS[topic].device
         out[dev] = Stream(dev, t, seq[keep], raw)
@@ -162,8 +217,15 @@ def _clean(st: Stream, cfg: PreprocessConfig) -> None:
     oc = cfg.outliers
     width = outliers.window_samples(oc.window_s[st.device], rate)
     x, mask, _ = outliers.hampel(
-        st.t_dev, st.raw, width, oc.threshold, oc.min_scale[st.device], oc.n_passes,
-        oc.method[st.device], oc.prepass_threshold, oc.bandwidth_s[st.device],
+        st.t_dev,
+        st.raw,
+        width,
+        oc.threshold,
+        oc.min_scale[st.device],
+        oc.n_passes,
+        oc.method[st.device],
+        oc.prepass_threshold,
+        oc.bandwidth_s[st.device],
     )
     st.spikes = mask
     # noise sd from second differences of the despiked series (robust; white noise: var 6 s^2)
@@ -203,7 +265,11 @@ def _sync(rec: Recording, streams: dict[str, Stream], cfg: PreprocessConfig) -> 
         try:
             st.clock = clk.fit_pulses(
                 sync["log_time_ns"].to_numpy(dtype=np.int64)[sel] * 1e-9,
-                sync["pulse"].to_numpy()[sel], t0, period, cc.outlier_ms, cc.min_pulses,
+                sync["pulse"].to_numpy()[sel],
+                t0,
+                period,
+                cc.outlier_ms,
+                cc.min_pulses,
             )
         except clk.ClockError:
             missing.append(dev)
@@ -422,8 +488,11 @@ def preprocess_trial(rec: Recording, cfg: PreprocessConfig, with_view: bool = Fa
         samples = None
     row["flags"] = "; ".join(flags)
 
-    if rec.truth and "clocks" in rec.truth and streams and all(
-        st.spikes is not None for st in streams.values()
+    if (
+        rec.truth
+        and "clocks" in rec.truth
+        and streams
+        and all(st.spikes is not None for st in streams.values())
     ):
         truth = _truth(rec, streams, row)
         timer.lap("truth")
@@ -448,10 +517,14 @@ def _samples(rec, streams, row, t_onset, t_grasp, offset, pinv, cfg) -> pd.DataF
     xi_a_dot = states.arm_state(st_d[:, 0:3], st_d[:, 3:6])
     xi_h = states.hand_state(q, q_grasp)
     data: dict[str, Any] = {
-        "t": t - t_onset, "s": s,
-        "xi_e_u": xi_e[:, 0], "xi_e_v": xi_e[:, 1],
-        "xi_e_dot_u": xi_e_dot[:, 0], "xi_e_dot_v": xi_e_dot[:, 1],
-        "gaze_obstacle_u": gz[:, 0] - gz[:, 4], "gaze_obstacle_v": gz[:, 1] - gz[:, 5],
+        "t": t - t_onset,
+        "s": s,
+        "xi_e_u": xi_e[:, 0],
+        "xi_e_v": xi_e[:, 1],
+        "xi_e_dot_u": xi_e_dot[:, 0],
+        "xi_e_dot_v": xi_e_dot[:, 1],
+        "gaze_obstacle_u": gz[:, 0] - gz[:, 4],
+        "gaze_obstacle_v": gz[:, 1] - gz[:, 5],
     }
     for i, ax in enumerate("xyz"):
         data[f"xi_a_{ax}"] = xi_a[:, i]
@@ -499,8 +572,12 @@ def _truth(rec: Recording, streams: dict[str, Stream], row: dict[str, Any]) -> d
 
 def _view(rec: Recording, streams: dict[str, Stream], row: dict[str, Any]) -> dict[str, Any]:
     """Raw (despiked=False) and cleaned series on the master clock for the Rerun view."""
-    out: dict[str, Any] = {"trial_id": row["trial_id"], "t_onset": row["t_onset_s"],
-                           "t_grasp": row["t_grasp_s"], "series": {}}
+    out: dict[str, Any] = {
+        "trial_id": row["trial_id"],
+        "t_onset": row["t_onset_s"],
+        "t_grasp": row["t_grasp_s"],
+        "series": {},
+    }
     for dev, cols in (("stereo", (0, 1, 2)), ("gaze", (0, 1)), ("imu", (3, 6))):
         st = streams[dev]
         names = STREAM_COLUMNS[TOPIC_OF[dev]]
@@ -509,7 +586,11 @@ def _view(rec: Recording, streams: dict[str, Stream], row: dict[str, Any]) -> di
         clean = st.spline(t_c)
         for j in cols:
             out["series"][f"{dev}/{names[j]}"] = {
-                "t_raw": t_raw, "raw": st.raw[:, j], "t_clean": t_c, "clean": clean[:, j],
-                "spikes": t_raw[st.spikes[:, j]], "spike_values": st.raw[st.spikes[:, j], j],
+                "t_raw": t_raw,
+                "raw": st.raw[:, j],
+                "t_clean": t_c,
+                "clean": clean[:, j],
+                "spikes": t_raw[st.spikes[:, j]],
+                "spike_values": st.raw[st.spikes[:, j], j],
             }
     return out
