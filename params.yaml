@@ -114,3 +114,16 @@ record:
 # DMP + ECVD detractor-field demonstration scene (stage `dmp`, Kroemer et al.)
 dmp:
   seed: 0
+
+# Eye-arm lag, ANOVA, joint effort, safety distance (stages `analyze` and `report`)
+analysis:
+  fixation_threshold_px: 25.0   # gaze on an object: retinal error under this (px)
+  min_dwell_s: 0.08             # ...for at least this long (s)
+  arm_method: tail              # tail | speed | grasp (arm arrival at the target)
+  arm_tail_fraction: 0.4        # tail fit over the last 40% of the hand-target distance
+  arm_speed_fraction: 0.05      # threshold of the 'speed' method, fraction of peak speed
+  onset_method: clean           # clean (preprocess onset) | fit
+  gaze_crossing: linear         # linear | midpoint
+  alpha: 0.05                   # ANOVA decisions, Holm-corrected effort tests, Tukey
+  effort_test: welch            # welch | mannwhitney | anova (subject-blocked)
+  profile_points: 101           # s grid of the Fig. 2 profiles

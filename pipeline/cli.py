@@ -22,6 +22,8 @@ OUTPUTS = {
     "raw recordings": "data/raw/*.mcap",
     "record view": "out/rerun/record.rrd",
     "DMP + ECVD scene": "out/rerun/dmp.rrd",
+    "analysis": "out/report/analysis.json",
+    "report": "out/report/report.html (and report.md)",
 }
 
 
@@ -144,6 +146,14 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+FORWARDED = {
+    "analyze": ("stages.analyze", "eye-arm lag, two-way ANOVA, joint effort, safety distance"),
+    "report": ("stages.report", "the statistical report (HTML + Markdown)"),
+}
+"""Stages whose entry point parses its own arguments: ``pipeline NAME ARGS`` runs
+``stages.NAME.main(ARGS)`` (``pipeline NAME --help`` lists them)."""
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="pipeline",
@@ -173,6 +183,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--params", type=Path, default=Path("params.yaml"))
     p.set_defaults(func=cmd_dmp)
 
+    for name, (_, help_text) in FORWARDED.items():
+        sub.add_parser(name, help=help_text, add_help=False)
+
     p = sub.add_parser("reproduce", help="run the whole pipeline (dvc repro)")
     p.add_argument("targets", nargs="*", help="stages to reproduce (default: all)")
     p.add_argument("--force", action="store_true", help="rerun stages even if unchanged")
@@ -182,6 +195,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("RERUN_ANALYTICS", "0")
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in FORWARDED:
+        import importlib
+
+        module = importlib.import_module(FORWARDED[argv[0]][0])
+        try:
+            return int(module.main(argv[1:]) or 0)
+        except ConfigError as exc:
+            print(f"pipeline: {exc}", file=sys.stderr)
+            return 2
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
