@@ -18,9 +18,9 @@ prediction ``p_i`` comes from the ``width - 1`` neighbours of i (i itself left o
 * ``"spline"``: a neighbour-median pass at ``prepass_threshold`` marks the large spikes; then a
   penalised smoothing spline of kernel width ``bandwidth_s`` is fitted to the inliers (outliers
   imputed from the previous fit), and the inliers are re-chosen as the samples within
-  ``threshold`` sds of it, until they stop changing. The spline averages over many more samples than a local window,
-  so its prediction noise is small and a spike of a few sds stands out; the outliers never
-  pull it.
+  ``threshold`` sds of it, until they stop changing. The spline averages over many more
+  samples than a local window, so its prediction noise is small and a spike of a few sds
+  stands out; the outliers never pull it.
 
 Spikes are replaced by linear interpolation in time between the nearest clean samples, and the
 filter runs again (``n_passes``) on the repaired series.
@@ -129,8 +129,8 @@ def robust_spline_outliers(
     (its equivalent kernel is about ``bandwidth_s`` wide, Silverman 1984), all channels at once.
     Outliers (starting from ``init_mask``, valued ``init_fill``) are replaced by the current
     spline's value before each fit, and re-chosen as the samples more than ``threshold`` robust
-    sds off it, until the set stops changing (at most ``n_passes`` fits). The ends are continued by point reflection about
-    the median of the first / last samples, so the spline cannot bend to an end spike.
+    sds off it, until the set stops changing (at most ``n_passes`` fits). The ends are
+    continued by point reflection about the median of the first / last samples, so the spline cannot bend to an end spike.
     Returns the outlier mask and the residual scale of each column.
     """
     n = t.size
