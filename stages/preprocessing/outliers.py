@@ -130,7 +130,8 @@ def robust_spline_outliers(
     Outliers (starting from ``init_mask``, valued ``init_fill``) are replaced by the current
     spline's value before each fit, and re-chosen as the samples more than ``threshold`` robust
     sds off it, until the set stops changing (at most ``n_passes`` fits). The ends are
-    continued by point reflection about the median of the first / last samples, so the spline cannot bend to an end spike.
+    continued by point reflection about the median of the first / last samples, so the spline
+    cannot bend to an end spike.
     Returns the outlier mask and the residual scale of each column.
     """
     n = t.size
