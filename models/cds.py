@@ -45,7 +45,10 @@ class CDSConfig:
     """Hyper-parameters of :class:`CDS`.
 
     Tolerances are absolute norms in state units; ``None`` means ``rel_tol`` times the mean norm of
-    that state at the start of the training demos.
+    that state at the start of the training demos. ``objective``, ``max_iter``, ``tol`` and
+    ``stability_margin`` are the SEDS options of all three DS; ``<part>_objective`` and
+    ``<part>_max_iter`` (part = eye, arm, hand) override them for one DS (None: the shared value),
+    so that model selection can choose them per DS.
     """
 
     eye_components: int = 3
@@ -55,6 +58,14 @@ class CDSConfig:
     coupling_ah_components: int = 4
     objective: str = "mse"
     max_iter: int = 300
+    tol: float = 1e-9
+    stability_margin: float = 1e-2
+    eye_objective: str | None = None
+    arm_objective: str | None = None
+    hand_objective: str | None = None
+    eye_max_iter: int | None = None
+    arm_max_iter: int | None = None
+    hand_max_iter: int | None = None
     alpha_a: float = 1.0
     alpha_h: float = 1.0
     beta_a: float = 1.0
@@ -160,18 +171,8 @@ class CDS:
         cat = {k: np.vstack([p[0][k] for p in parsed]) for k in parsed[0][0]}
         rs = self.random_state
 
-        def seds(k: int) -> SEDS:
-            return SEDS(
-                n_components=k,
-                objective=cfg.objective,
-                max_iter=cfg.max_iter,
-                random_state=rs,
-                max_samples=cfg.max_samples,
-            )
-
-        self.eye_ = seds(cfg.eye_components).fit(cat["xi_e"], cat["xi_e_dot"])
-        self.arm_ = seds(cfg.arm_components).fit(cat["xi_a"], cat["xi_a_dot"])
-        self.hand_ = seds(cfg.hand_components).fit(cat["xi_h"], cat["xi_h_dot"])
+        for part, key in (("eye", "xi_e"), ("arm", "xi_a"), ("hand", "xi_h")):
+            setattr(self, f"{part}_", self.seds_for(part).fit(cat[key], cat[key + "_dot"]))
         psi_e = np.linalg.norm(cat["xi_e"], axis=1, keepdims=True)
         psi_a = np.linalg.norm(cat["xi_a"], axis=1, keepdims=True)
         self.coupling_ea_ = GMR(
@@ -186,6 +187,23 @@ class CDS:
         self.hand_tol_ = cfg.hand_tol if cfg.hand_tol is not None else cfg.rel_tol * starts["xi_h"]
         self._finalize()
         return self
+
+    def seds_for(self, part: str) -> SEDS:
+        """The unfitted SEDS estimator of one DS (``part`` in eye, arm, hand) from the config."""
+        cfg = self._cfg
+        if part not in ("eye", "arm", "hand"):
+            raise ValueError(f"part must be 'eye', 'arm' or 'hand', got {part!r}")
+        objective = getattr(cfg, f"{part}_objective")
+        max_iter = getattr(cfg, f"{part}_max_iter")
+        return SEDS(
+            n_components=getattr(cfg, f"{part}_components"),
+            objective=cfg.objective if objective is None else objective,
+            max_iter=cfg.max_iter if max_iter is None else max_iter,
+            tol=cfg.tol,
+            random_state=self.random_state,
+            stability_margin=cfg.stability_margin,
+            max_samples=cfg.max_samples,
+        )
 
     def _finalize(self) -> None:
         """Precompute the couplings' conditionals and offsets (after fit or loading)."""
