@@ -58,11 +58,6 @@ def test_default_cohort_effort_finds_the_posture_joints(default_cohort):
     )
 
 
-@pytest.mark.xfail(
-    reason="preprocess t_onset_s is ~80 ms early on the default cohort (issue 3); "
-    "with the true onset the per-subject error is 0.4 pp",
-    strict=False,
-)
 def test_default_cohort_lag_matches_the_truth(default_cohort):
     res, _ = default_cohort
     assert res["truth"]["lag_error_pp_max"] <= 2.0

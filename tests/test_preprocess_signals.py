@@ -84,3 +84,51 @@ def test_config_rejects_unknown_and_bad_values():
         PreprocessConfig.from_dict({"outliers": {"threshold": -1}})
     cfg = PreprocessConfig.from_dict({"smoothing": {"window_s": {"gaze": 0.1}}})
     assert cfg.smoothing.window_s["stereo"] == PreprocessConfig().smoothing.window_s["stereo"]
+
+
+# --- minimum-jerk reach fit (onset refinement) ----------------------------------------------
+
+
+def _via_path(t, t0, T, p0, pf, pv, u_v):
+    from stages.preprocessing.segmentation import min_jerk, via_shape
+
+    u = (t - t0) / T
+    g = via_shape(u, u_v)
+    # choose P so that the path passes pv at u_v
+    base = p0 + np.outer(min_jerk(np.array([u_v])), pf - p0)[0]
+    P = (pv - base) / via_shape(np.array([u_v]), u_v)[0]
+    return p0 + np.outer(min_jerk(u), pf - p0) + np.outer(g, P)
+
+
+def test_via_shape_rests_at_both_ends():
+    from stages.preprocessing.segmentation import via_shape
+
+    u = np.linspace(0, 1, 20001)
+    for u_v in (0.3, 0.5, 0.7):
+        g = via_shape(u, u_v)
+        d1 = np.gradient(g, u)
+        d2 = np.gradient(d1, u)
+        assert abs(g[0]) < 1e-12 and abs(g[-1]) < 1e-9
+        assert abs(d1[-1]) < 1e-3 and abs(d2[-5]) < 1e-2 and abs(d1[0]) < 1e-3
+
+
+@pytest.mark.parametrize("via", [False, True])
+def test_fit_reach_recovers_onset_from_noisy_samples(via):
+    from stages.preprocessing.segmentation import fit_reach, min_jerk
+
+    rng = np.random.default_rng(4)
+    errors = []
+    for _ in range(6):
+        t0, T = rng.uniform(0.8, 1.2), rng.uniform(1.0, 1.5)
+        t = np.arange(0.3, t0 + T + 0.2, 0.01)
+        p0, pf = np.array([0.0, 0.0, 0.03]), np.array([0.05, 0.32, 0.08])
+        if via:
+            clean = _via_path(t, t0, T, p0, pf, np.array([-0.1, 0.15, 0.15]), 0.5)
+        else:
+            clean = p0 + np.outer(min_jerk((t - t0) / T), pf - p0)
+        noisy = clean + rng.normal(0, 0.003, clean.shape)
+        est, T_est, rms = fit_reach(t, noisy, t0 + rng.uniform(-0.08, 0.08), T)
+        errors.append(est - t0)
+        assert rms == pytest.approx(0.003, rel=0.3)
+        assert abs(est + T_est - (t0 + T)) < 0.03
+    assert np.max(np.abs(errors)) < 0.025

@@ -39,7 +39,6 @@ def test_truth_metrics(stage):
     assert m["grasp_error_ms"] <= 40.0
 
 
-@pytest.mark.xfail(reason="onset still biased early by the stiff stereo spline", strict=False)
 def test_onset_error(stage):
     assert stage[2]["onset_error_ms"] <= 40.0
 

@@ -189,7 +189,11 @@ class SegmentationConfig:
     ``fit_fractions`` of the peak speed and taking its root (exact for a minimum-jerk start).
     End: the ``grasped`` event; without it, the first time the hand is within
     ``at_target_m`` of the target and the hand DoF have covered ``closed_fraction`` of their
-    closing motion. ``speed_rate_hz``: grid of the speed evaluation.
+    closing motion. ``speed_rate_hz``: grid of the speed evaluation. ``refine_onset``: then fit
+    a minimum-jerk reach (straight or through a via-point, ``segmentation.fit_reach``) to the
+    spike-free raw hand samples from ``reach_fit_pre_s`` before the cue to the grasp and take
+    its onset, unless the fit's rms residual exceeds ``reach_fit_max_rms_m``; this removes the
+    early bias of the speed-based root (smoothing leaves a non-zero speed at rest).
     """
 
     onset_speed_mps: float = 0.05
@@ -198,6 +202,9 @@ class SegmentationConfig:
     at_target_m: float = 0.03
     closed_fraction: float = 0.9
     speed_rate_hz: float = 500.0
+    refine_onset: bool = True
+    reach_fit_pre_s: float = 0.3
+    reach_fit_max_rms_m: float = 0.01
 
     def validate(self, where: str) -> None:
         _check(

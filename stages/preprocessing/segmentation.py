@@ -138,3 +138,82 @@ def detect_grasp_fallback(
 def phase(t: np.ndarray, t_onset: float, t_grasp: float) -> np.ndarray:
     """Normalised phase s = (t - t_onset) / (t_grasp - t_onset), clipped to [0, 1]."""
     return np.clip((np.asarray(t, dtype=float) - t_onset) / (t_grasp - t_onset), 0.0, 1.0)
+
+
+def min_jerk(u: np.ndarray) -> np.ndarray:
+    """Minimum-jerk progress h(u) = 10 u^3 - 15 u^4 + 6 u^5 on u clipped to [0, 1]."""
+    u = np.clip(u, 0.0, 1.0)
+    return u**3 * (10.0 + u * (-15.0 + 6.0 * u))
+
+
+def via_shape(u: np.ndarray, u_v: float) -> np.ndarray:
+    """The via-point correction g(u) of a minimum-jerk path through a via-point at ``u_v``.
+
+    Flash & Hogan (1985): a minimum-jerk path through one via-point is a quintic on each side of
+    the via time with derivatives 1..4 continuous there, i.e. ``c3 u^3 + c4 u^4 + c5 u^5 +
+    (u - u_v)_+^5``; rest at u = 0 holds by construction and (c3, c4, c5) make g, g', g''
+    vanish at u = 1. Every such path is ``p0 + D h(u) + P g(u)`` with vectors D and P.
+    """
+    a = np.array([[1.0, 1.0, 1.0], [3.0, 4.0, 5.0], [6.0, 12.0, 20.0]])
+    w = 1.0 - u_v
+    rhs = -np.array([w**5, 5 * w**4, 20 * w**3])
+    c3, c4, c5 = np.linalg.solve(a, rhs)
+    u = np.clip(u, 0.0, 1.0)
+    return c3 * u**3 + c4 * u**4 + c5 * u**5 + np.maximum(u - u_v, 0.0) ** 5
+
+
+def _reach_sse(theta, t, xyz, via: bool):
+    t0, T = theta[0], theta[1]
+    u_v = theta[2] if via else None
+    if T <= 0.05 or (via and not 0.15 < u_v < 0.85):
+        return np.inf
+    u = (t - t0) / T
+    cols = [np.ones_like(t), min_jerk(u)] + ([via_shape(u, u_v)] if via else [])
+    design = np.column_stack(cols)
+    coef, *_ = np.linalg.lstsq(design, xyz, rcond=None)
+    r = xyz - design @ coef
+    return float(np.einsum("nd,nd->", r, r))
+
+
+def fit_reach(
+    t: np.ndarray, xyz: np.ndarray, t0_guess: float, T_guess: float
+) -> tuple[float, float, float]:
+    """Fit a minimum-jerk reach, straight or through one via-point, to hand samples.
+
+    Returns (t_onset, T, rms residual per axis, m). ``t`` (n,) master-clock s, ``xyz`` (n, 3) m
+    cleaned hand samples from before the onset to after the hand has come to rest. The models
+    are ``p0 + D h(u)`` and ``p0 + D h(u) + P g(u; u_v)`` with ``u = (t - t_onset) / T``
+    (``min_jerk``, ``via_shape``); the linear parameters are solved exactly for each
+    (t_onset, T[, u_v]), which Nelder-Mead searches, and the via-point model is kept only when
+    BIC prefers it (its extra freedom would otherwise trade the onset for noise). The onset of a
+    fitted smooth model does not depend on the noise near rest, unlike speed thresholds; a large
+    residual tells the caller that the reach is not of this family.
+    """
+    from scipy.optimize import minimize
+
+    ok = np.isfinite(xyz).all(axis=1)
+    t, xyz = t[ok], xyz[ok]
+    n = 3 * t.size
+
+    def run(x0, via):
+        steps = [0.05, 0.1, 0.1][: len(x0)]
+        simplex = [list(x0)] + [
+            [v + (steps[i] if j == i else 0.0) for j, v in enumerate(x0)] for i in range(len(x0))
+        ]
+        res = minimize(
+            lambda th: _reach_sse(th, t, xyz, via),
+            x0=x0,
+            method="Nelder-Mead",
+            options={"xatol": 1e-5, "fatol": 1e-12, "maxiter": 800, "initial_simplex": simplex},
+        )
+        return float(res.fun), res.x
+
+    sse_free, th_free = run([t0_guess, T_guess], via=False)
+    best = (n * np.log(sse_free / n) + 9 * np.log(n), sse_free, th_free)
+    for u_v in (0.3, 0.5, 0.7):
+        sse, th = run([t0_guess, T_guess, u_v], via=True)
+        bic = n * np.log(sse / n) + 13 * np.log(n)
+        if bic < best[0]:
+            best = (bic, sse, th)
+    _, sse, th = best
+    return float(th[0]), float(th[1]), float(np.sqrt(sse / n))

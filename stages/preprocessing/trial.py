@@ -313,6 +313,23 @@ def _speed(st: Stream, t: np.ndarray) -> np.ndarray:
     return np.linalg.norm(st.spline(t, der=1), axis=1)
 
 
+def _refine_onset(stereo: Stream, t_cue: float, t_onset: float, t_grasp: float, sc) -> float:
+    """The onset of a minimum-jerk reach model fitted to the cleaned hand samples, when the
+    model fits (residual under ``sc.reach_fit_max_rms_m``); otherwise the speed-based onset."""
+    t = stereo.t_master
+    # raw samples, with every sample that the spike filter flagged left out (not interpolated)
+    clean = ~stereo.spikes[:, 0:3].any(axis=1) & np.isfinite(stereo.raw[:, 0:3]).all(axis=1)
+    sel = (t >= t_cue - sc.reach_fit_pre_s) & (t <= t_grasp) & clean
+    if sel.sum() < 20:
+        return t_onset
+    t0, _, rms = segmentation.fit_reach(
+        t[sel], stereo.raw[sel, 0:3], t_onset, max(t_grasp - t_onset - 0.05, 0.2)
+    )
+    if not np.isfinite(t0) or rms > sc.reach_fit_max_rms_m or not t_cue <= t0 < t_grasp:
+        return t_onset
+    return float(t0)
+
+
 def _device_spline(st: Stream, cfg: PreprocessConfig, pinv: np.ndarray):
     if st.device == "glove":
         q = hc.counts_to_dof(st.x, 0.0, pinv)  # offset does not matter for the derivative
@@ -455,6 +472,8 @@ def preprocess_trial(rec: Recording, cfg: PreprocessConfig, with_view: bool = Fa
             raise TrialRejected(
                 f"grasp at {t_grasp:.3f} s is not after the motion onset at {t_onset:.3f} s"
             )
+        if sc.refine_onset:
+            t_onset = _refine_onset(stereo, t_cue, t_onset, t_grasp, sc)
         row["t_onset_s"], row["t_grasp_s"] = t_onset, t_grasp
         row["duration_s"] = t_grasp - t_onset
         timer.lap("segmentation")
