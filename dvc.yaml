@@ -24,3 +24,53 @@ stages:
     metrics:
       - out/metrics/dmp.json:
           cache: false
+  preprocess:
+    cmd: pipeline preprocess --params params.yaml --raw data/raw --out data/clean --metrics out/metrics/preprocess.json --rerun out/rerun/preprocess.rrd
+    deps:
+      - data/raw
+      - stages/preprocess.py
+      - stages/preprocessing
+      - stages/ingest.py
+      - stages/recording_format.py
+    params:
+      - preprocess
+    outs:
+      - data/clean/trials.parquet
+      - data/clean/samples.parquet
+      - out/rerun/preprocess.rrd
+    metrics:
+      - out/metrics/preprocess.json:
+          cache: false
+  analyze:
+    cmd: pipeline analyze --clean data/clean --raw data/raw --out out/report
+    deps:
+      - data/clean/trials.parquet
+      - data/clean/samples.parquet
+      - data/raw
+      - stages/analyze.py
+      - analysis/lag.py
+      - analysis/anova.py
+      - analysis/effort.py
+      - analysis/safety.py
+      - analysis/truth.py
+    params:
+      - analysis
+    outs:
+      - out/report/lags.parquet
+    metrics:
+      - out/report/analysis.json:
+          cache: false
+  report:
+    cmd: pipeline report --analysis out/report/analysis.json --clean data/clean --out out/report
+    deps:
+      - out/report/analysis.json
+      - out/report/lags.parquet
+      - data/clean/samples.parquet
+      - stages/report.py
+      - analysis/report.py
+      - analysis/figures.py
+    params:
+      - analysis.profile_points
+    outs:
+      - out/report/report.html
+      - out/report/report.md

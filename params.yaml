@@ -127,3 +127,25 @@ analysis:
   alpha: 0.05                   # ANOVA decisions, Holm-corrected effort tests, Tukey
   effort_test: welch            # welch | mannwhitney | anova (subject-blocked)
   profile_points: 101           # s grid of the Fig. 2 profiles
+
+# Cleaning, synchronisation, segmentation and resampling (stage `preprocess`)
+preprocess:
+  grid_hz: 25.0
+  rerun_trials: 2
+  outliers:
+    window_s: {gaze: 0.28, imu: 0.28, glove: 0.28, stereo: 0.09}
+    threshold: 3.5
+    prepass_threshold: 3.0
+    bandwidth_s: {gaze: 0.04, imu: 0.02, glove: 0.012, stereo: 0.012}
+    min_scale: {gaze: 0.05, imu: 0.0001, glove: 0.5, stereo: 5.0e-05}
+    n_passes: 6
+    method: {gaze: median, imu: spline, glove: spline, stereo: spline}
+  gaps: {gap_factor: 1.5, max_gap_s: {gaze: 0.4, imu: 0.2, glove: 0.2, stereo: 0.1}, margin_s: 0.1}
+  smoothing: {window_s: {gaze: 0.0, imu: 0.09, glove: 0.09, stereo: 0.035}}
+  spline: {degree: 3, smoothing: {gaze: 1.0, imu: 1.0, glove: 1.0, stereo: 1.0}}
+  clocks: {pulse_t0_s: 0.0, pulse_period_s: 1.0, min_pulses: 2, outlier_ms: 5.0, reference: stereo,
+           xcorr_rate_hz: 500.0, xcorr_max_lag_s: 0.5}
+  segmentation: {onset_speed_mps: 0.05, min_motion_s: 0.1, fit_fractions: [0.2, 0.5],
+                 at_target_m: 0.03, closed_fraction: 0.9, speed_rate_hz: 500.0,
+                 refine_onset: true, reach_fit_pre_s: 0.3, reach_fit_max_rms_m: 0.01}
+  glove: {dead_sd_counts: 1.0, saturated_fraction: 0.5, max_condition: 1000.0}

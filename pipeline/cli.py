@@ -21,6 +21,8 @@ from pipeline.executors import make_executor
 OUTPUTS = {
     "raw recordings": "data/raw/*.mcap",
     "record view": "out/rerun/record.rrd",
+    "clean trials": "data/clean/trials.parquet, data/clean/samples.parquet",
+    "preprocess quality": "out/metrics/preprocess.json, out/rerun/preprocess.rrd",
     "DMP + ECVD scene": "out/rerun/dmp.rrd",
     "analysis": "out/report/analysis.json",
     "report": "out/report/report.html (and report.md)",
@@ -69,6 +71,39 @@ def cmd_record(args: argparse.Namespace) -> int:
     if args.rerun:
         view = write_record_view(read_recording(paths[0]), args.rerun)
         print(f"record: raw streams of {paths[0].name} in {view}")
+    return 0
+
+
+def cmd_preprocess(args: argparse.Namespace) -> int:
+    from stages.preprocess import run
+
+    params = load_params(args.params)
+    cfg = section(params, "preprocess", args.params)
+    if not args.raw.is_dir():
+        raise ConfigError(f"{args.raw}: no such folder of recordings")
+    ex = _executor(args)
+    try:
+        m = run(
+            args.raw,
+            args.out,
+            args.metrics,
+            args.rerun,
+            cfg,
+            lambda f, xs: ex.map(f, xs, desc="preprocess"),
+        )
+    except ValueError as exc:
+        raise ConfigError(f"{args.params}: preprocess: {exc}") from None
+    print(f"preprocess: kept {m['n_kept']} of {m['n_trials']} trials -> {args.out}/")
+    for key in (
+        "clock_offset_error_ms",
+        "spike_recall",
+        "spike_false_positive_rate",
+        "hand_rmse_ratio",
+        "onset_error_ms",
+        "grasp_error_ms",
+    ):
+        if m.get(key) is not None:
+            print(f"  {key}: {m[key]:.4g}")
     return 0
 
 
@@ -170,6 +205,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rerun", type=Path, default=None, help="write a .rrd view of the first trial")
     _add_executor_args(p)
     p.set_defaults(func=cmd_record)
+
+    p = sub.add_parser("preprocess", help="clean, synchronise, segment and resample trials")
+    p.add_argument("--raw", type=Path, default=Path("data/raw"), help="folder of recordings")
+    p.add_argument("--out", type=Path, default=Path("data/clean"), help="clean tables folder")
+    p.add_argument("--metrics", type=Path, default=Path("out/metrics/preprocess.json"))
+    p.add_argument("--rerun", type=Path, default=None, help="write raw-vs-clean .rrd here")
+    p.add_argument("--params", type=Path, default=Path("params.yaml"))
+    _add_executor_args(p)
+    p.set_defaults(func=cmd_preprocess)
 
     p = sub.add_parser("check", help="validate recordings against the format")
     p.add_argument("paths", nargs="+", type=Path, help="MCAP files or folders of them")

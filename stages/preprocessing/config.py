@@ -335,6 +335,10 @@ def _coerce(tp: Any, value: Any, where: str) -> Any:
         if not math.isfinite(value):
             raise PreprocessConfigError(f"{where}: must be finite, got {value!r}")
         return float(value)
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise PreprocessConfigError(f"{where}: must be true or false, got {value!r}")
+        return value
     if tp is str:
         if not isinstance(value, str):
             raise PreprocessConfigError(f"{where}: must be a string, got {value!r}")
