@@ -73,12 +73,22 @@ class GraspResult:
 
 
 class GraspMonitor:
-    """Per-control-step success / failure classifier for one trial of a :class:`World`."""
+    """Per-control-step success / failure classifier for one trial of a :class:`World`.
 
-    def __init__(self, world: World, criteria: GraspCriteria | None = None) -> None:
+    ``rest_position``: the target's resting centre (default: where it is now).
+    """
+
+    def __init__(
+        self,
+        world: World,
+        criteria: GraspCriteria | None = None,
+        rest_position: ArrayLike | None = None,
+    ) -> None:
         self.world = world
         self.criteria = criteria or GraspCriteria()
         self.rebase()
+        if rest_position is not None:
+            self.p0 = np.asarray(rest_position, dtype=float)
         self.max_rise = 0.0
         self.held_time = 0.0
         self.done: GraspResult | None = None
@@ -168,8 +178,6 @@ class GraspMonitor:
 class ScriptedGraspConfig:
     """Timing (s), speeds (m/s) and offsets (m) of the scripted reach-and-grasp."""
 
-    approach_yaw: float = float(np.pi / 2)
-    grasp_height: float = 0.03
     #: rest posture (torso pitch, torso yaw, shoulder roll, shoulder pitch), rad: elbow up
     rest_q: tuple[float, float, float, float] = (0.0, 0.0, 0.5, -0.6)
     pregrasp_back: float = 0.07
@@ -195,6 +203,7 @@ def scripted_grasp(
     config: ScriptedGraspConfig | None = None,
     criteria: GraspCriteria | None = None,
     rest_q: ArrayLike | None = None,
+    grasp_at: ArrayLike | None = None,
 ) -> GraspResult:
     """Reach, grasp, lift and hold the world's target with the palm IK (no learning).
 
@@ -202,13 +211,16 @@ def scripted_grasp(
     the palm normal), approach to the grasp point, close fingers, close the thumb, lift by
     ``lift`` and hold. The gaze servoes the target throughout (``xi_e_dot = -gain xi_e``).
     The world must have been reset with the target placed; returns the monitor's result.
+    ``grasp_at`` (world, m) overrides the cylinder centre the hand goes to (default: the
+    target's), e.g. to test a missed grasp.
     """
     cfg = config or ScriptedGraspConfig()
     w = world
     monitor = GraspMonitor(w, criteria)
-    rot = w.grasp_rotation(cfg.approach_yaw)
-    normal = np.array([np.cos(cfg.approach_yaw), np.sin(cfg.approach_yaw), 0.0])
-    grasp = w.grasp_point(cfg.approach_yaw, height=cfg.grasp_height)
+    yaw = w.config.approach_yaw
+    rot = w.grasp_rotation(yaw)
+    normal = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    grasp = w.grasp_point(centre=grasp_at)
     rest = np.asarray(cfg.rest_q if rest_q is None else rest_q, dtype=float)
     pre = grasp - cfg.pregrasp_back * normal
     up = grasp + np.array([0.0, 0.0, cfg.lift])

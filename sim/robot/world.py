@@ -12,7 +12,9 @@ Control (a controller-agnostic API for the CDS, one call of each per control ste
 ``set_palm_target(xyz, rest_q)`` (palm centre, world m; rest posture of the 4 rest joints, rad),
 ``set_hand(q9)`` (9 motor closures in [0, 1]), ``gaze_step(xi_e_dot)`` (desired retinal-error
 rate, px/s), then ``step()`` (one control step = ``control_substeps`` physics steps of
-``1 / physics_hz`` s). State: ``palm_position()``, ``eye_retinal_error()``, ``hand_closure()``.
+``1 / physics_hz`` s). State: ``palm_position()``, ``arm_state()`` (``xi_a`` = palm minus
+``grasp_point()``), ``eye_retinal_error()`` (``xi_e``, px), ``hand_closure()`` (measured q9).
+By default the palm keeps the side-grasp orientation ``grasp_rotation(approach_yaw)``.
 No constraint or weld ever holds an object: grasps are by contact friction only.
 """
 
@@ -73,7 +75,7 @@ class ObjectConfig:
 
     radius: float = 0.020
     height: float = 0.18
-    mass: float = 0.08
+    mass: float = 0.05
     lateral_friction: float = 1.2
     spinning_friction: float = 0.002
     rolling_friction: float = 0.0
@@ -111,6 +113,12 @@ class WorldConfig:
     home_q: tuple[float, ...] = (0.0, 0.0, 0.0, -0.1, 0.45, -0.6, 1.5, -0.5, 0.4, 0.0)
     #: start gaze (rad) of (eyes_tilt, eye pan, neck_pitch, neck_yaw): looking down at the table
     home_gaze: tuple[float, float, float, float] = (-0.2, 0.0, -0.35, 0.0)
+    #: side power grasp: palm normal yaw (rad, from +x toward +y; pi/2 = palm facing the body
+    #: midline, fingers forward), palm centre height above the target centre (m) and the gap
+    #: between palm and cylinder surface (m)
+    approach_yaw: float = float(np.pi / 2)
+    grasp_height: float = 0.03
+    grasp_gap: float = 0.003
     ik: IKConfig = field(default_factory=IKConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     cache_dir: str | None = None
@@ -124,7 +132,7 @@ class World:
         self.client = pb.connect(pb.DIRECT)
         self._urdf = str(reduced_urdf(self.config.cache_dir))
         self._build()
-        self.reset(target_xyz=None)
+        self.reset(target_xyz=None, rebuild=False)
 
     def _build(self) -> None:
         """(Re)create every body in an empty simulation."""
@@ -299,13 +307,20 @@ class World:
         self,
         xyz: ArrayLike,
         rest_q: ArrayLike | None = None,
-        rotation: ArrayLike | None = None,
+        rotation: ArrayLike | str | None = "grasp",
     ) -> None:
         """One IK step toward palm centre ``xyz`` (world, m); see :class:`sim.robot.ik.PalmIK`.
 
         ``rest_q``: (4,) rest posture of (torso pitch, torso yaw, shoulder roll, shoulder pitch),
-        rad. ``rotation``: (3, 3) desired ``r_hand`` frame, e.g. :meth:`grasp_rotation`.
+        rad, or None. ``rotation``: (3, 3) desired ``r_hand`` frame, ``"grasp"`` (default) for
+        :meth:`grasp_rotation` at the configured ``approach_yaw``, or None for position only.
         """
+        if isinstance(rotation, str):
+            if rotation != "grasp":
+                raise ValueError(
+                    f"rotation must be a 3x3 matrix, 'grasp' or None, not {rotation!r}"
+                )
+            rotation = self.grasp_rotation(self.config.approach_yaw)
         self.q_reach = self.ik.update(self.q_reach, xyz, rest_q, rotation)
 
     def set_hand(self, q9: ArrayLike, closure: bool = True) -> None:
@@ -454,9 +469,21 @@ class World:
         x_l = np.cross(y_l, z_l)
         return np.column_stack([x_l, y_l, z_l])
 
-    def grasp_point(self, approach_yaw: float, gap: float = 0.003, height: float = 0.0) -> NDArray:
-        """Palm centre (world, m) for grasping the target: on the side opposite to the palm
-        normal at the cylinder surface plus ``gap``, ``height`` above the target centre."""
-        c = self.object_position("target")
-        n = np.array([np.cos(approach_yaw), np.sin(approach_yaw), 0.0])
-        return c - n * (self.config.target.radius + gap) + np.array([0.0, 0.0, height])
+    def grasp_point(
+        self,
+        approach_yaw: float | None = None,
+        centre: ArrayLike | None = None,
+    ) -> NDArray[np.float64]:
+        """Palm centre goal (world, m) for grasping the target: against the cylinder surface
+        (plus ``grasp_gap``) on the side the palm normal comes from, ``grasp_height`` above the
+        target centre. ``centre`` overrides the target's actual centre; ``approach_yaw``
+        defaults to the configured one. The CDS arm state is ``xi_a = palm - grasp_point``."""
+        cfg = self.config
+        yaw = cfg.approach_yaw if approach_yaw is None else approach_yaw
+        c = self.object_position("target") if centre is None else np.asarray(centre, float)
+        n = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+        return c - n * (cfg.target.radius + cfg.grasp_gap) + np.array([0.0, 0.0, cfg.grasp_height])
+
+    def arm_state(self) -> NDArray[np.float64]:
+        """``xi_a`` (3,): palm centre minus the grasp point (world, m)."""
+        return self.palm_position() - self.grasp_point()

@@ -1,0 +1,345 @@
+"""The CDS eye-arm-hand controller on the simulated iCub (Lukic et al., Algorithm 1, section V).
+
+One :meth:`CDSController.step` per control step (``World.dt``, 60 Hz by default; physics 240 Hz):
+
+* General: object positions from the simulator, the eye state ``xi_e`` from the eye camera
+  (retinal error of the current visual target), the palm from forward kinematics;
+  ``xi_a = palm_ref - attractor`` (target grasp point or via-point), ``xi_h`` the hand state.
+  Any object that moved since the plan was made triggers an instant re-plan at this step
+  (:func:`sim.robot.planning.make_plan`), so the states are recomputed from the new positions.
+* Gaze: the eye DS gives ``xi_e_dot``; the world's gaze controller realises it with the eye and
+  neck joints.
+* Arm: ``xi_a`` follows the eye-arm coupling and the arm DS (``alpha_a``, ``beta_a`` of the
+  model); the new Cartesian palm reference ``attractor + xi_a`` goes to the world's IK with the
+  rest posture ``E[q | x]`` of the learned :class:`~models.rest_posture.RestPostureModel` as the
+  null-space target (posture adaptation, section IV.B.3).
+* Hand: ``xi_h`` follows the arm-hand coupling and the hand DS; its norm relative to the model's
+  start hand state is the hand opening ``o`` and the 9 motor closures are
+  ``q9 = q9_attractor + o (q9_open - q9_attractor)`` (the attractor is the contact pre-grasp
+  for the target, a flexed hand for the obstacle: hand adaptation).
+
+The model's arm state lives in its training frame (table axes of the human rig, or a frame
+rotated about z per segment so that the reach starts along the model's typical start direction,
+``arm_frame = "reach"``), its eye state in the human camera's pixels (:class:`StateMap`).
+
+After Algorithm 1 ends at the target ("until object grasped"), a fixed grasp phase closes the
+fingers then the thumb, lifts by ``lift`` and holds: the object is held by contacts only.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from models.cds import CDS
+from models.rest_posture import RestPostureModel
+from sim.robot import hand as hand_map
+from sim.robot.planning import (
+    Cylinder,
+    Plan,
+    PlanningConfig,
+    StateMap,
+    make_plan,
+    objects_moved,
+    reach_rotation,
+    table_axes,
+)
+from sim.robot.world import World
+
+__all__ = ["CDSController", "ControllerConfig", "model_references"]
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """Controller parameters (m, s, px, closures in [0, 1], rad).
+
+    ``eye_gain``: robot px -> model px (sign: target-minus-centre -> gaze-minus-target).
+    ``rest_sign`` / ``rest_offset``: human rest joints (trunk pitch, trunk yaw, shoulder
+    abduction, shoulder flexion) -> iCub (torso_pitch, torso_yaw, r_shoulder_roll,
+    r_shoulder_pitch): ``q_robot = offset + sign * q_human``.
+    """
+
+    arm_frame: str = "reach"
+    eye_gain: float = -2.0
+    arm_scale: float = 1.0
+    hand_open: tuple[float, ...] = tuple(hand_map.OPEN)
+    hand_contact: tuple[float, ...] = (0.0, 0.0, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.0)
+    hand_obstacle: tuple[float, ...] = (0.0, 0.0, 0.0, 0.75, 0.75, 0.75, 0.75, 0.75, 0.0)
+    hand_fingers: tuple[float, ...] = (0.0, 0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0)
+    hand_grasp: tuple[float, ...] = tuple(hand_map.POWER_GRASP)
+    max_opening: float = 1.5
+    grasp_tol: float = 0.012
+    settle_s: float = 0.5
+    close_fingers_s: float = 0.6
+    close_thumb_s: float = 0.8
+    lift: float = 0.12
+    lift_speed: float = 0.10
+    use_rest_posture: bool = True
+    rest_sign: tuple[float, float, float, float] = (1.0, 1.0, 1.0, -1.0)
+    rest_offset: tuple[float, float, float, float] = (0.0, 0.0, 0.35, 0.0)
+    gaze_at_obstacle: bool = True
+    planning: PlanningConfig = field(default_factory=PlanningConfig)
+
+
+def model_references(cds: CDS) -> tuple[NDArray[np.float64], float]:
+    """The model's typical start arm state (3,) (the eye-arm coupling at the largest gaze error
+    of its components, anchored) and the norm of the hand state there (the opening unit)."""
+    means = cds.coupling_ea_.means_
+    psi = float(np.max(means[:, 0]))
+    arm = cds.desired_arm(np.array([psi, 0.0]))
+    hand = cds.desired_hand(arm)
+    return arm, max(float(np.linalg.norm(hand)), 1e-9)
+
+
+def _norm(v: NDArray[np.float64]) -> float:
+    return math.sqrt(float(v @ v))
+
+
+class CDSController:
+    """Algorithm 1 with obstacle handling on one :class:`World` (see module docstring).
+
+    Call :meth:`start` after the world is reset and the objects placed, then :meth:`step` once
+    per control step, followed by ``world.step()``; :attr:`phase` goes ``reach`` -> ``close`` ->
+    ``lift`` -> ``hold``.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        cds: CDS,
+        rest_model: RestPostureModel | None,
+        config: ControllerConfig | None = None,
+    ) -> None:
+        self.world = world
+        self.cds = cds
+        self.rest_model = rest_model
+        self.config = config or ControllerConfig()
+        self.arm_ref_, self.hand_unit_ = model_references(cds)
+        self._open = np.asarray(self.config.hand_open, dtype=float)
+
+    # -- helpers --------------------------------------------------------------------------------
+    def _objects(self) -> dict[str, NDArray[np.float64]]:
+        w = self.world
+        out = {"target": w.object_position("target")}
+        obs = w.object_position("obstacle")
+        if obs[2] > 0.0:
+            out["obstacle"] = obs
+        return out
+
+    def _obstacles(self, objects: dict[str, NDArray[np.float64]]) -> list[Cylinder]:
+        oc = self.world.config.obstacle
+        if "obstacle" not in objects:
+            return []
+        return [Cylinder(tuple(objects["obstacle"]), oc.radius, oc.height, "obstacle")]
+
+    def _smap(self, palm: NDArray[np.float64], attractor: NDArray[np.float64]) -> StateMap:
+        cfg = self.config
+        if cfg.arm_frame == "table":
+            rot = table_axes()
+        elif cfg.arm_frame == "reach":
+            rot = reach_rotation(table_axes() @ self.arm_ref_, palm - attractor) @ table_axes()
+        else:
+            raise ValueError(f"arm_frame must be 'reach' or 'table', got {cfg.arm_frame!r}")
+        return StateMap(tuple(map(tuple, rot)), cfg.eye_gain, cfg.arm_scale)
+
+    def _rest(self, palm_ref: NDArray[np.float64], target: NDArray[np.float64]):
+        if self.rest_model is None or not self.config.use_rest_posture:
+            return None
+        x = table_axes().T @ (palm_ref - target)
+        q = self.rest_model.predict(x)
+        return np.asarray(self.config.rest_offset) + np.asarray(self.config.rest_sign) * q
+
+    def _opening_of(self, q9: NDArray[np.float64], attr: NDArray[np.float64]) -> float:
+        d = self._open - attr
+        den = float(d @ d)
+        return max(0.0, float((q9 - attr) @ d) / den) if den > 0 else 0.0
+
+    # -- planning -------------------------------------------------------------------------------
+    def _replan(self, objects: dict[str, NDArray[np.float64]]) -> None:
+        w = self.world
+        self.grasp_goal = w.grasp_point(centre=objects["target"])
+        smap = self._smap(self.p_ref, self.grasp_goal)
+        self.plan: Plan = make_plan(
+            self.cds,
+            smap,
+            w.eye_retinal_error(objects["target"]),
+            self.p_ref,
+            self.grasp_goal,
+            self._obstacles(objects),
+            objects,
+            self.config.planning,
+        )
+        self.n_plans += 1
+        if self.plan.via is not None:
+            self._enter_segment(1, self.plan.via)
+        else:
+            self._enter_segment(2, self.grasp_goal)
+            self.hand_attr = np.asarray(self.config.hand_contact, dtype=float)
+
+    def _enter_segment(self, segment: int, attractor: NDArray[np.float64]) -> None:
+        self.segment = segment
+        self.attractor = np.asarray(attractor, dtype=float)
+        self.smap = self._smap(self.p_ref, self.attractor)
+        self.converged_since: float | None = None
+        if segment == 1:
+            self.hand_attr = np.asarray(self.config.hand_obstacle, dtype=float)
+        # xi_h from the current hand command relative to the new attractor (hand "encoders")
+        o = self._opening_of(self.q9_cmd, self.hand_attr)
+        xi_h = self.cds.desired_hand(self.smap.arm_to_model(self.p_ref - self.attractor))
+        n = _norm(xi_h)
+        self.xi_h = xi_h * (o * self.hand_unit_ / n) if n > 1e-12 else np.zeros(9)
+
+    # -- control --------------------------------------------------------------------------------
+    def start(self) -> None:
+        """Initialise the states and make the first plan from the current world."""
+        w = self.world
+        self.phase = "reach"
+        self.p_ref = w.palm_position()
+        self.q9_cmd = w.q9.copy()
+        self.n_plans = 0
+        self.replan_ticks: list[int] = []
+        self.segment_ticks: list[int] = []
+        self.tick = 0
+        self.hand_attr = np.asarray(self.config.hand_contact, dtype=float)
+        self.hand_released = True
+        self._phase_t0 = 0.0
+        self._replan(self._objects())
+        self.hand_released = self.plan.via is None
+
+    def step(self) -> dict[str, Any]:
+        """One control step; returns this step's log record (states, commands, timing)."""
+        t0 = time.perf_counter()
+        w, cfg, cds = self.world, self.config, self.cds
+        dt = w.dt
+        objects = self._objects()
+        replanned = False
+        if self.phase == "reach" and objects_moved(self.plan, objects, cfg.planning.replan_tol):
+            self._replan(objects)
+            self.hand_released = self.plan.via is None
+            self.replan_ticks.append(self.tick)
+            replanned = True
+        target = objects["target"]
+        self.grasp_goal = w.grasp_point(centre=target)
+        if self.phase == "reach":
+            self._reach_step(objects, dt)
+        else:
+            self._grasp_step(dt)
+        gaze_point = self.gaze_point(objects)
+        xi_e_meas = w.eye_retinal_error(gaze_point)
+        # gaze: the eye DS from the measured retinal error
+        xe_m = self.smap.eye_to_model(xi_e_meas)
+        xe_next, _, _ = cds.step((xe_m, np.zeros(3), np.zeros(9)), dt)
+        w.gaze_step(self.smap.eye_rate_to_robot((xe_next - xe_m) / dt), point=gaze_point)
+        w.set_palm_target(self.p_ref, self._rest(self.p_ref, target))
+        w.set_hand(self.q9_cmd)
+        ctrl_ms = 1e3 * (time.perf_counter() - t0)
+        palm = w.palm_position()
+        rec = {
+            "tick": self.tick,
+            "t": w.time,
+            "phase": self.phase,
+            "segment": self.segment,
+            "replanned": replanned,
+            "ctrl_ms": ctrl_ms,
+            "palm": palm,
+            "palm_ref": self.p_ref.copy(),
+            "attractor": self.attractor.copy(),
+            "gaze_point": np.asarray(gaze_point, dtype=float),
+            "xi_e": xi_e_meas,
+            "xi_e_target": w.eye_retinal_error(target),
+            "xi_a": palm - self.attractor,
+            "xi_a_target": palm - self.grasp_goal,
+            "xi_h": w.hand_closure() - self.hand_attr,
+            "q9_cmd": self.q9_cmd.copy(),
+            "target": target,
+            "obstacle": objects.get("obstacle"),
+        }
+        self.tick += 1
+        return rec
+
+    def gaze_point(self, objects: dict[str, NDArray[np.float64]]) -> NDArray[np.float64]:
+        """The visual target: the obstacle during segment 1 (an intermediary target), else the
+        object to grasp."""
+        if self.segment == 1 and self.config.gaze_at_obstacle and "obstacle" in objects:
+            return objects["obstacle"]
+        return objects["target"]
+
+    def _reach_step(self, objects: dict[str, NDArray[np.float64]], dt: float) -> None:
+        w, cfg, cds = self.world, self.config, self.cds
+        pcfg = cfg.planning
+        if self.segment == 1 and _norm(self.p_ref - self.attractor) <= pcfg.via_tol:
+            self.segment_ticks.append(self.tick)
+            self.hand_released = False
+            self._enter_segment(2, self.grasp_goal)
+            self.hand_attr = np.asarray(cfg.hand_obstacle, dtype=float)
+        if self.segment == 2:
+            self.attractor = self.grasp_goal
+            if not self.hand_released:
+                obs = self.plan.obstacle
+                far = obs is None or (
+                    math.hypot(*(self.p_ref[:2] - np.asarray(objects.get("obstacle", obs.c))[:2]))
+                    >= pcfg.hand_release_distance
+                )
+                if far:
+                    self.hand_released = True
+                    self.hand_attr = np.asarray(cfg.hand_contact, dtype=float)
+        gaze_point = self.gaze_point(objects)
+        xi_e = self.smap.eye_to_model(w.eye_retinal_error(gaze_point))
+        xi_a = self.smap.arm_to_model(self.p_ref - self.attractor)
+        _, xi_a, self.xi_h = cds.step((xi_e, xi_a, self.xi_h), dt)
+        self.p_ref = self.attractor + self.smap.arm_to_robot(xi_a)
+        o = min(cfg.max_opening, _norm(self.xi_h) / self.hand_unit_)
+        self.q9_cmd = np.clip(self.hand_attr + o * (self._open - self.hand_attr), 0.0, 1.0)
+        if self.segment == 2:
+            err = _norm(w.palm_position() - self.grasp_goal)
+            at_goal = _norm(xi_a) <= cds.arm_tol_ or err <= cfg.grasp_tol
+            if at_goal and self.converged_since is None:
+                self.converged_since = w.time
+            settled = self.converged_since is not None and (
+                w.time - self.converged_since >= cfg.settle_s
+            )
+            if self.hand_released and (err <= cfg.grasp_tol or settled):
+                self.phase = "close"
+                self._phase_t0 = w.time
+                self.p_ref = self.grasp_goal.copy()
+                self.grasp_at = self.grasp_goal.copy()
+
+    def _grasp_step(self, dt: float) -> None:
+        cfg = self.config
+        t = self.world.time - self._phase_t0
+        if self.phase == "close":
+            self.p_ref = self.grasp_at.copy()
+            if t < cfg.close_fingers_s:
+                self.q9_cmd = np.asarray(cfg.hand_fingers, dtype=float)
+            else:
+                self.q9_cmd = np.asarray(cfg.hand_grasp, dtype=float)
+            if t >= cfg.close_fingers_s + cfg.close_thumb_s:
+                self.phase = "lift"
+                self._phase_t0 = self.world.time
+        elif self.phase in ("lift", "hold"):
+            rise = min(cfg.lift, cfg.lift_speed * t)
+            self.p_ref = self.grasp_at + np.array([0.0, 0.0, rise])
+            if rise >= cfg.lift:
+                self.phase = "hold"
+
+    # -- results ----------------------------------------------------------------------------
+    @property
+    def via(self) -> NDArray[np.float64] | None:
+        return None if self.plan.via is None else self.plan.via.copy()
+
+    def predicted_path(self) -> NDArray[np.float64]:
+        return self.plan.path.copy()
+
+
+def as_array(records: list[dict[str, Any]], key: str) -> NDArray[np.float64]:
+    """Stack one key of the step records into an array (n, ...)."""
+    return np.asarray([r[key] for r in records], dtype=float)
+
+
+def _unused(_: ArrayLike) -> None:  # pragma: no cover - keeps ArrayLike imported for typing
+    return None

@@ -1,0 +1,380 @@
+"""Obstacle handling of the CDS controller (Lukic et al., section IV.B.3).
+
+1. Forward model: the eye-arm part of the CDS is integrated from the current state until the arm
+   reaches its attractor (the hand DS is ignored), giving the predicted palm path (a point).
+2. Collision check of that path against every object, modelled as an upright cylinder inflated
+   by a margin: *certain* collision when the path enters the inflated cylinder; *very likely*
+   collision (the forearm) when the cylinder lies in the slice of the workspace enclosed by the
+   path and the coronal plane of the body (for a path point ``p``, the horizontal segment from
+   ``p`` back to the coronal plane ``x = coronal_x``, perpendicular to it).
+3. An object tagged as an obstacle becomes an intermediary target: a via-point at ``d_safety``
+   from its axis, displaced on the side where the collision is predicted (anterior = +x, away
+   from the body; posterior = -x, toward the body; lateral = +-y), at the height of the predicted
+   closest point. The reach is two segments: start -> via-point, via-point -> target.
+4. Hand adaptation: during segment 1 the hand attractor is the configuration for the obstacle
+   (fingers flexed away from it), held until the palm has cleared the obstacle.
+5. Re-planning: whenever an object has moved by more than ``replan_tol`` since the plan was made,
+   the plan is recomputed from the current state (at that very control step).
+
+Frames: world frame of :mod:`sim.robot.world` (m; x forward, y left, z up). The CDS works in its
+own training units (:class:`StateMap` maps robot states to model states and back).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from models.cds import CDS
+
+__all__ = [
+    "Collision",
+    "Cylinder",
+    "Plan",
+    "PlanningConfig",
+    "StateMap",
+    "classify_collision",
+    "closest_approach",
+    "cylinder_hits",
+    "d_safety_from_analysis",
+    "forearm_slice_hits",
+    "make_plan",
+    "objects_moved",
+    "predict_arm_path",
+    "via_point",
+]
+
+#: horizontal unit vectors of the named via-point directions (world frame)
+DIRECTIONS: dict[str, NDArray[np.float64]] = {
+    "anterior": np.array([1.0, 0.0]),
+    "posterior": np.array([-1.0, 0.0]),
+    "lateral_left": np.array([0.0, 1.0]),
+    "lateral_right": np.array([0.0, -1.0]),
+}
+
+
+@dataclass(frozen=True)
+class Cylinder:
+    """An upright cylinder: centre (3,) world m, radius and height (m)."""
+
+    centre: tuple[float, float, float]
+    radius: float
+    height: float
+    name: str = "obstacle"
+
+    @property
+    def c(self) -> NDArray[np.float64]:
+        return np.asarray(self.centre, dtype=float)
+
+
+@dataclass(frozen=True)
+class PlanningConfig:
+    """Obstacle-handling parameters (m, s).
+
+    ``d_safety``: palm-to-obstacle-axis distance of the via-point (the human value rescaled by
+    1/2 for the child-sized iCub; 0.142 / 2 by default). ``margin``: added to the cylinder radius
+    for the point path (the hand's half-size); ``margin_z``: added above the cylinder top.
+    ``coronal_x``: x of the body's coronal plane. ``directions``: allowed via-point directions
+    (keys of :data:`DIRECTIONS`; ``lateral`` allows both lateral ones).
+    """
+
+    d_safety: float = 0.071
+    margin: float = 0.06
+    margin_z: float = 0.03
+    coronal_x: float = 0.05
+    directions: tuple[str, ...] = ("anterior", "posterior", "lateral")
+    horizon_s: float = 8.0
+    dt: float = 1.0 / 60.0
+    replan_tol: float = 0.005
+    via_tol: float = 0.02
+    #: the hand keeps the obstacle configuration until the palm is this far (m, horizontally)
+    #: from the obstacle axis after the via-point
+    hand_release_distance: float = 0.11
+    enabled: bool = True
+
+
+def d_safety_from_analysis(analysis: dict | None, scale: float = 0.5, default: float = 0.071):
+    """``d_safety`` for the robot (m): the human ``d_safety.mean`` of the analysis stage
+    (``out/report/analysis.json``) times ``scale`` (1/2: iCub is child-sized, section V), or
+    ``default`` when the analysis is missing or has no finite value."""
+    try:
+        value = float(analysis["d_safety"]["mean"])  # type: ignore[index]
+    except (KeyError, TypeError, ValueError):
+        return float(default)
+    return float(value * scale) if math.isfinite(value) and value > 0 else float(default)
+
+
+@dataclass(frozen=True)
+class StateMap:
+    """Robot states <-> CDS model states.
+
+    ``xi_e_model = eye_gain * xi_e_robot`` (px; the sign turns "target minus image centre" into
+    "gaze minus target" and the gain rescales the robot's focal length to the human camera's);
+    ``xi_a_model = rotation.T @ (palm - attractor) / arm_scale`` (``rotation``: model axes in
+    world coordinates, columns).
+    """
+
+    rotation: tuple[tuple[float, ...], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+    eye_gain: float = -2.0
+    arm_scale: float = 1.0
+
+    @property
+    def r(self) -> NDArray[np.float64]:
+        return np.asarray(self.rotation, dtype=float)
+
+    def arm_to_model(self, offset: ArrayLike) -> NDArray[np.float64]:
+        return self.r.T @ np.asarray(offset, dtype=float) / self.arm_scale
+
+    def arm_to_robot(self, xi_a: ArrayLike) -> NDArray[np.float64]:
+        return self.r @ np.asarray(xi_a, dtype=float) * self.arm_scale
+
+    def eye_to_model(self, xi_e: ArrayLike) -> NDArray[np.float64]:
+        return self.eye_gain * np.asarray(xi_e, dtype=float)
+
+    def eye_rate_to_robot(self, xi_e_dot: ArrayLike) -> NDArray[np.float64]:
+        return np.asarray(xi_e_dot, dtype=float) / self.eye_gain
+
+
+def table_axes() -> NDArray[np.float64]:
+    """Human table-frame axes (x right, y away from the subject, z up) in the robot world frame
+    (the robot faces +x, its right is -y): columns (0, -1, 0), (1, 0, 0), (0, 0, 1)."""
+    return np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+def reach_rotation(model_start: ArrayLike, robot_start: ArrayLike) -> NDArray[np.float64]:
+    """Rotation about z (3, 3) that maps the horizontal direction of the model's typical start
+    arm state ``model_start`` onto that of the robot's ``robot_start`` (palm - attractor)."""
+    a = np.asarray(model_start, dtype=float)
+    b = np.asarray(robot_start, dtype=float)
+    if np.hypot(*a[:2]) < 1e-9 or np.hypot(*b[:2]) < 1e-9:
+        return np.eye(3)
+    th = math.atan2(b[1], b[0]) - math.atan2(a[1], a[0])
+    c, s = math.cos(th), math.sin(th)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+# ------------------------------------------------------------------------------ forward model
+def predict_arm_path(
+    cds: CDS,
+    xi_e: ArrayLike,
+    xi_a: ArrayLike,
+    dt: float,
+    horizon_s: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Integrate the eye-arm part of the CDS (Algorithm 1 without the hand) from model states
+    ``xi_e`` (2,) and ``xi_a`` (3,) until the arm is within its tolerance or ``horizon_s``.
+
+    Returns the predicted model arm states (n, 3) (first row = the start) and eye states (n, 2).
+    """
+    e = np.asarray(xi_e, dtype=float).copy()
+    a = np.asarray(xi_a, dtype=float).copy()
+    h = np.zeros(9)  # norm 0 <= hand tolerance: the hand DS is skipped
+    n_max = max(1, int(math.ceil(horizon_s / dt)))
+    arm = [a]
+    eye = [e]
+    tol = cds.arm_tol_
+    for _ in range(n_max):
+        e, a, _ = cds.step((e, a, h), dt)
+        arm.append(a)
+        eye.append(e)
+        if math.sqrt(float(a @ a)) <= tol:
+            break
+    return np.asarray(arm), np.asarray(eye)
+
+
+def densify(path: ArrayLike, step: float = 0.005) -> NDArray[np.float64]:
+    """Insert points so that consecutive points of ``path`` (n, 3) are at most ``step`` apart."""
+    p = np.atleast_2d(np.asarray(path, dtype=float))
+    if len(p) < 2:
+        return p
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    k = np.maximum(1, np.ceil(seg / step).astype(int))
+    parts = [
+        p[i] + np.linspace(0.0, 1.0, k[i], endpoint=False)[:, None] * (p[i + 1] - p[i])
+        for i in range(len(seg))
+    ]
+    return np.vstack([*parts, p[-1:]])
+
+
+# ------------------------------------------------------------------------------ geometry
+def cylinder_hits(
+    path: ArrayLike, cyl: Cylinder, margin: float = 0.0, margin_z: float = 0.0
+) -> NDArray[np.bool_]:
+    """Certain collision, per path point (n,): the point is inside the cylinder inflated by
+    ``margin`` (radius) and ``margin_z`` (height, both ends)."""
+    p = np.atleast_2d(np.asarray(path, dtype=float))
+    c = cyl.c
+    horiz = np.hypot(p[:, 0] - c[0], p[:, 1] - c[1])
+    vert = np.abs(p[:, 2] - c[2])
+    return (horiz <= cyl.radius + margin) & (vert <= cyl.height / 2.0 + margin_z)
+
+
+def forearm_slice_hits(
+    path: ArrayLike,
+    cyl: Cylinder,
+    coronal_x: float,
+    margin: float = 0.0,
+    margin_z: float = 0.0,
+) -> NDArray[np.bool_]:
+    """Very likely (forearm) collision, per path point (n,): the inflated cylinder meets the
+    horizontal segment from the path point back to the coronal plane ``x = coronal_x`` (the
+    slice swept between the end-effector path and the body), and the path point is not above
+    the cylinder top (the forearm hangs below the palm, so its height is the palm's or lower)."""
+    p = np.atleast_2d(np.asarray(path, dtype=float))
+    c = cyl.c
+    r = cyl.radius + margin
+    lo = np.minimum(p[:, 0], coronal_x)
+    hi = np.maximum(p[:, 0], coronal_x)
+    # horizontal distance from the axis to the segment {(x, p_y): lo <= x <= hi}
+    dx = np.clip(c[0], lo, hi) - c[0]
+    dy = p[:, 1] - c[1]
+    in_slice = np.hypot(dx, dy) <= r
+    top = c[2] + cyl.height / 2.0 + margin_z
+    return in_slice & (p[:, 2] <= top)
+
+
+def closest_approach(path: ArrayLike, cyl: Cylinder) -> tuple[int, float]:
+    """Index of the path point (n, 3) closest to the cylinder axis, and that horizontal distance
+    (m, axis to point; the surface is ``radius`` closer)."""
+    p = np.atleast_2d(np.asarray(path, dtype=float))
+    d = np.hypot(p[:, 0] - cyl.centre[0], p[:, 1] - cyl.centre[1])
+    i = int(np.argmin(d))
+    return i, float(d[i])
+
+
+@dataclass(frozen=True)
+class Collision:
+    """A predicted collision of the path with one object.
+
+    ``kind``: ``certain`` (end-effector) or ``likely`` (forearm slice); ``index``: closest path
+    point to the axis; ``side``: via-point direction name; ``first_hit``: first colliding point.
+    """
+
+    name: str
+    kind: str
+    index: int
+    side: str
+    first_hit: int
+
+
+def _allowed(directions: tuple[str, ...]) -> list[str]:
+    out: list[str] = []
+    for d in directions:
+        out.extend(["lateral_left", "lateral_right"] if d == "lateral" else [d])
+    unknown = [d for d in out if d not in DIRECTIONS]
+    if unknown:
+        raise ValueError(f"unknown via-point directions {unknown}; known: {sorted(DIRECTIONS)}")
+    return out
+
+
+def collision_side(
+    path: ArrayLike, cyl: Cylinder, kind: str, index: int, directions: tuple[str, ...]
+) -> str:
+    """Via-point direction for a predicted collision: the allowed direction nearest to the
+    horizontal direction from the obstacle axis to the path's closest point (the side where the
+    collision is predicted). A forearm-slice collision (the obstacle between the body and the
+    path) is on the obstacle's anterior side by construction; an end-effector path through the
+    axis (no side) goes posterior, toward the body, where the forearm is clear."""
+    allowed = _allowed(directions)
+    p = np.atleast_2d(np.asarray(path, dtype=float))
+    if kind == "likely":
+        v = np.array([1.0, 0.0])
+    else:
+        v = p[index, :2] - np.asarray(cyl.centre[:2])
+        if np.hypot(*v) < 1e-3:
+            v = np.array([-1.0, 0.0])
+    v = v / np.hypot(*v)
+    scores = {d: float(DIRECTIONS[d] @ v) for d in allowed}
+    return max(scores, key=lambda d: (scores[d], -allowed.index(d)))
+
+
+def via_point(
+    cyl: Cylinder, side: str, d_safety: float, height: float
+) -> NDArray[np.float64]:
+    """Via-point (3,) at ``d_safety`` from the obstacle axis in direction ``side``, at ``height``
+    (world z, m)."""
+    u = DIRECTIONS[side]
+    c = cyl.c
+    return np.array([c[0] + d_safety * u[0], c[1] + d_safety * u[1], height])
+
+
+def classify_collision(path: ArrayLike, cyl: Cylinder, cfg: PlanningConfig) -> Collision | None:
+    """The predicted collision of ``path`` (n, 3) with ``cyl``, or None when it is clear."""
+    p = densify(path)
+    certain = cylinder_hits(p, cyl, cfg.margin, cfg.margin_z)
+    likely = forearm_slice_hits(p, cyl, cfg.coronal_x, 0.5 * cfg.margin, cfg.margin_z)
+    if not certain.any() and not likely.any():
+        return None
+    kind = "certain" if certain.any() else "likely"
+    hits = certain if kind == "certain" else likely
+    index, _ = closest_approach(p, cyl)
+    side = collision_side(p, cyl, kind, index, cfg.directions)
+    return Collision(cyl.name, kind, index, side, int(np.argmax(hits)))
+
+
+# ------------------------------------------------------------------------------ plans
+@dataclass(frozen=True)
+class Plan:
+    """Segments of the reach. ``via``: via-point (3,) or None (one segment); ``collision``: the
+    predicted collision that made it; ``path``: predicted palm path (n, 3) of the free reach
+    (world); ``objects``: object centres (name -> (3,)) the plan was made for."""
+
+    via: NDArray[np.float64] | None
+    collision: Collision | None
+    path: NDArray[np.float64]
+    objects: dict[str, NDArray[np.float64]] = field(default_factory=dict)
+    obstacle: Cylinder | None = None
+
+
+def make_plan(
+    cds: CDS,
+    smap: StateMap,
+    xi_e_robot: ArrayLike,
+    palm: ArrayLike,
+    attractor: ArrayLike,
+    obstacles: list[Cylinder],
+    objects: dict[str, NDArray[np.float64]],
+    cfg: PlanningConfig,
+) -> Plan:
+    """Forward model + collision check + via-point (module docstring, steps 1-3).
+
+    ``palm`` and ``attractor`` (the target's grasp point) are world positions (m); the free
+    reach is predicted from the model states of the current gaze error and ``palm - attractor``.
+    The first obstacle (closest along the path) that collides makes a via-point.
+    """
+    attractor = np.asarray(attractor, dtype=float)
+    arm, _ = predict_arm_path(
+        cds,
+        smap.eye_to_model(xi_e_robot),
+        smap.arm_to_model(np.asarray(palm, dtype=float) - attractor),
+        cfg.dt,
+        cfg.horizon_s,
+    )
+    path = attractor + (smap.r @ arm.T).T * smap.arm_scale
+    objects = {k: np.asarray(v, dtype=float).copy() for k, v in objects.items()}
+    if not cfg.enabled:
+        return Plan(None, None, path, objects)
+    found = [(c, classify_collision(path, c, cfg)) for c in obstacles]
+    found = [(c, col) for c, col in found if col is not None]
+    if not found:
+        return Plan(None, None, path, objects)
+    cyl, col = min(found, key=lambda f: f[1].first_hit)
+    dense = densify(path)
+    height = float(dense[col.index, 2])
+    via = via_point(cyl, col.side, cfg.d_safety, height)
+    return Plan(via, col, path, objects, cyl)
+
+
+def objects_moved(
+    plan: Plan, objects: dict[str, NDArray[np.float64]], tol: float
+) -> list[str]:
+    """Names of objects whose centre moved more than ``tol`` (m) since ``plan`` was made."""
+    moved = []
+    for name, pos in objects.items():
+        old = plan.objects.get(name)
+        if old is None or float(np.linalg.norm(np.asarray(pos) - old)) > tol:
+            moved.append(name)
+    return moved
