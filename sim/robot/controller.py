@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from models.cds import CDS
 from models.rest_posture import RestPostureModel
@@ -66,23 +66,26 @@ class ControllerConfig:
 
     arm_frame: str = "reach"
     eye_gain: float = -2.0
-    arm_scale: float = 1.0
-    hand_open: tuple[float, ...] = tuple(hand_map.OPEN)
+    #: robot m per model m; None: per trial, start distance / the model's typical start distance
+    arm_scale: float | None = None
+    hand_open: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.4)
     hand_contact: tuple[float, ...] = (0.0, 0.0, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.0)
     hand_obstacle: tuple[float, ...] = (0.0, 0.0, 0.0, 0.75, 0.75, 0.75, 0.75, 0.75, 0.0)
     hand_fingers: tuple[float, ...] = (0.0, 0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0)
     hand_grasp: tuple[float, ...] = tuple(hand_map.POWER_GRASP)
     max_opening: float = 1.5
-    grasp_tol: float = 0.012
+    grasp_tol: float = 0.015
     settle_s: float = 0.5
-    close_fingers_s: float = 0.6
-    close_thumb_s: float = 0.8
+    close_fingers_s: float = 0.5
+    close_thumb_s: float = 0.6
     lift: float = 0.12
-    lift_speed: float = 0.10
+    lift_speed: float = 0.15
     use_rest_posture: bool = True
     rest_sign: tuple[float, float, float, float] = (1.0, 1.0, 1.0, -1.0)
     rest_offset: tuple[float, float, float, float] = (0.0, 0.0, 0.35, 0.0)
     gaze_at_obstacle: bool = True
+    #: feedback gain (1/s) of the gaze on the camera's error to the eye DS state
+    gaze_feedback: float = 5.0
     planning: PlanningConfig = field(default_factory=PlanningConfig)
 
 
@@ -145,7 +148,7 @@ class CDSController:
             rot = reach_rotation(table_axes() @ self.arm_ref_, palm - attractor) @ table_axes()
         else:
             raise ValueError(f"arm_frame must be 'reach' or 'table', got {cfg.arm_frame!r}")
-        return StateMap(tuple(map(tuple, rot)), cfg.eye_gain, cfg.arm_scale)
+        return StateMap(tuple(map(tuple, rot)), cfg.eye_gain, self.arm_scale_)
 
     def _rest(self, palm_ref: NDArray[np.float64], target: NDArray[np.float64]):
         if self.rest_model is None or not self.config.use_rest_posture:
@@ -186,6 +189,7 @@ class CDSController:
         self.attractor = np.asarray(attractor, dtype=float)
         self.smap = self._smap(self.p_ref, self.attractor)
         self.converged_since: float | None = None
+        self.xi_e = None  # re-read from the camera at the next step (new visual target)
         if segment == 1:
             self.hand_attr = np.asarray(self.config.hand_obstacle, dtype=float)
         # xi_h from the current hand command relative to the new attractor (hand "encoders")
@@ -201,6 +205,11 @@ class CDSController:
         self.phase = "reach"
         self.p_ref = w.palm_position()
         self.q9_cmd = w.q9.copy()
+        if self.config.arm_scale is not None:
+            self.arm_scale_ = float(self.config.arm_scale)
+        else:
+            start = _norm(self.p_ref - w.grasp_point())
+            self.arm_scale_ = float(np.clip(start / _norm(self.arm_ref_), 0.2, 2.0))
         self.n_plans = 0
         self.replan_ticks: list[int] = []
         self.segment_ticks: list[int] = []
@@ -231,10 +240,10 @@ class CDSController:
             self._grasp_step(dt)
         gaze_point = self.gaze_point(objects)
         xi_e_meas = w.eye_retinal_error(gaze_point)
-        # gaze: the eye DS from the measured retinal error
-        xe_m = self.smap.eye_to_model(xi_e_meas)
-        xe_next, _, _ = cds.step((xe_m, np.zeros(3), np.zeros(9)), dt)
-        w.gaze_step(self.smap.eye_rate_to_robot((xe_next - xe_m) / dt), point=gaze_point)
+        # gaze: the eye DS state plus a feedback on the camera's error (eyes and neck)
+        xe_cam = self.smap.eye_to_model(xi_e_meas)
+        rate = (self._xe_next - self._xe_prev) / dt + cfg.gaze_feedback * (self._xe_next - xe_cam)
+        w.gaze_step(self.smap.eye_rate_to_robot(rate), point=gaze_point)
         w.set_palm_target(self.p_ref, self._rest(self.p_ref, target))
         w.set_hand(self.q9_cmd)
         ctrl_ms = 1e3 * (time.perf_counter() - t0)
@@ -251,6 +260,7 @@ class CDSController:
             "attractor": self.attractor.copy(),
             "gaze_point": np.asarray(gaze_point, dtype=float),
             "xi_e": xi_e_meas,
+            "xi_e_model": self.xi_e.copy(),
             "xi_e_target": w.eye_retinal_error(target),
             "xi_a": palm - self.attractor,
             "xi_a_target": palm - self.grasp_goal,
@@ -289,9 +299,12 @@ class CDSController:
                     self.hand_released = True
                     self.hand_attr = np.asarray(cfg.hand_contact, dtype=float)
         gaze_point = self.gaze_point(objects)
-        xi_e = self.smap.eye_to_model(w.eye_retinal_error(gaze_point))
+        if self.xi_e is None:
+            self.xi_e = self.smap.eye_to_model(w.eye_retinal_error(gaze_point))
         xi_a = self.smap.arm_to_model(self.p_ref - self.attractor)
-        _, xi_a, self.xi_h = cds.step((xi_e, xi_a, self.xi_h), dt)
+        self._xe_prev = self.xi_e
+        self.xi_e, xi_a, self.xi_h = cds.step((self.xi_e, xi_a, self.xi_h), dt)
+        self._xe_next = self.xi_e
         self.p_ref = self.attractor + self.smap.arm_to_robot(xi_a)
         o = min(cfg.max_opening, _norm(self.xi_h) / self.hand_unit_)
         self.q9_cmd = np.clip(self.hand_attr + o * (self._open - self.hand_attr), 0.0, 1.0)
@@ -311,6 +324,9 @@ class CDSController:
 
     def _grasp_step(self, dt: float) -> None:
         cfg = self.config
+        self._xe_prev = self.xi_e
+        self.xi_e, _, _ = self.cds.step((self.xi_e, np.zeros(3), np.zeros(9)), dt)
+        self._xe_next = self.xi_e
         t = self.world.time - self._phase_t0
         if self.phase == "close":
             self.p_ref = self.grasp_at.copy()
@@ -339,7 +355,3 @@ class CDSController:
 def as_array(records: list[dict[str, Any]], key: str) -> NDArray[np.float64]:
     """Stack one key of the step records into an array (n, ...)."""
     return np.asarray([r[key] for r in records], dtype=float)
-
-
-def _unused(_: ArrayLike) -> None:  # pragma: no cover - keeps ArrayLike imported for typing
-    return None

@@ -145,15 +145,23 @@ def table_axes() -> NDArray[np.float64]:
 
 
 def reach_rotation(model_start: ArrayLike, robot_start: ArrayLike) -> NDArray[np.float64]:
-    """Rotation about z (3, 3) that maps the horizontal direction of the model's typical start
-    arm state ``model_start`` onto that of the robot's ``robot_start`` (palm - attractor)."""
+    """The smallest rotation (3, 3) that maps the direction of ``model_start`` (the model's
+    typical start arm state, world axes) onto that of ``robot_start`` (palm - attractor), by
+    Rodrigues' formula about their common normal; identity for a zero vector."""
     a = np.asarray(model_start, dtype=float)
     b = np.asarray(robot_start, dtype=float)
-    if np.hypot(*a[:2]) < 1e-9 or np.hypot(*b[:2]) < 1e-9:
+    na, nb = np.linalg.norm(a), np.linalg.norm(b)
+    if na < 1e-9 or nb < 1e-9:
         return np.eye(3)
-    th = math.atan2(b[1], b[0]) - math.atan2(a[1], a[0])
-    c, s = math.cos(th), math.sin(th)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    a, b = a / na, b / nb
+    v = np.cross(a, b)
+    c = float(a @ b)
+    if c < -1.0 + 1e-9:  # opposite: half a turn about any axis normal to a
+        axis = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+        axis /= np.linalg.norm(axis)
+        return 2.0 * np.outer(axis, axis) - np.eye(3)
+    k = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + k + k @ k / (1.0 + c)
 
 
 # ------------------------------------------------------------------------------ forward model
@@ -291,9 +299,7 @@ def collision_side(
     return max(scores, key=lambda d: (scores[d], -allowed.index(d)))
 
 
-def via_point(
-    cyl: Cylinder, side: str, d_safety: float, height: float
-) -> NDArray[np.float64]:
+def via_point(cyl: Cylinder, side: str, d_safety: float, height: float) -> NDArray[np.float64]:
     """Via-point (3,) at ``d_safety`` from the obstacle axis in direction ``side``, at ``height``
     (world z, m)."""
     u = DIRECTIONS[side]
@@ -368,9 +374,7 @@ def make_plan(
     return Plan(via, col, path, objects, cyl)
 
 
-def objects_moved(
-    plan: Plan, objects: dict[str, NDArray[np.float64]], tol: float
-) -> list[str]:
+def objects_moved(plan: Plan, objects: dict[str, NDArray[np.float64]], tol: float) -> list[str]:
     """Names of objects whose centre moved more than ``tol`` (m) since ``plan`` was made."""
     moved = []
     for name, pos in objects.items():
