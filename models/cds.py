@@ -152,6 +152,7 @@ class CDS:
         on Psi.
     offset_a_ (3,), offset_h_ (9,) : ``E[slave | Psi = 0]`` (zero when not anchoring).
     eye_tol_, arm_tol_, hand_tol_ : tolerances in use.
+    max_dt_ : largest Euler sub-step (s) :meth:`rollout` takes, ``0.5 / max_k (gain ||A_k||_2)``.
     """
 
     def __init__(self, config: CDSConfig | None = None, *, random_state: int = 0) -> None:
@@ -217,6 +218,17 @@ class CDS:
         else:
             self.offset_a_ = np.zeros(3)
             self.offset_h_ = np.zeros(9)
+        # forward Euler on xi_dot = g A_k xi is monotone for dt <= 1 / (g ||A_k||_2); half of that
+        # leaves room for the responsibilities' share of the Jacobian
+        rates = [
+            gain * float(np.max(np.linalg.norm(ds.A_, ord=2, axis=(1, 2))))
+            for ds, gain in (
+                (self.eye_, 1.0),
+                (self.arm_, abs(cfg.alpha_a * cfg.beta_a)),
+                (self.hand_, abs(cfg.alpha_h * cfg.beta_h)),
+            )
+        ]
+        self.max_dt_ = 0.5 / max(max(rates), 1e-12)
         self._fast = (
             self.eye_.conditional_.predict_one,
             self.coupling_ea_.conditional_.predict_one,
@@ -276,9 +288,20 @@ class CDS:
         xi_h0: np.ndarray,
         dt: float,
         n_steps: int,
+        substeps: int | None = None,
     ) -> CDSRollout:
-        """Repeat :meth:`step` n_steps times from the given initial states."""
+        """Repeat :meth:`step` n_steps times from the given initial states; states every dt.
+
+        Each dt is split into ``substeps`` Euler steps of Algorithm 1 (None: the fewest with a
+        sub-step under ``max_dt_``). SEDS makes the continuous-time field stable, not the forward
+        Euler map: a stiff DS (e.g. the hand, fitted on fast closing) diverges at dt = 40 ms.
+        """
         self._check_fitted()
+        if substeps is None:
+            substeps = max(1, math.ceil(dt / self.max_dt_))
+        if int(substeps) < 1:
+            raise ValueError(f"substeps must be >= 1, got {substeps}")
+        h = dt / int(substeps)
         state = tuple(np.asarray(s, dtype=float).copy() for s in (xi_e0, xi_a0, xi_h0))
         for s, (key, d) in zip(state, _DIMS.items(), strict=True):
             if s.shape != (d,):
@@ -287,7 +310,8 @@ class CDS:
         for o, s in zip(out, state, strict=True):
             o[0] = s
         for t in range(n_steps):
-            state = self.step(state, dt)
+            for _ in range(int(substeps)):
+                state = self.step(state, h)
             for o, s in zip(out, state, strict=True):
                 o[t + 1] = s
         return CDSRollout(*out, t=np.arange(n_steps + 1) * dt)

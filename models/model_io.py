@@ -91,7 +91,9 @@ def _seds_dump(m: SEDS, prefix: str = "") -> tuple[dict, dict]:
             "stability_margin",
             "max_samples",
             "max_auto_components",
+            "reg_covar",
         )
+        if hasattr(m, k)
     }
     fitted = {"n_dims": int(m.n_dims_), "n_components": int(m.n_components_)}
     for k in _SEDS_FITTED:

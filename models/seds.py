@@ -105,6 +105,27 @@ def _tril_to_flat(L: np.ndarray) -> np.ndarray:
     return L[:, r, c]
 
 
+LOG_SCALE_RANGE = (-7.0, 5.0)
+"""Bounds of the log-diagonal of the Cholesky factors (normalised units, data RMS 1): Gaussian
+standard deviations stay in [9e-4, 150]. Without them the MSE objective, which does not see the
+covariances directly, can shrink one to exp(-700) = 0, and the fitted model cannot be used."""
+
+
+def log_scale_bounds(shapes: SedsShapes) -> list[tuple[float | None, float | None]]:
+    """L-BFGS-B bounds: :data:`LOG_SCALE_RANGE` on the log-diagonals of L (and R), else free."""
+    k, d = shapes.n_components, shapes.n_dims
+    r, c = np.tril_indices(d)
+    diag = np.tile(r == c, k)
+    sizes = shapes.sizes
+    free = [(None, None)]
+    out = free * (sizes[0] + sizes[1])
+    out += [LOG_SCALE_RANGE if is_d else (None, None) for is_d in diag]
+    out += free * (sizes[3] + sizes[4])
+    if shapes.with_noise:
+        out += [LOG_SCALE_RANGE if is_d else (None, None) for is_d in diag]
+    return out
+
+
 def unpack(theta: np.ndarray, shapes: SedsShapes, eps: float) -> dict[str, np.ndarray]:
     """Flat parameters -> logits, pi, mu, L, M, Wu (strict upper), A, and R (noise factor)."""
     k, d = shapes.n_components, shapes.n_dims
@@ -271,6 +292,9 @@ class SEDS:
     stability_margin : eps, in normalised rate units: A_k + A_k^T <= -2 eps I.
     max_samples : samples used for fitting (seeded random subset beyond that).
     max_auto_components : upper end of the BIC search when ``n_components="auto"``.
+    reg_covar : added to the diagonal of the fitted Sigma_xx^k in normalised units (data RMS 1),
+        so that degenerate data (e.g. 9 hand DoF moved by two synergies) still give usable,
+        positive definite Gaussians; it does not touch A_k, so stability is unaffected.
 
     Attributes
     ----------
@@ -290,6 +314,7 @@ class SEDS:
         stability_margin: float = 1e-2,
         max_samples: int = 2000,
         max_auto_components: int = 8,
+        reg_covar: float = 1e-6,
     ) -> None:
         self.n_components = n_components
         self.objective = objective
@@ -299,6 +324,7 @@ class SEDS:
         self.stability_margin = stability_margin
         self.max_samples = max_samples
         self.max_auto_components = max_auto_components
+        self.reg_covar = reg_covar
 
     # ------------------------------------------------------------------ fitting
     def _validate(self, X, X_dot, attractor):
@@ -353,11 +379,16 @@ class SEDS:
         eps = float(self.stability_margin)
         shapes = SedsShapes(K, d, self.objective == "likelihood")
         theta0 = self._initial_theta(ZU, K, eps, seed, shapes.with_noise)
+        bounds = log_scale_bounds(shapes)
+        lo, hi = (np.array([np.nan if b[i] is None else b[i] for b in bounds]) for i in (0, 1))
+        theta0 = np.where(np.isnan(lo), theta0, np.maximum(theta0, lo))
+        theta0 = np.where(np.isnan(hi), theta0, np.minimum(theta0, hi))
         res = minimize(
             _OBJECTIVES[self.objective],
             theta0,
             args=(Z, U, shapes, eps),
             jac=True,
+            bounds=bounds,
             method="L-BFGS-B",
             options={"maxiter": self.max_iter, "ftol": self.tol, "gtol": 1e-10},
         )
@@ -411,7 +442,7 @@ class SEDS:
         p = unpack(theta, shapes, eps)
         d = shapes.n_dims
         A_n = p["A"]
-        S_n = p["L"] @ p["L"].transpose(0, 2, 1)
+        S_n = p["L"] @ p["L"].transpose(0, 2, 1) + float(self.reg_covar) * np.eye(d)
         if shapes.with_noise:
             N_n = p["R"] @ p["R"].transpose(0, 2, 1)
         else:  # velocity noise: responsibility-weighted residual covariance

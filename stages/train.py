@@ -122,7 +122,7 @@ class TrainConfig:
     selection: SelectionConfig = field(default_factory=SelectionConfig)
     lag_rel_threshold: float = 0.05
     fixation_threshold_px: float = 25.0
-    rollout_factor: float = 10.0
+    rollout_factor: float = 30.0
     cds_conditions: tuple[str, ...] = ("free",)
     rest_conditions: tuple[str, ...] = ("free", "obstacle")
     seed: int = 0
@@ -397,6 +397,10 @@ def _jsonable(x):
         return {str(k): _jsonable(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
         return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, Path):
+        return str(x)
     if isinstance(x, np.bool_ | bool):
         return bool(x)
     if isinstance(x, np.integer):
@@ -686,6 +690,11 @@ def _ellipsoids(mu: np.ndarray, cov: np.ndarray, n_sd: float = 2.0) -> dict[str,
     }
 
 
+def _stable_dt(ds: SEDS, horizon_s: float = 6.0, n_steps: int = 600) -> float:
+    """Euler step (s) for streamlines: horizon / n_steps, under 0.5 / max_k ||A_k||_2."""
+    return min(horizon_s / n_steps, 0.5 / float(np.max(np.linalg.norm(ds.A_, ord=2, axis=(1, 2)))))
+
+
 def _top2(X: np.ndarray) -> list[int]:
     return sorted(np.argsort(np.var(X, axis=0))[-2:].tolist())
 
@@ -746,7 +755,7 @@ def _log_ds_2d(stream, root: str, ds: SEDS, X: np.ndarray, dims: list[int], repr
     # streamlines of the DS alone from starts around the data (projected), and CDS reproductions
     rng = np.random.default_rng(0)
     starts = lo + rng.uniform(-0.2, 1.2, size=(12, d)) * span
-    dt = 0.01
+    dt = _stable_dt(ds)
     lines = ds.rollout(starts, dt, 600).transpose(1, 0, 2)[:, :, dims]
     stream.log(f"{root}/streamlines", rr.LineStrips2D(list(lines), colors=[_STREAM]), static=True)
     stream.log(
@@ -801,13 +810,13 @@ def write_train_view(
         rr.Ellipsoids3D(
             **_ellipsoids(arm.means_[:, :3], arm.covariances_[:, :3, :3]),
             colors=[_GAUSS],
-            fill_mode="wireframe",
+            fill_mode="majorwireframe",
         ),
         static=True,
     )
     lo, hi = xa.min(axis=0), xa.max(axis=0)
     starts = lo + np.random.default_rng(0).uniform(-0.2, 1.2, size=(16, 3)) * (hi - lo)
-    lines = arm.rollout(starts, 0.01, 600).transpose(1, 0, 2)
+    lines = arm.rollout(starts, _stable_dt(arm), 600).transpose(1, 0, 2)
     stream.log("/arm/streamlines", rr.LineStrips3D(list(lines), colors=[_STREAM]), static=True)
     stream.log(
         "/arm/reproductions", rr.LineStrips3D([r.xi_a for r in paths], colors=[_REPRO]), static=True

@@ -1,0 +1,193 @@
+"""Stage ``train`` on a reduced cohort run through the real record -> preprocess chain.
+
+2 subjects x 2 trials x 2 conditions are recorded by the synthetic rig and cleaned by the
+``preprocess`` stage; the CDS learns from the 4 free trials (3 folds), the rest posture from all 8.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from models.cds import CDS
+from models.gmr import GMR
+from models.model_io import load_model, read_header
+from models.rest_posture import RestPostureModel
+from models.seds import SEDS
+from stages.train import PARTS, TrainConfig, TrainConfigError, build_demos, fold_indices, run
+from tests.rrd import rrd_has_blueprint, rrd_summary
+
+ROOT = Path(__file__).resolve().parents[1]
+GRID = {"n_components": [2, 3], "objective": ["mse"], "max_iter": [150]}
+
+
+def _cfg() -> TrainConfig:
+    return TrainConfig.from_dict(
+        {
+            "seds": {"max_iter": 150},
+            "cds": {"eye_components": 2, "arm_components": 2, "hand_components": 2},
+            "rest_posture": {"n_components": 2},
+            "selection": {"n_folds": 3, "grid": GRID},
+            "seed": 0,
+        }
+    )
+
+
+@pytest.fixture(scope="module")
+def clean_dir(tmp_path_factory) -> Path:
+    from sim.human import CohortConfig
+    from stages.preprocess import run as preprocess
+    from stages.record import record_cohort
+
+    root = tmp_path_factory.mktemp("train_chain")
+    raw = dict(yaml.safe_load((ROOT / "params.yaml").read_text())["record"])
+    raw.update(n_subjects=2, n_trials=2, seed=11)
+    record_cohort(CohortConfig.from_dict(raw), root / "raw")
+    preprocess(root / "raw", root / "clean", root / "pre.json", None, None)  # default config
+    return root / "clean"
+
+
+@pytest.fixture(scope="module")
+def trained(clean_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("train_out")
+    metrics = run(
+        clean_dir, out / "models", out / "metrics" / "train.json", out / "train.rrd", _cfg()
+    )
+    return out, metrics
+
+
+def test_demos_from_clean_tables(clean_dir):
+    trials = pd.read_parquet(clean_dir / "trials.parquet")
+    demos = build_demos(pd.read_parquet(clean_dir / "samples.parquet"), trials)
+    assert len(demos) == int((~trials["rejected"]).sum()) == 8
+    for d in demos:
+        for state, cols in PARTS.values():
+            assert d[state].shape == d[state + "_dot"].shape == (len(d["t"]), len(cols))
+        assert d["q"].shape == (len(d["t"]), 4)
+        # the attractors: palm at the target and hand at the grasp configuration at the grasp
+        assert np.linalg.norm(d["xi_a"][-1]) < 0.02 * np.linalg.norm(d["xi_a"][0])
+        assert np.linalg.norm(d["xi_h"][-1]) < 0.1 * np.linalg.norm(d["xi_h"][0])
+        np.testing.assert_allclose(d["dt"], 0.04, rtol=1e-6)
+
+
+def test_folds_split_trials_without_overlap():
+    folds = fold_indices(23, 10, seed=3)
+    assert len(folds) == 10
+    assert sorted(np.concatenate(folds).tolist()) == list(range(23))
+    assert len(fold_indices(4, 10, 0)) == 4  # leave-one-trial-out with few trials
+
+
+def test_metrics_keys_and_lag_reported(trained):
+    out, m = trained
+    on_disk = json.loads((out / "metrics" / "train.json").read_text())
+    assert on_disk["models"].keys() == m["models"].keys()
+    assert set(m["models"]) == {"eye", "arm", "hand", "coupling_ea", "coupling_ah", "rest_posture"}
+    for part in PARTS:
+        pm = m["models"][part]
+        assert pm["K"] in GRID["n_components"]
+        assert pm["stable"] and pm["max_eig_sym_A"] < 0
+        assert pm["fit_time_s"] > 0
+        for split in ("train", "held_out"):
+            assert np.isfinite(pm[split]["velocity_rmse"]) and pm[split]["velocity_rmse"] > 0
+            assert 0 <= pm[split]["direction_error"] <= 2
+    assert m["n_trials"] == {"cds": 4, "rest_posture": 8, "all": 8}
+    rp = m["models"]["rest_posture"]
+    assert rp["frame"] == "target" and len(rp["held_out"]["rmse_per_joint_rad"]) == 4
+    assert 0 < rp["train"]["rmse_rad"] < 0.2
+    lag = m["cds"]["lag"]
+    for key in ("human_conv_pct", "human_analysis_pct"):  # the gaze leads the arm in humans
+        assert 0 < lag[key] < 100, key
+    assert np.isfinite(lag["rollout_held_out_conv_pct"]) and lag["rollout_held_out_conv_pct"] > 0
+    print(
+        f"\n[train] lag: rollout {lag['rollout_held_out_conv_pct']:.1f} %, "
+        f"human {lag['human_conv_pct']:.1f} % (5 % thresholds)"
+    )
+
+
+def test_cds_reaches_all_three_attractors_on_cleaned_cohort(trained):
+    _, m = trained
+    for split in ("train_rollouts", "held_out_rollouts"):
+        r = m["cds"][split]
+        assert r["n"] == 4
+        assert r["all_reached"], (split, r)
+    tol = m["cds"]["tolerances"]  # of the final model (each fold model has its own)
+    for part in PARTS:
+        assert m["cds"]["train_rollouts"]["max_end_norm"][part] <= tol[part]
+
+
+def test_model_files_load_back_and_agree(trained, clean_dir):
+    out, _ = trained
+    models = out / "models"
+    cds = load_model(models / "cds.npz")
+    assert isinstance(cds, CDS)
+    assert read_header(models / "cds.npz")["created_by"] == "stages.train"
+    for part in PARTS:
+        ds = load_model(models / f"{part}.npz")
+        assert isinstance(ds, SEDS)
+        np.testing.assert_allclose(ds.A_, getattr(cds, f"{part}_").A_)
+    assert isinstance(load_model(models / "coupling_ea.npz"), GMR)
+    rest = load_model(models / "rest_posture.npz")
+    assert isinstance(rest, RestPostureModel)
+    demos = build_demos(
+        pd.read_parquet(clean_dir / "samples.parquet"),
+        pd.read_parquet(clean_dir / "trials.parquet"),
+    )
+    q_hat = rest.predict(demos[0]["xi_a"])
+    assert q_hat.shape == (len(demos[0]["t"]), 4) and np.all(np.isfinite(q_hat))
+    d = demos[0]
+    r = cds.rollout(d["xi_e"][0], d["xi_a"][0], d["xi_h"][0], d["dt"], 400)
+    assert np.linalg.norm(r.xi_a[-1]) < 0.05 * np.linalg.norm(r.xi_a[0])
+
+
+def test_selection_json(trained):
+    out, _ = trained
+    sel = json.loads((out / "models" / "selection.json").read_text())
+    assert sel["metric"] == "trajectory_rmse" and sel["n_folds"] == 3
+    ids = [t for f in sel["folds"] for t in f]
+    assert len(ids) == len(set(ids)) == 4
+    for part in PARTS:
+        rows = sel["parts"][part]["results"]
+        assert len(rows) == 2
+        best = min(rows, key=lambda r: r["mean_rmse"])
+        assert sel["parts"][part]["best_score"] == best["mean_rmse"]
+        assert all(r["all_stable"] for r in rows)
+
+
+def test_rerun_view(trained):
+    out, _ = trained
+    path = out / "train.rrd"
+    assert rrd_has_blueprint(path)
+    ents = rrd_summary(path)
+    for e in (
+        "/eye/data",
+        "/eye/gaussians",
+        "/eye/field",
+        "/eye/reproductions",
+        "/arm/gaussians",
+        "/arm/streamlines",
+        "/hand/gaussians",
+        "/coupling_ea/regression",
+        "/coupling_ah/gaussians",
+        "/rest_posture/trunk_yaw/gaussians",
+    ):
+        assert e in ents, e
+    assert any(e.startswith("/cds/arm/") and "t" in v["timelines"] for e, v in ents.items())
+
+
+def test_bad_config_names_the_key():
+    with pytest.raises(TrainConfigError, match=r"train\.selection\.grid\.bogus"):
+        TrainConfig.from_dict({"selection": {"grid": {"bogus": [1]}}})
+    with pytest.raises(TrainConfigError, match="unknown keys"):
+        TrainConfig.from_dict({"sedz": {}})
+    with pytest.raises(TrainConfigError, match=r"rest_posture\.frame"):
+        TrainConfig.from_dict({"rest_posture": {"frame": "camera"}})
+
+
+def test_missing_clean_tables_clear_error(tmp_path):
+    with pytest.raises(FileNotFoundError, match="run `pipeline preprocess`"):
+        run(tmp_path, tmp_path / "m", tmp_path / "t.json", None, _cfg())
