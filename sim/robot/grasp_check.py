@@ -70,6 +70,9 @@ class GraspResult:
     max_rise: float
     held_time: float
     time: float
+    #: deepest hand-target interpenetration seen while held and lifted (m, >= 0): a sanity
+    #: figure; a grasp relying on deep penetration rather than friction shows centimetres here
+    max_penetration: float = 0.0
 
 
 class GraspMonitor:
@@ -93,6 +96,8 @@ class GraspMonitor:
         self.held_time = 0.0
         self.done: GraspResult | None = None
         self.obstacle_present = world.object_position("obstacle")[2] > 0.0
+        self.max_penetration = 0.0
+        self._depth = 0.0
         self._thumb_seen = -np.inf
         self._other_seen = -np.inf
 
@@ -103,7 +108,9 @@ class GraspMonitor:
     def held(self) -> bool:
         """Thumb and another hand link touch the target (within ``contact_memory``), and the
         target does not touch the table."""
-        links = self.world.hand_contacts("target")
+        contacts = [c for c in self.world.robot_contacts("target") if c[0] in HAND_LINKS]
+        links = {c[0] for c in contacts}
+        self._depth = -min((c[1] for c in contacts), default=0.0)
         now = self.world.time
         if links & _THUMB:
             self._thumb_seen = now
@@ -118,7 +125,13 @@ class GraspMonitor:
 
     def _finish(self, failure: str | None, cause: str) -> GraspResult:
         self.done = GraspResult(
-            failure is None, failure, cause, self.max_rise, self.held_time, self.world.time
+            failure is None,
+            failure,
+            cause,
+            self.max_rise,
+            self.held_time,
+            self.world.time,
+            self.max_penetration,
         )
         return self.done
 
@@ -149,6 +162,8 @@ class GraspMonitor:
         if lifted and (not held or rise < cr.lift_detect):
             why = "lost hand contact" if not held else f"fell back to rise {rise:.3f} m"
             return self._finish("dropped", f"target {why} after a lift of {self.max_rise:.3f} m")
+        if held and lifted:
+            self.max_penetration = max(self.max_penetration, self._depth)
         if held and rise >= cr.lift_height:
             self.held_time += w.dt
             if self.held_time >= cr.hold_time - 1e-9:

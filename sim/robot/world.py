@@ -103,8 +103,10 @@ class WorldConfig:
     finger_friction: float = 1.5
     torso_force: float = 60.0
     arm_force: float = 30.0
-    hand_force: float = 2.0
-    thumb_force: float = 4.0
+    #: finger motor torques (N m): iCub-like, weak; stronger motors squeeze the thin cylinder
+    #: out of the hand and drive the phalanges centimetres into it
+    hand_force: float = 0.3
+    thumb_force: float = 0.5
     head_force: float = 10.0
     arm_position_gain: float = 0.3
     hand_position_gain: float = 0.2
@@ -438,6 +440,13 @@ class World:
     def hand_contacts(self, name: str) -> set[str]:
         """Hand links (palm, finger segments) touching object ``name``."""
         return {n for n in self.contact_links(name) if n in HAND_LINKS}
+
+    def robot_contacts(self, name: str) -> list[tuple[str, float, float]]:
+        """Contacts of the robot with ``name``: (link, signed distance m, normal force N)."""
+        body = self.table if name == "table" else self.objects[name]
+        pts = pb.getContactPoints(self.robot, body, physicsClientId=self.client)
+        inv = {v: k for k, v in self.links.items()}
+        return [(inv[p[3]], float(p[8]), float(p[9])) for p in pts]
 
     def touching(self, a: str, b: str) -> bool:
         """Whether bodies ``a`` and ``b`` ("target", "obstacle", "table", "robot") touch."""

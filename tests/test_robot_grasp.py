@@ -1,0 +1,106 @@
+"""Physical grasp: the scripted reach-and-grasp lifts a cylinder by friction alone, and each
+failure class is detected from contacts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim.robot import hand
+from sim.robot.grasp_check import (
+    FAILURE_CLASSES,
+    GraspCriteria,
+    GraspMonitor,
+    scripted_grasp,
+)
+from sim.robot.world import World
+
+#: seeded targets (cylinder centres, world m) inside the 15 cm workspace cube
+_RNG = np.random.default_rng(7)
+_LO = np.array([0.20, -0.13, 0.62])
+TARGETS = [_RNG.uniform(_LO, _LO + 0.15) for _ in range(2)]
+
+
+@pytest.fixture(scope="module")
+def world():
+    w = World()
+    yield w
+    w.close()
+
+
+@pytest.mark.parametrize("target", TARGETS, ids=["seed7a", "seed7b"])
+def test_scripted_grasp_lifts_and_holds_by_friction(world, target):
+    world.reset(target)
+    z0 = world.object_position("target")[2]
+    result = scripted_grasp(world)
+    assert result.success, result.cause
+    assert result.failure is None
+    assert world.n_constraints() == 0
+    assert world.object_position("target")[2] - z0 >= GraspCriteria().lift_height
+    assert result.held_time >= GraspCriteria().hold_time - 1e-9
+    links = world.hand_contacts("target")
+    assert any("thumb" in n for n in links)
+    assert not world.touching("target", "table")
+
+
+def test_grasp_at_empty_space_is_a_missed_grasp(world):
+    world.reset((0.30, -0.05))
+    result = scripted_grasp(world, grasp_at=(0.22, -0.12, 0.67))
+    assert result.failure == "missed_grasp", result.cause
+    assert result.max_rise < GraspCriteria().lift_detect
+
+
+def test_obstacle_on_the_approach_path_is_a_collision(world):
+    world.reset((0.30, -0.05), obstacle_xyz=(0.30, -0.12))
+    result = scripted_grasp(world)
+    assert result.failure == "obstacle_collision", result.cause
+
+
+def test_sweeping_through_the_target_knocks_it(world):
+    world.reset((0.30, -0.05))
+    monitor = GraspMonitor(world)
+    rot = world.grasp_rotation(0.0)  # palm facing forward: the back of the fingers hits it
+    result = None
+    for k in range(150):
+        a = min(1.0, k / 60)
+        world.set_palm_target((0.22 + 0.16 * a, -0.05, 0.70), None, rot)
+        world.step()
+        result = monitor.update()
+        if result is not None:
+            break
+    assert result is not None and result.failure == "target_knocked", result
+
+
+def test_opening_the_hand_after_a_lift_is_a_drop(world):
+    target = TARGETS[0]
+    world.reset(target)
+    rest = world.object_position("target")
+    assert scripted_grasp(world).success
+    monitor = GraspMonitor(world, rest_position=rest)
+    assert monitor.update() is None  # still held up
+    world.set_hand(np.zeros(hand.N_MOTORS))
+    result = None
+    for _ in range(90):
+        world.step()
+        result = monitor.update()
+        if result is not None:
+            break
+    assert result is not None and result.failure == "dropped", result
+
+
+def test_timeout_and_error_classes(world):
+    world.reset((0.30, -0.05))
+    monitor = GraspMonitor(world)
+    world.step(5)
+    assert monitor.update() is None
+    assert monitor.finish().failure == "timeout"
+    other = GraspMonitor(world)
+    assert other.error(RuntimeError("IK diverged")).failure == "error"
+    assert set(FAILURE_CLASSES) == {
+        "obstacle_collision",
+        "target_knocked",
+        "missed_grasp",
+        "dropped",
+        "timeout",
+        "error",
+    }

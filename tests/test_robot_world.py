@@ -1,0 +1,113 @@
+"""The reduced iCub world: URDF rewrite, DoF, objects on the table, contacts, eye camera."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from sim.robot.camera import CameraConfig, interaction_matrix, project
+from sim.robot.icub_model import ACTIVE_JOINTS, icub_dir, reduced_urdf, rewrite_urdf_text
+from sim.robot.world import World
+
+
+@pytest.fixture(scope="module")
+def world():
+    w = World()
+    yield w
+    w.close()
+
+
+def test_rewrite_uses_vhacd_collisions_and_fixes_unused_joints(tmp_path):
+    root = icub_dir()
+    text = rewrite_urdf_text((root / "full.urdf").read_text(), root)
+    collisions = re.findall(r"<collision>.*?</collision>", text, flags=re.S)
+    assert collisions
+    assert all("meshes/vhacd/" in c and "meshes/visual/" not in c for c in collisions)
+    assert "package://" not in text
+    movable = re.findall(r'<joint name="([^"]+)" type="revolute"', text)
+    assert sorted(movable) == sorted(ACTIVE_JOINTS)
+    assert not any(n.startswith(("l_hip", "l_shoulder", "r_knee", "l_hand")) for n in movable)
+
+
+def test_reduced_urdf_is_deterministic(tmp_path):
+    a = reduced_urdf(tmp_path)
+    b = reduced_urdf(tmp_path)
+    assert a == b
+    assert a.read_bytes() == b.read_bytes()
+
+
+def test_world_has_the_task_dof_only(world):
+    assert set(world.joints) == set(ACTIVE_JOINTS)
+    assert len(world.joints) == 36
+    assert world.n_constraints() == 0
+
+
+def test_target_rests_on_the_table_and_moves_when_placed(world):
+    world.reset((0.30, -0.05))
+    world.step(20)
+    p = world.object_position("target")
+    expected_z = world.table_top + world.config.target.height / 2.0
+    assert p[2] == pytest.approx(expected_z, abs=2e-3)
+    assert world.touching("target", "table")
+    assert world.object_tilt("target") < 0.01
+    world.place_object("target", (0.25, -0.10))
+    world.step(10)
+    q = world.object_position("target")
+    np.testing.assert_allclose(q[:2], (0.25, -0.10), atol=2e-3)
+    assert world.hand_contacts("target") == set()
+
+
+def test_reset_with_3d_target_moves_the_table(world):
+    world.reset((0.28, -0.05, 0.72))
+    assert world.table_top == pytest.approx(0.72 - world.config.target.height / 2.0)
+    world.step(10)
+    assert world.object_position("target")[2] == pytest.approx(0.72, abs=2e-3)
+
+
+def test_two_worlds_do_not_share_state(world):
+    other = World()
+    try:
+        assert other.client != world.client
+        world.reset((0.30, -0.05))
+        other.reset((0.22, -0.10))
+        assert not np.allclose(world.object_position("target"), other.object_position("target"))
+    finally:
+        other.close()
+
+
+def test_projection_of_the_optical_axis_is_the_image_centre():
+    cfg = CameraConfig()
+    rng = np.random.default_rng(0)
+    rot, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    pos = rng.normal(size=3)
+    depths = np.array([0.3, 0.7, 1.5])
+    pts = pos + depths[:, None] * rot[:, 2]
+    uv, z = project(pts, pos, rot, cfg)
+    np.testing.assert_allclose(uv, [[cfg.width / 2, cfg.height / 2]] * 3, atol=1e-9)
+    np.testing.assert_allclose(z, depths)
+
+
+def test_interaction_matrix_matches_finite_differences():
+    rng = np.random.default_rng(1)
+    cfg = CameraConfig()
+    p_cam = np.array([0.05, -0.03, 0.4])
+    jac = interaction_matrix(p_cam, cfg.focal_px)
+    twist = rng.normal(size=6) * 1e-6
+    v, w = twist[:3], twist[3:]
+    p_new = p_cam - v - np.cross(w, p_cam)  # point relative to the moved camera, 1 unit of time
+    uv0, _ = project(p_cam, np.zeros(3), np.eye(3), cfg)
+    uv1, _ = project(p_new, np.zeros(3), np.eye(3), cfg)
+    np.testing.assert_allclose(uv1[0] - uv0[0], jac @ twist, rtol=1e-3, atol=1e-9)
+
+
+def test_gaze_controller_foveates_the_target(world):
+    world.reset((0.30, -0.05))
+    e0 = np.linalg.norm(world.eye_retinal_error())
+    for _ in range(90):
+        world.gaze_step(-3.0 * world.eye_retinal_error())
+        world.step()
+    e1 = np.linalg.norm(world.eye_retinal_error())
+    assert e0 > 20.0
+    assert e1 < 0.15 * e0
