@@ -267,10 +267,12 @@ def _seds_cv_item(item: tuple) -> dict[str, Any]:
         _stack(train_d, state), _stack(train_d, state + "_dot")
     )
     fit_time = time.perf_counter() - t0
-    rmse = [
-        trajectory_rmse(model.rollout(d[state][0], d["dt"], len(d[state]) - 1), d[state])
-        for d in test_d
-    ]
+    # Euler sub-steps under 0.5 / max ||A_k|| (a stiff DS diverges at the 40 ms sample step)
+    rmse = []
+    for d in test_d:
+        n_sub = max(1, math.ceil(d["dt"] / _stable_dt(model, np.inf, 1)))
+        path = model.rollout(d[state][0], d["dt"] / n_sub, n_sub * (len(d[state]) - 1))
+        rmse.append(trajectory_rmse(path[::n_sub], d[state]))
     sym = model.A_ + model.A_.transpose(0, 2, 1)
     return {
         "part": part,
