@@ -74,3 +74,24 @@ stages:
     outs:
       - out/report/report.html
       - out/report/report.md
+  train:
+    cmd: pipeline train --params params.yaml --clean data/clean --models out/models --metrics out/metrics/train.json --rerun out/rerun/train.rrd
+    deps:
+      - data/clean/trials.parquet
+      - data/clean/samples.parquet
+      - stages/train.py
+      - models/seds.py
+      - models/gmr.py
+      - models/cds.py
+      - models/rest_posture.py
+      - models/selection.py
+      - models/model_io.py
+      - analysis/lag.py
+    params:
+      - train
+    outs:
+      - out/models
+      - out/rerun/train.rrd
+    metrics:
+      - out/metrics/train.json:
+          cache: false

@@ -149,3 +149,20 @@ preprocess:
                  at_target_m: 0.03, closed_fraction: 0.9, speed_rate_hz: 500.0,
                  refine_onset: true, reach_fit_pre_s: 0.3, reach_fit_max_rms_m: 0.01}
   glove: {dead_sd_counts: 1.0, saturated_fraction: 0.5, max_condition: 1000.0}
+
+# SEDS, CDS (eye -> arm -> hand), rest posture P(q | x), model selection (stage `train`)
+train:
+  seds: {n_components: 6, objective: mse, max_iter: 500, tol: 1.0e-9, stability_margin: 0.01,
+         max_samples: 2000}
+  cds: {eye_components: 3, arm_components: 4, hand_components: 3, coupling_ea_components: 4,
+        coupling_ah_components: 4, alpha_a: 1.0, alpha_h: 1.0, beta_a: 1.0, beta_h: 1.0,
+        eye_tol: null, arm_tol: null, hand_tol: null, rel_tol: 0.001, anchor_couplings: true}
+  rest_posture: {n_components: 4, frame: target}   # x = palm - target (m, table axes)
+  selection: {n_folds: 10, grid: {n_components: [2, 4, 6], objective: [mse, likelihood],
+                                  max_iter: [300]}}
+  lag_rel_threshold: 0.05
+  fixation_threshold_px: 25.0
+  rollout_factor: 30.0
+  cds_conditions: [free]
+  rest_conditions: [free, obstacle]
+  seed: 0

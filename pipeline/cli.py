@@ -24,6 +24,8 @@ OUTPUTS = {
     "clean trials": "data/clean/trials.parquet, data/clean/samples.parquet",
     "preprocess quality": "out/metrics/preprocess.json, out/rerun/preprocess.rrd",
     "DMP + ECVD scene": "out/rerun/dmp.rrd",
+    "trained models": "out/models/ (selection.json, *.npz), out/metrics/train.json",
+    "train view": "out/rerun/train.rrd",
     "analysis": "out/report/analysis.json",
     "report": "out/report/report.html (and report.md)",
 }
@@ -104,6 +106,35 @@ def cmd_preprocess(args: argparse.Namespace) -> int:
     ):
         if m.get(key) is not None:
             print(f"  {key}: {m[key]:.4g}")
+    return 0
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from stages.train import TrainConfig, TrainConfigError, run
+
+    params = load_params(args.params)
+    try:
+        cfg = TrainConfig.from_dict(section(params, "train", args.params))
+    except TrainConfigError as exc:
+        raise ConfigError(f"{args.params}: {exc}") from None
+    ex = _executor(args)
+    try:
+        m = run(
+            args.clean,
+            args.models,
+            args.metrics,
+            args.rerun,
+            cfg,
+            lambda f, xs: ex.map(f, xs, desc="train"),
+        )
+    except FileNotFoundError as exc:
+        raise ConfigError(str(exc)) from None
+    lag = m["cds"]["lag"]
+    print(
+        f"train: models in {args.models}/; held-out CDS rollouts reach all attractors: "
+        f"{m['cds']['held_out_rollouts']['all_reached']}; gaze-arm lag "
+        f"{lag['rollout_held_out_conv_pct']:.1f} % (human {lag['human_conv_pct']:.1f} %)"
+    )
     return 0
 
 
@@ -214,6 +245,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--params", type=Path, default=Path("params.yaml"))
     _add_executor_args(p)
     p.set_defaults(func=cmd_preprocess)
+
+    p = sub.add_parser("train", help="fit SEDS, the CDS, the rest-posture model; model selection")
+    p.add_argument("--clean", type=Path, default=Path("data/clean"), help="clean tables folder")
+    p.add_argument("--models", type=Path, default=Path("out/models"), help="model files folder")
+    p.add_argument("--metrics", type=Path, default=Path("out/metrics/train.json"))
+    p.add_argument("--rerun", type=Path, default=None, help="write the models' .rrd view here")
+    p.add_argument("--params", type=Path, default=Path("params.yaml"))
+    _add_executor_args(p)
+    p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("check", help="validate recordings against the format")
     p.add_argument("paths", nargs="+", type=Path, help="MCAP files or folders of them")
