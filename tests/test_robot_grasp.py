@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sim.robot import hand
 from sim.robot.grasp_check import (
     FAILURE_CLASSES,
     GraspCriteria,
@@ -71,16 +70,18 @@ def test_sweeping_through_the_target_knocks_it(world):
     assert result is not None and result.failure == "target_knocked", result
 
 
-def test_opening_the_hand_after_a_lift_is_a_drop(world):
+def test_losing_the_target_after_a_lift_is_a_drop(world):
+    # the target is taken out of the lifted hand (teleported back onto the table, no rebase):
+    # the monitor must see a lift followed by a loss of contact
     target = TARGETS[0]
     world.reset(target)
     rest = world.object_position("target")
     assert scripted_grasp(world).success
     monitor = GraspMonitor(world, rest_position=rest)
     assert monitor.update() is None  # still held up
-    world.set_hand(np.zeros(hand.N_MOTORS))
+    world.place_object("target", (0.36, 0.02))
     result = None
-    for _ in range(90):
+    for _ in range(30):
         world.step()
         result = monitor.update()
         if result is not None:
