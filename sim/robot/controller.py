@@ -74,6 +74,9 @@ class ControllerConfig:
     hand_fingers: tuple[float, ...] = (0.0, 0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0)
     hand_grasp: tuple[float, ...] = tuple(hand_map.POWER_GRASP)
     max_opening: float = 1.5
+    #: largest hand opening while the obstacle configuration is the hand attractor (segment 1
+    #: until the palm has cleared the obstacle): 0 holds the fingers flexed away from it
+    obstacle_max_opening: float = 0.0
     grasp_tol: float = 0.015
     settle_s: float = 0.5
     close_fingers_s: float = 0.5
@@ -178,15 +181,22 @@ class CDSController:
             self.config.planning,
         )
         self.n_plans += 1
+        # a new via-point starts a new two-segment reach (rescaled); a moved target keeps the
+        # reach going with the same scale (the states are just recomputed)
         if self.plan.via is not None:
-            self._enter_segment(1, self.plan.via)
+            self._enter_segment(1, self.plan.via, rescale=True)
         else:
-            self._enter_segment(2, self.grasp_goal)
+            self._enter_segment(2, self.grasp_goal, rescale=self.n_plans == 1)
             self.hand_attr = np.asarray(self.config.hand_contact, dtype=float)
 
-    def _enter_segment(self, segment: int, attractor: NDArray[np.float64]) -> None:
+    def _enter_segment(
+        self, segment: int, attractor: NDArray[np.float64], rescale: bool = False
+    ) -> None:
         self.segment = segment
         self.attractor = np.asarray(attractor, dtype=float)
+        if rescale and self.config.arm_scale is None:
+            start = _norm(self.p_ref - self.attractor)
+            self.arm_scale_ = float(np.clip(start / _norm(self.arm_ref_), 0.05, 2.0))
         self.smap = self._smap(self.p_ref, self.attractor)
         self.converged_since: float | None = None
         self.xi_e = None  # re-read from the camera at the next step (new visual target)
@@ -205,11 +215,7 @@ class CDSController:
         self.phase = "reach"
         self.p_ref = w.palm_position()
         self.q9_cmd = w.q9.copy()
-        if self.config.arm_scale is not None:
-            self.arm_scale_ = float(self.config.arm_scale)
-        else:
-            start = _norm(self.p_ref - w.grasp_point())
-            self.arm_scale_ = float(np.clip(start / _norm(self.arm_ref_), 0.2, 2.0))
+        self.arm_scale_ = 1.0 if self.config.arm_scale is None else float(self.config.arm_scale)
         self.n_plans = 0
         self.replan_ticks: list[int] = []
         self.segment_ticks: list[int] = []
@@ -282,19 +288,26 @@ class CDSController:
     def _reach_step(self, objects: dict[str, NDArray[np.float64]], dt: float) -> None:
         w, cfg, cds = self.world, self.config, self.cds
         pcfg = cfg.planning
-        if self.segment == 1 and _norm(self.p_ref - self.attractor) <= pcfg.via_tol:
+        at_via = self.segment == 1 and (
+            _norm(w.palm_position() - self.attractor) <= pcfg.via_tol
+            or _norm(self.p_ref - self.attractor) <= 0.25 * pcfg.via_tol
+        )
+        if at_via:
             self.segment_ticks.append(self.tick)
             self.hand_released = False
-            self._enter_segment(2, self.grasp_goal)
+            self._enter_segment(2, self.grasp_goal, rescale=True)
             self.hand_attr = np.asarray(cfg.hand_obstacle, dtype=float)
         if self.segment == 2:
             self.attractor = self.grasp_goal
             if not self.hand_released:
+                # released once the palm is past the obstacle along the second segment
                 obs = self.plan.obstacle
-                far = obs is None or (
-                    math.hypot(*(self.p_ref[:2] - np.asarray(objects.get("obstacle", obs.c))[:2]))
-                    >= pcfg.hand_release_distance
-                )
+                far = obs is None
+                if obs is not None:
+                    c = np.asarray(objects.get("obstacle", obs.c))[:2]
+                    u = self.grasp_goal[:2] - self.plan.via[:2]
+                    u = u / max(math.hypot(*u), 1e-9)
+                    far = float((w.palm_position()[:2] - c) @ u) >= pcfg.hand_release_distance
                 if far:
                     self.hand_released = True
                     self.hand_attr = np.asarray(cfg.hand_contact, dtype=float)
@@ -307,6 +320,8 @@ class CDSController:
         self._xe_next = self.xi_e
         self.p_ref = self.attractor + self.smap.arm_to_robot(xi_a)
         o = min(cfg.max_opening, _norm(self.xi_h) / self.hand_unit_)
+        if not self.hand_released:
+            o = min(o, cfg.obstacle_max_opening)
         self.q9_cmd = np.clip(self.hand_attr + o * (self._open - self.hand_attr), 0.0, 1.0)
         if self.segment == 2:
             err = _norm(w.palm_position() - self.grasp_goal)

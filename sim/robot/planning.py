@@ -87,12 +87,12 @@ class PlanningConfig:
     coronal_x: float = 0.05
     directions: tuple[str, ...] = ("anterior", "posterior", "lateral")
     horizon_s: float = 8.0
-    dt: float = 1.0 / 60.0
+    dt: float = 0.04
     replan_tol: float = 0.005
     via_tol: float = 0.02
-    #: the hand keeps the obstacle configuration until the palm is this far (m, horizontally)
-    #: from the obstacle axis after the via-point
-    hand_release_distance: float = 0.11
+    #: the hand keeps the obstacle configuration until the palm is this far (m) past the
+    #: obstacle axis along the second segment
+    hand_release_distance: float = 0.06
     enabled: bool = True
 
 

@@ -1,0 +1,402 @@
+"""Validation trials of the CDS controller on the simulated iCub (issue 7, Lukic et al. section V).
+
+Scenarios (the target at a seeded random position in a 15 cm cube of the workspace):
+
+* ``free``: reach and grasp the target;
+* ``obstacle``: an obstacle (champagne glass) stands beside the predicted free path of the palm,
+  ``obstacle_lateral`` along the reach from the start and in front of the path (anterior) by
+  ``obstacle_offset``, where the open fingers would sweep through it;
+* ``target_perturbed``: the target jumps by ``jump_distance`` at ``jump_time`` (mid-motion);
+* ``obstacle_perturbed``: the obstacle stands out of the way (``obstacle_park`` in front of the
+  obstacle place) and jumps onto the path at ``obstacle_jump_time``.
+
+Success: grasped and lifted by physics alone (:class:`sim.robot.grasp_check.GraspMonitor`:
+thumb and another hand link on the target, lifted ``lift_height``, held ``hold_time``, no
+constraint). Failures: ``obstacle_collision``, ``target_knocked``, ``missed_grasp``, ``dropped``,
+``timeout``, ``error``, with the cause. :func:`run_trial` returns one row (a dict) and the
+per-step log.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import pybullet as pb
+from numpy.typing import NDArray
+
+from models.cds import CDS, convergence_lag
+from models.rest_posture import RestPostureModel
+from sim.robot.controller import CDSController, ControllerConfig
+from sim.robot.grasp_check import GraspCriteria, GraspMonitor
+from sim.robot.world import World, WorldConfig
+
+__all__ = [
+    "ROW_COLUMNS",
+    "SCENARIOS",
+    "TrialConfig",
+    "TrialModels",
+    "TrialSpec",
+    "layout",
+    "run_trial",
+]
+
+#: start posture (rad, REACH_JOINTS order): the palm 6 cm further right than the world's default
+#: home (at about (0.24, -0.30, 0.75) m), so that an obstacle fits between start and target
+HOME_Q: tuple[float, ...] = (
+    0.069,
+    -0.224,
+    0.027,
+    -0.049,
+    1.007,
+    -0.576,
+    1.426,
+    -0.772,
+    0.436,
+    0.25,
+)
+SCENARIOS: tuple[str, ...] = ("free", "obstacle", "target_perturbed", "obstacle_perturbed")
+ROW_COLUMNS: tuple[str, ...] = (
+    "experiment",
+    "method",
+    "scenario",
+    "seed",
+    "success",
+    "failure",
+    "cause",
+    "final_eye_error_px",
+    "final_arm_error_m",
+    "final_hand_error",
+    "completion_time_s",
+    "reach_time_s",
+    "min_obstacle_clearance_m",
+    "gaze_arm_lag_pct",
+    "ctrl_ms_mean",
+    "ctrl_ms_max",
+    "replan_latency_steps",
+    "n_replans",
+    "via_side",
+    "collision_kind",
+    "target_x",
+    "target_y",
+    "target_z",
+    "obstacle_x",
+    "obstacle_y",
+    "sim_time_s",
+    "wall_time_s",
+)
+
+
+@dataclass(frozen=True)
+class TrialConfig:
+    """Trial parameters (m, s). ``workspace_lo`` is the low corner of the target cube (target
+    centres, world frame) and ``workspace_size`` its side."""
+
+    workspace_lo: tuple[float, float, float] = (0.20, -0.13, 0.62)
+    workspace_size: float = 0.15
+    timeout_s: float = 12.0
+    #: obstacle centre: this far (m) beside the start palm along the reach (y), in front of the
+    #: predicted path (x) by ``obstacle_offset``; at least ``obstacle_to_target`` (m, y) short
+    #: of the grasp point
+    obstacle_lateral: tuple[float, float] = (0.08, 0.10)
+    obstacle_offset: tuple[float, float] = (0.045, 0.065)
+    obstacle_to_target: float = 0.125
+    #: obstacle layouts need a target no deeper (x) than the start palm plus
+    #: ``max_obstacle_depth`` (m), so that the second segment does not cut back in front of it
+    max_obstacle_depth: float = 0.02
+    obstacle_park: float = 0.15
+    obstacle_jump_time: tuple[float, float] = (0.15, 0.35)
+    jump_time: tuple[float, float] = (0.6, 1.2)
+    jump_distance: tuple[float, float] = (0.04, 0.08)
+    max_layout_draws: int = 200
+    world: WorldConfig = field(default_factory=lambda: WorldConfig(home_q=HOME_Q))
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    criteria: GraspCriteria = field(default_factory=GraspCriteria)
+    lag_rel_threshold: float = 0.05
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """One trial: ``method`` is ``cds`` (with obstacle handling) or ``cds_no_avoidance``."""
+
+    experiment: str
+    method: str
+    scenario: str
+    seed: int
+    record_links: bool = False
+
+
+@dataclass(frozen=True)
+class TrialModels:
+    """The learned models: the CDS and the rest-posture model (None: no null-space target)."""
+
+    cds: CDS
+    rest: RestPostureModel | None = None
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where things are in one trial (world m, s)."""
+
+    target: NDArray[np.float64]
+    obstacle: NDArray[np.float64] | None = None
+    obstacle_start: NDArray[np.float64] | None = None
+    jump_time: float | None = None
+    jump_to: NDArray[np.float64] | None = None
+
+
+_WORLDS: dict[WorldConfig, World] = {}
+
+
+def _world(cfg: WorldConfig) -> World:
+    """One world per process and config, rebuilt from scratch at every trial (deterministic)."""
+    w = _WORLDS.get(cfg)
+    if w is None or w.client < 0:
+        w = _WORLDS[cfg] = World(cfg)
+    return w
+
+
+def layout(
+    world: World,
+    models: TrialModels,
+    scenario: str,
+    rng: np.random.Generator,
+    cfg: TrialConfig,
+) -> Layout:
+    """Draw the trial's layout (seeded); the world is reset with the target in place."""
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario {scenario!r}; known: {SCENARIOS}")
+    lo = np.asarray(cfg.workspace_lo, dtype=float)
+    need_obstacle = scenario in ("obstacle", "obstacle_perturbed")
+    lateral = float(rng.uniform(*cfg.obstacle_lateral)) if need_obstacle else 0.0
+    for _ in range(cfg.max_layout_draws):
+        target = rng.uniform(lo, lo + cfg.workspace_size)
+        world.reset(target, rebuild=True)
+        palm = world.palm_position()
+        goal = world.grasp_point()
+        if not need_obstacle:
+            break
+        if (
+            goal[1] - palm[1] >= lateral + cfg.obstacle_to_target
+            and goal[0] - palm[0] <= cfg.max_obstacle_depth
+        ):
+            break
+    else:
+        raise RuntimeError(f"no feasible {scenario} layout in {cfg.max_layout_draws} draws")
+    if scenario == "free":
+        return Layout(target)
+    if scenario == "target_perturbed":
+        t_jump = float(rng.uniform(*cfg.jump_time))
+        return Layout(target, jump_time=t_jump)
+    # the obstacle: beside the predicted free path, in front of it (anterior)
+    ctl = CDSController(world, models.cds, models.rest, cfg.controller)
+    ctl.start()
+    path = ctl.plan.path
+    c_y = path[0, 1] + lateral
+    k = int(np.searchsorted(path[:, 1], c_y)) if np.all(np.diff(path[:, 1]) >= 0) else None
+    if k is None:  # not monotonic in y: the nearest path point in y
+        k = int(np.argmin(np.abs(path[:, 1] - c_y)))
+    k = min(max(k, 0), len(path) - 1)
+    obstacle = np.array([path[k, 0] + float(rng.uniform(*cfg.obstacle_offset)), c_y])
+    if scenario == "obstacle":
+        return Layout(target, obstacle=obstacle)
+    start = obstacle + np.array([cfg.obstacle_park, 0.0])
+    t_jump = float(rng.uniform(*cfg.obstacle_jump_time))
+    return Layout(target, obstacle=obstacle, obstacle_start=start, jump_time=t_jump)
+
+
+def _target_jump(
+    world: World, rng: np.random.Generator, cfg: TrialConfig
+) -> NDArray[np.float64] | None:
+    """A new target centre (3,) for a perturbation: ``jump_distance`` away, inside the cube's
+    horizontal extent, still ahead of the palm and clear of the hand."""
+    lo = np.asarray(cfg.workspace_lo, dtype=float)
+    hi = lo + cfg.workspace_size
+    p = world.object_position("target")
+    palm = world.palm_position()
+    yaw = world.config.approach_yaw
+    normal = np.array([math.cos(yaw), math.sin(yaw)])
+    r = world.config.target.radius + world.config.grasp_gap
+    for _ in range(cfg.max_layout_draws):
+        ang = rng.uniform(0.0, 2.0 * math.pi)
+        d = rng.uniform(*cfg.jump_distance)
+        new = p[:2] + d * np.array([math.cos(ang), math.sin(ang)])
+        if np.any(new < lo[:2]) or np.any(new > hi[:2]):
+            continue
+        ahead = float((new - r * normal - palm[:2]) @ normal)
+        if ahead >= 0.06 and float(np.hypot(*(new - palm[:2]))) >= 0.08:
+            return np.array([new[0], new[1], p[2]])
+    return None
+
+
+def _link_poses(world: World) -> NDArray[np.float64]:
+    """World poses of every robot link (n_links + 1, 7): base first; xyz then quaternion xyzw."""
+    c, body = world.client, world.robot
+    n = pb.getNumJoints(body, physicsClientId=c)
+    pos, quat = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+    out = [list(pos) + list(quat)]
+    states = pb.getLinkStates(body, list(range(n)), physicsClientId=c)
+    out.extend(list(s[4]) + list(s[5]) for s in states)
+    return np.asarray(out)
+
+
+def _nan() -> float:
+    return float("nan")
+
+
+def run_trial(
+    spec: TrialSpec, models: TrialModels, cfg: TrialConfig
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Run one seeded trial; returns (row, log). ``row`` has :data:`ROW_COLUMNS`; ``log`` holds
+    per-step arrays (``t``, states, palm, objects, ``ctrl_ms``, ...) and events."""
+    wall0 = time.perf_counter()
+    rng = np.random.default_rng([spec.seed, SCENARIOS.index(spec.scenario)])
+    ccfg = cfg.controller
+    if spec.method == "cds_no_avoidance":
+        ccfg = replace(ccfg, planning=replace(ccfg.planning, enabled=False))
+    elif spec.method != "cds":
+        raise ValueError(f"unknown method {spec.method!r}: cds or cds_no_avoidance")
+    world = _world(cfg.world)
+    row: dict[str, Any] = {k: None for k in ROW_COLUMNS}
+    row.update(experiment=spec.experiment, method=spec.method, scenario=spec.scenario)
+    row["seed"] = int(spec.seed)
+    records: list[dict[str, Any]] = []
+    links: list[NDArray[np.float64]] = []
+    events: list[dict[str, Any]] = []
+    try:
+        lay = layout(world, models, spec.scenario, rng, cfg)
+        world.reset(lay.target, rebuild=True)
+        if lay.obstacle is not None:
+            world.place_object(
+                "obstacle", lay.obstacle if lay.obstacle_start is None else lay.obstacle_start
+            )
+        monitor = GraspMonitor(world, cfg.criteria)
+        ctl = CDSController(world, models.cds, models.rest, ccfg)
+        ctl.start()
+        row["target_x"], row["target_y"], row["target_z"] = (float(v) for v in lay.target)
+        if lay.obstacle is not None:
+            row["obstacle_x"], row["obstacle_y"] = (float(v) for v in lay.obstacle)
+        jump_tick = None
+        clearance = math.inf
+        reach_end = None
+        lift_start = None
+        result = None
+        while result is None and world.time < cfg.timeout_s:
+            if lay.jump_time is not None and jump_tick is None and world.time >= lay.jump_time:
+                if spec.scenario == "target_perturbed":
+                    new = _target_jump(world, rng, cfg) if ctl.phase == "reach" else None
+                    if new is not None:
+                        world.place_object("target", new)
+                        monitor.rebase()
+                        jump_tick = ctl.tick
+                        events.append({"t": world.time, "kind": "target_jump", "to": new})
+                else:
+                    world.place_object("obstacle", lay.obstacle)
+                    jump_tick = ctl.tick
+                    events.append({"t": world.time, "kind": "obstacle_jump", "to": lay.obstacle})
+                if jump_tick is None:
+                    jump_tick = -1  # no admissible jump: the trial runs unperturbed
+            rec = ctl.step()
+            world.step()
+            result = monitor.update()
+            if world.object_position("obstacle")[2] > 0.0:
+                clearance = min(clearance, world.min_distance("robot", "obstacle"))
+            rec["phase_after"] = ctl.phase
+            records.append(rec)
+            if spec.record_links:
+                links.append(_link_poses(world))
+            if reach_end is None and ctl.phase != "reach":
+                reach_end = len(records) - 1
+            if lift_start is None and ctl.phase in ("lift", "hold"):
+                lift_start = len(records) - 1
+        if result is None:
+            result = monitor.finish()
+        row.update(success=bool(result.success), failure=result.failure, cause=result.cause)
+        _summarise(row, records, ctl, reach_end, lift_start, jump_tick, clearance, cfg)
+    except Exception as exc:  # IK, physics or layout: an `error` row with its cause
+        row.update(success=False, failure="error", cause=f"{type(exc).__name__}: {exc}")
+    row["sim_time_s"] = float(world.time)
+    row["wall_time_s"] = float(time.perf_counter() - wall0)
+    log = _log(records, links, events)
+    return row, log
+
+
+def _summarise(
+    row: dict[str, Any],
+    records: list[dict[str, Any]],
+    ctl: CDSController,
+    reach_end: int | None,
+    lift_start: int | None,
+    jump_tick: int | None,
+    clearance: float,
+    cfg: TrialConfig,
+) -> None:
+    end = reach_end if reach_end is not None else len(records) - 1
+    r_end = records[end]
+    row["final_eye_error_px"] = float(np.linalg.norm(r_end["xi_e_target"]))
+    row["final_arm_error_m"] = float(np.linalg.norm(r_end["xi_a_target"]))
+    row["final_hand_error"] = float(np.linalg.norm(r_end["xi_h"]))
+    row["reach_time_s"] = float(r_end["t"]) if reach_end is not None else _nan()
+    row["completion_time_s"] = float(records[-1]["t"]) if row["success"] else _nan()
+    row["min_obstacle_clearance_m"] = float(clearance) if math.isfinite(clearance) else _nan()
+    ms = np.array([r["ctrl_ms"] for r in records])
+    row["ctrl_ms_mean"] = float(ms.mean())
+    row["ctrl_ms_max"] = float(ms.max())
+    row["n_replans"] = len(ctl.replan_ticks)
+    if jump_tick is not None and jump_tick >= 0:
+        after = [k for k in ctl.replan_ticks if k >= jump_tick]
+        row["replan_latency_steps"] = float(after[0] - jump_tick + 1) if after else _nan()
+    else:
+        row["replan_latency_steps"] = _nan()
+    col = ctl.plan.collision
+    row["via_side"] = col.side if col is not None else None
+    row["collision_kind"] = col.kind if col is not None else None
+    # gaze-arm lag over the final reach segment (after the last re-plan or via-point) until
+    # the lift: the arm arrives during the grasp phase, which holds the palm at the goal
+    stop = lift_start if lift_start is not None else len(records) - 1
+    starts = [0, *ctl.replan_ticks, *ctl.segment_ticks]
+    k0 = max(k for k in starts if k <= end)
+    xe = np.array([r["xi_e_target"] for r in records[k0 : stop + 1]])
+    xa = np.array([r["xi_a_target"] for r in records[k0 : stop + 1]])
+    dt = float(records[1]["t"] - records[0]["t"]) if len(records) > 1 else 1.0
+    row["gaze_arm_lag_pct"] = (
+        float(convergence_lag(xe, xa, dt, cfg.lag_rel_threshold)) if len(xe) > 2 else _nan()
+    )
+
+
+def _log(
+    records: list[dict[str, Any]],
+    links: list[NDArray[np.float64]],
+    events: list[dict[str, Any]],
+) -> dict[str, Any]:
+    if not records:
+        return {"t": np.zeros(0), "events": events}
+    out: dict[str, Any] = {"events": events}
+    for key in (
+        "t",
+        "ctrl_ms",
+        "palm",
+        "palm_ref",
+        "attractor",
+        "gaze_point",
+        "xi_e",
+        "xi_e_target",
+        "xi_a",
+        "xi_a_target",
+        "xi_h",
+        "q9_cmd",
+        "target",
+        "segment",
+    ):
+        out[key] = np.asarray([r[key] for r in records], dtype=float)
+    out["obstacle"] = np.asarray(
+        [r["obstacle"] if r["obstacle"] is not None else [np.nan] * 3 for r in records]
+    )
+    out["phase"] = [r["phase"] for r in records]
+    out["replanned"] = np.asarray([r["replanned"] for r in records], dtype=bool)
+    if links:
+        out["links"] = np.asarray(links)
+    return out
