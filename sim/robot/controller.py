@@ -229,7 +229,7 @@ class CDSController:
     def step(self) -> dict[str, Any]:
         """One control step; returns this step's log record (states, commands, timing)."""
         t0 = time.perf_counter()
-        w, cfg, cds = self.world, self.config, self.cds
+        w, cfg = self.world, self.config
         dt = w.dt
         objects = self._objects()
         replanned = False

@@ -180,7 +180,7 @@ def predict_arm_path(
     e = np.asarray(xi_e, dtype=float).copy()
     a = np.asarray(xi_a, dtype=float).copy()
     h = np.zeros(9)  # norm 0 <= hand tolerance: the hand DS is skipped
-    n_max = max(1, int(math.ceil(horizon_s / dt)))
+    n_max = max(1, math.ceil(horizon_s / dt))
     arm = [a]
     eye = [e]
     tol = cds.arm_tol_
