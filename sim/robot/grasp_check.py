@@ -247,7 +247,7 @@ def scripted_grasp(
             yield start + (end - start) * min(1.0, k / n)
 
     def plan():
-        w.set_hand(hand_map.OPEN * 0.0)
+        w.set_hand(hand_map.OPEN)
         yield from segment(w.palm_position(), pre, cfg.reach_speed, cfg.settle_time)
         yield from segment(pre, grasp, cfg.approach_speed, cfg.settle_time)
         w.set_hand(FINGERS_CLOSED)

@@ -75,10 +75,11 @@ _set("ring_0", "finger_abduction", 1.0 / 3.0)
 _set("little_0", "finger_abduction", 1.0 / 3.0)
 COUPLING: NDArray[np.float64] = _COUPLING
 
-#: Open hand (thumb slightly opposed so it clears the object on approach), closure units.
-OPEN: NDArray[np.float64] = np.array([0.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
-#: Pre-shape for a power grasp of a cylinder: thumb opposed, fingers straight.
-PRESHAPE: NDArray[np.float64] = np.array([0.9, 0.1, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+#: Open hand, closure units: thumb along the index side (not opposed, so that it clears the
+#: cylinder on the approach), fingers straight and together.
+OPEN: NDArray[np.float64] = np.zeros(9)
+#: Pre-shape for the side power grasp: fingers slightly flexed, thumb still not opposed.
+PRESHAPE: NDArray[np.float64] = np.array([0.0, 0.0, 0.0, 0.15, 0.15, 0.15, 0.15, 0.15, 0.0])
 #: Power grasp closure (the commanded target; contacts stop the fingers before it).
 POWER_GRASP: NDArray[np.float64] = np.array([0.9, 0.6, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0])
 
