@@ -5,8 +5,10 @@ Frames and units
 World frame: metres, radians, z up, origin on the ground plane right below the iCub root link
 (pelvis); the robot faces +x and its right arm is on the -y side. The table is a static box whose
 top is horizontal; objects are upright cylinders whose position is their centre (3D, world
-frame). ``table_frame`` is the world frame translated to (0, 0, table top height): positions
-"on the table" are reported in the world frame throughout.
+frame). The table frame is the world frame translated up to the table top (``World.table_top``,
+m; the robot root is at 0.64 m): every position, also "on the table", is reported in the world
+frame. Default workspace of the target centre: the 15 cm cube x in [0.20, 0.35], y in
+[-0.13, 0.02], z in [0.62, 0.77] (a 3-vector target moves the table so the cylinder stands on it).
 
 Control (a controller-agnostic API for the CDS, one call of each per control step):
 ``set_palm_target(xyz, rest_q)`` (palm centre, world m; rest posture of the 4 rest joints, rad),
@@ -220,8 +222,8 @@ class World:
 
     def close(self) -> None:
         """Disconnect the physics client."""
-        if self.client >= 0 and pb.isConnected(self.client):
-            pb.disconnect(self.client)
+        if self.client >= 0 and pb.isConnected(physicsClientId=self.client):
+            pb.disconnect(physicsClientId=self.client)
         self.client = -1
 
     def __enter__(self) -> World:
