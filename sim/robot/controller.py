@@ -78,6 +78,13 @@ class ControllerConfig:
     #: until the palm has cleared the obstacle): 0 holds the fingers flexed away from it
     obstacle_max_opening: float = 0.0
     grasp_tol: float = 0.015
+    #: grasp phase: the palm goes the last few mm at ``approach_speed`` (m/s); the fingers close
+    #: once it is within ``approach_tol`` (m) and slower than ``still_speed`` (m/s), or after
+    #: ``approach_s`` (s)
+    approach_tol: float = 0.004
+    approach_s: float = 1.0
+    approach_speed: float = 0.04
+    still_speed: float = 0.01
     settle_s: float = 0.5
     close_fingers_s: float = 0.5
     close_thumb_s: float = 0.6
@@ -110,8 +117,8 @@ class CDSController:
     """Algorithm 1 with obstacle handling on one :class:`World` (see module docstring).
 
     Call :meth:`start` after the world is reset and the objects placed, then :meth:`step` once
-    per control step, followed by ``world.step()``; :attr:`phase` goes ``reach`` -> ``close`` ->
-    ``lift`` -> ``hold``.
+    per control step, followed by ``world.step()``; :attr:`phase` goes ``reach`` -> ``approach``
+    (the last few mm to the grasp point) -> ``close`` -> ``lift`` -> ``hold``.
     """
 
     def __init__(
@@ -332,10 +339,11 @@ class CDSController:
                 w.time - self.converged_since >= cfg.settle_s
             )
             if self.hand_released and (err <= cfg.grasp_tol or settled):
-                self.phase = "close"
+                self.phase = "approach"
                 self._phase_t0 = w.time
-                self.p_ref = self.grasp_goal.copy()
                 self.grasp_at = self.grasp_goal.copy()
+                self.p_ref = w.palm_position()
+                self._last_palm = self.p_ref.copy()
 
     def _grasp_step(self, dt: float) -> None:
         cfg = self.config
@@ -343,8 +351,20 @@ class CDSController:
         self.xi_e, _, _ = self.cds.step((self.xi_e, np.zeros(3), np.zeros(9)), dt)
         self._xe_next = self.xi_e
         t = self.world.time - self._phase_t0
-        if self.phase == "close":
-            self.p_ref = self.grasp_at.copy()
+        if self.phase == "approach":
+            d = self.grasp_at - self.p_ref
+            n = _norm(d)
+            step = cfg.approach_speed * dt
+            self.p_ref = self.grasp_at.copy() if n <= step else self.p_ref + d * (step / n)
+            palm = self.world.palm_position()
+            speed = _norm(palm - self._last_palm) / dt
+            self._last_palm = palm
+            err = _norm(palm - self.grasp_at)
+            still = err <= cfg.approach_tol and speed <= cfg.still_speed
+            if still or t >= cfg.approach_s:
+                self.phase = "close"
+                self._phase_t0 = self.world.time
+        elif self.phase == "close":
             if t < cfg.close_fingers_s:
                 self.q9_cmd = np.asarray(cfg.hand_fingers, dtype=float)
             else:

@@ -243,6 +243,29 @@ def _link_poses(world: World) -> NDArray[np.float64]:
     return np.asarray(out)
 
 
+def link_boxes(world: World) -> tuple[list[str], NDArray[np.float64]]:
+    """Link names (base first) and a box per link in its own frame (n, 6: centre, half size;
+    m): the link's collision AABB corners expressed in the link frame (an over-approximation,
+    for drawing). Links without geometry get a zero box."""
+    c, body = world.client, world.robot
+    n = pb.getNumJoints(body, physicsClientId=c)
+    poses = _link_poses(world)
+    names = ["base"] + [pb.getJointInfo(body, j, physicsClientId=c)[12].decode() for j in range(n)]
+    boxes = np.zeros((n + 1, 6))
+    corners = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], float)
+    for li in range(-1, n):
+        lo, hi = (np.asarray(v) for v in pb.getAABB(body, li, physicsClientId=c))
+        if np.any(hi - lo > 10.0) or np.all(hi - lo < 1e-6):
+            continue
+        pts = lo + corners * (hi - lo)
+        pos, quat = poses[li + 1, :3], poses[li + 1, 3:]
+        rot = np.array(pb.getMatrixFromQuaternion(quat.tolist())).reshape(3, 3)
+        local = (pts - pos) @ rot
+        lo_l, hi_l = local.min(axis=0), local.max(axis=0)
+        boxes[li + 1] = np.concatenate([(lo_l + hi_l) / 2.0, (hi_l - lo_l) / 2.0])
+    return names, boxes
+
+
 def _nan() -> float:
     return float("nan")
 
@@ -307,7 +330,10 @@ def run_trial(
             rec["phase_after"] = ctl.phase
             records.append(rec)
             if spec.record_links:
+                if not links:
+                    events.append({"t": 0.0, "kind": "link_boxes", "boxes": link_boxes(world)})
                 links.append(_link_poses(world))
+                rec["eye"] = world.camera.pose()[0]
             if reach_end is None and ctl.phase != "reach":
                 reach_end = len(records) - 1
             if lift_start is None and ctl.phase in ("lift", "hold"):
@@ -399,4 +425,8 @@ def _log(
     out["replanned"] = np.asarray([r["replanned"] for r in records], dtype=bool)
     if links:
         out["links"] = np.asarray(links)
+        out["eye"] = np.asarray([r["eye"] for r in records], dtype=float)
+        boxes = [e for e in events if e["kind"] == "link_boxes"]
+        out["link_names"], out["link_boxes"] = boxes[0]["boxes"]
+        out["events"] = [e for e in events if e["kind"] != "link_boxes"]
     return out
