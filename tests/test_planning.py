@@ -1,0 +1,203 @@
+"""Obstacle handling geometry (section IV.B.3): certain and forearm-slice collisions, via-point
+side and distance, the forward model and re-planning after an object moves."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from models.cds import CDS, CDSConfig
+from sim.robot.planning import (
+    Cylinder,
+    PlanningConfig,
+    StateMap,
+    classify_collision,
+    closest_approach,
+    collision_side,
+    cylinder_hits,
+    d_safety_from_analysis,
+    densify,
+    forearm_slice_hits,
+    make_plan,
+    objects_moved,
+    predict_arm_path,
+    reach_rotation,
+    via_point,
+)
+from tests._shapes import make_cds_demos
+
+CYL = Cylinder((0.30, -0.10, 0.70), radius=0.02, height=0.20)
+
+
+def _line(a, b, n=50):
+    return np.linspace(np.asarray(a, float), np.asarray(b, float), n)
+
+
+def test_cylinder_hits_radius_margin_and_height():
+    c = CYL.c
+    pts = np.array(
+        [
+            c,  # on the axis
+            c + np.array([0.019, 0.0, 0.0]),  # inside the radius
+            c + np.array([0.03, 0.0, 0.0]),  # outside the radius, inside radius + 0.015
+            c + np.array([0.0, 0.0, 0.09]),  # inside, near the top
+            c + np.array([0.0, 0.0, 0.12]),  # above the top
+            c + np.array([0.0, 0.0, 0.12]),  # above the top, within margin_z below
+        ]
+    )
+    np.testing.assert_array_equal(cylinder_hits(pts[:5], CYL), [True, True, False, True, False])
+    hits = cylinder_hits(pts, CYL, margin=0.015, margin_z=0.03)
+    np.testing.assert_array_equal(hits, [True, True, True, True, True, True])
+
+
+def test_forearm_slice_between_body_and_path():
+    # a lateral path in front of the obstacle (x = 0.40): the obstacle lies between the body's
+    # coronal plane (x = 0.05) and the path, so the forearm would sweep through it
+    path = _line((0.40, -0.25, 0.72), (0.40, 0.05, 0.72))
+    assert not cylinder_hits(path, CYL, margin=0.03).any()  # the palm itself clears it
+    assert forearm_slice_hits(path, CYL, coronal_x=0.05).any()
+    # obstacle beyond the path (further from the body): not in the slice
+    far = Cylinder((0.50, -0.10, 0.70), 0.02, 0.20)
+    assert not forearm_slice_hits(path, far, coronal_x=0.05).any()
+    # a path that stops short laterally never reaches the obstacle's side
+    short = _line((0.40, -0.30, 0.72), (0.40, -0.16, 0.72))
+    assert not forearm_slice_hits(short, CYL, coronal_x=0.05, margin=0.02).any()
+    # a path above the obstacle's top: the forearm passes over it
+    high = path + np.array([0.0, 0.0, 0.30])
+    assert not forearm_slice_hits(high, CYL, coronal_x=0.05).any()
+
+
+def test_classify_certain_and_likely_with_their_sides():
+    cfg = PlanningConfig(margin=0.03, margin_z=0.02, coronal_x=0.05)
+    # the palm path passes 3 cm behind the axis (toward the body): a certain collision whose
+    # via-point goes posterior
+    behind = _line((0.27, -0.25, 0.72), (0.27, 0.05, 0.72))
+    col = classify_collision(behind, CYL, cfg)
+    assert col is not None and col.kind == "certain" and col.side == "posterior"
+    # 3 cm in front: anterior
+    front = _line((0.33, -0.25, 0.72), (0.33, 0.05, 0.72))
+    col = classify_collision(front, CYL, cfg)
+    assert col is not None and col.kind == "certain" and col.side == "anterior"
+    # far in front: only the forearm slice -> likely, anterior by construction
+    col = classify_collision(_line((0.45, -0.25, 0.72), (0.45, 0.05, 0.72)), CYL, cfg)
+    assert col is not None and col.kind == "likely" and col.side == "anterior"
+    # clear: a path that stays on the start side of the obstacle
+    assert classify_collision(_line((0.30, -0.30, 0.72), (0.30, -0.20, 0.72)), CYL, cfg) is None
+
+
+def test_collision_side_snaps_to_allowed_directions():
+    path = _line((0.29, -0.25, 0.72), (0.29, 0.05, 0.72))
+    i, d = closest_approach(path, CYL)
+    assert d == pytest.approx(0.01, abs=3e-3)
+    assert collision_side(path, CYL, "certain", i, ("anterior", "posterior")) == "posterior"
+    assert collision_side(path, CYL, "certain", i, ("anterior",)) == "anterior"
+    # through the axis: no side, goes posterior (toward the body, where the forearm is clear)
+    through = _line((0.30, -0.25, 0.72), (0.30, 0.05, 0.72))
+    j, _ = closest_approach(densify(through), CYL)
+    assert collision_side(densify(through), CYL, "certain", j, ("anterior", "posterior")) == (
+        "posterior"
+    )
+    lateral = _line((0.10, -0.13, 0.72), (0.25, -0.13, 0.72))
+    k, _ = closest_approach(lateral, CYL)
+    assert collision_side(lateral, CYL, "certain", k, ("lateral",)) == "lateral_right"
+    with pytest.raises(ValueError, match="unknown via-point directions"):
+        collision_side(lateral, CYL, "certain", k, ("ventral",))
+
+
+@pytest.mark.parametrize(
+    ("side", "offset"),
+    [
+        ("anterior", (1.0, 0.0)),
+        ("posterior", (-1.0, 0.0)),
+        ("lateral_left", (0.0, 1.0)),
+        ("lateral_right", (0.0, -1.0)),
+    ],
+)
+def test_via_point_at_d_safety_on_its_side(side, offset):
+    via = via_point(CYL, side, 0.071, height=0.75)
+    d = via[:2] - CYL.c[:2]
+    assert math.hypot(*d) == pytest.approx(0.071)
+    np.testing.assert_allclose(d / 0.071, offset, atol=1e-12)
+    assert via[2] == 0.75
+
+
+def test_d_safety_from_the_human_analysis():
+    assert d_safety_from_analysis({"d_safety": {"mean": 0.142}}) == pytest.approx(0.071)
+    assert d_safety_from_analysis({"d_safety": {"mean": 0.15}}, scale=0.5) == pytest.approx(0.075)
+    assert d_safety_from_analysis(None, default=0.06) == 0.06
+    assert d_safety_from_analysis({"d_safety": {"mean": float("nan")}}) == 0.071
+    assert d_safety_from_analysis({"other": 1}) == 0.071
+
+
+def test_reach_rotation_is_a_rotation_mapping_directions():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        a, b = rng.normal(size=3), rng.normal(size=3)
+        r = reach_rotation(a, b)
+        np.testing.assert_allclose(r @ r.T, np.eye(3), atol=1e-12)
+        assert np.linalg.det(r) == pytest.approx(1.0)
+        np.testing.assert_allclose(r @ (a / np.linalg.norm(a)), b / np.linalg.norm(b), atol=1e-12)
+    r = reach_rotation([1.0, 0.0, 0.0], [-1.0, 0.0, 0.0])  # opposite vectors
+    np.testing.assert_allclose(r @ [1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], atol=1e-12)
+
+
+def test_state_map_round_trips():
+    rng = np.random.default_rng(0)
+    rot = reach_rotation(rng.normal(size=3), rng.normal(size=3))
+    sm = StateMap(tuple(map(tuple, rot)), eye_gain=-2.0, arm_scale=0.6)
+    x = rng.normal(size=3)
+    np.testing.assert_allclose(sm.arm_to_robot(sm.arm_to_model(x)), x, atol=1e-12)
+    np.testing.assert_allclose(sm.eye_to_model([10.0, -4.0]), [-20.0, 8.0])
+    np.testing.assert_allclose(sm.eye_rate_to_robot(sm.eye_to_model([3.0, 5.0])), [3.0, 5.0])
+
+
+@pytest.fixture(scope="module")
+def cds():
+    return CDS(CDSConfig(max_iter=150), random_state=0).fit(make_cds_demos(n_demos=6, dt=0.02))
+
+
+def test_forward_model_reaches_the_attractor(cds):
+    arm, eye = predict_arm_path(cds, [150.0, -40.0], [0.25, -0.10, 0.12], dt=0.02, horizon_s=20.0)
+    assert np.linalg.norm(arm[-1]) <= cds.arm_tol_
+    assert np.linalg.norm(arm[0] - [0.25, -0.10, 0.12]) == 0.0
+    assert np.linalg.norm(eye[-1]) < np.linalg.norm(eye[0])
+
+
+def _plan(cds, obstacles, objects, cfg):
+    smap = StateMap()
+    palm = np.array([0.24, -0.30, 0.75])
+    goal = np.array([0.24, -0.02, 0.75])
+    return make_plan(cds, smap, np.array([60.0, 20.0]), palm, goal, obstacles, objects, cfg)
+
+
+def test_plan_makes_a_via_point_and_replans_after_a_move(cds):
+    cfg = PlanningConfig(margin=0.03, d_safety=0.071)
+    free = _plan(cds, [], {"target": np.zeros(3)}, cfg)
+    assert free.via is None
+    np.testing.assert_allclose(free.path[-1], [0.24, -0.02, 0.75], atol=1e-3)
+    # an obstacle right on the predicted path: certain collision, via-point at d_safety
+    mid = free.path[len(free.path) // 2]
+    cyl = Cylinder((mid[0], mid[1], 0.70), 0.02, 0.20)
+    objects = {"target": np.zeros(3), "obstacle": cyl.c}
+    plan = _plan(cds, [cyl], objects, cfg)
+    assert plan.collision is not None and plan.collision.kind == "certain"
+    assert math.hypot(*(plan.via[:2] - cyl.c[:2])) == pytest.approx(0.071)
+    # nothing moved: no re-plan needed; the obstacle moves: it is reported
+    assert objects_moved(plan, objects, 0.005) == []
+    moved = {"target": np.zeros(3), "obstacle": cyl.c + np.array([0.0, 0.0, 0.0])}
+    moved["obstacle"] = cyl.c + np.array([0.25, 0.0, 0.0])
+    assert objects_moved(plan, moved, 0.005) == ["obstacle"]
+    # re-planned for the new place (out of the way): one segment again
+    away = Cylinder(tuple(moved["obstacle"]), 0.02, 0.20)
+    assert _plan(cds, [away], moved, cfg).via is None
+    # ... or moved to another place on the path: a new via-point beside it
+    other = free.path[len(free.path) // 3]
+    cyl2 = Cylinder((other[0], other[1], 0.70), 0.02, 0.20)
+    plan2 = _plan(cds, [cyl2], {"target": np.zeros(3), "obstacle": cyl2.c}, cfg)
+    assert plan2.via is not None
+    assert math.hypot(*(plan2.via[:2] - cyl2.c[:2])) == pytest.approx(0.071)
+    # handling switched off: the path goes straight through
+    off = PlanningConfig(margin=0.03, enabled=False)
+    assert _plan(cds, [cyl], objects, off).via is None
