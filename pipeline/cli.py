@@ -167,15 +167,6 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 1 if bad else 0
 
 
-def _write_json(path: Path, data: dict) -> None:
-    import json
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
-    tmp.replace(path)
-
-
 def cmd_dmp(args: argparse.Namespace) -> int:
     from stages.dmp_demo import log_dmp_demo
 
@@ -183,7 +174,9 @@ def cmd_dmp(args: argparse.Namespace) -> int:
     seed = args.seed if args.seed is not None else int(section(params, "dmp", args.params)["seed"])
     summary = log_dmp_demo(args.out, seed)
     if args.metrics:
-        _write_json(args.metrics, summary)
+        from stages.atomic import write_json
+
+        write_json(args.metrics, summary)
     print(f"dmp: DMP reach with and without the ECVD detractor field in {args.out}")
     for k, v in summary.items():
         print(f"  {k}: {v:.4f}")

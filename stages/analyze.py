@@ -17,7 +17,6 @@ import argparse
 import dataclasses
 import json
 import math
-import os
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -33,6 +32,7 @@ from analysis.lag import LagParams, summarise_lags, trial_lags
 from analysis.safety import min_obstacle_distance, safety_summary
 from analysis.truth import compare_with_truth, truth_table
 from stages import recording_format as fmt
+from stages.atomic import write_json, write_parquet
 
 
 class AnalysisConfigError(ValueError):
@@ -234,17 +234,6 @@ def json_ready(x: Any) -> Any:
     return x
 
 
-def _atomic_write(path: Path, write) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
-
-
 def run(
     clean_dir: Path | str,
     out_dir: Path | str,
@@ -260,9 +249,8 @@ def run(
     samples = pd.read_parquet(clean_dir / "samples.parquet")
     result, lags = analyze(trials, samples, cfg, read_truths(trials, raw_dir))
     result = json_ready(result)
-    text = json.dumps(result, indent=2, sort_keys=False) + "\n"
-    _atomic_write(out_dir / "analysis.json", lambda p: p.write_text(text))
-    _atomic_write(out_dir / "lags.parquet", lambda p: lags.to_parquet(p, index=False))
+    write_json(out_dir / "analysis.json", result, sort_keys=False)
+    write_parquet(lags, out_dir / "lags.parquet")
     return result
 
 

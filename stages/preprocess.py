@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import functools
-import json
 import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -21,6 +20,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from stages.atomic import write_json, write_parquet
 from stages.ingest import RecordingError, list_recordings, read_recording
 from stages.preprocessing import (
     PreprocessConfig,
@@ -146,13 +146,6 @@ def preprocess_paths(
     return trials, samples, metrics(results)
 
 
-def _write_parquet(df: pd.DataFrame, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    df.to_parquet(tmp, index=False)
-    os.replace(tmp, path)
-
-
 def write_rerun(results: list[TrialResult], path: Path | str) -> Path:
     """Raw against cleaned signals of the trials with a view, on one ``master_time`` timeline."""
     import rerun as rr
@@ -211,14 +204,10 @@ def run(
     results = process_paths([raw_dir], cfg, map_fn)
     trials, samples = tables(results)
     out_dir = Path(out_dir)
-    _write_parquet(trials, out_dir / "trials.parquet")
-    _write_parquet(samples, out_dir / "samples.parquet")
+    write_parquet(trials, out_dir / "trials.parquet")
+    write_parquet(samples, out_dir / "samples.parquet")
     m = metrics(results)
-    metrics_path = Path(metrics_path)
-    metrics_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = metrics_path.with_name(f".{metrics_path.name}.tmp")
-    tmp.write_text(json.dumps(m, indent=2, sort_keys=True) + "\n")
-    os.replace(tmp, metrics_path)
+    write_json(metrics_path, m)
     if rerun_path is not None:
         write_rerun(results, rerun_path)
     return m

@@ -22,7 +22,8 @@ import pandas as pd
 
 from analysis import figures as fg
 from analysis.report import render_html, render_markdown
-from stages.analyze import AnalysisConfigError, _atomic_write, load_config
+from stages.analyze import AnalysisConfigError, load_config
+from stages.atomic import atomic_path
 
 
 def make_figures(
@@ -113,8 +114,9 @@ def run(
     page = render_html(analysis, figs)
     md = render_markdown(analysis, [c for _, c in figs.values()])
     html_path, md_path = out_dir / "report.html", out_dir / "report.md"
-    _atomic_write(html_path, lambda p: p.write_text(page, encoding="utf-8"))
-    _atomic_write(md_path, lambda p: p.write_text(md, encoding="utf-8"))
+    for path, text in ((html_path, page), (md_path, md)):
+        with atomic_path(path) as tmp:
+            tmp.write_text(text, encoding="utf-8")
     return html_path, md_path
 
 

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import json
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -48,6 +47,7 @@ from models.model_io import save_model
 from models.rest_posture import RestPostureModel
 from models.seds import SEDS
 from models.selection import trajectory_rmse, velocity_metrics
+from stages.atomic import write_json
 
 __all__ = [
     "PARTS",
@@ -413,10 +413,7 @@ def _jsonable(x):
 
 
 def _write_json(path: Path, data: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(_jsonable(data), indent=2, sort_keys=True) + "\n")
-    tmp.replace(path)
+    write_json(path, _jsonable(data))
 
 
 def _serial_map(fn, items):
