@@ -216,9 +216,11 @@ def summarise(table: pd.DataFrame, human_lag: float | None = None) -> dict[str, 
     ours = table[table["method"] == "cds"]
     per = [v for v in out["scenarios"].values() if v["method"] == "cds"]
     lat = _stat(ours["replan_latency_steps"], "max")
+    free = ours[ours["scenario"] == "free"]
     out["gaze_arm_lag_pct"] = {
-        "robot_mean": _stat(ours["gaze_arm_lag_pct"], "mean"),
-        "robot_sd": _stat(ours["gaze_arm_lag_pct"], "std"),
+        "robot_free_mean": _stat(free["gaze_arm_lag_pct"], "mean"),
+        "robot_free_sd": _stat(free["gaze_arm_lag_pct"], "std"),
+        "robot_all_mean": _stat(ours["gaze_arm_lag_pct"], "mean"),
         "human_mean": human_lag if human_lag is not None else HUMAN_LAG_PCT,
         "human_source": "analysis.json" if human_lag is not None else "paper (~45 %)",
     }
@@ -431,7 +433,7 @@ def summary_lines(metrics: Mapping[str, Any]) -> list[str]:
         )
     lag = metrics["gaze_arm_lag_pct"]
     lines.append(
-        f"gaze-arm lag: robot {lag['robot_mean'] or float('nan'):.1f} %, "
+        f"gaze-arm lag: robot (free) {lag['robot_free_mean'] or float('nan'):.1f} %, "
         f"human {lag['human_mean']:.1f} % ({lag['human_source']})"
     )
     lines.append(f"done criteria: {metrics['done']}")

@@ -319,7 +319,8 @@ def run_trial(
                 else:
                     world.place_object("obstacle", lay.obstacle)
                     jump_tick = ctl.tick
-                    events.append({"t": world.time, "kind": "obstacle_jump", "to": lay.obstacle})
+                    to = world.object_position("obstacle")
+                    events.append({"t": world.time, "kind": "obstacle_jump", "to": to})
                 if jump_tick is None:
                     jump_tick = -1  # no admissible jump: the trial runs unperturbed
             rec = ctl.step()

@@ -1,0 +1,172 @@
+"""Stage ``validate``: seeded PyBullet trials per scenario at reduced size, their outcomes and
+failure classes from contacts, the trial table, metrics and Rerun recording."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from models.cds import CDS, CDSConfig
+from models.model_io import save_model
+from sim.robot.trials import ROW_COLUMNS, TrialConfig, TrialModels, TrialSpec, run_trial
+from stages.validate import ValidateConfig, ValidateConfigError, run, summarise
+from tests._shapes import make_cds_demos
+from tests.rrd import rrd_has_blueprint, rrd_summary
+
+
+@pytest.fixture(scope="module")
+def cds():
+    return CDS(CDSConfig(max_iter=200), random_state=0).fit(
+        make_cds_demos(n_demos=8, dt=0.02, seed=0)
+    )
+
+
+@pytest.fixture(scope="module")
+def models_dir(cds, tmp_path_factory):
+    d = tmp_path_factory.mktemp("models")
+    save_model(d / "cds.npz", cds)
+    return d
+
+
+def test_config_from_params():
+    cfg = ValidateConfig.from_dict(
+        {
+            "n_trials": 3,
+            "scenarios": ["free", "obstacle"],
+            "planning": {"margin": 0.05},
+            "controller": {"grasp_tol": 0.02},
+            "trials": {"timeout_s": 9},
+            "obstacle": {"height": 0.22},
+        }
+    )
+    assert cfg.n_trials == 3 and cfg.scenarios == ("free", "obstacle")
+    assert cfg.trial.controller.planning.margin == 0.05
+    assert cfg.trial.controller.grasp_tol == 0.02
+    assert cfg.trial.timeout_s == 9.0
+    assert cfg.trial.world.obstacle.height == 0.22
+    assert cfg.with_d_safety({"d_safety": {"mean": 0.15}}).trial.controller.planning.d_safety == (
+        pytest.approx(0.075)
+    )
+    with pytest.raises(ValidateConfigError, match=r"validate\.n_trails"):
+        ValidateConfig.from_dict({"n_trails": 3})
+    with pytest.raises(ValidateConfigError, match=r"validate\.planning\.radius"):
+        ValidateConfig.from_dict({"planning": {"radius": 1}})
+    with pytest.raises(ValidateConfigError, match="scenarios"):
+        ValidateConfig.from_dict({"scenarios": ["flying"]})
+
+
+def test_summary_counts_and_done_criteria():
+    rows = []
+    for scenario, outcomes in (
+        ("free", [None] * 9 + ["missed_grasp"]),
+        ("obstacle", [None] * 8 + ["obstacle_collision", "timeout"]),
+    ):
+        for seed, failure in enumerate(outcomes):
+            row = dict.fromkeys(ROW_COLUMNS)
+            row.update(
+                method="cds",
+                scenario=scenario,
+                seed=seed,
+                success=failure is None,
+                failure=failure,
+                gaze_arm_lag_pct=40.0 + seed,
+                replan_latency_steps=1.0 if scenario == "obstacle" else np.nan,
+            )
+            rows.append(row)
+    m = summarise(pd.DataFrame(rows, columns=list(ROW_COLUMNS)))
+    assert m["scenarios"]["free"]["success_rate"] == pytest.approx(0.9)
+    assert m["scenarios"]["obstacle"]["failures"]["obstacle_collision"] == 1
+    assert m["scenarios"]["obstacle"]["failures"]["timeout"] == 1
+    assert m["done"]["success_ge_90pct_every_scenario"] is False  # obstacle: 80 %
+    assert m["done"]["zero_obstacle_collisions"] is False
+    assert m["done"]["replan_within_one_step"] is True
+    assert m["gaze_arm_lag_pct"]["robot_free_mean"] == pytest.approx(44.5)
+
+
+@pytest.mark.slow
+def test_obstacle_on_the_path_without_handling_collides(cds):
+    """The same layout as the `obstacle` scenario with obstacle handling switched off: the open
+    fingers sweep through the obstacle, detected from the contacts."""
+    row, _ = run_trial(
+        TrialSpec("cds", "cds_no_avoidance", "obstacle", 0), TrialModels(cds), TrialConfig()
+    )
+    assert row["failure"] == "obstacle_collision", row["cause"]
+    assert "r_hand" in row["cause"]
+    assert row["success"] is False
+    assert row["via_side"] is None
+
+
+def test_trials_are_deterministic_per_seed(cds):
+    cfg = TrialConfig(timeout_s=0.5)
+    a = run_trial(TrialSpec("cds", "cds", "obstacle", 4), TrialModels(cds), cfg)
+    b = run_trial(TrialSpec("cds", "cds", "obstacle", 4), TrialModels(cds), cfg)
+    np.testing.assert_array_equal(a[1]["palm"], b[1]["palm"])
+    np.testing.assert_array_equal(a[1]["xi_e"], b[1]["xi_e"])
+    assert a[0]["failure"] == b[0]["failure"] == "timeout"
+    assert (a[0]["obstacle_x"], a[0]["target_y"]) == (b[0]["obstacle_x"], b[0]["target_y"])
+
+
+@pytest.mark.slow
+def test_stage_one_trial_per_scenario(models_dir, tmp_path):
+    cfg = ValidateConfig.from_dict({"n_trials": 1, "seed": 0, "rerun_trials": 1})
+    analysis = tmp_path / "analysis.json"
+    analysis.write_text(json.dumps({"d_safety": {"mean": 0.142}}))
+    calls = []
+
+    def map_fn(fn, items):
+        calls.append(len(items))
+        return [fn(x) for x in items]
+
+    m = run(
+        models_dir,
+        tmp_path / "trials",
+        tmp_path / "metrics" / "validate_cds.json",
+        tmp_path / "validate_cds.rrd",
+        cfg,
+        map_fn,
+        analysis,
+    )
+    assert calls == [4]
+    table = pd.read_parquet(tmp_path / "trials" / "cds.parquet")
+    assert list(table.columns) == list(ROW_COLUMNS)
+    assert table["success"].dtype == bool
+    by = table.set_index("scenario")
+    for scenario in ("free", "obstacle", "target_perturbed", "obstacle_perturbed"):
+        assert by.loc[scenario, "success"], (scenario, by.loc[scenario, "cause"])
+        assert by.loc[scenario, "failure"] is None
+    # obstacle handling: a certain collision predicted, a via-point on the posterior side, the
+    # obstacle never touched (positive clearance)
+    assert by.loc["obstacle", "collision_kind"] == "certain"
+    assert by.loc["obstacle", "via_side"] == "posterior"
+    assert by.loc["obstacle", "min_obstacle_clearance_m"] > 0.0
+    # perturbations: re-planned at the very next control step
+    assert by.loc["target_perturbed", "replan_latency_steps"] == 1.0
+    assert by.loc["obstacle_perturbed", "replan_latency_steps"] == 1.0
+    assert by.loc["obstacle_perturbed", "via_side"] is not None
+    assert math.isnan(by.loc["free", "replan_latency_steps"])
+    metrics = json.loads((tmp_path / "metrics" / "validate_cds.json").read_text())
+    assert metrics == m
+    assert metrics["d_safety_m"] == pytest.approx(0.071)
+    assert metrics["done"] == {
+        "success_ge_90pct_every_scenario": True,
+        "zero_obstacle_collisions": True,
+        "replan_within_one_step": True,
+    }
+    assert set(metrics["scenarios"]) == {
+        "free",
+        "obstacle",
+        "target_perturbed",
+        "obstacle_perturbed",
+    }
+    rrd = rrd_summary(tmp_path / "validate_cds.rrd")
+    assert rrd_has_blueprint(tmp_path / "validate_cds.rrd")
+    hand = rrd["/obstacle_seed0/robot/r_hand"]
+    assert "sim_time" in hand["timelines"] and hand["rows"] > 50
+    for key in ("xi_e", "xi_a", "xi_h"):
+        assert rrd[f"/states/free_seed0/{key}"]["rows"] > 50
+    assert "/obstacle_perturbed_seed0/perturbation" in rrd
+    assert "/obstacle_seed0/gaze_ray" in rrd
