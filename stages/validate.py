@@ -23,7 +23,6 @@ import argparse
 import functools
 import json
 import math
-import os
 import sys
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
@@ -43,6 +42,7 @@ from sim.robot.trials import (
     TrialSpec,
     run_trial,
 )
+from stages.atomic import atomic_path, write_json, write_parquet
 
 __all__ = ["ValidateConfig", "ValidateConfigError", "load_models", "main", "run", "summarise"]
 
@@ -234,29 +234,30 @@ def summarise(table: pd.DataFrame, human_lag: float | None = None) -> dict[str, 
 
 
 def _human_lag(analysis: Mapping | None) -> float | None:
-    """The human gaze-arm lag (%) of the analysis stage, if it reports one."""
-    if not analysis:
+    """The human gaze-arm lag (%) of the free reaches in the analysis stage's ``analysis.json``
+    (``lag.free.mean``), if it reports one."""
+    lag = (analysis or {}).get("lag")
+    if not isinstance(lag, Mapping):
         return None
-    for path in (("lag", "mean_pct"), ("lag", "mean"), ("lag_pct", "mean")):
-        node: Any = analysis
-        for k in path:
-            node = node.get(k) if isinstance(node, Mapping) else None
-        v = _f(node)
-        if v is not None:
-            return v if v > 1.5 else 100.0 * v
-    return None
+    free = lag.get("free")
+    return _f(free.get("mean")) if isinstance(free, Mapping) else None
 
 
 # ------------------------------------------------------------------------------ rerun
 def write_rerun(logs: list[tuple[dict, dict]], path: Path | str, every: int = 2) -> Path:
     """The representative trials: robot boxes with per-link transforms, objects, gaze ray, palm
     path, the three state norms and the perturbation markers, 3D view beside the plots."""
+
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        _write_rerun(logs, tmp, every)
+    return path
+
+
+def _write_rerun(logs: list[tuple[dict, dict]], tmp: Path, every: int) -> None:
     import rerun as rr
     import rerun.blueprint as rrb
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     stream = rr.RecordingStream("reach_grasp_validate", recording_id="validate")
     stream.save(tmp)
     names = []
@@ -284,8 +285,6 @@ def write_rerun(logs: list[tuple[dict, dict]], path: Path | str, every: int = 2)
     stream.send_blueprint(blueprint)
     stream.flush()
     stream.disconnect()
-    os.replace(tmp, path)
-    return path
 
 
 def _log_trial(stream, root: str, row: dict, log: dict, every: int) -> None:
@@ -367,13 +366,6 @@ def _log_trial(stream, root: str, row: dict, log: dict, every: int) -> None:
 
 
 # ------------------------------------------------------------------------------ stage
-def _write_atomic(path: Path, write: Callable[[Path], None]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    write(tmp)
-    os.replace(tmp, path)
-
-
 def run(
     models_dir: Path | str,
     out_dir: Path | str,
@@ -397,13 +389,11 @@ def run(
     table = pd.DataFrame(rows, columns=list(ROW_COLUMNS))
     table["success"] = table["success"].astype(bool)
     table["seed"] = table["seed"].astype("int64")
-    out = Path(out_dir) / f"{cfg.experiment}.parquet"
-    _write_atomic(out, lambda p: table.to_parquet(p, index=False))
+    write_parquet(table, Path(out_dir) / f"{cfg.experiment}.parquet")
     metrics = summarise(table, _human_lag(analysis))
     metrics["d_safety_m"] = cfg.trial.controller.planning.d_safety
     metrics["d_safety_source"] = "analysis.json" if analysis else "params default"
-    text = json.dumps(metrics, indent=2, sort_keys=True, allow_nan=False) + "\n"
-    _write_atomic(Path(metrics_path), lambda p: p.write_text(text))
+    write_json(metrics_path, metrics)
     if rerun_path is not None:
         wc = cfg.trial.world
         logs = []

@@ -47,6 +47,7 @@ from sim.robot.planning import (
     make_plan,
     objects_moved,
     reach_rotation,
+    stable_substeps,
     table_axes,
 )
 from sim.robot.world import World
@@ -134,6 +135,14 @@ class CDSController:
         self.config = config or ControllerConfig()
         self.arm_ref_, self.hand_unit_ = model_references(cds)
         self._open = np.asarray(self.config.hand_open, dtype=float)
+        self._n_sub = stable_substeps(cds, world.dt)
+        self._n_sub_eye = stable_substeps(cds, world.dt, ("eye",))
+
+    def _cds_step(self, state, dt: float, n_sub: int):
+        """Algorithm 1 over one control step as ``n_sub`` Euler sub-steps."""
+        for _ in range(n_sub):
+            state = self.cds.step(state, dt / n_sub)
+        return state
 
     # -- helpers --------------------------------------------------------------------------------
     def _objects(self) -> dict[str, NDArray[np.float64]]:
@@ -188,6 +197,7 @@ class CDSController:
             self.config.planning,
         )
         self.n_plans += 1
+        self.collisions.append(self.plan.collision)
         # a new via-point starts a new two-segment reach (rescaled); a moved target keeps the
         # reach going with the same scale (the states are just recomputed)
         if self.plan.via is not None:
@@ -224,6 +234,7 @@ class CDSController:
         self.q9_cmd = w.q9.copy()
         self.arm_scale_ = 1.0 if self.config.arm_scale is None else float(self.config.arm_scale)
         self.n_plans = 0
+        self.collisions: list = []
         self.replan_ticks: list[int] = []
         self.segment_ticks: list[int] = []
         self.tick = 0
@@ -323,7 +334,7 @@ class CDSController:
             self.xi_e = self.smap.eye_to_model(w.eye_retinal_error(gaze_point))
         xi_a = self.smap.arm_to_model(self.p_ref - self.attractor)
         self._xe_prev = self.xi_e
-        self.xi_e, xi_a, self.xi_h = cds.step((self.xi_e, xi_a, self.xi_h), dt)
+        self.xi_e, xi_a, self.xi_h = self._cds_step((self.xi_e, xi_a, self.xi_h), dt, self._n_sub)
         self._xe_next = self.xi_e
         self.p_ref = self.attractor + self.smap.arm_to_robot(xi_a)
         o = min(cfg.max_opening, _norm(self.xi_h) / self.hand_unit_)
@@ -348,7 +359,7 @@ class CDSController:
     def _grasp_step(self, dt: float) -> None:
         cfg = self.config
         self._xe_prev = self.xi_e
-        self.xi_e, _, _ = self.cds.step((self.xi_e, np.zeros(3), np.zeros(9)), dt)
+        self.xi_e, _, _ = self._cds_step((self.xi_e, np.zeros(3), np.zeros(9)), dt, self._n_sub_eye)
         self._xe_next = self.xi_e
         t = self.world.time - self._phase_t0
         if self.phase == "approach":

@@ -88,7 +88,7 @@ class PlanningConfig:
     directions: tuple[str, ...] = ("anterior", "posterior", "lateral")
     horizon_s: float = 8.0
     dt: float = 0.04
-    replan_tol: float = 0.005
+    replan_tol: float = 0.01
     via_tol: float = 0.02
     #: the hand keeps the obstacle configuration until the palm is this far (m) past the
     #: obstacle axis along the second segment
@@ -165,6 +165,22 @@ def reach_rotation(model_start: ArrayLike, robot_start: ArrayLike) -> NDArray[np
 
 
 # ------------------------------------------------------------------------------ forward model
+def stable_substeps(cds: CDS, dt: float, parts: tuple[str, ...] = ("eye", "arm", "hand")) -> int:
+    """Euler sub-steps per ``dt`` (s) that keep the forward-Euler map of the named DS monotone:
+    ``dt / n <= 0.5 / max_k (gain ||A_k||_2)`` (as :meth:`models.cds.CDS.rollout` does)."""
+    cfg = cds.config
+    gains = {
+        "eye": 1.0,
+        "arm": abs(cfg.alpha_a * cfg.beta_a) if cfg is not None else 1.0,
+        "hand": abs(cfg.alpha_h * cfg.beta_h) if cfg is not None else 1.0,
+    }
+    rate = max(
+        gains[p] * float(np.max(np.linalg.norm(getattr(cds, f"{p}_").A_, ord=2, axis=(1, 2))))
+        for p in parts
+    )
+    return max(1, math.ceil(dt * rate / 0.5))
+
+
 def predict_arm_path(
     cds: CDS,
     xi_e: ArrayLike,
@@ -173,7 +189,8 @@ def predict_arm_path(
     horizon_s: float,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Integrate the eye-arm part of the CDS (Algorithm 1 without the hand) from model states
-    ``xi_e`` (2,) and ``xi_a`` (3,) until the arm is within its tolerance or ``horizon_s``.
+    ``xi_e`` (2,) and ``xi_a`` (3,) until the arm is within its tolerance or ``horizon_s``
+    (samples every ``dt``, Euler sub-steps from :func:`stable_substeps`).
 
     Returns the predicted model arm states (n, 3) (first row = the start) and eye states (n, 2).
     """
@@ -184,8 +201,11 @@ def predict_arm_path(
     arm = [a]
     eye = [e]
     tol = cds.arm_tol_
+    n_sub = stable_substeps(cds, dt, ("eye", "arm"))
+    h_dt = dt / n_sub
     for _ in range(n_max):
-        e, a, _ = cds.step((e, a, h), dt)
+        for _ in range(n_sub):
+            e, a, _ = cds.step((e, a, h), h_dt)
         arm.append(a)
         eye.append(e)
         if math.sqrt(float(a @ a)) <= tol:

@@ -7,8 +7,9 @@ Scenarios (the target at a seeded random position in a 15 cm cube of the workspa
   ``obstacle_lateral`` along the reach from the start and in front of the path (anterior) by
   ``obstacle_offset``, where the open fingers would sweep through it;
 * ``target_perturbed``: the target jumps by ``jump_distance`` at ``jump_time`` (mid-motion);
-* ``obstacle_perturbed``: the obstacle stands out of the way (``obstacle_park`` in front of the
-  obstacle place) and jumps onto the path at ``obstacle_jump_time``.
+* ``obstacle_perturbed``: the obstacle stands as in ``obstacle`` and, at ``obstacle_jump_time``
+  (while the hand goes around it), jumps ``obstacle_park`` forward, out of the way: the plan
+  loses its via-point and the hand goes straight to the target.
 
 Success: grasped and lifted by physics alone (:class:`sim.robot.grasp_check.GraspMonitor`:
 thumb and another hand link on the target, lifted ``lift_height``, held ``hold_time``, no
@@ -97,7 +98,7 @@ class TrialConfig:
 
     workspace_lo: tuple[float, float, float] = (0.20, -0.13, 0.62)
     workspace_size: float = 0.15
-    timeout_s: float = 12.0
+    timeout_s: float = 15.0
     #: obstacle centre: this far (m) beside the start palm along the reach (y), in front of the
     #: predicted path (x) by ``obstacle_offset``; at least ``obstacle_to_target`` (m, y) short
     #: of the grasp point
@@ -108,7 +109,7 @@ class TrialConfig:
     #: ``max_obstacle_depth`` (m), so that the second segment does not cut back in front of it
     max_obstacle_depth: float = 0.02
     obstacle_park: float = 0.15
-    obstacle_jump_time: tuple[float, float] = (0.15, 0.35)
+    obstacle_jump_time: tuple[float, float] = (0.3, 0.6)
     jump_time: tuple[float, float] = (0.6, 1.2)
     jump_distance: tuple[float, float] = (0.04, 0.08)
     max_layout_draws: int = 200
@@ -143,7 +144,6 @@ class Layout:
 
     target: NDArray[np.float64]
     obstacle: NDArray[np.float64] | None = None
-    obstacle_start: NDArray[np.float64] | None = None
     jump_time: float | None = None
     jump_to: NDArray[np.float64] | None = None
 
@@ -203,9 +203,9 @@ def layout(
     obstacle = np.array([path[k, 0] + float(rng.uniform(*cfg.obstacle_offset)), c_y])
     if scenario == "obstacle":
         return Layout(target, obstacle=obstacle)
-    start = obstacle + np.array([cfg.obstacle_park, 0.0])
+    away = obstacle + np.array([cfg.obstacle_park, 0.0])
     t_jump = float(rng.uniform(*cfg.obstacle_jump_time))
-    return Layout(target, obstacle=obstacle, obstacle_start=start, jump_time=t_jump)
+    return Layout(target, obstacle=obstacle, jump_time=t_jump, jump_to=away)
 
 
 def _target_jump(
@@ -293,9 +293,7 @@ def run_trial(
         lay = layout(world, models, spec.scenario, rng, cfg)
         world.reset(lay.target, rebuild=True)
         if lay.obstacle is not None:
-            world.place_object(
-                "obstacle", lay.obstacle if lay.obstacle_start is None else lay.obstacle_start
-            )
+            world.place_object("obstacle", lay.obstacle)
         monitor = GraspMonitor(world, cfg.criteria)
         ctl = CDSController(world, models.cds, models.rest, ccfg)
         ctl.start()
@@ -317,7 +315,7 @@ def run_trial(
                         jump_tick = ctl.tick
                         events.append({"t": world.time, "kind": "target_jump", "to": new})
                 else:
-                    world.place_object("obstacle", lay.obstacle)
+                    world.place_object("obstacle", lay.jump_to)
                     jump_tick = ctl.tick
                     to = world.object_position("obstacle")
                     events.append({"t": world.time, "kind": "obstacle_jump", "to": to})
@@ -378,20 +376,18 @@ def _summarise(
         row["replan_latency_steps"] = float(after[0] - jump_tick + 1) if after else _nan()
     else:
         row["replan_latency_steps"] = _nan()
-    col = ctl.plan.collision
+    col = next((c for c in ctl.collisions if c is not None), None)
     row["via_side"] = col.side if col is not None else None
     row["collision_kind"] = col.kind if col is not None else None
-    # gaze-arm lag over the final reach segment (after the last re-plan or via-point) until
-    # the lift: the arm arrives during the grasp phase, which holds the palm at the goal
+    # gaze-arm lag toward the target from the motion onset (or the perturbation) until the
+    # lift: the arm arrives during the grasp phase, which holds the palm at the goal
     stop = lift_start if lift_start is not None else len(records) - 1
-    starts = [0, *ctl.replan_ticks, *ctl.segment_ticks]
-    k0 = max(k for k in starts if k <= end)
+    k0 = jump_tick if jump_tick is not None and 0 <= jump_tick <= end else 0
     xe = np.array([r["xi_e_target"] for r in records[k0 : stop + 1]])
     xa = np.array([r["xi_a_target"] for r in records[k0 : stop + 1]])
     dt = float(records[1]["t"] - records[0]["t"]) if len(records) > 1 else 1.0
-    row["gaze_arm_lag_pct"] = (
-        float(convergence_lag(xe, xa, dt, cfg.lag_rel_threshold)) if len(xe) > 2 else _nan()
-    )
+    lag = float(convergence_lag(xe, xa, dt, cfg.lag_rel_threshold)) if len(xe) > 2 else _nan()
+    row["gaze_arm_lag_pct"] = lag if math.isfinite(lag) else _nan()
 
 
 def _log(
