@@ -59,6 +59,7 @@ HOME_Q: tuple[float, ...] = (
     0.436,
     0.25,
 )
+GRASP_HEIGHT = 0.045
 SCENARIOS: tuple[str, ...] = ("free", "obstacle", "target_perturbed", "obstacle_perturbed")
 ROW_COLUMNS: tuple[str, ...] = (
     "experiment",
@@ -113,7 +114,11 @@ class TrialConfig:
     jump_time: tuple[float, float] = (0.6, 1.2)
     jump_distance: tuple[float, float] = (0.04, 0.08)
     max_layout_draws: int = 200
-    world: WorldConfig = field(default_factory=lambda: WorldConfig(home_q=HOME_Q))
+    #: the world, with the start posture :data:`HOME_Q` and the palm 4.5 cm above the target
+    #: centre (the world's 3 cm lets the forearm rest on the table for low targets)
+    world: WorldConfig = field(
+        default_factory=lambda: WorldConfig(home_q=HOME_Q, grasp_height=GRASP_HEIGHT)
+    )
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     criteria: GraspCriteria = field(default_factory=GraspCriteria)
     lag_rel_threshold: float = 0.05
