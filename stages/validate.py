@@ -125,7 +125,11 @@ def _replace(obj: Any, values: Mapping[str, Any], where: str) -> Any:
             raise ValidateConfigError(f"validate.{where}.{k}: unknown key; known: {simple}")
         cur = getattr(obj, k)
         try:
-            out[k] = tuple(float(x) for x in v) if isinstance(cur, tuple) else type(cur)(v)
+            if isinstance(cur, tuple):
+                kind = str if cur and isinstance(cur[0], str) else float
+                out[k] = tuple(kind(x) for x in v)
+            else:
+                out[k] = type(cur)(v)
         except (TypeError, ValueError) as exc:
             raise ValidateConfigError(f"validate.{where}.{k}: {exc}") from None
     return replace(obj, **out)

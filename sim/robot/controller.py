@@ -18,12 +18,26 @@ One :meth:`CDSController.step` per control step (``World.dt``, 60 Hz by default;
   ``q9 = q9_attractor + o (q9_open - q9_attractor)`` (the attractor is the contact pre-grasp
   for the target, a flexed hand for the obstacle: hand adaptation).
 
-The model's arm state lives in its training frame (table axes of the human rig, or a frame
-rotated about z per segment so that the reach starts along the model's typical start direction,
-``arm_frame = "reach"``), its eye state in the human camera's pixels (:class:`StateMap`).
+Robot states and model states (:class:`~sim.robot.planning.StateMap`): the arm state is expressed
+in a frame that maps the model's typical start arm state (from the eye-arm coupling) onto the
+robot's start offset (smallest rotation, ``arm_frame = "reach"``; ``"table"``: the human table
+axes) and scaled by start distance / model start distance, per reach segment (the robot's reach
+is shorter than the adult's: the paper's amplitude tuning). The eye state is the camera's
+retinal error times ``eye_gain``; it is integrated by the eye DS from the camera's value at each
+(re)plan, and the gaze command is the DS rate plus ``gaze_feedback`` times the camera's residual
+(the coupling then sees the DS's converging gaze, not the servo's few-pixel residual). Every
+control step is split into Euler sub-steps that keep the stiffest DS stable
+(:func:`~sim.robot.planning.stable_substeps`).
 
-After Algorithm 1 ends at the target ("until object grasped"), a fixed grasp phase closes the
-fingers then the thumb, lifts by ``lift`` and holds: the object is held by contacts only.
+Obstacle (section IV.B.3): segment 1 drives the arm to the via-point with the gaze on the
+obstacle (an intermediary target) and the hand at the obstacle configuration (fingers flexed,
+so that the hand is short: the open iCub fingers reach 8 cm in front of the palm centre, more
+than d_safety minus the obstacle radius); segment 2 drives it to the target; the hand keeps
+the obstacle configuration until the palm is ``hand_release_distance`` past the obstacle.
+
+After Algorithm 1 ends at the target ("until object grasped"), a fixed grasp phase moves the
+palm the last few millimetres slowly, closes the fingers then the thumb, lifts by ``lift`` and
+holds: the object is held by contacts only.
 """
 
 from __future__ import annotations
