@@ -160,7 +160,7 @@ def cds():
 
 def test_forward_model_reaches_the_attractor(cds):
     arm, eye = predict_arm_path(cds, [150.0, -40.0], [0.25, -0.10, 0.12], dt=0.02, horizon_s=20.0)
-    assert np.linalg.norm(arm[-1]) <= cds.arm_tol_
+    assert np.linalg.norm(arm[-1]) <= 0.005 * np.linalg.norm([0.25, -0.10, 0.12]) + 1e-12
     assert np.linalg.norm(arm[0] - [0.25, -0.10, 0.12]) == 0.0
     assert np.linalg.norm(eye[-1]) < np.linalg.norm(eye[0])
 

@@ -187,10 +187,12 @@ def predict_arm_path(
     xi_a: ArrayLike,
     dt: float,
     horizon_s: float,
+    stop_fraction: float = 0.005,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Integrate the eye-arm part of the CDS (Algorithm 1 without the hand) from model states
-    ``xi_e`` (2,) and ``xi_a`` (3,) until the arm is within its tolerance or ``horizon_s``
-    (samples every ``dt``, Euler sub-steps from :func:`stable_substeps`).
+    ``xi_e`` (2,) and ``xi_a`` (3,) until the arm is within its tolerance (or ``stop_fraction``
+    of its start distance) or ``horizon_s`` (samples every ``dt``, Euler sub-steps from
+    :func:`stable_substeps`).
 
     Returns the predicted model arm states (n, 3) (first row = the start) and eye states (n, 2).
     """
@@ -200,7 +202,8 @@ def predict_arm_path(
     n_max = max(1, math.ceil(horizon_s / dt))
     arm = [a]
     eye = [e]
-    tol = cds.arm_tol_
+    # the last 0.5 % of the way to the attractor cannot change a collision check
+    tol = max(cds.arm_tol_, stop_fraction * math.sqrt(float(a @ a)))
     n_sub = stable_substeps(cds, dt, ("eye", "arm"))
     h_dt = dt / n_sub
     for _ in range(n_max):

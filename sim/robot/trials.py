@@ -103,9 +103,9 @@ class TrialConfig:
     #: obstacle centre: this far (m) beside the start palm along the reach (y), in front of the
     #: predicted path (x) by ``obstacle_offset``; at least ``obstacle_to_target`` (m, y) short
     #: of the grasp point
-    obstacle_lateral: tuple[float, float] = (0.08, 0.10)
+    obstacle_lateral: tuple[float, float] = (0.09, 0.11)
     obstacle_offset: tuple[float, float] = (0.045, 0.065)
-    obstacle_to_target: float = 0.125
+    obstacle_to_target: float = 0.14
     #: obstacle layouts need a target no deeper (x) than the start palm plus
     #: ``max_obstacle_depth`` (m), so that the second segment does not cut back in front of it
     max_obstacle_depth: float = 0.02
