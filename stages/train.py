@@ -29,7 +29,6 @@ Outputs: ``<models>/cds.npz``, ``eye.npz``, ``arm.npz``, ``hand.npz``, ``couplin
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import math
 import time
@@ -57,7 +56,6 @@ __all__ = [
     "TrainConfigError",
     "build_demos",
     "fold_indices",
-    "main",
     "run",
     "train",
 ]
@@ -916,45 +914,3 @@ def run(
     metrics["config"] = {**asdict(cfg), "cds": asdict(cfg.cds)}
     _write_json(Path(metrics_path), metrics)
     return metrics
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m stages.train --clean data/clean --models out/models ...``"""
-    import yaml
-
-    from pipeline.executors import make_executor
-
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--clean", type=Path, default=Path("data/clean"))
-    p.add_argument("--models", type=Path, default=Path("out/models"))
-    p.add_argument("--metrics", type=Path, default=Path("out/metrics/train.json"))
-    p.add_argument("--rerun", type=Path, default=Path("out/rerun/train.rrd"))
-    p.add_argument("--params", type=Path, default=Path("params.yaml"))
-    p.add_argument("--executor", choices=["serial", "local", "dask"], default="local")
-    p.add_argument("--workers", type=int, default=None)
-    args = p.parse_args(argv)
-    raw = {}
-    if args.params.is_file():
-        raw = (yaml.safe_load(args.params.read_text()) or {}).get("train", {}) or {}
-    cfg = TrainConfig.from_dict(raw)
-    ex = make_executor(args.executor, args.workers)
-    m = run(
-        args.clean,
-        args.models,
-        args.metrics,
-        args.rerun,
-        cfg,
-        lambda f, xs: ex.map(f, xs, desc="train"),
-    )
-    lag = m["cds"]["lag"]
-    reached = m["cds"]["held_out_rollouts"]["all_reached"]
-    print(
-        f"train: {m['n_trials']['cds']} CDS trials, held-out rollouts reach all attractors: "
-        f"{reached}; gaze-arm lag {lag['rollout_held_out_conv_pct']:.1f} % "
-        f"(human {lag['human_conv_pct']:.1f} %); models in {args.models}"
-    )
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
