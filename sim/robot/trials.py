@@ -330,7 +330,7 @@ def run_trial(
             world.step()
             result = monitor.update()
             if world.object_position("obstacle")[2] > 0.0:
-                clearance = min(clearance, world.min_distance("robot", "obstacle"))
+                clearance = min(clearance, world.min_distance("robot", "obstacle", 0.1))
             rec["phase_after"] = ctl.phase
             records.append(rec)
             if spec.record_links:
