@@ -5,7 +5,11 @@ Scenarios (the target at a seeded random position in a 15 cm cube of the workspa
 * ``free``: reach and grasp the target;
 * ``obstacle``: an obstacle (champagne glass) stands beside the predicted free path of the palm,
   ``obstacle_lateral`` along the reach from the start and in front of the path (anterior) by
-  ``obstacle_offset``, where the open fingers would sweep through it;
+  ``obstacle_offset``, where the open fingers would sweep through it. The target is redrawn
+  (seeded) until the obstacle fits: a lateral reach of at least ``obstacle_lateral +
+  obstacle_to_target`` and a target no deeper than the start palm plus ``max_obstacle_depth``;
+  with the defaults that is the part of the cube with x <~ 0.26 m and y >~ -0.05 m (about a
+  sixth of its footprint, all heights);
 * ``target_perturbed``: the target jumps by ``jump_distance`` at ``jump_time`` (mid-motion);
 * ``obstacle_perturbed``: the obstacle stands as in ``obstacle`` and, at ``obstacle_jump_time``
   (while the hand goes around it), jumps ``obstacle_park`` forward, out of the way: the plan
