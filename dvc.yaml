@@ -95,3 +95,23 @@ stages:
     metrics:
       - out/metrics/train.json:
           cache: false
+  validate:
+    cmd: pipeline validate --params params.yaml --models out/models --out out/trials --metrics out/metrics/validate_cds.json --rerun out/rerun/validate_cds.rrd --experiment cds --analysis out/report/analysis.json
+    deps:
+      - out/models
+      - out/report/analysis.json
+      - sim/robot
+      - stages/validate.py
+      - models/cds.py
+      - models/rest_posture.py
+      - models/gmr.py
+      - models/seds.py
+      - models/model_io.py
+    params:
+      - validate
+    outs:
+      - out/trials/cds.parquet
+      - out/rerun/validate_cds.rrd
+    metrics:
+      - out/metrics/validate_cds.json:
+          cache: false

@@ -166,3 +166,61 @@ train:
   cds_conditions: [free]
   rest_conditions: [free, obstacle]
   seed: 0
+
+# PyBullet validation of the learned CDS on the simulated iCub (stage `validate`).
+# World frame: m, x forward, y left, z up, origin on the ground under the pelvis.
+validate:
+  experiment: cds
+  methods: [cds]                # add cds_no_avoidance for the ablation without obstacle handling
+  scenarios: [free, obstacle, target_perturbed, obstacle_perturbed]
+  n_trials: 20                  # per scenario (and method)
+  seed: 0                       # trial seeds: seed .. seed + n_trials - 1
+  rerun_trials: 1               # representative trials per scenario in the .rrd
+  rerun_every: 2                # log every 2nd control step
+  d_safety: 0.071               # m, via-point distance when analysis.json gives none
+  d_safety_scale: 0.5           # robot d_safety = human d_safety.mean x 1/2 (child-sized iCub)
+  target:                       # wine glass (m, kg)
+    radius: 0.02
+    height: 0.18
+    mass: 0.05
+    lateral_friction: 1.2
+  obstacle:                     # champagne glass
+    radius: 0.02
+    height: 0.20
+    mass: 0.10
+    lateral_friction: 1.2
+  planning:                     # section IV.B.3
+    margin: 0.06                # m, added to the cylinder radius for the palm point
+    margin_z: 0.03              # m, above the cylinder top
+    coronal_x: 0.05             # m, x of the body's coronal plane (forearm slice)
+    directions: [anterior, posterior, lateral]
+    dt: 0.04                    # s, forward-model sample step
+    horizon_s: 8.0
+    replan_tol: 0.01            # m, an object moved more than this -> re-plan
+    via_tol: 0.02               # m, via-point reached
+    hand_release_distance: 0.06 # m past the obstacle before the hand re-opens
+  controller:
+    arm_frame: reach            # reach | table
+    eye_gain: -2.0              # robot px -> model px
+    gaze_feedback: 5.0          # 1/s
+    grasp_tol: 0.015            # m, end of Algorithm 1
+    approach_speed: 0.04        # m/s, last millimetres
+    close_fingers_s: 0.5
+    close_thumb_s: 0.6
+    lift: 0.12                  # m (success needs 0.10)
+    lift_speed: 0.15
+    use_rest_posture: true
+    rest_offset: [0.0, 0.0, 0.35, 0.0]   # human rest joints -> iCub: offset + sign * q
+    rest_sign: [1.0, 1.0, 1.0, -1.0]
+  trials:
+    workspace_lo: [0.20, -0.13, 0.62]    # target cube low corner (centres); side below
+    workspace_size: 0.15
+    timeout_s: 15.0
+    obstacle_lateral: [0.09, 0.11]       # m beside the start palm along the reach
+    obstacle_offset: [0.045, 0.065]      # m in front of the predicted palm path
+    obstacle_to_target: 0.14
+    max_obstacle_depth: 0.02
+    obstacle_park: 0.15                  # m, obstacle_perturbed: jump forward, out of the way
+    obstacle_jump_time: [0.3, 0.6]       # s
+    jump_time: [0.6, 1.2]                # s, target_perturbed
+    jump_distance: [0.04, 0.08]          # m

@@ -28,6 +28,8 @@ OUTPUTS = {
     "train view": "out/rerun/train.rrd",
     "analysis": "out/report/analysis.json",
     "report": "out/report/report.html (and report.md)",
+    "robot trials": "out/trials/cds.parquet, out/metrics/validate_cds.json",
+    "robot view": "out/rerun/validate_cds.rrd",
 }
 
 
@@ -136,6 +138,17 @@ def cmd_train(args: argparse.Namespace) -> int:
         f"{lag['rollout_held_out_conv_pct']:.1f} % (human {lag['human_conv_pct']:.1f} %)"
     )
     return 0
+
+
+def cmd_validate(argv: Sequence[str]) -> int:
+    """``pipeline validate [stage args] [--executor serial|local|dask --workers N]``."""
+    from stages.validate import main as validate_main
+
+    p = argparse.ArgumentParser(add_help=False)
+    _add_executor_args(p)
+    ex_args, rest = p.parse_known_args(list(argv))
+    ex = _executor(ex_args)
+    return validate_main(rest, map_fn=lambda f, xs: ex.map(f, xs, desc="validate"))
 
 
 def cmd_check(args: argparse.Namespace) -> int:
@@ -262,6 +275,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     for name, (_, help_text) in FORWARDED.items():
         sub.add_parser(name, help=help_text, add_help=False)
+    sub.add_parser(
+        "validate", help="PyBullet trials of the CDS on the simulated iCub", add_help=False
+    )
 
     p = sub.add_parser("reproduce", help="run the whole pipeline (dvc repro)")
     p.add_argument("targets", nargs="*", help="stages to reproduce (default: all)")
@@ -273,6 +289,12 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("RERUN_ANALYTICS", "0")
     argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "validate":
+        try:
+            return int(cmd_validate(argv[1:]) or 0)
+        except ConfigError as exc:
+            print(f"pipeline: {exc}", file=sys.stderr)
+            return 2
     if argv and argv[0] in FORWARDED:
         import importlib
 
