@@ -128,6 +128,12 @@ _VECTOR_COLUMNS: dict[str, dict[str, tuple[str, ...]]] = {
     },
 }
 
+FRAME_COLUMNS: dict[str, tuple[str, ...]] = {
+    topic: tuple(c for names in vectors.values() for c in names)
+    for topic, vectors in _VECTOR_COLUMNS.items()
+}
+"""Value columns of each device topic's frame, in payload order (after ``log_time_ns``, ``seq``)."""
+
 
 def _read_records(path: Path, data: bytes):
     """All schemas, channels, messages and metadata; ``truncated`` if the stream ends early."""

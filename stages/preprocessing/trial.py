@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 
 from stages import recording_format as fmt
-from stages.ingest import Recording
+from stages.ingest import FRAME_COLUMNS, Recording
 
 from . import clocks as clk
 from . import hand_calibration as hc
@@ -28,22 +28,7 @@ from . import outliers, segmentation, smoothing, splines, states
 from .config import DEVICES, PreprocessConfig
 from .gaps import edge_gaps, find_gaps
 
-STREAM_COLUMNS: dict[str, tuple[str, ...]] = {
-    "/gaze": ("gaze_u", "gaze_v", "target_u", "target_v", "obstacle_u", "obstacle_v"),
-    "/imu/joints": fmt.IMU_JOINTS,
-    "/glove": fmt.GLOVE_SENSORS,
-    "/stereo/points": (
-        "hand_x",
-        "hand_y",
-        "hand_z",
-        "target_x",
-        "target_y",
-        "target_z",
-        "obstacle_x",
-        "obstacle_y",
-        "obstacle_z",
-    ),
-}
+STREAM_COLUMNS: dict[str, tuple[str, ...]] = FRAME_COLUMNS
 """Channels of each topic, in the order of the payload fields (= the rig's channel numbers)."""
 
 TOPIC_OF: dict[str, str] = {spec.device: t for t, spec in fmt.TOPICS.items() if t in STREAM_COLUMNS}
