@@ -218,17 +218,7 @@ class CDS:
         else:
             self.offset_a_ = np.zeros(3)
             self.offset_h_ = np.zeros(9)
-        # forward Euler on xi_dot = g A_k xi is monotone for dt <= 1 / (g ||A_k||_2); half of that
-        # leaves room for the responsibilities' share of the Jacobian
-        rates = [
-            gain * float(np.max(np.linalg.norm(ds.A_, ord=2, axis=(1, 2))))
-            for ds, gain in (
-                (self.eye_, 1.0),
-                (self.arm_, abs(cfg.alpha_a * cfg.beta_a)),
-                (self.hand_, abs(cfg.alpha_h * cfg.beta_h)),
-            )
-        ]
-        self.max_dt_ = 0.5 / max(max(rates), 1e-12)
+        self.max_dt_ = self.stable_dt()
         self._fast = (
             self.eye_.conditional_.predict_one,
             self.coupling_ea_.conditional_.predict_one,
@@ -236,6 +226,17 @@ class CDS:
             self.coupling_ah_.conditional_.predict_one,
             self.hand_.conditional_.predict_one,
         )
+
+    def stable_dt(self, parts: Sequence[str] = ("eye", "arm", "hand")) -> float:
+        """Largest Euler step (s) that keeps every named DS's forward-Euler map monotone, with
+        its Algorithm 1 gain (``alpha * beta``): the minimum of :meth:`SEDS.stable_dt`."""
+        cfg = self._cfg
+        gains = {
+            "eye": 1.0,
+            "arm": cfg.alpha_a * cfg.beta_a,
+            "hand": cfg.alpha_h * cfg.beta_h,
+        }
+        return min(getattr(self, f"{p}_").stable_dt(gains[p]) for p in parts)
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "_fast"):

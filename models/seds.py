@@ -531,8 +531,25 @@ class SEDS:
                 out[t + 1] = x
         return out
 
+    def max_eig_sym_A(self) -> float:
+        """Largest eigenvalue of any A_k + A_k^T (negative for a stable model, 1/s)."""
+        self._check_fitted()
+        return float(np.max(np.linalg.eigvalsh(self.A_ + self.A_.transpose(0, 2, 1))))
+
     def is_stable(self) -> bool:
         """True if every A_k + A_k^T is negative definite (SEDS condition)."""
+        return self.max_eig_sym_A() < 0
+
+    def euler_rate(self, gain: float = 1.0) -> float:
+        """``|gain| max_k ||A_k||_2`` (1/s): the fastest linear rate of ``gain * f``."""
         self._check_fitted()
-        sym = self.A_ + self.A_.transpose(0, 2, 1)
-        return bool(np.all(np.linalg.eigvalsh(sym) < 0))
+        return abs(gain) * float(np.max(np.linalg.norm(self.A_, ord=2, axis=(1, 2))))
+
+    def stable_dt(self, gain: float = 1.0) -> float:
+        """Largest forward-Euler step (s) for ``xi_dot = gain * f(xi)``: ``0.5 / euler_rate``.
+
+        Euler on ``xi_dot = g A_k xi`` is monotone for ``dt <= 1 / (g ||A_k||_2)``; half of that
+        leaves room for the responsibilities' share of the Jacobian. SEDS makes the
+        continuous-time field stable, not a forward-Euler map with an arbitrary step.
+        """
+        return 0.5 / max(self.euler_rate(gain), 1e-12)

@@ -166,19 +166,9 @@ def reach_rotation(model_start: ArrayLike, robot_start: ArrayLike) -> NDArray[np
 
 # ------------------------------------------------------------------------------ forward model
 def stable_substeps(cds: CDS, dt: float, parts: tuple[str, ...] = ("eye", "arm", "hand")) -> int:
-    """Euler sub-steps per ``dt`` (s) that keep the forward-Euler map of the named DS monotone:
-    ``dt / n <= 0.5 / max_k (gain ||A_k||_2)`` (as :meth:`models.cds.CDS.rollout` does)."""
-    cfg = cds.config
-    gains = {
-        "eye": 1.0,
-        "arm": abs(cfg.alpha_a * cfg.beta_a) if cfg is not None else 1.0,
-        "hand": abs(cfg.alpha_h * cfg.beta_h) if cfg is not None else 1.0,
-    }
-    rate = max(
-        gains[p] * float(np.max(np.linalg.norm(getattr(cds, f"{p}_").A_, ord=2, axis=(1, 2))))
-        for p in parts
-    )
-    return max(1, math.ceil(dt * rate / 0.5))
+    """Euler sub-steps per ``dt`` (s) that keep the forward-Euler map of the named DS monotone
+    (:meth:`models.cds.CDS.stable_dt`, as :meth:`models.cds.CDS.rollout` does)."""
+    return max(1, math.ceil(dt / cds.stable_dt(parts)))
 
 
 def predict_arm_path(
