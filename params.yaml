@@ -115,17 +115,25 @@ record:
 dmp:
   seed: 0
 
-# Eye-arm lag, ANOVA, joint effort, safety distance (stages `analyze` and `report`)
+# Eye-arm lag, ANOVA, joint effort, safety distance (stage `analyze`); the lag definitions are
+# also those the train and validate stages measure models and the robot by
 analysis:
-  fixation_threshold_px: 25.0   # gaze on an object: retinal error under this (px)
-  min_dwell_s: 0.08             # ...for at least this long (s)
-  arm_method: tail              # tail | speed | grasp (arm arrival at the target)
-  arm_tail_fraction: 0.4        # tail fit over the last 40% of the hand-target distance
-  arm_speed_fraction: 0.05      # threshold of the 'speed' method, fraction of peak speed
-  onset_method: clean           # clean (preprocess onset) | fit
-  gaze_crossing: linear         # linear | midpoint
-  alpha: 0.05                   # ANOVA decisions, Holm-corrected effort tests, Tukey
-  effort_test: welch            # welch | mannwhitney | anova (subject-blocked)
+  lag:                          # the lag definition; the train stage measures the models' lags by it
+    fixation_threshold_px: 25.0 # gaze on an object: retinal error under this (px)
+    min_dwell_s: 0.08           # ...for at least this long (s)
+    arm_method: tail            # tail | speed | grasp (arm arrival at the target)
+    arm_tail_fraction: 0.4      # tail fit over the last 40% of the hand-target distance
+    arm_speed_fraction: 0.05    # threshold of the 'speed' method, fraction of peak speed
+    onset_method: clean         # clean (preprocess onset) | fit
+    gaze_crossing: linear       # linear | midpoint
+  convergence:                  # the convergence lag of model rollouts and robot trials
+    fraction: 0.05              # a state has arrived at this fraction of its start norm
+  stats:
+    alpha: 0.05                 # ANOVA decisions, Holm-corrected effort tests, Tukey
+    effort_test: welch          # welch | mannwhitney | anova (subject-blocked)
+
+# The statistical report (stage `report`)
+report:
   profile_points: 101           # s grid of the Fig. 2 profiles
 
 # Cleaning, synchronisation, segmentation and resampling (stage `preprocess`)
@@ -150,18 +158,17 @@ preprocess:
                  refine_onset: true, reach_fit_pre_s: 0.3, reach_fit_max_rms_m: 0.01}
   glove: {dead_sd_counts: 1.0, saturated_fraction: 0.5, max_condition: 1000.0}
 
-# SEDS, CDS (eye -> arm -> hand), rest posture P(q | x), model selection (stage `train`)
+# SEDS, CDS (eye -> arm -> hand), rest posture P(q | x), model selection (stage `train`).
+# The lags of the models are measured with `analysis.lag`.
 train:
-  seds: {n_components: 6, objective: mse, max_iter: 500, tol: 1.0e-9, stability_margin: 0.01,
-         max_samples: 2000}
-  cds: {eye_components: 3, arm_components: 4, hand_components: 3, coupling_ea_components: 4,
-        coupling_ah_components: 4, alpha_a: 1.0, alpha_h: 1.0, beta_a: 1.0, beta_h: 1.0,
-        eye_tol: null, arm_tol: null, hand_tol: null, rel_tol: 0.001, anchor_couplings: true}
+  seds: {tol: 1.0e-9, stability_margin: 0.01, max_samples: 2000}   # options not searched
+  cds: {coupling_ea_components: 4, coupling_ah_components: 4, alpha_a: 1.0, alpha_h: 1.0,
+        beta_a: 1.0, beta_h: 1.0, eye_tol: null, arm_tol: null, hand_tol: null, rel_tol: 0.001,
+        anchor_couplings: true, reg_covar: 1.0e-6}
   rest_posture: {n_components: 4, frame: target}   # x = palm - target (m, table axes)
-  selection: {n_folds: 10, grid: {n_components: [2, 4, 6], objective: [mse, likelihood],
-                                  max_iter: [300]}}
-  lag_rel_threshold: 0.05
-  fixation_threshold_px: 25.0
+  selection:                    # per DS (eye, arm, hand): the grid point of least held-out RMSE
+    n_folds: 10
+    grid: {n_components: [2, 4, 6], objective: [mse, likelihood], max_iter: [300]}
   rollout_factor: 30.0
   cds_conditions: [free]
   rest_conditions: [free, obstacle]
@@ -170,49 +177,15 @@ train:
 # PyBullet validation of the learned CDS on the simulated iCub (stage `validate`).
 # World frame: m, x forward, y left, z up, origin on the ground under the pelvis.
 validate:
-  experiment: cds
   methods: [cds]                # add cds_no_avoidance for the ablation without obstacle handling
   scenarios: [free, obstacle, target_perturbed, obstacle_perturbed]
   n_trials: 20                  # per scenario (and method)
   seed: 0                       # trial seeds: seed .. seed + n_trials - 1
   rerun_trials: 1               # representative trials per scenario in the .rrd
   rerun_every: 2                # log every 2nd control step
-  d_safety: 0.071               # m, via-point distance when analysis.json gives none
-  d_safety_scale: 0.5           # robot d_safety = human d_safety.mean x 1/2 (child-sized iCub)
-  target:                       # wine glass (m, kg)
-    radius: 0.02
-    height: 0.18
-    mass: 0.05
-    lateral_friction: 1.2
-  obstacle:                     # champagne glass
-    radius: 0.02
-    height: 0.20
-    mass: 0.10
-    lateral_friction: 1.2
-  planning:                     # section IV.B.3
-    margin: 0.06                # m, added to the cylinder radius for the palm point
-    margin_z: 0.03              # m, above the cylinder top
-    coronal_x: 0.05             # m, x of the body's coronal plane (forearm slice)
-    directions: [anterior, posterior, lateral]
-    dt: 0.04                    # s, forward-model sample step
-    horizon_s: 8.0
-    replan_tol: 0.01            # m, an object moved more than this -> re-plan
-    via_tol: 0.02               # m, via-point reached
-    hand_release_distance: 0.06 # m past the obstacle before the hand re-opens
-  controller:
-    arm_frame: reach            # reach | table
-    eye_gain: -2.0              # robot px -> model px
-    gaze_feedback: 5.0          # 1/s
-    grasp_tol: 0.015            # m, end of Algorithm 1
-    approach_speed: 0.04        # m/s, last millimetres
-    close_fingers_s: 0.5
-    close_thumb_s: 0.6
-    lift: 0.12                  # m (success needs 0.10)
-    lift_speed: 0.15
-    use_rest_posture: true
-    rest_offset: [0.0, 0.0, 0.35, 0.0]   # human rest joints -> iCub: offset + sign * q
-    rest_sign: [1.0, 1.0, 1.0, -1.0]
-  trials:
+  d_safety: null                # m, via-point distance; null: the human d_safety of the analysis
+  d_safety_scale: 0.5           # ... times this (child-sized iCub, section V)
+  trial:
     workspace_lo: [0.20, -0.13, 0.62]    # target cube low corner (centres); side below
     workspace_size: 0.15
     timeout_s: 15.0
@@ -224,3 +197,94 @@ validate:
     obstacle_jump_time: [0.3, 0.6]       # s
     jump_time: [0.6, 1.2]                # s, target_perturbed
     jump_distance: [0.04, 0.08]          # m
+    max_layout_draws: 200
+    world:
+      physics_hz: 240.0
+      control_substeps: 4
+      solver_iterations: 50
+      robot_base_xyz: [0.0, 0.0, 0.64]
+      table_center_xy: [0.33, -0.05]
+      table_size: [0.4, 0.7, 0.04]
+      table_height: 0.58
+      table_friction: 0.6
+      target:                   # wine glass (m, kg)
+        radius: 0.02
+        height: 0.18
+        mass: 0.05
+        lateral_friction: 1.2
+        spinning_friction: 0.002
+        rolling_friction: 0.0
+        rgba: [0.8, 0.1, 0.1, 1.0]
+      obstacle:                 # champagne glass
+        radius: 0.02
+        height: 0.2
+        mass: 0.1
+        lateral_friction: 1.2
+        spinning_friction: 0.002
+        rolling_friction: 0.0
+        rgba: [0.9, 0.8, 0.2, 1.0]
+      finger_friction: 1.5
+      torso_force: 60.0         # motor forces (N) and torques (N m)
+      arm_force: 30.0
+      hand_force: 0.3           # iCub-like, weak: stronger ones squeeze the thin glass out
+      thumb_force: 0.5
+      head_force: 10.0
+      arm_position_gain: 0.3
+      hand_position_gain: 0.2
+      hand_max_velocity: 2.0
+      # start posture (rad): torso pitch, roll, yaw, then the 7 right-arm joints
+      home_q: [0.069, -0.224, 0.027, -0.049, 1.007, -0.576, 1.426, -0.772, 0.436, 0.25]
+      home_gaze: [-0.2, 0.0, -0.35, 0.0]   # eyes_tilt, eye pan, neck_pitch, neck_yaw (rad)
+      approach_yaw: 1.5707963267948966     # rad: palm facing the body midline, fingers forward
+      grasp_height: 0.045       # m, palm centre above the target centre
+      grasp_gap: 0.003          # m, palm to cylinder surface
+      ik: {gain: 0.5, orientation_gain: 0.5, orientation_weight: 0.3, damping: 0.02,
+           null_gain: 0.05, max_dq: 0.05, max_lead: 0.25}
+      camera: {width: 320, height: 240, focal_px: 257.0, eye_weight: 1.0, neck_weight: 0.3,
+               damping: 1.0}
+      cache_dir: null           # folder of the rewritten URDF; null: the system temp folder
+    controller:
+      arm_frame: reach          # reach | table
+      eye_gain: -2.0            # robot px -> model px
+      arm_scale: null           # robot m per model m; null: per trial, from the start distance
+      hand_open: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.4]       # closures of the 9 motors
+      hand_contact: [0.0, 0.0, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.0]
+      hand_obstacle: [0.0, 0.0, 0.0, 0.75, 0.75, 0.75, 0.75, 0.75, 0.0]
+      hand_fingers: [0.0, 0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
+      hand_grasp: [0.9, 0.6, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
+      max_opening: 1.5
+      obstacle_max_opening: 0.0
+      grasp_tol: 0.015          # m, end of Algorithm 1
+      approach_tol: 0.004
+      approach_s: 1.0
+      approach_speed: 0.04      # m/s, last millimetres
+      still_speed: 0.01
+      settle_s: 0.5
+      close_fingers_s: 0.5
+      close_thumb_s: 0.6
+      lift: 0.12                # m (success needs criteria.lift_height)
+      lift_speed: 0.15
+      use_rest_posture: true
+      rest_sign: [1.0, 1.0, 1.0, -1.0]     # human rest joints -> iCub: offset + sign * q
+      rest_offset: [0.0, 0.0, 0.35, 0.0]
+      gaze_at_obstacle: true
+      gaze_feedback: 5.0        # 1/s
+      planning:                 # section IV.B.3
+        margin: 0.06            # m, added to the cylinder radius for the palm point
+        margin_z: 0.03          # m, above the cylinder top
+        coronal_x: 0.05         # m, x of the body's coronal plane (forearm slice)
+        directions: [anterior, posterior, lateral]
+        horizon_s: 8.0
+        dt: 0.04                # s, forward-model sample step
+        replan_tol: 0.01        # m, an object moved more than this -> re-plan
+        via_tol: 0.02           # m, via-point reached
+        hand_release_distance: 0.06   # m past the obstacle before the hand re-opens
+        enabled: true           # obstacle handling (method cds_no_avoidance switches it off)
+    criteria:                   # success: grasped, lifted and held by friction alone
+      lift_height: 0.1
+      hold_time: 1.0
+      lift_detect: 0.02
+      knock_distance: 0.05
+      knock_tilt: 0.5
+      closed_closure: 0.5
+      contact_memory: 0.1

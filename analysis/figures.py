@@ -12,6 +12,7 @@ from __future__ import annotations
 import io
 import warnings
 from collections.abc import Mapping, Sequence
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -194,3 +195,67 @@ def figure_png(draw, size: tuple[float, float] = (6.0, 4.0), dpi: int = 110) -> 
         return buf.getvalue()
     finally:
         plt.close(fig)
+
+
+def report_figures(
+    analysis: Mapping[str, Any],
+    samples: pd.DataFrame,
+    lags: pd.DataFrame | None,
+    profile_points: int,
+) -> dict[str, tuple[bytes, str]]:
+    """name -> (PNG bytes, caption) of every report figure, in display order."""
+    figs: dict[str, tuple[bytes, str]] = {}
+    lag = analysis.get("lag", {}) or {}
+    panels = (
+        (
+            "fig2a",
+            "obstacle",
+            "target",
+            "(a) obstacle trials: distance to the target",
+            (lag.get("obstacle") or {}).get("mean"),
+        ),
+        (
+            "fig2b",
+            "free",
+            "target",
+            "(b) no-obstacle trials: distance to the target",
+            (lag.get("free") or {}).get("mean"),
+        ),
+        ("fig2c", "obstacle", "obstacle", "(c) obstacle trials: distance to the obstacle", None),
+    )
+    for name, cond, ref, title, lag_pct in panels:
+        if not (samples["condition"] == cond).any():
+            continue
+        prof = distance_profiles(samples, cond, ref, profile_points)
+        png = figure_png(
+            partial(plot_profiles, profiles=prof, title=title, lag_pct=lag_pct), size=(5.6, 3.8)
+        )
+        figs[name] = (
+            png,
+            f"Fig. 2{name[-1]}: {title}; mean ± sd over trials, gaze and arm "
+            "distances normalised by their value at onset.",
+        )
+    if lags is not None and len(lags):
+        figs["lags"] = (
+            figure_png(partial(plot_lags, lags=lags), size=(5.6, 3.8)),
+            "Gaze-to-target lag per trial (dots) and cell means (bars).",
+        )
+    if analysis.get("effort"):
+        figs["effort"] = (
+            figure_png(partial(plot_effort, effort=analysis["effort"]), size=(5.6, 3.8)),
+            "Joint effort (amplitude max - min) per condition, mean ± sd.",
+        )
+    if lags is not None and "lag_target_true" in lags.columns:
+        figs["truth"] = (
+            figure_png(
+                partial(
+                    plot_truth,
+                    est=lags["lag_target"],
+                    true=lags["lag_target_true"],
+                    conditions=lags["condition"],
+                ),
+                size=(5.6, 3.8),
+            ),
+            "Estimated against generator-true gaze-to-target lag per trial.",
+        )
+    return figs

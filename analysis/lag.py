@@ -24,6 +24,7 @@ of ``samples.parquet``), ``xi_e`` (px) the retinal error of the target (gaze min
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import pandas as pd
@@ -36,7 +37,8 @@ CROSSINGS = ("linear", "midpoint")
 
 @dataclass(frozen=True)
 class LagParams:
-    """Detection parameters of the lag analysis (``params.yaml`` ``analysis:``).
+    """The lag definition (``params.yaml`` ``analysis.lag:``), shared by the analyze and train
+    stages so that human and model lags are measured the same way.
 
     ``fixation_threshold_px``: retinal error under which the gaze is on an object (px);
     ``min_dwell_s``: how long it must stay under (s); ``arm_method``: one of ``ARM_METHODS``;
@@ -48,37 +50,40 @@ class LagParams:
     under the fixation threshold is placed between two samples (:func:`first_entry_time`).
     """
 
-    fixation_threshold_px: float = 25.0
-    min_dwell_s: float = 0.08
-    arm_method: str = "tail"
-    arm_tail_fraction: float = 0.4
-    arm_speed_fraction: float = 0.05
-    onset_method: str = "clean"
-    gaze_crossing: str = "linear"
+    fixation_threshold_px: float
+    min_dwell_s: float
+    arm_method: Literal["tail", "speed", "grasp"]
+    arm_tail_fraction: float
+    arm_speed_fraction: float
+    onset_method: Literal["fit", "clean"]
+    gaze_crossing: Literal["linear", "midpoint"]
 
     def __post_init__(self) -> None:
-        if self.fixation_threshold_px <= 0:
-            raise ValueError(f"fixation_threshold_px must be > 0, got {self.fixation_threshold_px}")
-        if self.min_dwell_s < 0:
-            raise ValueError(f"min_dwell_s must be >= 0, got {self.min_dwell_s}")
-        if self.arm_method not in ARM_METHODS:
-            raise ValueError(f"arm_method must be one of {ARM_METHODS}, got {self.arm_method!r}")
-        if self.onset_method not in ONSET_METHODS:
-            raise ValueError(
-                f"onset_method must be one of {ONSET_METHODS}, got {self.onset_method!r}"
-            )
-        if self.gaze_crossing not in CROSSINGS:
-            raise ValueError(
-                f"gaze_crossing must be one of {CROSSINGS}, got {self.gaze_crossing!r}"
-            )
-        if not 0.05 <= self.arm_tail_fraction <= 0.9:
-            raise ValueError(
-                f"arm_tail_fraction must be in [0.05, 0.9], got {self.arm_tail_fraction}"
-            )
-        if not 0 < self.arm_speed_fraction < 0.5:
-            raise ValueError(
-                f"arm_speed_fraction must be in (0, 0.5), got {self.arm_speed_fraction}"
-            )
+        checks = (
+            (self.fixation_threshold_px > 0, "fixation_threshold_px", "must be > 0"),
+            (self.min_dwell_s >= 0, "min_dwell_s", "must be >= 0"),
+            (self.arm_method in ARM_METHODS, "arm_method", f"must be one of {ARM_METHODS}"),
+            (self.onset_method in ONSET_METHODS, "onset_method", f"must be in {ONSET_METHODS}"),
+            (self.gaze_crossing in CROSSINGS, "gaze_crossing", f"must be one of {CROSSINGS}"),
+            (0.05 <= self.arm_tail_fraction <= 0.9, "arm_tail_fraction", "must be in [0.05, 0.9]"),
+            (0 < self.arm_speed_fraction < 0.5, "arm_speed_fraction", "must be in (0, 0.5)"),
+        )
+        for ok, key, what in checks:
+            if not ok:
+                raise ValueError(f"{key}: {what}, got {getattr(self, key)!r}")
+
+
+@dataclass(frozen=True)
+class ConvergenceLag:
+    """The convergence lag of model rollouts and robot trials (``params.yaml``
+    ``analysis.convergence``): gaze time over arm time, each the first time the state's norm
+    falls under ``fraction`` of its start norm (:func:`models.cds.convergence_lag`)."""
+
+    fraction: float
+
+    def __post_init__(self) -> None:
+        if not 0 < self.fraction < 1:
+            raise ValueError(f"fraction: must be in (0, 1), got {self.fraction!r}")
 
 
 def first_entry_time(
@@ -237,6 +242,31 @@ def closest_approach_time(t: np.ndarray, dist: np.ndarray) -> tuple[float, float
     return float(t[i]), float(d[i])
 
 
+def target_lag(
+    t: np.ndarray, xi_e: np.ndarray, xi_a: np.ndarray, params: LagParams
+) -> dict[str, float]:
+    """The gaze-to-target lag of one reach, human or model (the definition of the module).
+
+    ``t`` (n,) s from the onset, ``xi_e`` (n, 2) px, ``xi_a`` (n, 3) m. Returns ``t_onset``,
+    ``t_gaze_target``, ``t_arm_at_target``, ``movement_time_s`` (s) and ``lag_target`` (%).
+    """
+    t_g = first_entry_time(
+        t, np.hypot(xi_e[:, 0], xi_e[:, 1]), params.fixation_threshold_px, params.min_dwell_s,
+        params.gaze_crossing,
+    )  # fmt: skip
+    t_a = arm_arrival_time(
+        t, xi_a, params.arm_method, params.arm_tail_fraction, params.arm_speed_fraction
+    )
+    t0 = arm_onset_time(t, xi_a, params.arm_tail_fraction) if params.onset_method == "fit" else 0.0
+    return {
+        "t_onset": t0,
+        "t_gaze_target": t_g,
+        "t_arm_at_target": t_a,
+        "movement_time_s": t_a - t0,
+        "lag_target": _pct(t_g - t0, t_a - t0),
+    }
+
+
 def trial_lag(trial: pd.DataFrame, params: LagParams) -> dict[str, float]:
     """Lag figures of one clean trial (rows of ``samples.parquet`` of one ``trial_id``).
 
@@ -247,21 +277,12 @@ def trial_lag(trial: pd.DataFrame, params: LagParams) -> dict[str, float]:
     """
     trial = trial.sort_values("t")
     t = trial["t"].to_numpy(float)
-    e = np.hypot(trial["xi_e_u"].to_numpy(float), trial["xi_e_v"].to_numpy(float))
+    xi_e = trial[["xi_e_u", "xi_e_v"]].to_numpy(float)
     xi_a = trial[["xi_a_x", "xi_a_y", "xi_a_z"]].to_numpy(float)
-    t_g = first_entry_time(
-        t, e, params.fixation_threshold_px, params.min_dwell_s, params.gaze_crossing
-    )
-    t_a = arm_arrival_time(
-        t, xi_a, params.arm_method, params.arm_tail_fraction, params.arm_speed_fraction
-    )
-    t0 = arm_onset_time(t, xi_a, params.arm_tail_fraction) if params.onset_method == "fit" else 0.0
+    target = target_lag(t, xi_e, xi_a, params)
+    t0 = target["t_onset"]
     out = {
-        "t_onset": t0,
-        "t_gaze_target": t_g,
-        "t_arm_at_target": t_a,
-        "movement_time_s": t_a - t0,
-        "lag_target": _pct(t_g - t0, t_a - t0),
+        **target,
         "t_gaze_obstacle": float("nan"),
         "t_closest_obstacle": float("nan"),
         "lag_obstacle": float("nan"),

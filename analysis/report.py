@@ -13,18 +13,24 @@ import html
 from collections.abc import Mapping
 from typing import Any
 
+from analysis import paper_values as pv
+
 PAPER: dict[str, Any] = {
-    "lag.free": (46.69, 14.73),
-    "lag.obstacle": (44.45, 9.55),
-    "lag.to_obstacle": (48.33, 14.51),
-    "cv.free": 13.62,
-    "cv.obstacle": 12.35,
-    "anova.subject": {"F": 6.99, "df": (2, 47), "p": 0.0024},
-    "anova.obstacle": {"F": 0.58, "df": (1, 47), "p": None},
-    "d_safety": (0.142, 0.01),
-    "joints_differ": ("trunk_pitch", "trunk_yaw", "shoulder_abduction", "shoulder_flexion"),
+    "lag.free": (pv.LAG_FREE.mean, pv.LAG_FREE.sd),
+    "lag.obstacle": (pv.LAG_OBSTACLE.mean, pv.LAG_OBSTACLE.sd),
+    "lag.to_obstacle": (pv.LAG_TO_OBSTACLE.mean, pv.LAG_TO_OBSTACLE.sd),
+    "cv.free": pv.DURATION_CV_FREE.mean,
+    "cv.obstacle": pv.DURATION_CV_OBSTACLE.mean,
+    "anova.subject": {"F": pv.ANOVA_SUBJECT.F, "df": pv.ANOVA_SUBJECT.df, "p": pv.ANOVA_SUBJECT.p},
+    "anova.obstacle": {
+        "F": pv.ANOVA_OBSTACLE.F,
+        "df": pv.ANOVA_OBSTACLE.df,
+        "p": pv.ANOVA_OBSTACLE.p,
+    },
+    "d_safety": (pv.D_SAFETY.mean, pv.D_SAFETY.sd),
+    "joints_differ": pv.EFFORT_JOINTS,
 }
-"""Values reported by the paper (percent, F, m); ``p`` None where the paper gives none."""
+"""The paper's values (:mod:`analysis.paper_values`) keyed as the report's rows use them."""
 
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;margin:24px auto;

@@ -11,10 +11,13 @@ sampling spread of the cohort.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
+
+from recording.reader import read_truth
 
 TRUTH_COLUMNS = (
     "trial_id",
@@ -110,4 +113,25 @@ def compare_with_truth(
     if safety is not None and len(safety):
         s = safety.merge(truth, on="trial_id", how="inner")
         out["d_safety_mm"] = _err_stats(1e3 * (s["d_min"] - s["d_safety_true"]))
+    return out
+
+
+def _recording_path(raw_dir: Path, file: str, trial_id: str) -> Path | None:
+    for p in (Path(file), raw_dir / Path(file).name, raw_dir / f"{trial_id}.mcap"):
+        if str(p) and p.is_file():
+            return p
+    return None
+
+
+def read_truths(trials: pd.DataFrame, raw_dir: Path | str | None) -> dict[str, dict[str, Any]]:
+    """Truth per trial_id for the kept trials whose raw file holds a ground truth."""
+    if raw_dir is None:
+        return {}
+    raw_dir = Path(raw_dir)
+    out = {}
+    for rec in trials[~trials["rejected"].astype(bool)].itertuples(index=False):
+        path = _recording_path(raw_dir, str(getattr(rec, "file", "")), rec.trial_id)
+        tr = read_truth(path) if path is not None else None
+        if tr:
+            out[str(rec.trial_id)] = tr
     return out

@@ -53,3 +53,10 @@ def write(name: str, rows: list[dict]) -> Path:
         print(f"{r['metric']:<44} {r['ours']:>12.4g} {r['unit']:<10}{peer}{ratio}")
     print(f"-> {path}")
     return path
+
+
+def config(key: str, cls: type):
+    """Section ``key`` of ``params.yaml`` as ``cls`` (the benchmarks run on the default run)."""
+    from pipeline.config import load_params
+
+    return load_params(Path("params.yaml")).section(key, cls, stage="bench")

@@ -8,23 +8,28 @@ recorded into a temporary folder.
 from __future__ import annotations
 
 import json
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import pandas as pd
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import config
+
 from pipeline.executors import LocalExecutor, SerialExecutor
+from preprocessing import PreprocessConfig
+from preprocessing import cohort as preprocess
 from sim.human import CohortConfig
-from stages import preprocess
-from stages.preprocessing import PreprocessConfig
 from stages.record import record_cohort
 
 
 def main() -> None:
-    cfg = PreprocessConfig()
+    cfg = config("preprocess", PreprocessConfig)
     with tempfile.TemporaryDirectory() as d:
-        record_cohort(CohortConfig(), d, LocalExecutor(2).map)
+        record_cohort(config("record", CohortConfig), d, LocalExecutor(2).map)
         out = []
         rates = {}
         for n, ex in ((1, SerialExecutor()), (2, LocalExecutor(2))):

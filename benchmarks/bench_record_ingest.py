@@ -10,12 +10,11 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-import yaml
-from _common import best_of, row, write
+from _common import best_of, config, row, write
 from mcap.reader import make_reader
 
+from recording.reader import ingest_paths, read_recording
 from sim.human import CohortConfig
-from stages.ingest import ingest_paths, read_recording
 from stages.record import record_cohort
 
 
@@ -29,8 +28,7 @@ def raw_mcap_read(paths: list[Path]) -> int:
 
 
 def main() -> None:
-    params = yaml.safe_load(Path("params.yaml").read_text())
-    cohort = CohortConfig.from_dict(params["record"])
+    cohort = config("record", CohortConfig)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         t_record = best_of(lambda: record_cohort(cohort, out), repeat=2)

@@ -4,8 +4,14 @@ As in Lukic et al. (section V): the number of Gaussians and the SEDS options (ob
 number of iterations) are chosen by a grid search with 10-fold cross-validation on the RMSE
 between recorded and reproduced trajectories. Folds split *demonstrations*, never samples; each
 held-out demo is reproduced by integrating the learned DS from its first sample with its own dt
-and length. With fewer demos than folds, the number of folds is the number of demos
-(leave-one-demo-out).
+and length (in Euler sub-steps under :meth:`models.seds.SEDS.stable_dt`: a stiff DS would
+diverge at the 40 ms sample step). With fewer demos than folds, the number of folds is the number
+of demos (leave-one-demo-out).
+
+Every (grid point, fold) fit is one :class:`FoldJob`; :func:`grid_search` runs them through a
+``map_fn(fn, items) -> list`` (serial by default, or a process pool / Dask cluster), and a caller
+with several data sets (the eye, arm and hand DS) can build the jobs of all of them with
+:func:`fold_jobs`, run them in one map and summarise each with :func:`summarise_grid`.
 
 Metrics (all "mean over samples of the RMS over dimensions"):
     trajectory RMSE  = mean_t sqrt(mean_d (x_hat_t - x_t)^2)          (position units)
@@ -16,32 +22,42 @@ Metrics (all "mean over samples of the RMS over dimensions"):
 from __future__ import annotations
 
 import itertools
+import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 from models.seds import SEDS
 
 __all__ = [
-    "DEFAULT_GRID",
+    "FoldJob",
     "SelectionResult",
     "cross_validate",
     "demo_arrays",
+    "fold_jobs",
+    "grid_points",
     "grid_search",
+    "kfold",
+    "score_fold",
+    "summarise_grid",
     "trajectory_rmse",
     "velocity_metrics",
 ]
 
-DEFAULT_GRID: dict[str, list] = {
-    "n_components": [2, 4, 6],
-    "objective": ["mse", "likelihood"],
-    "max_iter": [100, 300],
-}
+Demo = tuple[np.ndarray, np.ndarray, float]
+"""(pos (T, d), vel (T, d), dt) of one demonstration."""
+
+MapFn = Callable[[Callable, Sequence], list]
 
 
-def demo_arrays(demo) -> tuple[np.ndarray, np.ndarray, float]:
+def _serial(fn: Callable, items: Sequence) -> list:
+    return [fn(x) for x in items]
+
+
+def demo_arrays(demo: Any) -> Demo:
     """(pos (T, d), vel (T, d), dt) of a demo given as a mapping or an object with those fields."""
     get = demo.get if isinstance(demo, Mapping) else lambda k: getattr(demo, k, None)
     pos, vel, dt = get("pos"), get("vel"), get("dt")
@@ -74,45 +90,101 @@ def velocity_metrics(v_hat: np.ndarray, v: np.ndarray, min_speed: float = 1e-9) 
     }
 
 
-def _folds(n_demos: int, n_folds: int, random_state: int) -> list[np.ndarray]:
+def kfold(n_demos: int, n_folds: int, random_state: int) -> list[np.ndarray]:
+    """Seeded k-fold split of demo indices, k = min(n_folds, n_demos) (at least 2)."""
+    if n_demos < 2:
+        raise ValueError(f"cross-validation needs at least 2 demonstrations, got {n_demos}")
     k = max(2, min(n_folds, n_demos))
     order = np.random.default_rng(random_state).permutation(n_demos)
     return [np.sort(f) for f in np.array_split(order, k)]
 
 
-def cross_validate(
-    demos: Sequence,
-    params: Mapping,
-    *,
-    n_folds: int = 10,
-    attractor: np.ndarray | None = None,
-    random_state: int = 0,
-    estimator: Callable[..., SEDS] = SEDS,
-) -> dict:
-    """k-fold CV over demos of ``estimator(**params)``: trajectory RMSE of held-out demos."""
-    if len(demos) < 2:
-        raise ValueError("cross-validation needs at least 2 demonstrations")
-    arrays = [demo_arrays(d) for d in demos]
-    fold_rmse, fold_vel, fit_times = [], [], []
-    for test_idx in _folds(len(arrays), n_folds, random_state):
-        train = [a for i, a in enumerate(arrays) if i not in set(test_idx.tolist())]
-        X = np.vstack([a[0] for a in train])
-        V = np.vstack([a[1] for a in train])
-        t0 = time.perf_counter()
-        model = estimator(**{"random_state": random_state, **params}).fit(X, V, attractor=attractor)
-        fit_times.append(time.perf_counter() - t0)
-        for i in test_idx:
-            pos, vel, dt = arrays[i]
-            fold_rmse.append(trajectory_rmse(model.rollout(pos[0], dt, len(pos) - 1), pos))
-            fold_vel.append(velocity_metrics(model.predict(pos), vel)["velocity_rmse"])
+def grid_points(grid: Mapping[str, Sequence]) -> list[dict[str, Any]]:
+    """Every combination of a grid, keys in sorted order (a fixed, reproducible order)."""
+    if not grid:
+        raise ValueError("the parameter grid is empty")
+    keys = sorted(grid)
+    return [dict(zip(keys, v, strict=True)) for v in itertools.product(*(grid[k] for k in keys))]
+
+
+@dataclass(frozen=True)
+class FoldJob:
+    """One SEDS fit on the training demos of a fold, scored on its held-out demos."""
+
+    params: dict[str, Any]
+    fold: int
+    train: tuple[Demo, ...]
+    test: tuple[Demo, ...]
+    attractor: np.ndarray | None = None
+    tag: Any = None
+
+
+def _velocity_scores(model: SEDS, demos: Sequence[Demo]) -> dict[str, float]:
+    if not demos:
+        return {"velocity_rmse": math.nan, "direction_error": math.nan}
+    pos = np.vstack([d[0] for d in demos])
+    return velocity_metrics(model.predict(pos), np.vstack([d[1] for d in demos]))
+
+
+def reproduce(model: SEDS, x0: np.ndarray, dt: float, n_steps: int) -> np.ndarray:
+    """The DS integrated from x0 (d,) for ``n_steps`` samples ``dt`` apart -> (n_steps + 1, d),
+    in Euler sub-steps no longer than :meth:`SEDS.stable_dt`."""
+    n_sub = max(1, math.ceil(dt / model.stable_dt()))
+    return model.rollout(x0, dt / n_sub, n_sub * n_steps)[::n_sub]
+
+
+def score_fold(job: FoldJob) -> dict[str, Any]:
+    """Fit ``SEDS(**job.params)`` on the fold's training demos; held-out trajectory RMSE of each
+    test demo, velocity scores on both sides, fit time and the stability of the result."""
+    t0 = time.perf_counter()
+    model = SEDS(**job.params).fit(
+        np.vstack([d[0] for d in job.train]),
+        np.vstack([d[1] for d in job.train]),
+        attractor=job.attractor,
+    )
+    fit_time = time.perf_counter() - t0
+    rmse = [
+        trajectory_rmse(reproduce(model, pos[0], dt, len(pos) - 1), pos) for pos, _, dt in job.test
+    ]
     return {
-        "params": dict(params),
-        "mean_rmse": float(np.mean(fold_rmse)),
-        "std_rmse": float(np.std(fold_rmse)),
-        "demo_rmse": [float(r) for r in fold_rmse],
-        "mean_velocity_rmse": float(np.mean(fold_vel)),
-        "mean_fit_time_s": float(np.mean(fit_times)),
+        "tag": job.tag,
+        "params": job.params,
+        "fold": job.fold,
+        "test_rmse": rmse,
+        "train": _velocity_scores(model, job.train),
+        "test": _velocity_scores(model, job.test),
+        "fit_time_s": fit_time,
+        "stable": model.is_stable(),
     }
+
+
+def fold_jobs(
+    demos: Sequence[Any],
+    points: Sequence[Mapping[str, Any]],
+    folds: Sequence[np.ndarray],
+    *,
+    base_params: Mapping[str, Any] | None = None,
+    random_state: int = 0,
+    attractor: np.ndarray | None = None,
+    tag: Any = None,
+) -> list[FoldJob]:
+    """One job per (grid point, fold); ``params = {**base_params, **point, random_state}``."""
+    arrays = [demo_arrays(d) for d in demos]
+    jobs = []
+    for p in points:
+        params = {**(base_params or {}), **p, "random_state": random_state}
+        for i, test_idx in enumerate(folds):
+            test = set(test_idx.tolist())
+            train = tuple(a for j, a in enumerate(arrays) if j not in test)
+            jobs.append(
+                FoldJob(params, i, train, tuple(arrays[j] for j in test_idx), attractor, tag)
+            )
+    return jobs
+
+
+def _mean(xs: Any) -> float:
+    vals = [float(x) for x in xs if x is not None and math.isfinite(float(x))]
+    return float(np.mean(vals)) if vals else math.nan
 
 
 @dataclass(frozen=True)
@@ -138,37 +210,69 @@ class SelectionResult:
         }
 
 
+def summarise_grid(
+    scores: Sequence[Mapping[str, Any]], points: Sequence[Mapping[str, Any]], n_folds: int
+) -> SelectionResult:
+    """One row per grid point from the fold scores of :func:`score_fold`; the best point has
+    the lowest mean held-out trajectory RMSE (the first of the grid order on ties)."""
+    rows = []
+    for p in points:
+        res = [r for r in scores if all(r["params"].get(k) == v for k, v in p.items())]
+        rmse = [x for r in res for x in r["test_rmse"]]
+        rows.append(
+            {
+                "params": dict(p),
+                "mean_rmse": _mean(rmse),
+                "std_rmse": float(np.std(rmse)),
+                "demo_rmse": [float(x) for x in rmse],
+                "train_velocity_rmse": _mean(r["train"]["velocity_rmse"] for r in res),
+                "train_direction_error": _mean(r["train"]["direction_error"] for r in res),
+                "test_velocity_rmse": _mean(r["test"]["velocity_rmse"] for r in res),
+                "test_direction_error": _mean(r["test"]["direction_error"] for r in res),
+                "mean_fit_time_s": _mean(r["fit_time_s"] for r in res),
+                "all_stable": all(r["stable"] for r in res),
+            }
+        )
+    best = min(rows, key=lambda r: math.inf if math.isnan(r["mean_rmse"]) else r["mean_rmse"])
+    return SelectionResult(rows, best["params"], best["mean_rmse"], n_folds)
+
+
 def grid_search(
-    demos: Sequence,
-    param_grid: Mapping[str, Sequence] | None = None,
+    demos: Sequence[Any],
+    param_grid: Mapping[str, Sequence],
+    *,
+    n_folds: int = 10,
+    base_params: Mapping[str, Any] | None = None,
+    attractor: np.ndarray | None = None,
+    random_state: int = 0,
+    map_fn: MapFn | None = None,
+) -> SelectionResult:
+    """Exhaustive grid search over SEDS options; lowest mean held-out trajectory RMSE wins.
+
+    ``demos``: mappings or objects with ``pos`` (T, d), ``dt`` and optionally ``vel``;
+    ``map_fn(fn, items) -> list`` runs the (point, fold) fits (default: serially)."""
+    points = grid_points(param_grid)
+    folds = kfold(len(demos), n_folds, random_state)
+    jobs = fold_jobs(
+        demos, points, folds, base_params=base_params, random_state=random_state,
+        attractor=attractor,
+    )  # fmt: skip
+    return summarise_grid((map_fn or _serial)(score_fold, jobs), points, len(folds))
+
+
+def cross_validate(
+    demos: Sequence[Any],
+    params: Mapping[str, Any],
     *,
     n_folds: int = 10,
     attractor: np.ndarray | None = None,
     random_state: int = 0,
-    estimator: Callable[..., SEDS] = SEDS,
-) -> SelectionResult:
-    """Exhaustive grid search (default :data:`DEFAULT_GRID`), lowest mean trajectory RMSE wins."""
-    grid = dict(DEFAULT_GRID if param_grid is None else param_grid)
-    if not grid:
-        raise ValueError("param_grid is empty")
-    keys = sorted(grid)
-    rows = []
-    for values in itertools.product(*(grid[k] for k in keys)):
-        params = dict(zip(keys, values, strict=True))
-        rows.append(
-            cross_validate(
-                demos,
-                params,
-                n_folds=n_folds,
-                attractor=attractor,
-                random_state=random_state,
-                estimator=estimator,
-            )
-        )
-    best = min(rows, key=lambda r: r["mean_rmse"])
-    return SelectionResult(
-        results=rows,
-        best_params=best["params"],
-        best_score=best["mean_rmse"],
-        n_folds=max(2, min(n_folds, len(demos))),
-    )
+    map_fn: MapFn | None = None,
+) -> dict[str, Any]:
+    """k-fold CV of one SEDS setting: the grid-search row of ``params`` alone."""
+    grid = {k: [v] for k, v in params.items()}
+    res = grid_search(
+        demos, grid, n_folds=n_folds, attractor=attractor, random_state=random_state,
+        map_fn=map_fn,
+    )  # fmt: skip
+    return res.results[0]

@@ -1,22 +1,31 @@
-"""The ``pipeline`` command: one subcommand per stage, plus ``check`` and ``reproduce``.
+"""The ``pipeline`` command: one subcommand per stage, plus ``check``, ``params`` and ``reproduce``.
 
-The CLI only wires: it reads ``params.yaml``, builds the typed configs and the executor, calls the
-stage functions and prints where the outputs went. Bad input ends with one clear line per
-problem and a non-zero exit code, never a traceback.
+The CLI only wires. Every stage is entered the same way (see :mod:`stages`): its parser gets the
+stage's own arguments plus ``--params`` (and the executor options when it maps over items), the
+configs it declares are loaded from ``params.yaml`` by :mod:`pipeline.config`, and its ``main``
+runs with them and a ``map_fn``. Bad input ends with one clear line and exit code 2, never a
+traceback.
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
+import importlib
 import os
 import shutil
 import subprocess
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from types import ModuleType
+from typing import Any
 
-from pipeline.config import ConfigError, load_params, section
+from pipeline.config import DEFAULT_PARAMS, ConfigError, Params, load_params
 from pipeline.executors import make_executor
+
+STAGES: tuple[str, ...] = ("record", "preprocess", "analyze", "report", "train", "validate", "dmp")
+"""The stage modules (``stages.<name>``), in pipeline order; ``dvc.yaml`` has a stage of each."""
 
 OUTPUTS = {
     "raw recordings": "data/raw/*.mcap",
@@ -26,15 +35,42 @@ OUTPUTS = {
     "DMP + ECVD scene": "out/rerun/dmp.rrd",
     "trained models": "out/models/ (selection.json, *.npz), out/metrics/train.json",
     "train view": "out/rerun/train.rrd",
-    "analysis": "out/report/analysis.json",
+    "analysis": "out/report/analysis.json, out/report/d_safety.json",
     "report": "out/report/report.html (and report.md)",
     "robot trials": "out/trials/cds.parquet, out/metrics/validate_cds.json",
     "robot view": "out/rerun/validate_cds.rrd",
 }
 
 
-def _executor(args: argparse.Namespace):
-    return make_executor(args.executor, args.workers, getattr(args, "scheduler", None))
+def stage_module(name: str) -> ModuleType:
+    return importlib.import_module(f"stages.{name}")
+
+
+def stage_configs(
+    name: str, params: Params, args: argparse.Namespace | None = None
+) -> dict[str, Any]:
+    """The configs stage ``name`` declares, from ``params`` (with its command-line overrides)."""
+    mod = stage_module(name)
+    overrides = getattr(mod, "OVERRIDES", {})
+    out = {}
+    for arg, (key, cls) in mod.PARAMS.items():
+        flags = overrides.get(arg, {})
+        given = {k: getattr(args, opt, None) for k, opt in flags.items()} if args else {}
+        out[arg] = params.section(key, cls, stage=name, overrides=given)
+    return out
+
+
+def _map_fn(args: argparse.Namespace, desc: str) -> Callable[[Callable, Sequence], list]:
+    if getattr(args, "executor", None) is None:
+        return lambda f, xs: [f(x) for x in xs]
+    ex = make_executor(args.executor, args.workers, args.scheduler)
+    return lambda f, xs: ex.map(f, xs, desc=desc)
+
+
+def run_stage(name: str, args: argparse.Namespace) -> int:
+    """Load the stage's configs, build its ``map_fn`` and run its ``main``."""
+    configs = stage_configs(name, load_params(args.params), args)
+    return int(stage_module(name).main(args, _map_fn(args, name), **configs) or 0)
 
 
 def _add_executor_args(p: argparse.ArgumentParser) -> None:
@@ -42,7 +78,7 @@ def _add_executor_args(p: argparse.ArgumentParser) -> None:
         "--executor",
         choices=["serial", "local", "dask"],
         default="local",
-        help="where per-trial work runs (default: local processes)",
+        help="where per-item work runs (default: local processes)",
     )
     p.add_argument("--workers", type=int, default=None, help="number of workers (default: cores)")
     p.add_argument(
@@ -50,149 +86,32 @@ def _add_executor_args(p: argparse.ArgumentParser) -> None:
     )
 
 
-def cmd_record(args: argparse.Namespace) -> int:
-    from sim.human import CohortConfig
-    from stages.ingest import read_recording
-    from stages.record import record_cohort
-    from stages.record_view import write_record_view
-
-    params = load_params(args.params)
-    raw = dict(section(params, "record", args.params))
-    for key, value in (
-        ("n_subjects", args.subjects),
-        ("n_trials", args.trials),
-        ("seed", args.seed),
-    ):
-        if value is not None:
-            raw[key] = value
-    try:
-        cohort = CohortConfig.from_dict(raw)
-    except ValueError as exc:
-        raise ConfigError(f"{args.params}: {exc}") from None
-    ex = _executor(args)
-    paths = record_cohort(cohort, args.out, lambda f, xs: ex.map(f, xs, desc="record"))
-    print(f"record: wrote {len(paths)} recordings to {args.out}/")
-    if args.rerun:
-        view = write_record_view(read_recording(paths[0]), args.rerun)
-        print(f"record: raw streams of {paths[0].name} in {view}")
-    return 0
-
-
-def cmd_preprocess(args: argparse.Namespace) -> int:
-    from stages.preprocess import run
-
-    params = load_params(args.params)
-    cfg = section(params, "preprocess", args.params)
-    if not args.raw.is_dir():
-        raise ConfigError(f"{args.raw}: no such folder of recordings")
-    ex = _executor(args)
-    try:
-        m = run(
-            args.raw,
-            args.out,
-            args.metrics,
-            args.rerun,
-            cfg,
-            lambda f, xs: ex.map(f, xs, desc="preprocess"),
-        )
-    except ValueError as exc:
-        raise ConfigError(f"{args.params}: preprocess: {exc}") from None
-    print(f"preprocess: kept {m['n_kept']} of {m['n_trials']} trials -> {args.out}/")
-    for key in (
-        "clock_offset_error_ms",
-        "spike_recall",
-        "spike_false_positive_rate",
-        "hand_rmse_ratio",
-        "onset_error_ms",
-        "grasp_error_ms",
-    ):
-        if m.get(key) is not None:
-            print(f"  {key}: {m[key]:.4g}")
-    return 0
-
-
-def cmd_train(args: argparse.Namespace) -> int:
-    from stages.train import TrainConfig, TrainConfigError, run
-
-    params = load_params(args.params)
-    try:
-        cfg = TrainConfig.from_dict(section(params, "train", args.params))
-    except TrainConfigError as exc:
-        raise ConfigError(f"{args.params}: {exc}") from None
-    ex = _executor(args)
-    try:
-        m = run(
-            args.clean,
-            args.models,
-            args.metrics,
-            args.rerun,
-            cfg,
-            lambda f, xs: ex.map(f, xs, desc="train"),
-        )
-    except FileNotFoundError as exc:
-        raise ConfigError(str(exc)) from None
-    lag = m["cds"]["lag"]
-    print(
-        f"train: models in {args.models}/; held-out CDS rollouts reach all attractors: "
-        f"{m['cds']['held_out_rollouts']['all_reached']}; gaze-arm lag "
-        f"{lag['rollout_held_out_conv_pct']:.1f} % (human {lag['human_conv_pct']:.1f} %)"
-    )
-    return 0
-
-
-def cmd_validate(argv: Sequence[str]) -> int:
-    """``pipeline validate [stage args] [--executor serial|local|dask --workers N]``."""
-    from stages.validate import main as validate_main
-
-    p = argparse.ArgumentParser(add_help=False)
-    _add_executor_args(p)
-    ex_args, rest = p.parse_known_args(list(argv))
-    ex = _executor(ex_args)
-    return validate_main(rest, map_fn=lambda f, xs: ex.map(f, xs, desc="validate"))
-
-
 def cmd_check(args: argparse.Namespace) -> int:
-    from stages.ingest import RecordingError, list_recordings, read_recording
+    from recording.check import check_recordings
 
-    files = list_recordings(args.paths)
-    if not files:
+    report = check_recordings(args.paths, args.verbose)
+    if report.n_files == 0:
         print("check: no recordings given", file=sys.stderr)
         return 1
-    bad = 0
-    for path in files:
-        try:
-            rec = read_recording(path)
-        except RecordingError as exc:
-            bad += 1
-            print(str(exc))
-            continue
-        if rec.partial:
-            bad += 1
-            for note in rec.notes:
-                if note.startswith("truncated"):
-                    print(f"{path}: -: truncated: {note} (partial trial)")
-        elif args.verbose:
-            print(
-                f"{path}: ok ({rec.n_messages} messages{'; ' if rec.notes else ''}"
-                f"{'; '.join(rec.notes)})"
-            )
-    print(f"check: {len(files) - bad} of {len(files)} recordings ok", file=sys.stderr)
-    return 1 if bad else 0
+    for line in report.lines:
+        print(line)
+    print(
+        f"check: {report.n_files - report.n_bad} of {report.n_files} recordings ok", file=sys.stderr
+    )
+    return 0 if report.ok else 1
 
 
-def cmd_dmp(args: argparse.Namespace) -> int:
-    from stages.dmp_demo import log_dmp_demo
+def cmd_params(args: argparse.Namespace) -> int:
+    from pipeline.params_check import check_params
 
-    params = load_params(args.params)
-    seed = args.seed if args.seed is not None else int(section(params, "dmp", args.params)["seed"])
-    summary = log_dmp_demo(args.out, seed)
-    if args.metrics:
-        from stages.atomic import write_json
-
-        write_json(args.metrics, summary)
-    print(f"dmp: DMP reach with and without the ECVD detractor field in {args.out}")
-    for k, v in summary.items():
-        print(f"  {k}: {v:.4f}")
+    lines, problems = check_params(args.params, args.dvc, STAGES, stage_configs)
+    for line in lines:
+        print(line)
+    for p in problems:
+        print(f"params: {p}", file=sys.stderr)
+    if args.check:
+        print(f"params: {len(problems)} problem(s)", file=sys.stderr)
+        return 1 if problems else 0
     return 0
 
 
@@ -218,66 +137,35 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
-FORWARDED = {
-    "analyze": ("stages.analyze", "eye-arm lag, two-way ANOVA, joint effort, safety distance"),
-    "report": ("stages.report", "the statistical report (HTML + Markdown)"),
-}
-"""Stages whose entry point parses its own arguments: ``pipeline NAME ARGS`` runs
-``stages.NAME.main(ARGS)`` (``pipeline NAME --help`` lists them)."""
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="pipeline",
-        description="Learning robot reach-and-grasp from human demonstration.",
+        prog="pipeline", description="Learning robot reach-and-grasp from human demonstration."
     )
     sub = parser.add_subparsers(dest="command", required=True)
-
-    p = sub.add_parser("record", help="generate a synthetic cohort as MCAP recordings")
-    p.add_argument("--out", type=Path, default=Path("data/raw"), help="output folder")
-    p.add_argument("--subjects", type=int, default=None, help="number of subjects")
-    p.add_argument("--trials", type=int, default=None, help="trials per subject and condition")
-    p.add_argument("--seed", type=int, default=None, help="cohort seed")
-    p.add_argument("--params", type=Path, default=Path("params.yaml"))
-    p.add_argument("--rerun", type=Path, default=None, help="write a .rrd view of the first trial")
-    _add_executor_args(p)
-    p.set_defaults(func=cmd_record)
-
-    p = sub.add_parser("preprocess", help="clean, synchronise, segment and resample trials")
-    p.add_argument("--raw", type=Path, default=Path("data/raw"), help="folder of recordings")
-    p.add_argument("--out", type=Path, default=Path("data/clean"), help="clean tables folder")
-    p.add_argument("--metrics", type=Path, default=Path("out/metrics/preprocess.json"))
-    p.add_argument("--rerun", type=Path, default=None, help="write raw-vs-clean .rrd here")
-    p.add_argument("--params", type=Path, default=Path("params.yaml"))
-    _add_executor_args(p)
-    p.set_defaults(func=cmd_preprocess)
-
-    p = sub.add_parser("train", help="fit SEDS, the CDS, the rest-posture model; model selection")
-    p.add_argument("--clean", type=Path, default=Path("data/clean"), help="clean tables folder")
-    p.add_argument("--models", type=Path, default=Path("out/models"), help="model files folder")
-    p.add_argument("--metrics", type=Path, default=Path("out/metrics/train.json"))
-    p.add_argument("--rerun", type=Path, default=None, help="write the models' .rrd view here")
-    p.add_argument("--params", type=Path, default=Path("params.yaml"))
-    _add_executor_args(p)
-    p.set_defaults(func=cmd_train)
+    for name in STAGES:
+        mod = stage_module(name)
+        p = sub.add_parser(name, help=mod.HELP, description=(mod.__doc__ or "").split("\n\n")[0])
+        mod.add_arguments(p)
+        p.add_argument("--params", type=Path, default=DEFAULT_PARAMS, help="params file")
+        if mod.USES_EXECUTOR:
+            _add_executor_args(p)
+        p.set_defaults(func=functools.partial(run_stage, name))
 
     p = sub.add_parser("check", help="validate recordings against the format")
     p.add_argument("paths", nargs="+", type=Path, help="MCAP files or folders of them")
     p.add_argument("-v", "--verbose", action="store_true", help="also list the good files")
     p.set_defaults(func=cmd_check)
 
-    p = sub.add_parser("dmp", help="DMP + ECVD detractor-field demonstration scene (Rerun)")
-    p.add_argument("--out", type=Path, default=Path("out/rerun/dmp.rrd"))
-    p.add_argument("--metrics", type=Path, default=None, help="write clearances as JSON here")
-    p.add_argument("--seed", type=int, default=None)
-    p.add_argument("--params", type=Path, default=Path("params.yaml"))
-    p.set_defaults(func=cmd_dmp)
-
-    for name, (_, help_text) in FORWARDED.items():
-        sub.add_parser(name, help=help_text, add_help=False)
-    sub.add_parser(
-        "validate", help="PyBullet trials of the CDS on the simulated iCub", add_help=False
+    p = sub.add_parser("params", help="every params.yaml leaf and the stages that read it")
+    p.add_argument("--params", type=Path, default=DEFAULT_PARAMS, help="params file")
+    p.add_argument("--dvc", type=Path, default=Path("dvc.yaml"), help="the pipeline graph")
+    p.add_argument(
+        "--check",
+        action="store_true",
+        help="exit 1 if a leaf is read by no stage or a stage reads a key dvc.yaml does not "
+        "declare for it",
     )
+    p.set_defaults(func=cmd_params)
 
     p = sub.add_parser("reproduce", help="run the whole pipeline (dvc repro)")
     p.add_argument("targets", nargs="*", help="stages to reproduce (default: all)")
@@ -287,28 +175,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    os.environ.setdefault("RERUN_ANALYTICS", "0")
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] == "validate":
-        try:
-            return int(cmd_validate(argv[1:]) or 0)
-        except ConfigError as exc:
-            print(f"pipeline: {exc}", file=sys.stderr)
-            return 2
-    if argv and argv[0] in FORWARDED:
-        import importlib
+    from stages import StageError
 
-        module = importlib.import_module(FORWARDED[argv[0]][0])
-        try:
-            return int(module.main(argv[1:]) or 0)
-        except ConfigError as exc:
-            print(f"pipeline: {exc}", file=sys.stderr)
-            return 2
-    args = build_parser().parse_args(argv)
+    os.environ.setdefault("RERUN_ANALYTICS", "0")
+    args = build_parser().parse_args(None if argv is None else list(argv))
     try:
         return int(args.func(args) or 0)
-    except ConfigError as exc:
-        print(f"pipeline: {exc}", file=sys.stderr)
+    except (ConfigError, StageError, FileNotFoundError) as exc:
+        print(f"pipeline {args.command}: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("pipeline: interrupted", file=sys.stderr)

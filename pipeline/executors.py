@@ -9,9 +9,9 @@ item). Long runs show one progress bar, quiet when stderr is not a terminal.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
-from typing import Any, Protocol, TypeVar
+from typing import Protocol, TypeVar
 
 from tqdm.auto import tqdm
 
@@ -89,8 +89,3 @@ def make_executor(kind: str = "local", n_workers: int | None = None, address: st
     if kind == "dask":
         return DaskExecutor(address, n_workers)
     raise ValueError(f"unknown executor {kind!r}: choose serial, local or dask")
-
-
-def map_in_order(executor: Executor | None, fn: Callable[[T], R], items: Sequence[Any], desc: str):
-    """``executor.map`` or a serial map when no executor is given."""
-    return (executor or SerialExecutor()).map(fn, items, desc=desc)

@@ -1,1 +1,20 @@
-"""stages package."""
+"""One thin module per pipeline stage (the DVC stages of ``dvc.yaml``).
+
+Every stage module has the same shape, so that the CLI enters each one the same way:
+
+* ``HELP``: one line for ``pipeline --help``;
+* ``PARAMS``: ``{argument: (params key, config dataclass)}``, the sections of ``params.yaml`` it
+  reads (the CLI loads them with :mod:`pipeline.config` and ``dvc.yaml`` declares them);
+* ``OVERRIDES`` (optional): ``{argument: {config key: command-line option}}``;
+* ``USES_EXECUTOR``: whether per-item work runs through a ``map_fn``;
+* ``add_arguments(parser)``: its paths, matching the ``deps`` and ``outs`` of ``dvc.yaml``;
+* ``main(args, map_fn, **configs) -> int``: reads, calls library code, writes its outputs
+  through :mod:`artifacts`, prints a summary.
+
+A stage raises :class:`StageError` for inputs it cannot use (a missing file, too few trials);
+the CLI prints the message and exits with 2.
+"""
+
+
+class StageError(Exception):
+    """Inputs a stage cannot use; the message says what and what to run first."""

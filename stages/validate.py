@@ -1,474 +1,165 @@
 """Stage ``validate`` (experiment ``cds``): PyBullet trials of the learned CDS on a simulated iCub.
 
-Loads the trained models (``<models>/cds.npz``, ``rest_posture.npz``), runs ``n_trials`` seeded
-trials per scenario (``free``, ``obstacle``, ``target_perturbed``, ``obstacle_perturbed``;
-:mod:`sim.robot.trials`) through ``map_fn`` (in parallel; every trial is deterministic in its
-seed and rebuilds its world, so the table is the same for any number of workers) and writes
+Loads the trained models (``--models``: ``cds.npz``, ``rest_posture.npz``), runs ``n_trials``
+seeded trials per method and scenario (``free``, ``obstacle``, ``target_perturbed``,
+``obstacle_perturbed``; :mod:`sim.robot.trials`) through ``map_fn`` and writes
 
 * ``<out>/<experiment>.parquet``: one row per trial (:data:`sim.robot.trials.ROW_COLUMNS`);
-* the metrics JSON: per scenario n, success rate, failure counts, clearance, gaze-arm lag,
-  controller time per step, re-plan latency, and the issue's done criteria;
-* a Rerun recording of ``rerun_trials`` representative trials per scenario: the robot (a box per
-  link, per-step link transforms), the objects (cylinders), the gaze ray, the palm path, the
-  ``||xi_e||``, ``||xi_a||``, ``||xi_h||`` time series and the perturbation markers, with a
-  blueprint that puts the 3D view beside the state plots.
+* the metrics JSON (:func:`analysis.robot_trials.summarise`);
+* a Rerun recording of ``rerun_trials`` representative trials per scenario.
 
-``d_safety`` for the via-points is the analysis stage's human ``d_safety.mean`` (from
-``analysis.json`` when given) times ``d_safety_scale`` (1/2, section V), else ``d_safety``.
+The via-point distance ``d_safety`` is the human one of the analyze stage's ``d_safety.json``
+times ``d_safety_scale`` (1/2, section V), unless ``d_safety`` gives it in metres. The robot's
+convergence lag uses ``analysis.convergence.fraction``, as the train stage does.
 """
 
 from __future__ import annotations
 
 import argparse
-import functools
 import json
-import math
-import sys
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, fields, replace
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
+from analysis.lag import ConvergenceLag
+from analysis.robot_trials import summarise
+from artifacts import write_json, write_parquet
+from sim.robot.campaign import run_campaign, trial_specs
 from sim.robot.grasp_check import FAILURE_CLASSES
-from sim.robot.planning import d_safety_from_analysis
-from sim.robot.trials import (
-    ROW_COLUMNS,
-    SCENARIOS,
-    TrialConfig,
-    TrialModels,
-    TrialSpec,
-    run_trial,
-)
-from stages.atomic import atomic_path, write_json, write_parquet
-
-__all__ = ["ValidateConfig", "ValidateConfigError", "load_models", "main", "run", "summarise"]
+from sim.robot.planning import robot_d_safety
+from sim.robot.trials import ROW_COLUMNS, Method, Scenario, TrialConfig
+from stages import StageError
 
 MapFn = Callable[[Callable, Sequence], list]
-HUMAN_LAG_PCT = 45.0  # Lukic et al. section III.B: 44.45 % (obstacle), 46.69 % (free)
-
-
-class ValidateConfigError(ValueError):
-    """A ``validate`` params section that cannot be used; the message names the key."""
 
 
 @dataclass(frozen=True)
 class ValidateConfig:
-    """The ``validate`` params section (typed). Sub-sections ``planning``, ``controller``,
-    ``trials`` map onto :class:`PlanningConfig`, :class:`ControllerConfig`,
-    :class:`TrialConfig` fields; ``target`` / ``obstacle`` onto the cylinders'
-    :class:`~sim.robot.world.ObjectConfig`."""
+    """The ``validate:`` section: which trials run (``methods`` x ``scenarios`` x ``n_trials``
+    seeds from ``seed``), what the .rrd shows, the via-point distance, and the trial setup."""
 
-    experiment: str = "cds"
-    methods: tuple[str, ...] = ("cds",)
-    scenarios: tuple[str, ...] = SCENARIOS
-    n_trials: int = 20
-    seed: int = 0
-    rerun_trials: int = 1
-    rerun_every: int = 2
-    d_safety: float = 0.071
-    d_safety_scale: float = 0.5
-    trial: TrialConfig = field(default_factory=TrialConfig)
+    methods: tuple[Method, ...]
+    scenarios: tuple[Scenario, ...]
+    n_trials: int
+    seed: int
+    rerun_trials: int
+    rerun_every: int
+    d_safety: float | None
+    d_safety_scale: float
+    trial: TrialConfig
 
-    @classmethod
-    def from_dict(cls, raw: Mapping[str, Any] | None) -> ValidateConfig:
-        raw = dict(raw or {})
-        base = cls()
-        sub = {k: dict(raw.pop(k) or {}) for k in ("planning", "controller", "trials") if k in raw}
-        objs = {k: dict(raw.pop(k) or {}) for k in ("target", "obstacle") if k in raw}
-        known = {f.name for f in fields(cls)} - {"trial"}
-        unknown = sorted(set(raw) - known)
-        if unknown:
-            raise ValidateConfigError(f"validate.{unknown[0]}: unknown key; known: {sorted(known)}")
-        top = {}
-        for k, v in raw.items():
-            top[k] = tuple(v) if isinstance(getattr(base, k), tuple) else type(getattr(base, k))(v)
-        trial = base.trial
-        planning = _replace(trial.controller.planning, sub.get("planning", {}), "planning")
-        controller = _replace(trial.controller, sub.get("controller", {}), "controller")
-        controller = replace(controller, planning=planning)
-        world = trial.world
-        for name, values in objs.items():
-            world = replace(world, **{name: _replace(getattr(world, name), values, name)})
-        trial = _replace(trial, sub.get("trials", {}), "trials")
-        trial = replace(trial, controller=controller, world=world)
-        cfg = replace(base, **top, trial=trial)
-        bad = [s for s in cfg.scenarios if s not in SCENARIOS]
-        if bad:
-            raise ValidateConfigError(f"validate.scenarios: unknown {bad}; known: {SCENARIOS}")
-        bad = [m for m in cfg.methods if m not in ("cds", "cds_no_avoidance")]
-        if bad:
-            raise ValidateConfigError(f"validate.methods: unknown {bad}; cds, cds_no_avoidance")
-        if cfg.n_trials < 1:
-            raise ValidateConfigError("validate.n_trials: must be >= 1")
-        return cfg
-
-    def with_d_safety(self, analysis: Mapping | None) -> ValidateConfig:
-        """The config with the via-point distance from the human analysis (or the default)."""
-        d = d_safety_from_analysis(analysis, self.d_safety_scale, self.d_safety)
-        ctl = self.trial.controller
-        ctl = replace(ctl, planning=replace(ctl.planning, d_safety=d))
-        return replace(self, trial=replace(self.trial, controller=ctl))
+    def __post_init__(self) -> None:
+        if self.n_trials < 1:
+            raise ValueError(f"n_trials: must be >= 1, got {self.n_trials}")
+        if self.rerun_every < 1:
+            raise ValueError(f"rerun_every: must be >= 1, got {self.rerun_every}")
+        if self.d_safety is not None and not self.d_safety > 0:
+            raise ValueError(f"d_safety: must be > 0 m or null, got {self.d_safety}")
 
 
-_SIMPLE = (int, float, str, bool)
+HELP = "PyBullet trials of the CDS on the simulated iCub"
+PARAMS = {"cfg": ("validate", ValidateConfig), "lag": ("analysis.convergence", ConvergenceLag)}
+OVERRIDES = {"cfg": {"n_trials": "trials"}}
+USES_EXECUTOR = True
 
 
-def _replace(obj: Any, values: Mapping[str, Any], where: str) -> Any:
-    names = {f.name: f for f in fields(obj)}
-    out = {}
-    for k, v in values.items():
-        if k not in names or not isinstance(getattr(obj, k), (*_SIMPLE, tuple)):
-            simple = sorted(n for n in names if isinstance(getattr(obj, n), (*_SIMPLE, tuple)))
-            raise ValidateConfigError(f"validate.{where}.{k}: unknown key; known: {simple}")
-        cur = getattr(obj, k)
-        try:
-            if isinstance(cur, tuple):
-                kind = str if cur and isinstance(cur[0], str) else float
-                out[k] = tuple(kind(x) for x in v)
-            else:
-                out[k] = type(cur)(v)
-        except (TypeError, ValueError) as exc:
-            raise ValidateConfigError(f"validate.{where}.{k}: {exc}") from None
-    return replace(obj, **out)
-
-
-# ------------------------------------------------------------------------------ models
-def load_models(models_dir: Path | str) -> TrialModels:
-    """The CDS (``cds.npz``, required) and the rest posture (``rest_posture.npz``, optional)."""
-    from models.model_io import load_model
-
-    d = Path(models_dir)
-    path = d / "cds.npz"
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no trained CDS; run the `train` stage first")
-    rest_path = d / "rest_posture.npz"
-    rest = load_model(rest_path) if rest_path.is_file() else None
-    return TrialModels(load_model(path), rest)
-
-
-@functools.lru_cache(maxsize=4)
-def _cached_models(models_dir: str) -> TrialModels:
-    return load_models(models_dir)
-
-
-def _run_item(spec: TrialSpec, models_dir: str, cfg: TrialConfig):
-    row, log = run_trial(spec, _cached_models(models_dir), cfg)
-    return row, (log if spec.record_links else None)
-
-
-def trial_specs(cfg: ValidateConfig) -> list[TrialSpec]:
-    """Every trial of the run, in a fixed order (method, scenario, seed)."""
-    specs = []
-    for method in cfg.methods:
-        for scenario in cfg.scenarios:
-            for i in range(cfg.n_trials):
-                specs.append(
-                    TrialSpec(
-                        cfg.experiment,
-                        method,
-                        scenario,
-                        cfg.seed + i,
-                        record_links=i < cfg.rerun_trials and method == cfg.methods[0],
-                    )
-                )
-    return specs
-
-
-# ------------------------------------------------------------------------------ summary
-def _f(x: Any) -> float | None:
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        return None
-    return v if math.isfinite(v) else None
-
-
-def _stat(s: pd.Series, fn: str) -> float | None:
-    v = pd.to_numeric(s, errors="coerce").dropna()
-    return _f(getattr(v, fn)()) if len(v) else None
-
-
-def summarise(table: pd.DataFrame, human_lag: float | None = None) -> dict[str, Any]:
-    """Per method and scenario: n, success rate, failure counts, clearance, lag, timing,
-    re-plan latency; and the issue's done criteria."""
-    out: dict[str, Any] = {"scenarios": {}}
-    for (method, scenario), g in table.groupby(["method", "scenario"], sort=False):
-        fails = g["failure"].dropna()
-        key = scenario if method == "cds" else f"{method}/{scenario}"
-        out["scenarios"][key] = {
-            "method": method,
-            "n": len(g),
-            "success_rate": float(g["success"].mean()),
-            "failures": {c: int((fails == c).sum()) for c in FAILURE_CLASSES},
-            "min_clearance_m_mean": _stat(g["min_obstacle_clearance_m"], "mean"),
-            "min_clearance_m_min": _stat(g["min_obstacle_clearance_m"], "min"),
-            "gaze_arm_lag_pct_mean": _stat(g["gaze_arm_lag_pct"], "mean"),
-            "gaze_arm_lag_pct_sd": _stat(g["gaze_arm_lag_pct"], "std"),
-            "ctrl_ms_mean": _stat(g["ctrl_ms_mean"], "mean"),
-            "ctrl_ms_max": _stat(g["ctrl_ms_max"], "max"),
-            "replan_latency_steps_mean": _stat(g["replan_latency_steps"], "mean"),
-            "replan_latency_steps_max": _stat(g["replan_latency_steps"], "max"),
-            "completion_time_s_mean": _stat(g["completion_time_s"], "mean"),
-            "final_arm_error_m_mean": _stat(g["final_arm_error_m"], "mean"),
-            "final_eye_error_px_mean": _stat(g["final_eye_error_px"], "mean"),
-            "final_hand_error_mean": _stat(g["final_hand_error"], "mean"),
-            "wall_time_s_mean": _stat(g["wall_time_s"], "mean"),
-        }
-    ours = table[table["method"] == "cds"]
-    per = [v for v in out["scenarios"].values() if v["method"] == "cds"]
-    lat = _stat(ours["replan_latency_steps"], "max")
-    free = ours[ours["scenario"] == "free"]
-    out["gaze_arm_lag_pct"] = {
-        "robot_free_mean": _stat(free["gaze_arm_lag_pct"], "mean"),
-        "robot_free_sd": _stat(free["gaze_arm_lag_pct"], "std"),
-        "robot_all_mean": _stat(ours["gaze_arm_lag_pct"], "mean"),
-        "human_mean": human_lag if human_lag is not None else HUMAN_LAG_PCT,
-        "human_source": "analysis.json" if human_lag is not None else "paper (~45 %)",
-    }
-    out["done"] = {
-        "success_ge_90pct_every_scenario": bool(per) and all(v["success_rate"] >= 0.9 for v in per),
-        "zero_obstacle_collisions": int((ours["failure"] == "obstacle_collision").sum()) == 0,
-        "replan_within_one_step": lat is None or lat <= 1.0,
-    }
-    out["n_trials"] = len(table)
-    return out
-
-
-def _human_lag(analysis: Mapping | None) -> float | None:
-    """The human gaze-arm lag (%) of the free reaches in the analysis stage's ``analysis.json``
-    (``lag.free.mean``), if it reports one."""
-    lag = (analysis or {}).get("lag")
-    if not isinstance(lag, Mapping):
-        return None
-    free = lag.get("free")
-    return _f(free.get("mean")) if isinstance(free, Mapping) else None
-
-
-# ------------------------------------------------------------------------------ rerun
-def write_rerun(logs: list[tuple[dict, dict]], path: Path | str, every: int = 2) -> Path:
-    """The representative trials: robot boxes with per-link transforms, objects, gaze ray, palm
-    path, the three state norms and the perturbation markers, 3D view beside the plots."""
-
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        _write_rerun(logs, tmp, every)
-    return path
-
-
-def _write_rerun(logs: list[tuple[dict, dict]], tmp: Path, every: int) -> None:
-    import rerun as rr
-    import rerun.blueprint as rrb
-
-    stream = rr.RecordingStream("reach_grasp_validate", recording_id="validate")
-    stream.save(tmp)
-    names = []
-    for row, log in logs:
-        name = f"{row['scenario']}_seed{row['seed']}"
-        names.append(name)
-        _log_trial(stream, f"/{name}", row, log, every)
-    first = names[0] if names else "trial"
-    plots = [
-        rrb.TimeSeriesView(name=label, origin=f"/states/{first}/{key}")
-        for key, label in (
-            ("xi_e", "||xi_e|| (px)"),
-            ("xi_a", "||xi_a|| (m)"),
-            ("xi_h", "||xi_h||"),
-        )
-    ]
-    blueprint = rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Spatial3DView(name="robot", origin=f"/{first}"),
-            rrb.Vertical(*plots),
-            column_shares=[3, 2],
-        ),
-        collapse_panels=True,
+def trial_config(
+    cfg: ValidateConfig, lag: ConvergenceLag, human_d_safety: dict | None
+) -> TrialConfig:
+    """The trial setup with the run-time values: the robot's d_safety and the lag threshold."""
+    if cfg.d_safety is not None:
+        d = cfg.d_safety
+    elif human_d_safety is None:
+        raise StageError("validate: no d_safety: give --d-safety (the analyze stage's output)")
+    else:
+        d = robot_d_safety(human_d_safety, cfg.d_safety_scale)
+    ctl = cfg.trial.controller
+    return replace(
+        cfg.trial,
+        controller=replace(ctl, planning=replace(ctl.planning, d_safety=d)),
+        lag_rel_threshold=lag.fraction,
     )
-    stream.send_blueprint(blueprint)
-    stream.flush()
-    stream.disconnect()
 
 
-def _log_trial(stream, root: str, row: dict, log: dict, every: int) -> None:
-    import rerun as rr
-
-    t = np.asarray(log["t"])[::every]
-    times = [rr.TimeColumn("sim_time", duration=t)]
-    stream.log(
-        root,
-        rr.TextDocument(
-            f"{row['scenario']} seed {row['seed']}: success={row['success']} "
-            f"failure={row['failure']} ({row['cause']})"
-        ),
-        static=True,
-    )
-    if "links" in log:
-        poses = np.asarray(log["links"])[::every]
-        for k, (lname, box) in enumerate(zip(log["link_names"], log["link_boxes"], strict=True)):
-            ent = f"{root}/robot/{lname}"
-            stream.send_columns(
-                ent,
-                indexes=times,
-                columns=rr.Transform3D.columns(
-                    translation=poses[:, k, :3], quaternion=poses[:, k, 3:]
-                ),
-            )
-            if np.any(box[3:] > 0):
-                stream.log(
-                    ent,
-                    rr.Boxes3D(centers=[box[:3]], half_sizes=[box[3:]], colors=[[180, 180, 190]]),
-                    static=True,
-                )
-    for obj, color, size in (
-        ("target", [220, 40, 40], row.get("_target_size")),
-        ("obstacle", [230, 200, 50], row.get("_obstacle_size")),
-    ):
-        pos = np.asarray(log[obj])[::every]
-        ok = np.all(np.isfinite(pos), axis=1)
-        if not ok.any():
-            continue
-        radius, height = size if size else (0.02, 0.2)
-        ent = f"{root}/{obj}"
-        stream.send_columns(
-            ent,
-            indexes=[rr.TimeColumn("sim_time", duration=t[ok])],
-            columns=rr.Transform3D.columns(translation=pos[ok]),
-        )
-        stream.log(
-            ent, rr.Cylinders3D(lengths=[height], radii=[radius], colors=[color]), static=True
-        )
-    palm = np.asarray(log["palm"])
-    stream.log(f"{root}/palm_path", rr.LineStrips3D([palm], colors=[[60, 120, 230]]), static=True)
-    if "eye" in log:
-        eye = np.asarray(log["eye"])[::every]
-        gaze = np.asarray(log["gaze_point"])[::every]
-        strips = np.stack([eye, gaze], axis=1)
-        stream.send_columns(
-            f"{root}/gaze_ray",
-            indexes=times,
-            columns=rr.LineStrips3D.columns(strips=strips).partition([1] * len(strips)),
-        )
-    name = root.strip("/")
-    for key in ("xi_e", "xi_a", "xi_h"):
-        norms = np.linalg.norm(np.asarray(log[key]), axis=1)[::every]
-        stream.send_columns(
-            f"/states/{name}/{key}",
-            indexes=times,
-            columns=rr.Scalars.columns(scalars=norms),
-        )
-    for ev in log.get("events", []):
-        stream.set_time("sim_time", duration=float(ev["t"]))
-        stream.log(f"{root}/events", rr.TextLog(f"{ev['kind']} -> {np.round(ev['to'], 3)}"))
-        stream.log(
-            f"{root}/perturbation",
-            rr.Points3D([np.asarray(ev["to"], float)[:3]], radii=[0.01], colors=[[255, 0, 255]]),
-        )
-        for key in ("xi_e", "xi_a", "xi_h"):
-            stream.log(f"/states/{name}/perturbation_{key}", rr.TextLog(ev["kind"]))
-
-
-# ------------------------------------------------------------------------------ stage
 def run(
     models_dir: Path | str,
     out_dir: Path | str,
     metrics_path: Path | str,
     rerun_path: Path | str | None,
     cfg: ValidateConfig,
+    lag: ConvergenceLag,
+    experiment: str = "cds",
+    d_safety_path: Path | str | None = None,
     map_fn: MapFn | None = None,
-    analysis_path: Path | str | None = None,
 ) -> dict[str, Any]:
-    """The whole stage; returns the metrics. ``map_fn(fn, items) -> list`` runs the trials
-    (default: serial); results come back in item order."""
-    analysis = None
-    if analysis_path is not None and Path(analysis_path).is_file():
-        analysis = json.loads(Path(analysis_path).read_text())
-    cfg = cfg.with_d_safety(analysis)
-    load_models(models_dir)  # fail early with a clear message
-    specs = trial_specs(cfg)
-    fn = functools.partial(_run_item, models_dir=str(Path(models_dir).resolve()), cfg=cfg.trial)
-    results = (map_fn or (lambda f, xs: [f(x) for x in xs]))(fn, specs)
-    rows = [r for r, _ in results]
-    table = pd.DataFrame(rows, columns=list(ROW_COLUMNS))
+    """The whole stage; returns the metrics (trials in spec order, whatever ``map_fn``)."""
+    human = None
+    if d_safety_path is not None:
+        if not Path(d_safety_path).is_file():
+            raise StageError(f"{d_safety_path}: missing (run the analyze stage)")
+        human = json.loads(Path(d_safety_path).read_text())
+    tcfg = trial_config(cfg, lag, human)
+    specs = trial_specs(
+        experiment, cfg.methods, cfg.scenarios, cfg.n_trials, cfg.seed, cfg.rerun_trials
+    )
+    results = run_campaign(specs, models_dir, tcfg, map_fn)
+    table = pd.DataFrame([r for r, _ in results], columns=list(ROW_COLUMNS))
     table["success"] = table["success"].astype(bool)
     table["seed"] = table["seed"].astype("int64")
-    write_parquet(table, Path(out_dir) / f"{cfg.experiment}.parquet")
-    metrics = summarise(table, _human_lag(analysis))
-    metrics["d_safety_m"] = cfg.trial.controller.planning.d_safety
-    metrics["d_safety_source"] = "analysis.json" if analysis else "params default"
+    write_parquet(table, Path(out_dir) / f"{experiment}.parquet")
+    metrics = summarise(table, FAILURE_CLASSES)
+    metrics["d_safety_m"] = tcfg.controller.planning.d_safety
+    metrics["d_safety_source"] = "params validate.d_safety" if human is None else str(d_safety_path)
     write_json(metrics_path, metrics)
     if rerun_path is not None:
-        wc = cfg.trial.world
-        logs = []
-        for row, log in results:
-            if log is not None:
-                row = {
-                    **row,
-                    "_target_size": (wc.target.radius, wc.target.height),
-                    "_obstacle_size": (wc.obstacle.radius, wc.obstacle.height),
-                }
-                logs.append((row, log))
-        write_rerun(logs, rerun_path, cfg.rerun_every)
+        from views.validate import write_validate_view
+
+        world = tcfg.world
+        sizes = {
+            "_target_size": (world.target.radius, world.target.height),
+            "_obstacle_size": (world.obstacle.radius, world.obstacle.height),
+        }
+        logs = [({**row, **sizes}, log) for row, log in results if log is not None]
+        write_validate_view(logs, rerun_path, cfg.rerun_every)
     return metrics
 
 
-def summary_lines(metrics: Mapping[str, Any]) -> list[str]:
+def summary_lines(metrics: dict[str, Any]) -> list[str]:
     """One line per scenario for the terminal."""
     lines = []
+    nan = float("nan")
     for name, s in metrics["scenarios"].items():
         fails = {k: v for k, v in s["failures"].items() if v}
         lat = s["replan_latency_steps_max"]
         lines.append(
             f"{name}: {100 * s['success_rate']:.0f} % of {s['n']}, failures {fails or 'none'}, "
-            f"lag {s['gaze_arm_lag_pct_mean'] or float('nan'):.0f} %, "
-            f"ctrl {s['ctrl_ms_mean'] or float('nan'):.2f} ms/step, "
+            f"lag {s['gaze_arm_lag_pct_mean'] or nan:.0f} %, "
+            f"ctrl {s['ctrl_ms_mean'] or nan:.2f} ms/step, "
             f"re-plan {'-' if lat is None else f'{lat:.0f} step(s)'}"
         )
-    lag = metrics["gaze_arm_lag_pct"]
-    lines.append(
-        f"gaze-arm lag: robot (free) {lag['robot_free_mean'] or float('nan'):.1f} %, "
-        f"human {lag['human_mean']:.1f} % ({lag['human_source']})"
-    )
     lines.append(f"done criteria: {metrics['done']}")
     return lines
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="pipeline validate", description=__doc__.splitlines()[0])
+def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--models", type=Path, default=Path("out/models"))
     p.add_argument("--out", type=Path, default=Path("out/trials"))
     p.add_argument("--metrics", type=Path, default=Path("out/metrics/validate_cds.json"))
     p.add_argument("--rerun", type=Path, default=None)
-    p.add_argument("--experiment", default="cds")
-    p.add_argument("--params", type=Path, default=Path("params.yaml"))
-    p.add_argument("--analysis", type=Path, default=None, help="analysis.json (d_safety)")
+    p.add_argument("--experiment", default="cds", help="name of the trials table")
+    p.add_argument("--d-safety", type=Path, default=None, help="the analyze stage's d_safety.json")
     p.add_argument("--trials", type=int, default=None, help="trials per scenario")
-    return p
 
 
-def main(argv: Sequence[str] | None = None, map_fn: MapFn | None = None) -> int:
-    """``pipeline validate ...``; trials run through ``map_fn`` (default: serial)."""
-    import yaml
-
-    args = build_parser().parse_args(argv)
-    try:
-        raw = {}
-        if args.params.is_file():
-            raw = dict((yaml.safe_load(args.params.read_text()) or {}).get("validate") or {})
-        raw["experiment"] = args.experiment
-        if args.trials is not None:
-            raw["n_trials"] = args.trials
-        cfg = ValidateConfig.from_dict(raw)
-        m = run(args.models, args.out, args.metrics, args.rerun, cfg, map_fn, args.analysis)
-    except (ValidateConfigError, FileNotFoundError, ValueError) as exc:
-        print(f"validate: {exc}", file=sys.stderr)
-        return 2
+def main(args: argparse.Namespace, map_fn: MapFn, cfg: ValidateConfig, lag: ConvergenceLag) -> int:
+    m = run(
+        args.models, args.out, args.metrics, args.rerun, cfg, lag, args.experiment,
+        args.d_safety, map_fn,
+    )  # fmt: skip
     for line in summary_lines(m):
         print(f"validate: {line}")
-    print(f"validate: wrote {Path(args.out) / (cfg.experiment + '.parquet')} and {args.metrics}")
+    print(f"validate: wrote {Path(args.out) / (args.experiment + '.parquet')} and {args.metrics}")
     return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

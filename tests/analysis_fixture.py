@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from stages.recording_format import HAND_DOF, IMU_JOINTS
+from recording.vocabulary import HAND_DOF, IMU_JOINTS
 
 START = np.array([0.0, 0.0, 0.03])
 TARGET = np.array([0.05, 0.32, 0.08])

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from stages import recording_format as fmt
+from recording import vocabulary as fmt
 
 
 @dataclass

@@ -3,11 +3,14 @@
 import numpy as np
 import pandas as pd
 import pytest
+from _params import config
 from analysis_fixture import FixtureCohort, make_clean_tables
 from scipy import stats
 
 from analysis.anova import balanced_two_way_ss, two_way_anova
 from analysis.lag import LagParams, trial_lags
+
+LAG = config("analysis.lag", LagParams)
 
 
 def _balanced(rng, a=3, b=2, n=8, eff_a=(0.0, 4.0, 8.0), eff_b=(0.0, 0.0), sd=5.0):
@@ -89,7 +92,7 @@ def test_needs_two_levels_of_each_factor():
 @pytest.mark.parametrize("seed", [11, 12])
 def test_fixture_cohort_subject_effect_but_no_obstacle_effect(seed):
     trials, samples, _ = make_clean_tables(FixtureCohort(seed=seed, n_trials=8))
-    lags = trial_lags(samples, trials, LagParams())
+    lags = trial_lags(samples, trials, LAG)
     res = two_way_anova(lags.assign(obstacle=lags["condition"]), value="lag_target")
     assert res["table"]["subject"]["p"] < 0.05
     assert res["table"]["obstacle"]["p"] > 0.05
@@ -100,7 +103,7 @@ def test_fixture_cohort_with_an_obstacle_effect(seed):
     trials, samples, _ = make_clean_tables(
         FixtureCohort(seed=seed, obstacle_lag_effect=0.08, subject_lag_means=(0.45, 0.45, 0.45))
     )
-    lags = trial_lags(samples, trials, LagParams())
+    lags = trial_lags(samples, trials, LAG)
     res = two_way_anova(lags.assign(obstacle=lags["condition"]), value="lag_target")
     assert res["table"]["obstacle"]["p"] < 0.05
     assert res["table"]["subject"]["p"] > 0.01

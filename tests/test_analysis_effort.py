@@ -7,7 +7,7 @@ from analysis_fixture import OBSTACLE, FixtureCohort, make_clean_tables
 
 from analysis.effort import _holm, effort_table, joint_amplitudes
 from analysis.safety import min_obstacle_distance, safety_summary
-from stages.recording_format import IMU_JOINTS
+from recording.vocabulary import IMU_JOINTS
 
 
 def test_amplitude_is_max_minus_min():

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from _params import config
 from analysis_fixture import FixtureCohort, make_clean_tables
 
 from analysis.lag import (
@@ -12,6 +13,9 @@ from analysis.lag import (
     summarise_lags,
     trial_lags,
 )
+from pipeline.config import ConfigError
+
+LAG = config("analysis.lag", LagParams)
 
 
 def _min_jerk(s):
@@ -74,7 +78,7 @@ def test_closest_approach_refines_between_samples():
 
 def test_trial_lags_recover_the_fixture_truth():
     trials, samples, truth = make_clean_tables(FixtureCohort(seed=3))
-    lags = trial_lags(samples, trials, LagParams())
+    lags = trial_lags(samples, trials, LAG)
     d = lags.merge(truth.drop(columns=["subject", "condition"]), on="trial_id")
     assert len(d) == len(truth)
     err = d["lag_target"] - 100 * d["gaze_lag_target"]
@@ -92,14 +96,14 @@ def test_trial_lags_recover_the_fixture_truth():
 def test_rejected_trials_are_left_out():
     trials, samples, _ = make_clean_tables(FixtureCohort(n_subjects=2, n_trials=2))
     trials.loc[0, ["rejected", "reason"]] = [True, "too many gaps"]
-    lags = trial_lags(samples, trials, LagParams())
+    lags = trial_lags(samples, trials, LAG)
     assert trials.loc[0, "trial_id"] not in set(lags["trial_id"])
     assert len(lags) == len(trials) - 1
 
 
 def test_summary_per_condition():
     trials, samples, truth = make_clean_tables(FixtureCohort(seed=4, movement_time_cv=0.15))
-    s = summarise_lags(trial_lags(samples, trials, LagParams()))
+    s = summarise_lags(trial_lags(samples, trials, LAG))
     assert set(s) == {"free", "obstacle", "to_obstacle"}
     assert s["free"]["n"] == 24 and s["obstacle"]["n"] == 24
     true_cv = 100 * truth.groupby("condition")["movement_time"].agg(lambda x: x.std() / x.mean())
@@ -108,7 +112,7 @@ def test_summary_per_condition():
 
 
 def test_bad_params_are_rejected():
-    with pytest.raises(ValueError, match="arm_method"):
-        LagParams(arm_method="magic")
-    with pytest.raises(ValueError, match="fixation_threshold_px"):
-        LagParams(fixation_threshold_px=0)
+    with pytest.raises(ConfigError, match=r"analysis\.lag\.arm_method: must be one of"):
+        config("analysis.lag", LagParams, arm_method="magic")
+    with pytest.raises(ConfigError, match=r"analysis\.lag\.fixation_threshold_px: must be > 0"):
+        config("analysis.lag", LagParams, fixation_threshold_px=0)

@@ -5,12 +5,19 @@ import re
 
 import numpy as np
 import pytest
+from _params import config
 from analysis_fixture import FixtureCohort, make_clean_tables
 
+from analysis.cohort_analysis import StatsConfig, analyze
+from analysis.figures import report_figures
+from analysis.lag import LagParams
 from analysis.report import render_html, render_markdown
-from stages import analyze as stage_analyze
-from stages import report as stage_report
-from stages.analyze import AnalysisConfig, AnalysisConfigError, analyze, json_ready
+from artifacts import json_ready
+from pipeline.cli import main as cli
+from pipeline.config import ConfigError
+
+LAG = config("analysis.lag", LagParams)
+STATS = config("analysis.stats", StatsConfig)
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +43,7 @@ def _truths(truth):
 
 def test_analysis_keys_and_values(clean):
     _, trials, samples, truth = clean
-    res, lags = analyze(trials, samples, AnalysisConfig(), _truths(truth))
+    res, lags = analyze(trials, samples, LAG, STATS, _truths(truth))
     res = json_ready(res)
     for key in (
         "lag.free.mean",
@@ -64,13 +71,13 @@ def test_analysis_keys_and_values(clean):
 
 
 def test_config_rejects_unknown_and_bad_values():
-    with pytest.raises(AnalysisConfigError, match="unknown"):
-        AnalysisConfig.from_dict({"fixation_px": 3})
-    with pytest.raises(AnalysisConfigError, match="min_dwell_s"):
-        AnalysisConfig.from_dict({"min_dwell_s": -1.0})
-    with pytest.raises(AnalysisConfigError, match="effort_test"):
-        AnalysisConfig.from_dict({"effort_test": "chi2"})
-    assert AnalysisConfig.from_dict({"fixation_threshold_px": 30}).fixation_threshold_px == 30.0
+    with pytest.raises(ConfigError, match=r"analysis\.lag\.fixation_px: unknown key"):
+        config("analysis.lag", LagParams, fixation_px=3)
+    with pytest.raises(ConfigError, match=r"analysis\.lag\.min_dwell_s: must be >= 0"):
+        config("analysis.lag", LagParams, min_dwell_s=-1.0)
+    with pytest.raises(ConfigError, match=r"analysis\.stats\.effort_test: must be one of"):
+        config("analysis.stats", StatsConfig, effort_test="chi2")
+    assert config("analysis.lag", LagParams, fixation_threshold_px=30).fixation_threshold_px == 30.0
 
 
 def test_html_is_self_contained_and_escaped(clean):
@@ -78,8 +85,8 @@ def test_html_is_self_contained_and_escaped(clean):
     evil = "<script>alert(1)</script>"
     trials = trials.assign(subject=trials["subject"].where(trials["subject"] != "S01", evil))
     samples = samples.assign(subject=samples["subject"].where(samples["subject"] != "S01", evil))
-    res, lags = analyze(trials, samples)
-    figs = stage_report.make_figures(json_ready(res), samples, lags)
+    res, lags = analyze(trials, samples, LAG, STATS)
+    figs = report_figures(json_ready(res), samples, lags, 101)
     page = render_html(json_ready(res), figs)
     assert "<script" not in page
     assert "&lt;script&gt;alert(1)&lt;/script&gt;" in page
@@ -91,34 +98,36 @@ def test_html_is_self_contained_and_escaped(clean):
     assert "<script" not in md and "| source |" in md
 
 
+def _params_file(tmp_path, **changes):
+    """The repository's params with dotted-key changes, written to tmp_path."""
+    import yaml
+    from _params import PARAMS_FILE
+
+    from pipeline.config import set_dotted
+
+    data = yaml.safe_load(PARAMS_FILE.read_text())
+    for k, v in changes.items():
+        set_dotted(data, k, v)
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
 def test_stages_write_their_outputs(clean, tmp_path):
     clean_dir, *_ = clean
     out = tmp_path / "report"
-    params = tmp_path / "params.yaml"
-    params.write_text("analysis:\n  fixation_threshold_px: 25.0\n  effort_test: welch\n")
+    params = _params_file(tmp_path, **{"analysis.stats.effort_test": "mannwhitney"})
     assert (
-        stage_analyze.main(["--clean", str(clean_dir), "--out", str(out), "--params", str(params)])
-        == 0
+        cli(["analyze", "--clean", str(clean_dir), "--out", str(out), "--params", str(params)]) == 0
     )
     a = json.loads((out / "analysis.json").read_text())
     assert "truth" not in a  # no raw folder: no truth
-    assert a["params"]["effort_test"] == "welch"
+    assert a["params"]["effort_test"] == "mannwhitney"
     assert (out / "lags.parquet").is_file()
-    assert (
-        stage_report.main(
-            [
-                "--analysis",
-                str(out / "analysis.json"),
-                "--clean",
-                str(clean_dir),
-                "--out",
-                str(out),
-                "--params",
-                str(params),
-            ]
-        )
-        == 0
-    )
+    ds = json.loads((out / "d_safety.json").read_text())
+    assert ds["mean_m"] == pytest.approx(a["d_safety"]["mean"]) and ds["n_trials"] > 0
+    argv = ["report", "--analysis", str(out / "analysis.json"), "--clean", str(clean_dir)]
+    assert cli([*argv, "--out", str(out), "--params", str(params)]) == 0
     html = (out / "report.html").read_text()
     assert "Two-way ANOVA" in html and "Tukey" in html
     assert (out / "report.md").read_text().startswith("# ")
@@ -126,13 +135,13 @@ def test_stages_write_their_outputs(clean, tmp_path):
 
 
 def test_stage_errors_are_one_line(tmp_path, capsys):
-    assert stage_analyze.main(["--clean", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
+    assert cli(["analyze", "--clean", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "trials.parquet" in err and "Traceback" not in err
-    bad = tmp_path / "p.yaml"
-    bad.write_text("analysis:\n  alpha: 2.0\n")
-    assert stage_analyze.main(["--clean", str(tmp_path), "--params", str(bad)]) == 2
-    assert "analysis.alpha" in capsys.readouterr().err
+    bad = _params_file(tmp_path, **{"analysis.stats.alpha": 2.0})
+    assert cli(["analyze", "--clean", str(tmp_path), "--params", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "analysis.stats.alpha: must be in (0, 0.5)" in err and str(bad) in err
 
 
 def test_nan_becomes_null():

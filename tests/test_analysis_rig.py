@@ -2,26 +2,28 @@
 
 The default cohort (3 subjects x 8 trials x 2 conditions, ~15 s end to end) must show the subject
 effect the generator plants and no obstacle effect; a cohort generated with an obstacle effect
-must show that effect. Uses ``stages.preprocessing.preprocess_trial`` trial by trial.
+must show that effect. Uses ``preprocessing.preprocess_trial`` trial by trial.
 """
 
 import pandas as pd
 import pytest
+from _params import config
 
+from analysis.cohort_analysis import StatsConfig, analyze
+from analysis.lag import LagParams
+from analysis.truth import read_truths
+from preprocessing import PreprocessConfig, preprocess_trial
+from recording.reader import read_recording
 from sim.human import CohortConfig
-from stages.analyze import AnalysisConfig, analyze, read_truths
-from stages.ingest import read_recording
 from stages.record import record_cohort
 
 pytestmark = pytest.mark.slow
 
 
 def _chain(tmp_path, cohort: CohortConfig):
-    from stages.preprocessing import PreprocessConfig, preprocess_trial
-
     raw = tmp_path / "raw"
     paths = record_cohort(cohort, raw)
-    cfg = PreprocessConfig.from_dict({})
+    cfg = config("preprocess", PreprocessConfig)
     rows, samples = [], []
     for p in paths:
         r = preprocess_trial(read_recording(p), cfg)
@@ -29,15 +31,16 @@ def _chain(tmp_path, cohort: CohortConfig):
         if r.samples is not None and len(r.samples):
             samples.append(r.samples)
     trials = pd.DataFrame(rows)
+    lag, stats = config("analysis.lag", LagParams), config("analysis.stats", StatsConfig)
     res, lags = analyze(
-        trials, pd.concat(samples, ignore_index=True), AnalysisConfig(), read_truths(trials, raw)
+        trials, pd.concat(samples, ignore_index=True), lag, stats, read_truths(trials, raw)
     )
     return res, lags
 
 
 @pytest.fixture(scope="module")
 def default_cohort(tmp_path_factory):
-    return _chain(tmp_path_factory.mktemp("rig"), CohortConfig())
+    return _chain(tmp_path_factory.mktemp("rig"), config("record", CohortConfig))
 
 
 def test_default_cohort_subject_effect_and_no_obstacle_effect(default_cohort):
@@ -64,8 +67,7 @@ def test_default_cohort_lag_matches_the_truth(default_cohort):
 
 
 def test_cohort_with_an_obstacle_effect(tmp_path):
-    raw = CohortConfig().to_dict()
-    raw["gaze"]["obstacle_lag_effect"] = 0.12
-    res, _ = _chain(tmp_path, CohortConfig.from_dict(raw))
+    cohort = config("record", CohortConfig, **{"gaze.obstacle_lag_effect": 0.12})
+    res, _ = _chain(tmp_path, cohort)
     assert res["anova"]["obstacle"]["p"] < 0.05
     assert res["lag"]["obstacle"]["mean"] > res["lag"]["free"]["mean"] + 5.0

@@ -1,11 +1,14 @@
 """The DMP/ECVD Rerun recording: written atomically, readable, with the expected entities."""
 
+import json
+
 import numpy as np
 import pytest
 
 rr = pytest.importorskip("rerun")
 
-from stages.dmp_demo import log_dmp_demo, main  # noqa: E402
+from pipeline.cli import main  # noqa: E402
+from views.dmp import log_dmp_demo  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -20,7 +23,7 @@ def _chunks(path):
 
 def test_recording_contains_expected_entities(recording):
     path, _ = recording
-    assert path.exists() and not path.with_suffix(".tmp.rrd").exists()
+    assert path.exists() and not list(path.parent.glob(".*tmp*"))
     entities = {c.entity_path for c in _chunks(path)}
     for e in (
         "/world/trajectory/plain",
@@ -54,5 +57,10 @@ def test_detractor_increases_clearance_and_reaches_goal(recording):
 
 def test_same_seed_same_scene(tmp_path):
     a = log_dmp_demo(tmp_path / "a.rrd", seed=5)
-    assert main(["--out", str(tmp_path / "b.rrd"), "--seed", "5"]) == 0
+    metrics = tmp_path / "m.json"
+    assert (
+        main(["dmp", "--out", str(tmp_path / "b.rrd"), "--seed", "5", "--metrics", str(metrics)])
+        == 0
+    )
+    assert json.loads(metrics.read_text()) == pytest.approx(a)
     assert a == log_dmp_demo(tmp_path / "c.rrd", seed=5)

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
 import pytest
+from _params import config
 
-from sim.human import CohortConfig, ConfigError, SyntheticTrial, generate_trial, trial_specs
-from sim.human import config as hc
+from pipeline.config import ConfigError
+from recording import vocabulary as rf
+from sim.human import CohortConfig, SyntheticTrial, generate_trial, trial_specs
 from sim.human.arm_ik import forward_kinematics
 from sim.human.hand import invert_glove
 
@@ -22,7 +25,7 @@ DEVICE_TOPIC = {
 
 @pytest.fixture(scope="module")
 def cfg() -> CohortConfig:
-    return CohortConfig()
+    return config("record", CohortConfig)
 
 
 @pytest.fixture(scope="module")
@@ -43,41 +46,27 @@ def _unique(stream: dict) -> dict:
 # ------------------------------------------------------------------------------ format, config
 
 
-def test_orders_agree_with_recording_format():
-    rf = pytest.importorskip("stages.recording_format")
-    assert hc.IMU_JOINTS == rf.IMU_JOINTS
-    assert hc.GLOVE_SENSORS == rf.GLOVE_SENSORS
-    assert hc.HAND_DOF == rf.HAND_DOF
-    assert hc.DEVICES == rf.DEVICES
-    assert hc.CONDITIONS == rf.CONDITIONS
-    assert hc.GLOVE_MAX_COUNT == rf.GLOVE_MAX_COUNT
+def test_device_rates_agree_with_the_recording_format(cfg):
     for dev, topic in DEVICE_TOPIC.items():
         assert rf.TOPICS[topic].device == dev
-        assert rf.TOPICS[topic].rate_hz == getattr(CohortConfig().rates, dev)
+        assert rf.TOPICS[topic].rate_hz == getattr(cfg.rates, dev)
 
 
-def test_config_round_trip_and_errors():
-    cfg = CohortConfig.from_dict({"n_subjects": 2, "gaze": {"fixation_radius_px": 30}})
+def test_config_overrides_and_errors():
+    cfg = config("record", CohortConfig, n_subjects=2, **{"gaze.fixation_radius_px": 30})
     assert cfg.n_subjects == 2 and cfg.gaze.fixation_radius_px == 30.0
-    assert CohortConfig.from_dict(cfg.to_dict()) == cfg
     with pytest.raises(ConfigError, match=r"record\.gaze\.fixation_radius_px: must be > 0"):
-        CohortConfig.from_dict({"gaze": {"fixation_radius_px": -1}})
-    with pytest.raises(ConfigError, match=r"record\.gaze: unknown key\(s\) \['radius'\]"):
-        CohortConfig.from_dict({"gaze": {"radius": 3}})
+        config("record", CohortConfig, **{"gaze.fixation_radius_px": -1})
+    with pytest.raises(ConfigError, match=r"record\.gaze\.radius: unknown key; known: \["):
+        config("record", CohortConfig, **{"gaze.radius": 3})
     with pytest.raises(ConfigError, match=r"record\.arm\.rest_start: must have 10 entries"):
-        CohortConfig.from_dict({"arm": {"rest_start": [0.0] * 9}})
+        config("record", CohortConfig, **{"arm.rest_start": [0.0] * 9})
     with pytest.raises(ConfigError, match=r"record\.seed: must be an integer"):
-        CohortConfig.from_dict({"seed": "x"})
-    with pytest.raises(ConfigError, match=r"record\.conditions"):
-        CohortConfig.from_dict({"conditions": ["free", "cluttered"]})
-
-
-def test_params_yaml_record_section_is_the_default():
-    yaml = pytest.importorskip("yaml")
-    from pathlib import Path
-
-    params = yaml.safe_load((Path(__file__).parents[1] / "params.yaml").read_text())
-    assert CohortConfig.from_dict(params["record"]) == CohortConfig()
+        config("record", CohortConfig, seed="x")
+    with pytest.raises(ConfigError, match=r"record\.conditions\[1\]: must be one of"):
+        config("record", CohortConfig, conditions=["free", "cluttered"])
+    with pytest.raises(ConfigError, match=r"record\.handedness: must be one of \['right'\]"):
+        config("record", CohortConfig, handedness="left")
 
 
 def test_trial_specs_order_and_seeds(cfg):
@@ -144,7 +133,7 @@ def test_sync_pulses_show_the_clock_offsets(cohort, cfg):
         n_pulses = int(sync["pulse"].max()) + 1
         assert len(sync["pulse"]) == 4 * n_pulses
         assert t_pulse.min() < tr.truth["t_start_cue"] and t_pulse.max() > tr.truth["t_grasp"]
-        for dev in hc.DEVICES:
+        for dev in rf.DEVICES:
             m = sync["device"] == dev
             assert m.sum() == n_pulses
             slope, intercept = np.polyfit(t_pulse[m], sync["log_time_ns"][m] * 1e-9, 1)
@@ -236,7 +225,7 @@ def test_lag_definitions(cohort):
 def _lags(cfg, n_seeds: int):
     rows = []
     for seed in range(n_seeds):
-        c = cfg.replace(seed=seed)
+        c = dataclasses.replace(cfg, seed=seed)
         for s in trial_specs(c):
             t = generate_trial(c, s).truth
             rows.append(
@@ -280,9 +269,7 @@ def test_lags_per_subject_and_condition_near_configured(many, cfg):
 
 
 def test_obstacle_lag_effect_is_configurable(cfg):
-    c = CohortConfig.from_dict(
-        {**cfg.to_dict(), "gaze": {**cfg.to_dict()["gaze"], "obstacle_lag_effect": -0.1}}
-    )
+    c = config("record", CohortConfig, **{"gaze.obstacle_lag_effect": -0.1})
     rows = _lags(c, 2)
     lag = np.array([r[2] for r in rows])
     cond = np.array([r[1] for r in rows])
@@ -359,7 +346,7 @@ def test_obstacle_trials_use_more_trunk_and_shoulder(cohort):
         amp[s.condition].append(np.ptp(a, axis=0))
     free, obst = np.mean(amp["free"], axis=0), np.mean(amp["obstacle"], axis=0)
     for j in ("trunk_pitch", "trunk_yaw", "shoulder_abduction", "shoulder_flexion"):
-        k = hc.IMU_JOINTS.index(j)
+        k = rf.IMU_JOINTS.index(j)
         assert obst[k] > 1.03 * free[k], j
     assert np.all(np.abs(np.concatenate(amp["obstacle"] + amp["free"])) < 2.0)  # plausible
 
@@ -499,7 +486,7 @@ def test_determinism_and_independence(cfg, cohort):
 
 def test_different_seeds_differ(cfg):
     a = generate_trial(cfg, trial_specs(cfg)[1])
-    c2 = cfg.replace(seed=cfg.seed + 1)
+    c2 = dataclasses.replace(cfg, seed=cfg.seed + 1)
     b = generate_trial(c2, trial_specs(c2)[1])
     assert a.truth["t_onset"] != b.truth["t_onset"]
     assert not np.array_equal(

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from recording_factory import make_trial
 
-from stages import ingest
-from stages.record import write_recording
+from recording import reader as ingest
+from recording.writer import write_recording
 
 
 def _write(tmp_path: Path, trial=None, name: str = "t.mcap") -> Path:

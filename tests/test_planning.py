@@ -3,10 +3,12 @@ side and distance, the forward model and re-planning after an object moves."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
+from _params import config
 
 from models.cds import CDS, CDSConfig
 from sim.robot.planning import (
@@ -17,18 +19,22 @@ from sim.robot.planning import (
     closest_approach,
     collision_side,
     cylinder_hits,
-    d_safety_from_analysis,
     densify,
     forearm_slice_hits,
     make_plan,
     objects_moved,
     predict_arm_path,
     reach_rotation,
+    robot_d_safety,
     via_point,
 )
 from tests._shapes import make_cds_demos
 
 CYL = Cylinder((0.30, -0.10, 0.70), radius=0.02, height=0.20)
+
+
+def _planning(**changes):
+    return config("validate.trial.controller.planning", PlanningConfig, **changes)
 
 
 def _line(a, b, n=50):
@@ -70,7 +76,7 @@ def test_forearm_slice_between_body_and_path():
 
 
 def test_classify_certain_and_likely_with_their_sides():
-    cfg = PlanningConfig(margin=0.03, margin_z=0.02, coronal_x=0.05)
+    cfg = _planning(margin=0.03, margin_z=0.02, coronal_x=0.05)
     # the palm path passes 3 cm behind the axis (toward the body): a certain collision whose
     # via-point goes posterior
     behind = _line((0.27, -0.25, 0.72), (0.27, 0.05, 0.72))
@@ -123,12 +129,12 @@ def test_via_point_at_d_safety_on_its_side(side, offset):
     assert via[2] == 0.75
 
 
-def test_d_safety_from_the_human_analysis():
-    assert d_safety_from_analysis({"d_safety": {"mean": 0.142}}) == pytest.approx(0.071)
-    assert d_safety_from_analysis({"d_safety": {"mean": 0.15}}, scale=0.5) == pytest.approx(0.075)
-    assert d_safety_from_analysis(None, default=0.06) == 0.06
-    assert d_safety_from_analysis({"d_safety": {"mean": float("nan")}}) == 0.071
-    assert d_safety_from_analysis({"other": 1}) == 0.071
+def test_robot_d_safety_from_the_human_analysis():
+    assert robot_d_safety({"mean_m": 0.142}, 0.5) == pytest.approx(0.071)
+    assert robot_d_safety({"mean_m": 0.15, "sd_m": 0.01}, 0.5) == pytest.approx(0.075)
+    for bad in ({"mean_m": float("nan")}, {"mean_m": -0.1}, {"other": 1}, {"mean_m": None}):
+        with pytest.raises(ValueError, match="d_safety"):
+            robot_d_safety(bad, 0.5)
 
 
 def test_reach_rotation_is_a_rotation_mapping_directions():
@@ -166,14 +172,14 @@ def test_forward_model_reaches_the_attractor(cds):
 
 
 def _plan(cds, obstacles, objects, cfg):
-    smap = StateMap()
+    smap = StateMap(tuple(map(tuple, np.eye(3))), eye_gain=-2.0, arm_scale=1.0)
     palm = np.array([0.24, -0.30, 0.75])
     goal = np.array([0.24, -0.02, 0.75])
     return make_plan(cds, smap, np.array([60.0, 20.0]), palm, goal, obstacles, objects, cfg)
 
 
 def test_plan_makes_a_via_point_and_replans_after_a_move(cds):
-    cfg = PlanningConfig(margin=0.03, d_safety=0.071)
+    cfg = dataclasses.replace(_planning(margin=0.03), d_safety=0.071)
     free = _plan(cds, [], {"target": np.zeros(3)}, cfg)
     assert free.via is None
     np.testing.assert_allclose(free.path[-1], [0.24, -0.02, 0.75], atol=1e-3)
@@ -199,5 +205,5 @@ def test_plan_makes_a_via_point_and_replans_after_a_move(cds):
     assert plan2.via is not None
     assert math.hypot(*(plan2.via[:2] - cyl2.c[:2])) == pytest.approx(0.071)
     # handling switched off: the path goes straight through
-    off = PlanningConfig(margin=0.03, enabled=False)
+    off = dataclasses.replace(_planning(margin=0.03, enabled=False), d_safety=0.071)
     assert _plan(cds, [cyl], objects, off).via is None

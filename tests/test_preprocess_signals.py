@@ -2,10 +2,12 @@
 
 import numpy as np
 import pytest
+from _params import config
 
-from stages.preprocessing import clocks, outliers, segmentation, smoothing
-from stages.preprocessing.config import PreprocessConfig, PreprocessConfigError
-from stages.preprocessing.gaps import find_gaps
+from pipeline.config import ConfigError
+from preprocessing import clocks, outliers, segmentation, smoothing
+from preprocessing.config import PreprocessConfig
+from preprocessing.gaps import find_gaps
 
 
 def _signal(n=300, rate=100.0, seed=0, sd=0.003):
@@ -77,20 +79,22 @@ def test_no_motion_raises_segmentation_error():
 
 
 def test_config_rejects_unknown_and_bad_values():
-    assert PreprocessConfig.from_dict({}).grid_hz == 25.0
-    with pytest.raises(PreprocessConfigError, match="unknown"):
-        PreprocessConfig.from_dict({"nope": 1})
-    with pytest.raises(PreprocessConfigError, match="threshold"):
-        PreprocessConfig.from_dict({"outliers": {"threshold": -1}})
-    cfg = PreprocessConfig.from_dict({"smoothing": {"window_s": {"gaze": 0.1}}})
-    assert cfg.smoothing.window_s["stereo"] == PreprocessConfig().smoothing.window_s["stereo"]
+    assert config("preprocess", PreprocessConfig).grid_hz == 25.0
+    with pytest.raises(ConfigError, match=r"preprocess\.nope: unknown key; known: \["):
+        config("preprocess", PreprocessConfig, nope=1)
+    with pytest.raises(ConfigError, match=r"preprocess\.outliers\.threshold: must be > 0"):
+        config("preprocess", PreprocessConfig, **{"outliers.threshold": -1})
+    cfg = config("preprocess", PreprocessConfig, **{"smoothing.window_s.gaze": 0.1})
+    assert cfg.smoothing.window_s["gaze"] == 0.1
+    with pytest.raises(ConfigError, match=r"smoothing\.window_s: must give exactly the keys"):
+        config("preprocess", PreprocessConfig, **{"smoothing.window_s.eeg": 0.1})
 
 
 # --- minimum-jerk reach fit (onset refinement) ----------------------------------------------
 
 
 def _via_path(t, t0, T, p0, pf, pv, u_v):
-    from stages.preprocessing.segmentation import min_jerk, via_shape
+    from preprocessing.segmentation import min_jerk, via_shape
 
     u = (t - t0) / T
     g = via_shape(u, u_v)
@@ -101,7 +105,7 @@ def _via_path(t, t0, T, p0, pf, pv, u_v):
 
 
 def test_via_shape_rests_at_both_ends():
-    from stages.preprocessing.segmentation import via_shape
+    from preprocessing.segmentation import via_shape
 
     u = np.linspace(0, 1, 20001)
     for u_v in (0.3, 0.5, 0.7):
@@ -114,7 +118,7 @@ def test_via_shape_rests_at_both_ends():
 
 @pytest.mark.parametrize("via", [False, True])
 def test_fit_reach_recovers_onset_from_noisy_samples(via):
-    from stages.preprocessing.segmentation import fit_reach, min_jerk
+    from preprocessing.segmentation import fit_reach, min_jerk
 
     rng = np.random.default_rng(4)
     errors = []

@@ -2,17 +2,24 @@
 
 import numpy as np
 import pytest
+from _params import config
 from rrd import rrd_summary
 
 from pipeline.executors import LocalExecutor
+from preprocessing import PreprocessConfig, preprocess_trial
+from preprocessing.cohort import metrics, process_paths, tables
+from recording.reader import read_recording
+from recording.writer import trial_filename, write_recording
 from sim.human import CohortConfig, generate_trial, trial_specs
 from stages import preprocess
-from stages.ingest import read_recording
-from stages.preprocessing import PreprocessConfig, preprocess_trial
-from stages.record import trial_filename, write_recording
 
-COHORT = CohortConfig(n_subjects=1, n_trials=3)
-CFG = PreprocessConfig()
+COHORT = config("record", CohortConfig, n_subjects=1, n_trials=3)
+CFG = config("preprocess", PreprocessConfig)
+
+
+def preprocess_paths(paths, cfg, map_fn=None):
+    results = process_paths(paths, cfg, map_fn)
+    return (*tables(results), metrics(results))
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +33,7 @@ def raw_dir(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def stage(raw_dir):
-    return preprocess.preprocess_paths([raw_dir], CFG)
+    return preprocess_paths([raw_dir], CFG)
 
 
 def test_truth_metrics(stage):
@@ -55,12 +62,12 @@ def test_samples_table(stage):
 
 
 def test_parallel_equals_serial(raw_dir, stage):
-    t2, s2, m2 = preprocess.preprocess_paths([raw_dir], CFG, LocalExecutor(2).map)
+    t2, s2, m2 = preprocess_paths([raw_dir], CFG, LocalExecutor(2).map)
     assert t2.equals(stage[0]) and s2.equals(stage[1]) and m2 == stage[2]
 
 
 def test_run_writes_outputs(raw_dir, tmp_path):
-    m = preprocess.run(raw_dir, tmp_path / "clean", tmp_path / "m.json", tmp_path / "p.rrd", {})
+    m = preprocess.run(raw_dir, tmp_path / "clean", tmp_path / "m.json", tmp_path / "p.rrd", CFG)
     assert (tmp_path / "clean" / "samples.parquet").is_file()
     assert m["n_trials"] == 6
     summary = rrd_summary(tmp_path / "p.rrd")
@@ -125,5 +132,5 @@ def test_no_motion_rejects(tmp_path):
 def test_unreadable_file_is_a_rejected_row(raw_dir, tmp_path):
     bad = tmp_path / "S09_T01_free.mcap"
     bad.write_bytes(b"not mcap")
-    trials, _, _ = preprocess.preprocess_paths([bad], CFG)
+    trials, _, _ = preprocess_paths([bad], CFG)
     assert trials.rejected.iloc[0] and "MCAP" in trials.reason.iloc[0]

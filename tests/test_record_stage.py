@@ -7,24 +7,20 @@ import sys
 from pathlib import Path
 
 import pytest
+from _params import config
 from rrd import rrd_has_blueprint, rrd_summary
 
 from pipeline.executors import LocalExecutor
-from stages.ingest import ingest_paths, read_recording
+from recording.reader import ingest_paths, read_recording
+from sim.human import CohortConfig
 from stages.record import record_cohort
-from stages.record_view import write_record_view
+from views.record import write_record_view
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def _cohort(n_subjects=1, n_trials=2, seed=7):
-    import yaml
-
-    from sim.human import CohortConfig
-
-    raw = dict(yaml.safe_load((ROOT / "params.yaml").read_text())["record"])
-    raw.update(n_subjects=n_subjects, n_trials=n_trials, seed=seed)
-    return CohortConfig.from_dict(raw)
+    return config("record", CohortConfig, n_subjects=n_subjects, n_trials=n_trials, seed=seed)
 
 
 def _run(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:

@@ -9,10 +9,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
+from _params import config
 
-from stages import recording_format as fmt
-from stages.ingest import read_recording
+from recording import vocabulary as fmt
+from recording.reader import read_recording
+from sim.human import CohortConfig
 from stages.record import record_cohort
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -20,12 +21,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="module")
 def recordings(tmp_path_factory):
-    from sim.human import CohortConfig
-
-    raw = dict(yaml.safe_load((ROOT / "params.yaml").read_text())["record"])
-    raw.update(n_subjects=2, n_trials=2, seed=11)
+    cohort = config("record", CohortConfig, n_subjects=2, n_trials=2, seed=11)
     out = tmp_path_factory.mktemp("raw")
-    return [read_recording(p) for p in record_cohort(CohortConfig.from_dict(raw), out)]
+    return [read_recording(p) for p in record_cohort(cohort, out)]
 
 
 def _master(t_dev_s, clock):

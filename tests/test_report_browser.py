@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 from analysis_fixture import FixtureCohort, make_clean_tables
 
-from stages import analyze as stage_analyze
-from stages import report as stage_report
+from pipeline.cli import main as cli
 
 CHROMIUM = next(
     (
@@ -63,25 +62,9 @@ def report_html(tmp_path_factory) -> Path:
     (d / "clean").mkdir()
     trials.to_parquet(d / "clean" / "trials.parquet")
     samples.to_parquet(d / "clean" / "samples.parquet")
-    assert (
-        stage_analyze.main(
-            ["--clean", str(d / "clean"), "--out", str(d / "out"), "--params", str(d / "none.yaml")]
-        )
-        == 0
-    )
-    assert (
-        stage_report.main(
-            [
-                "--analysis",
-                str(d / "out" / "analysis.json"),
-                "--clean",
-                str(d / "clean"),
-                "--out",
-                str(d / "out"),
-            ]
-        )
-        == 0
-    )
+    assert cli(["analyze", "--clean", str(d / "clean"), "--out", str(d / "out")]) == 0
+    argv = ["report", "--analysis", str(d / "out" / "analysis.json"), "--clean", str(d / "clean")]
+    assert cli([*argv, "--out", str(d / "out")]) == 0
     return d / "out" / "report.html"
 
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _params import grasp_criteria, world_config
 
 from sim.robot.grasp_check import (
     FAILURE_CLASSES,
-    GraspCriteria,
     GraspMonitor,
     scripted_grasp,
 )
@@ -22,7 +22,7 @@ TARGETS = [_RNG.uniform(_LO, _LO + 0.15) for _ in range(2)]
 
 @pytest.fixture(scope="module")
 def world():
-    w = World()
+    w = World(world_config())
     yield w
     w.close()
 
@@ -31,12 +31,12 @@ def world():
 def test_scripted_grasp_lifts_and_holds_by_friction(world, target):
     world.reset(target)
     z0 = world.object_position("target")[2]
-    result = scripted_grasp(world)
+    result = scripted_grasp(world, grasp_criteria())
     assert result.success, result.cause
     assert result.failure is None
     assert world.n_constraints() == 0
-    assert world.object_position("target")[2] - z0 >= GraspCriteria().lift_height
-    assert result.held_time >= GraspCriteria().hold_time - 1e-9
+    assert world.object_position("target")[2] - z0 >= grasp_criteria().lift_height
+    assert result.held_time >= grasp_criteria().hold_time - 1e-9
     links = world.hand_contacts("target")
     assert any("thumb" in n for n in links)
     assert not world.touching("target", "table")
@@ -44,20 +44,20 @@ def test_scripted_grasp_lifts_and_holds_by_friction(world, target):
 
 def test_grasp_at_empty_space_is_a_missed_grasp(world):
     world.reset((0.30, -0.05))
-    result = scripted_grasp(world, grasp_at=(0.22, -0.12, 0.67))
+    result = scripted_grasp(world, grasp_criteria(), grasp_at=(0.22, -0.12, 0.67))
     assert result.failure == "missed_grasp", result.cause
-    assert result.max_rise < GraspCriteria().lift_detect
+    assert result.max_rise < grasp_criteria().lift_detect
 
 
 def test_obstacle_on_the_approach_path_is_a_collision(world):
     world.reset((0.30, -0.05), obstacle_xyz=(0.30, -0.12))
-    result = scripted_grasp(world)
+    result = scripted_grasp(world, grasp_criteria())
     assert result.failure == "obstacle_collision", result.cause
 
 
 def test_sweeping_through_the_target_knocks_it(world):
     world.reset((0.30, -0.05))
-    monitor = GraspMonitor(world)
+    monitor = GraspMonitor(world, grasp_criteria())
     rot = world.grasp_rotation(0.0)  # palm facing forward: the back of the fingers hits it
     result = None
     for k in range(150):
@@ -76,8 +76,8 @@ def test_losing_the_target_after_a_lift_is_a_drop(world):
     target = TARGETS[0]
     world.reset(target)
     rest = world.object_position("target")
-    assert scripted_grasp(world).success
-    monitor = GraspMonitor(world, rest_position=rest)
+    assert scripted_grasp(world, grasp_criteria()).success
+    monitor = GraspMonitor(world, grasp_criteria(), rest_position=rest)
     assert monitor.update() is None  # still held up
     world.place_object("target", (0.36, 0.02))
     result = None
@@ -91,11 +91,11 @@ def test_losing_the_target_after_a_lift_is_a_drop(world):
 
 def test_timeout_and_error_classes(world):
     world.reset((0.30, -0.05))
-    monitor = GraspMonitor(world)
+    monitor = GraspMonitor(world, grasp_criteria())
     world.step(5)
     assert monitor.update() is None
     assert monitor.finish().failure == "timeout"
-    other = GraspMonitor(world)
+    other = GraspMonitor(world, grasp_criteria())
     assert other.error(RuntimeError("IK diverged")).failure == "error"
     assert set(FAILURE_CLASSES) == {
         "obstacle_collision",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _params import world_config
 
 from sim.robot import hand
 from sim.robot.icub_model import HAND_JOINTS
@@ -55,7 +56,7 @@ def test_abduction_spreads_index_against_ring_and_little():
 
 
 def test_simulated_hand_follows_open_and_close():
-    w = World()
+    w = World(world_config())
     try:
         w.reset(None)
         w.set_hand(hand.POWER_GRASP)

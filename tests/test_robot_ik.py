@@ -2,18 +2,24 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pybullet as pb
 import pytest
+from _params import world_config
 
 from sim.robot.icub_model import REACH_JOINTS, REST_JOINTS
 from sim.robot.ik import rotation_error
 from sim.robot.world import World
 
+#: an arm-down start posture (rad, REACH_JOINTS order): the IK must converge from afar
+START_Q = (0.0, 0.0, 0.0, -0.1, 0.45, -0.6, 1.5, -0.5, 0.4, 0.0)
+
 
 @pytest.fixture(scope="module")
 def world():
-    w = World()
+    w = World(dataclasses.replace(world_config(), home_q=START_Q))
     yield w
     w.close()
 

@@ -6,15 +6,16 @@ import re
 
 import numpy as np
 import pytest
+from _params import world_config
 
-from sim.robot.camera import CameraConfig, interaction_matrix, project
+from sim.robot.camera import interaction_matrix, project
 from sim.robot.icub_model import ACTIVE_JOINTS, icub_dir, reduced_urdf, rewrite_urdf_text
 from sim.robot.world import World
 
 
 @pytest.fixture(scope="module")
 def world():
-    w = World()
+    w = World(world_config())
     yield w
     w.close()
 
@@ -67,7 +68,7 @@ def test_reset_with_3d_target_moves_the_table(world):
 
 
 def test_two_worlds_do_not_share_state(world):
-    other = World()
+    other = World(world_config())
     try:
         assert other.client != world.client
         world.reset((0.30, -0.05))
@@ -78,7 +79,7 @@ def test_two_worlds_do_not_share_state(world):
 
 
 def test_projection_of_the_optical_axis_is_the_image_centre():
-    cfg = CameraConfig()
+    cfg = world_config().camera
     rng = np.random.default_rng(0)
     rot, _ = np.linalg.qr(rng.normal(size=(3, 3)))
     pos = rng.normal(size=3)
@@ -91,7 +92,7 @@ def test_projection_of_the_optical_axis_is_the_image_centre():
 
 def test_interaction_matrix_matches_finite_differences():
     rng = np.random.default_rng(1)
-    cfg = CameraConfig()
+    cfg = world_config().camera
     p_cam = np.array([0.05, -0.03, 0.4])
     jac = interaction_matrix(p_cam, cfg.focal_px)
     twist = rng.normal(size=6) * 1e-6

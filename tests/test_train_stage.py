@@ -12,43 +12,55 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-import yaml
+from _params import config
 
+from analysis.lag import ConvergenceLag, LagParams
+from learning.config import TrainConfig
+from learning.demos import PARTS, build_demos
+from learning.evaluation import LagDefinitions
 from models.cds import CDS
 from models.gmr import GMR
 from models.model_io import load_model, read_header
 from models.rest_posture import RestPostureModel
 from models.seds import SEDS
-from stages.train import PARTS, TrainConfig, TrainConfigError, build_demos, fold_indices, run
+from models.selection import kfold
+from pipeline.config import ConfigError
+from stages.train import run
 from tests.rrd import rrd_has_blueprint, rrd_summary
 
 ROOT = Path(__file__).resolve().parents[1]
 GRID = {"n_components": [2, 3], "objective": ["mse"], "max_iter": [150]}
 
 
+LAGS = LagDefinitions(
+    config("analysis.lag", LagParams), config("analysis.convergence", ConvergenceLag)
+)
+
+
 def _cfg() -> TrainConfig:
-    return TrainConfig.from_dict(
-        {
-            "seds": {"max_iter": 150},
-            "cds": {"eye_components": 2, "arm_components": 2, "hand_components": 2},
-            "rest_posture": {"n_components": 2},
-            "selection": {"n_folds": 3, "grid": GRID},
-            "seed": 0,
-        }
+    return config(
+        "train",
+        TrainConfig,
+        **{"rest_posture.n_components": 2, "selection.n_folds": 3, "selection.grid": GRID},
     )
 
 
 @pytest.fixture(scope="module")
 def clean_dir(tmp_path_factory) -> Path:
+    from preprocessing import PreprocessConfig
     from sim.human import CohortConfig
     from stages.preprocess import run as preprocess
     from stages.record import record_cohort
 
     root = tmp_path_factory.mktemp("train_chain")
-    raw = dict(yaml.safe_load((ROOT / "params.yaml").read_text())["record"])
-    raw.update(n_subjects=2, n_trials=2, seed=11)
-    record_cohort(CohortConfig.from_dict(raw), root / "raw")
-    preprocess(root / "raw", root / "clean", root / "pre.json", None, None)  # default config
+    record_cohort(config("record", CohortConfig, n_subjects=2, n_trials=2, seed=11), root / "raw")
+    preprocess(
+        root / "raw",
+        root / "clean",
+        root / "pre.json",
+        None,
+        config("preprocess", PreprocessConfig),
+    )
     return root / "clean"
 
 
@@ -56,7 +68,7 @@ def clean_dir(tmp_path_factory) -> Path:
 def trained(clean_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("train_out")
     metrics = run(
-        clean_dir, out / "models", out / "metrics" / "train.json", out / "train.rrd", _cfg()
+        clean_dir, out / "models", out / "metrics" / "train.json", out / "train.rrd", _cfg(), LAGS
     )
     return out, metrics
 
@@ -76,10 +88,10 @@ def test_demos_from_clean_tables(clean_dir):
 
 
 def test_folds_split_trials_without_overlap():
-    folds = fold_indices(23, 10, seed=3)
+    folds = kfold(23, 10, random_state=3)
     assert len(folds) == 10
     assert sorted(np.concatenate(folds).tolist()) == list(range(23))
-    assert len(fold_indices(4, 10, 0)) == 4  # leave-one-trial-out with few trials
+    assert len(kfold(4, 10, 0)) == 4  # leave-one-trial-out with few trials
 
 
 def test_metrics_keys_and_lag_reported(trained):
@@ -180,14 +192,17 @@ def test_rerun_view(trained):
 
 
 def test_bad_config_names_the_key():
-    with pytest.raises(TrainConfigError, match=r"train\.selection\.grid\.bogus"):
-        TrainConfig.from_dict({"selection": {"grid": {"bogus": [1]}}})
-    with pytest.raises(TrainConfigError, match="unknown keys"):
-        TrainConfig.from_dict({"sedz": {}})
-    with pytest.raises(TrainConfigError, match=r"rest_posture\.frame"):
-        TrainConfig.from_dict({"rest_posture": {"frame": "camera"}})
+    with pytest.raises(ConfigError, match=r"train\.selection\.grid\.bogus: unknown key"):
+        config("train", TrainConfig, **{"selection.grid.bogus": [1]})
+    with pytest.raises(ConfigError, match=r"train\.sedz: unknown key"):
+        config("train", TrainConfig, sedz={})
+    with pytest.raises(ConfigError, match=r"train\.rest_posture\.frame: must be one of"):
+        config("train", TrainConfig, **{"rest_posture.frame": "camera"})
+    # an option is chosen by the grid or fixed, never both (a value that would do nothing)
+    with pytest.raises(ConfigError, match=r"train\.seds\.n_components: unknown key"):
+        config("train", TrainConfig, **{"seds.n_components": 2})
 
 
 def test_missing_clean_tables_clear_error(tmp_path):
-    with pytest.raises(FileNotFoundError, match="run `pipeline preprocess`"):
-        run(tmp_path, tmp_path / "m", tmp_path / "t.json", None, _cfg())
+    with pytest.raises(FileNotFoundError, match="run the preprocess stage"):
+        run(tmp_path, tmp_path / "m", tmp_path / "t.json", None, _cfg(), LAGS)

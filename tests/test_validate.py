@@ -9,13 +9,26 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+from _params import config
 
+from analysis.lag import ConvergenceLag
+from analysis.robot_trials import summarise
 from models.cds import CDS, CDSConfig
 from models.model_io import save_model
-from sim.robot.trials import ROW_COLUMNS, TrialConfig, TrialModels, TrialSpec, run_trial
-from stages.validate import ValidateConfig, ValidateConfigError, run, summarise
+from pipeline.config import ConfigError
+from sim.robot.grasp_check import FAILURE_CLASSES
+from sim.robot.trials import ROW_COLUMNS, TrialModels, TrialSpec, run_trial
+from stages.validate import ValidateConfig, run, trial_config
 from tests._shapes import make_cds_demos
 from tests.rrd import rrd_has_blueprint, rrd_summary
+
+LAG = config("analysis.convergence", ConvergenceLag)
+HUMAN = {"mean_m": 0.142, "sd_m": 0.01, "n_trials": 24}
+
+
+def _trial_cfg(**changes):
+    """The trial setup of the validate stage with the robot d_safety of the human 0.142 m."""
+    return trial_config(config("validate", ValidateConfig, **changes), LAG, HUMAN)
 
 
 @pytest.fixture(scope="module")
@@ -33,30 +46,38 @@ def models_dir(cds, tmp_path_factory):
 
 
 def test_config_from_params():
-    cfg = ValidateConfig.from_dict(
-        {
-            "n_trials": 3,
-            "scenarios": ["free", "obstacle"],
-            "planning": {"margin": 0.05},
-            "controller": {"grasp_tol": 0.02},
-            "trials": {"timeout_s": 9},
-            "obstacle": {"height": 0.22},
-        }
+    cfg = config(
+        "validate",
+        ValidateConfig,
+        n_trials=3,
+        scenarios=["free", "obstacle"],
+        **{
+            "trial.controller.planning.margin": 0.05,
+            "trial.controller.grasp_tol": 0.02,
+            "trial.timeout_s": 9,
+            "trial.world.obstacle.height": 0.22,
+        },
     )
     assert cfg.n_trials == 3 and cfg.scenarios == ("free", "obstacle")
     assert cfg.trial.controller.planning.margin == 0.05
     assert cfg.trial.controller.grasp_tol == 0.02
     assert cfg.trial.timeout_s == 9.0
     assert cfg.trial.world.obstacle.height == 0.22
-    assert cfg.with_d_safety({"d_safety": {"mean": 0.15}}).trial.controller.planning.d_safety == (
-        pytest.approx(0.075)
-    )
-    with pytest.raises(ValidateConfigError, match=r"validate\.n_trails"):
-        ValidateConfig.from_dict({"n_trails": 3})
-    with pytest.raises(ValidateConfigError, match=r"validate\.planning\.radius"):
-        ValidateConfig.from_dict({"planning": {"radius": 1}})
-    with pytest.raises(ValidateConfigError, match="scenarios"):
-        ValidateConfig.from_dict({"scenarios": ["flying"]})
+    # the via-point distance: the human one x d_safety_scale, unless given in metres
+    tcfg = trial_config(cfg, LAG, {"mean_m": 0.15})
+    assert tcfg.controller.planning.d_safety == pytest.approx(0.075)
+    assert tcfg.lag_rel_threshold == LAG.fraction
+    fixed = config("validate", ValidateConfig, d_safety=0.09)
+    assert trial_config(fixed, LAG, None).controller.planning.d_safety == 0.09
+    with pytest.raises(ConfigError, match=r"validate\.n_trails: unknown key"):
+        config("validate", ValidateConfig, n_trails=3)
+    with pytest.raises(ConfigError, match=r"validate\.trial\.controller\.planning\.radius"):
+        config("validate", ValidateConfig, **{"trial.controller.planning.radius": 1})
+    with pytest.raises(ConfigError, match=r"validate\.scenarios\[0\]: must be one of"):
+        config("validate", ValidateConfig, scenarios=["flying"])
+    # the robot's d_safety comes from the human analysis, never from the params file
+    with pytest.raises(ConfigError, match=r"planning\.d_safety: unknown key"):
+        config("validate", ValidateConfig, **{"trial.controller.planning.d_safety": 0.1})
 
 
 def test_summary_counts_and_done_criteria():
@@ -77,7 +98,7 @@ def test_summary_counts_and_done_criteria():
                 replan_latency_steps=1.0 if scenario == "obstacle" else np.nan,
             )
             rows.append(row)
-    m = summarise(pd.DataFrame(rows, columns=list(ROW_COLUMNS)))
+    m = summarise(pd.DataFrame(rows, columns=list(ROW_COLUMNS)), FAILURE_CLASSES)
     assert m["scenarios"]["free"]["success_rate"] == pytest.approx(0.9)
     assert m["scenarios"]["obstacle"]["failures"]["obstacle_collision"] == 1
     assert m["scenarios"]["obstacle"]["failures"]["timeout"] == 1
@@ -92,7 +113,7 @@ def test_obstacle_on_the_path_without_handling_collides(cds):
     """The same layout as the `obstacle` scenario with obstacle handling switched off: the open
     fingers sweep through the obstacle, detected from the contacts."""
     row, _ = run_trial(
-        TrialSpec("cds", "cds_no_avoidance", "obstacle", 0), TrialModels(cds), TrialConfig()
+        TrialSpec("cds", "cds_no_avoidance", "obstacle", 0), TrialModels(cds), _trial_cfg()
     )
     assert row["failure"] == "obstacle_collision", row["cause"]
     assert "r_hand" in row["cause"]
@@ -101,7 +122,7 @@ def test_obstacle_on_the_path_without_handling_collides(cds):
 
 
 def test_trials_are_deterministic_per_seed(cds):
-    cfg = TrialConfig(timeout_s=0.5)
+    cfg = _trial_cfg(**{"trial.timeout_s": 0.5})
     a = run_trial(TrialSpec("cds", "cds", "obstacle", 4), TrialModels(cds), cfg)
     b = run_trial(TrialSpec("cds", "cds", "obstacle", 4), TrialModels(cds), cfg)
     np.testing.assert_array_equal(a[1]["palm"], b[1]["palm"])
@@ -112,9 +133,9 @@ def test_trials_are_deterministic_per_seed(cds):
 
 @pytest.mark.slow
 def test_stage_one_trial_per_scenario(models_dir, tmp_path):
-    cfg = ValidateConfig.from_dict({"n_trials": 1, "seed": 0, "rerun_trials": 1})
-    analysis = tmp_path / "analysis.json"
-    analysis.write_text(json.dumps({"d_safety": {"mean": 0.142}}))
+    cfg = config("validate", ValidateConfig, n_trials=1, seed=0, rerun_trials=1)
+    d_safety = tmp_path / "d_safety.json"
+    d_safety.write_text(json.dumps(HUMAN))
     calls = []
 
     def map_fn(fn, items):
@@ -127,8 +148,10 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
         tmp_path / "metrics" / "validate_cds.json",
         tmp_path / "validate_cds.rrd",
         cfg,
+        LAG,
+        "cds",
+        d_safety,
         map_fn,
-        analysis,
     )
     assert calls == [4]
     table = pd.read_parquet(tmp_path / "trials" / "cds.parquet")

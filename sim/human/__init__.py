@@ -2,7 +2,7 @@
 
 Usage::
 
-    cfg = CohortConfig.from_dict(params["record"])
+    cfg = load_params("params.yaml").section("record", CohortConfig, stage="record")
     for spec in trial_specs(cfg):              # subjects x trials x conditions
         trial = generate_trial(cfg, spec)      # deterministic from (cfg, spec) alone
 
@@ -12,15 +12,14 @@ JSON-ready ``truth`` (latent times, lags, clocks, corruption, noise-free signals
 clock; ``/sync`` is pulse-major, each device's times nondecreasing; ``/events`` on the master
 clock). Modules: ``reach`` (minimum-jerk with via-point), ``arm_ik`` (arm model + vectorised IK),
 ``gaze`` (head camera, saccades, blinks), ``hand`` (preshape, glove), ``clocks``, ``sensors``,
-``cohort`` (assembly). Frames, units and orders are those of ``stages.recording_format``.
+``cohort`` (assembly). Frames, units and orders are those of ``recording.vocabulary``.
 """
 
 from .cohort import SyntheticTrial, TrialSpec, generate_trial, subject_parameters, trial_specs
-from .config import CohortConfig, ConfigError
+from .config import CohortConfig
 
 __all__ = [
     "CohortConfig",
-    "ConfigError",
     "SyntheticTrial",
     "TrialSpec",
     "generate_trial",

@@ -12,7 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import DEVICES, ClockConfig
+from recording.vocabulary import DEVICES
+
+from .config import ClockConfig
 
 
 @dataclass(frozen=True)

@@ -15,8 +15,10 @@ from typing import Any
 
 import numpy as np
 
+from recording.vocabulary import CONDITIONS, DEVICES, GLOVE_SENSORS, HAND_DOF, IMU_JOINTS
+
 from . import arm_ik, clocks, gaze, hand, reach, sensors
-from .config import CONDITIONS, DEVICES, GLOVE_SENSORS, HAND_DOF, IMU_JOINTS, CohortConfig
+from .config import CohortConfig
 
 _KEY_ORDER, _KEY_SUBJECT, _KEY_TRIAL = 0, 1, 2
 _SUB_LAG, _SUB_GLOVE, _SUB_SPEED = 0, 1, 2
@@ -118,16 +120,32 @@ def _lognormal(rng: np.random.Generator, mean: float, cv: float) -> float:
     return float(mean * np.exp(np.sqrt(s2) * rng.standard_normal() - 0.5 * s2))
 
 
-def generate_trial(cfg: CohortConfig, spec: TrialSpec) -> SyntheticTrial:
-    """Generate one trial, deterministically from (cfg, spec)."""
-    if spec.condition not in cfg.conditions:
-        raise ValueError(f"condition {spec.condition!r} not in record.conditions {cfg.conditions}")
-    rng = np.random.default_rng(spec.seed)
-    obstacle_trial = spec.condition == "obstacle"
-    sub = subject_parameters(cfg, spec.subject_index)
-    tm, g, ck = cfg.timing, cfg.gaze, cfg.clocks
+@dataclass(frozen=True)
+class _Timeline:
+    """Master-clock times of one trial (s) and the device clocks."""
 
-    # --- clocks and time line (master s)
+    dev_clocks: dict[str, Any]
+    t0: float
+    t_cue: float
+    t_onset: float
+    T: float
+    T_mean: float
+    cv: float
+    t_arrive: float
+    t_grasp: float
+    t_end: float
+    pulses: np.ndarray
+
+    def phase(self, t: np.ndarray) -> np.ndarray:
+        return (t - self.t_onset) / self.T
+
+
+def _timeline(
+    cfg: CohortConfig, sub: dict[str, Any], obstacle_trial: bool, rng: np.random.Generator
+) -> _Timeline:
+    """Clocks, cue, onset, movement time, grasp and end; at least one sync pulse after the
+    grasp."""
+    tm, ck = cfg.timing, cfg.clocks
     dev_clocks = clocks.draw_clocks(ck, rng)
     t0 = ck.master_t0_s
     t_cue = t0 + rng.uniform(*tm.pre_cue_s)
@@ -139,212 +157,337 @@ def generate_trial(cfg: CohortConfig, spec: TrialSpec) -> SyntheticTrial:
     t_grasp = t_arrive + rng.uniform(*tm.grasp_delay_s)
     t_end = t_grasp + tm.post_grasp_s
     pulses = clocks.sync_pulse_times(ck, t_end)
-    if not np.any(pulses > t_grasp):  # at least one pulse after the grasp
+    if not np.any(pulses > t_grasp):
         t_end = t0 + ck.sync_period_s * (len(pulses)) + 0.02
         pulses = clocks.sync_pulse_times(ck, t_end)
+    return _Timeline(
+        dev_clocks, t0, t_cue, t_onset, T, T_mean, cv, t_arrive, t_grasp, t_end, pulses
+    )
 
-    # --- scene and hand path (table frame, m)
+
+@dataclass(frozen=True)
+class _Scene:
+    """Table-frame positions (m) and the hand path of one trial."""
+
+    x0: np.ndarray
+    target: np.ndarray
+    obstacle: np.ndarray
+    d_intended: float
+    path: Any
+    d_real: float | None = None
+    t_close: float | None = None
+
+
+def _scene(
+    cfg: CohortConfig,
+    spec: TrialSpec,
+    tl: _Timeline,
+    obstacle_trial: bool,
+    rng: np.random.Generator,
+) -> _Scene:
+    """Marker placements and the reach: straight, or through the via-point at the drawn safety
+    distance in obstacle trials."""
     sc = cfg.scene
     x0 = np.asarray(sc.hand_start, float)
     target = np.asarray(sc.target, float) + rng.normal(0.0, sc.placement_sd_m, 3)
     obstacle = np.asarray(sc.obstacle, float) + rng.normal(0.0, sc.placement_sd_m, 3)
     d_intended = float(rng.normal(sc.d_safety_mean_m, sc.d_safety_sd_m))
-    if obstacle_trial:
-        path, s_close, d_real = reach.plan_obstacle_reach(
-            x0, target, obstacle, d_intended, np.radians(sc.via_elevation_deg)
+    if not obstacle_trial:
+        return _Scene(x0, target, obstacle, d_intended, reach.free_reach(x0, target))
+    path, s_close, d_real = reach.plan_obstacle_reach(
+        x0, target, obstacle, d_intended, np.radians(sc.via_elevation_deg)
+    )
+    if not 0.1 < s_close < 0.9 or abs(d_real - d_intended) > 1e-4:
+        raise RuntimeError(
+            f"{spec.subject} trial {spec.trial}: the hand cannot pass the obstacle at "
+            f"{d_intended:.3f} m before reaching the target (closest approach at s="
+            f"{s_close:.2f}, {d_real:.3f} m); move record.scene.obstacle away from the target"
         )
-        if not 0.1 < s_close < 0.9 or abs(d_real - d_intended) > 1e-4:
-            raise RuntimeError(
-                f"{spec.subject} trial {spec.trial}: the hand cannot pass the obstacle at "
-                f"{d_intended:.3f} m before reaching the target (closest approach at s="
-                f"{s_close:.2f}, {d_real:.3f} m); move record.scene.obstacle away from the target"
-            )
-        t_close = t_onset + s_close * T
-    else:
-        path = reach.free_reach(x0, target)
+    return _Scene(x0, target, obstacle, d_intended, path, d_real, tl.t_onset + s_close * tl.T)
 
-    # --- gaze plan
-    cam = gaze.Camera.from_config(sc.camera)
-    p_hand0, p_target, p_obst = cam.project(np.stack([x0, target, obstacle]))
-    R = g.fixation_radius_px
-    z1, z2 = rng.standard_normal(2)
-    lo, hi = g.lag_bounds
-    lag_sd = g.lag_sd_obstacle if obstacle_trial else g.lag_sd_free
-    lag_t = float(
+
+@dataclass(frozen=True)
+class _GazePlan:
+    """The head camera, the objects' image positions (px), the saccades and the blinks."""
+
+    cam: Any
+    p_hand0: np.ndarray
+    p_target: np.ndarray
+    p_obst: np.ndarray
+    lag_sd: float
+    t_land_t: float
+    t_land_o: float | None
+    saccades: list
+    lag_adjusted: bool
+    blinks: list
+
+
+def _obstacle_saccades(cfg, sub, tl, scene, cam_pts, t_land_t, z1, z2):
+    """Saccades to the obstacle, then the target, keeping their order and a dwell between."""
+    g, fx = cfg.gaze, cfg.scene.camera.fx
+    p_hand0, p_target, p_obst = cam_pts
+    lo, R = g.lag_bounds[0], g.fixation_radius_px
+
+    def dur(a, b):
+        amp = float(np.linalg.norm(b - a))
+        return gaze.saccade_duration(amp, fx, g.saccade_base_s, g.saccade_per_deg_s)
+
+    zo = g.lag_correlation * z1 + np.sqrt(1.0 - g.lag_correlation**2) * z2
+    lag_o = float(
         np.clip(
-            sub["lag_mean"] + (g.obstacle_lag_effect if obstacle_trial else 0.0) + lag_sd * z1,
-            lo,
-            hi,
+            sub["lag_mean"] + g.obstacle_fixation_lag_offset + g.lag_sd_to_obstacle * zo,
+            *g.lag_bounds,
         )
     )
+    span = scene.t_close - tl.t_onset
+    t_land_o = tl.t_onset + lag_o * span
+    sac_o = gaze.saccade_landing(p_hand0, p_obst, t_land_o, dur(p_hand0, p_obst), R)
+    sac_t = gaze.saccade_landing(p_obst, p_target, t_land_t, dur(p_obst, p_target), R)
+    latest_o_end = sac_t.t_start - g.min_dwell_s
+    adjusted = False
+    if sac_o.t_start + sac_o.duration > latest_o_end:
+        adjusted = True
+        shift = sac_o.t_start + sac_o.duration - latest_o_end
+        t_land_o_new = max(t_land_o - shift, tl.t_onset + lo * span)
+        sac_o = gaze.saccade_landing(p_hand0, p_obst, t_land_o_new, sac_o.duration, R)
+        rest = sac_o.t_start + sac_o.duration - latest_o_end
+        if rest > 0:
+            t_land_t += rest
+            sac_t = gaze.saccade_landing(p_obst, p_target, t_land_t, sac_t.duration, R)
+        t_land_o = t_land_o_new
+    return [sac_o, sac_t], t_land_t, t_land_o, adjusted
 
-    def dur(a: np.ndarray, b: np.ndarray) -> float:
-        return saccade_duration_px(float(np.linalg.norm(b - a)))
 
-    def saccade_duration_px(amp: float) -> float:
-        return gaze.saccade_duration(amp, sc.camera.fx, g.saccade_base_s, g.saccade_per_deg_s)
-
-    t_land_t = t_onset + lag_t * T
-    saccades: list[gaze.Saccade] = []
-    lag_adjusted = False
+def _gaze_plan(
+    cfg: CohortConfig,
+    sub: dict[str, Any],
+    tl: _Timeline,
+    scene: _Scene,
+    obstacle_trial: bool,
+    rng: np.random.Generator,
+) -> _GazePlan:
+    """Landing lags (subject mean + condition effect + noise), saccades that land there, and
+    blinks kept away from the saccades."""
+    g, sc = cfg.gaze, cfg.scene
+    cam = gaze.Camera.from_config(sc.camera)
+    p_hand0, p_target, p_obst = cam.project(np.stack([scene.x0, scene.target, scene.obstacle]))
+    z1, z2 = rng.standard_normal(2)
+    lag_sd = g.lag_sd_obstacle if obstacle_trial else g.lag_sd_free
+    effect = g.obstacle_lag_effect if obstacle_trial else 0.0
+    lag_t = float(np.clip(sub["lag_mean"] + effect + lag_sd * z1, *g.lag_bounds))
+    t_land_t = tl.t_onset + lag_t * tl.T
+    t_land_o, adjusted = None, False
     if obstacle_trial:
-        zo = g.lag_correlation * z1 + np.sqrt(1.0 - g.lag_correlation**2) * z2
-        lag_o = float(
-            np.clip(
-                sub["lag_mean"] + g.obstacle_fixation_lag_offset + g.lag_sd_to_obstacle * zo, lo, hi
-            )
+        saccades, t_land_t, t_land_o, adjusted = _obstacle_saccades(
+            cfg, sub, tl, scene, (p_hand0, p_target, p_obst), t_land_t, z1, z2
         )
-        t_land_o = t_onset + lag_o * (t_close - t_onset)
-        sac_o = gaze.saccade_landing(p_hand0, p_obst, t_land_o, dur(p_hand0, p_obst), R)
-        sac_t = gaze.saccade_landing(p_obst, p_target, t_land_t, dur(p_obst, p_target), R)
-        latest_o_end = sac_t.t_start - g.min_dwell_s
-        if sac_o.t_start + sac_o.duration > latest_o_end:  # keep fixation order and a dwell
-            lag_adjusted = True
-            shift = sac_o.t_start + sac_o.duration - latest_o_end
-            t_land_o_new = max(t_land_o - shift, t_onset + lo * (t_close - t_onset))
-            sac_o = gaze.saccade_landing(p_hand0, p_obst, t_land_o_new, sac_o.duration, R)
-            rest = sac_o.t_start + sac_o.duration - latest_o_end
-            if rest > 0:
-                t_land_t += rest
-                sac_t = gaze.saccade_landing(p_obst, p_target, t_land_t, sac_t.duration, R)
-            t_land_o = t_land_o_new
-        saccades = [sac_o, sac_t]
     else:
-        saccades = [gaze.saccade_landing(p_hand0, p_target, t_land_t, dur(p_hand0, p_target), R)]
+        amp = float(np.linalg.norm(p_target - p_hand0))
+        d = gaze.saccade_duration(amp, sc.camera.fx, g.saccade_base_s, g.saccade_per_deg_s)
+        saccades = [gaze.saccade_landing(p_hand0, p_target, t_land_t, d, g.fixation_radius_px)]
     protected = [
         (s.t_start - g.blink_margin_s, s.t_start + s.duration + g.blink_margin_s) for s in saccades
     ]
     blinks = gaze.draw_blinks(
-        rng, g.blink_rate, g.blink_max, g.blink_duration_s, (t0 + 0.1, t_end - 0.1), protected
+        rng, g.blink_rate, g.blink_max, g.blink_duration_s, (tl.t0 + 0.1, tl.t_end - 0.1), protected
+    )
+    return _GazePlan(
+        cam, p_hand0, p_target, p_obst, lag_sd, t_land_t, t_land_o, saccades, adjusted, blinks
     )
 
-    # --- hand preshape and arm posture parameters
+
+@dataclass(frozen=True)
+class _Signals:
+    """Noise-free device signals on each device's sample times (master clock, s)."""
+
+    samples: dict[str, Any]
+    t_st: np.ndarray
+    hand_st: np.ndarray
+    t_imu: np.ndarray
+    angles: np.ndarray
+    t_gz: np.ndarray
+    gaze_px: np.ndarray
+    in_blink: np.ndarray
+    t_gl: np.ndarray
+    hand_dof: np.ndarray
+    t_peak: float
+    f_peak: float
+    peak_scale: float
+
+
+def _signals(
+    cfg: CohortConfig,
+    tl: _Timeline,
+    scene: _Scene,
+    plan: _GazePlan,
+    obstacle_trial: bool,
+    rng: np.random.Generator,
+) -> _Signals:
+    """Hand preshape and arm-posture draws, then every device's noise-free samples: the stereo
+    hand path, the IK joint angles with the moving rest posture, the gaze, the hand DoF."""
     f_peak = rng.uniform(*cfg.hand.peak_fraction)
-    t_peak = t_onset + f_peak * T
+    t_peak = tl.t_onset + f_peak * tl.T
     peak_scale = float(1.0 + cfg.hand.peak_scale_sd * rng.standard_normal())
     arm = cfg.arm
+    n_j = len(IMU_JOINTS)
     q_start = np.asarray(arm.rest_start, float)
     goal = np.asarray(arm.rest_goal_obstacle if obstacle_trial else arm.rest_goal_free, float)
-    scale_goal = 1.0 + arm.posture_trial_sd * rng.standard_normal(len(IMU_JOINTS))
-    scale_via = 1.0 + arm.posture_trial_sd * rng.standard_normal(len(IMU_JOINTS))
-    via = np.asarray(arm.rest_via_obstacle, float) if obstacle_trial else np.zeros(len(IMU_JOINTS))
-
-    # --- device samples (device and master clocks)
-    rates = {d: getattr(cfg.rates, d) for d in DEVICES}
+    scale_goal = 1.0 + arm.posture_trial_sd * rng.standard_normal(n_j)
+    scale_via = 1.0 + arm.posture_trial_sd * rng.standard_normal(n_j)
+    via = np.asarray(arm.rest_via_obstacle, float) if obstacle_trial else np.zeros(n_j)
+    ck = cfg.clocks
     samples = {
-        d: clocks.device_sample_times(dev_clocks[d], rates[d], t0, t_end, ck.sample_jitter_s, rng)
+        d: clocks.device_sample_times(
+            tl.dev_clocks[d], getattr(cfg.rates, d), tl.t0, tl.t_end, ck.sample_jitter_s, rng
+        )
         for d in DEVICES
     }
-
-    def phase(t: np.ndarray) -> np.ndarray:
-        return (t - t_onset) / T
-
-    # stereo
     t_st = samples["stereo"][1]
-    hand_st = path.position(phase(t_st))
-    # imu: IK of the hand path with the rest posture moving with the hand's progress
     t_imu = samples["imu"][1]
-    prog = path.progress(phase(t_imu))[:, None]
+    prog = scene.path.progress(tl.phase(t_imu))[:, None]
     q_rest = (
         q_start + prog * (goal - q_start) * scale_goal + np.sin(np.pi * prog) ** 2 * via * scale_via
     )
-    angles, _ = arm_ik.solve_ik(path.position(phase(t_imu)), q_rest, arm)
-    # gaze
+    angles, _ = arm_ik.solve_ik(scene.path.position(tl.phase(t_imu)), q_rest, arm)
     t_gz = samples["gaze"][1]
-    gaze_px = gaze.gaze_path(t_gz, p_hand0, saccades)
     in_blink = np.zeros(t_gz.shape[0], bool)
-    for a, b in blinks:
+    for a, b in plan.blinks:
         in_blink |= (t_gz >= a) & (t_gz <= b)
-    # glove
     t_gl = samples["glove"][1]
-    hand_dof = hand.preshape(t_gl, cfg.hand, t_onset, t_peak, t_grasp, peak_scale)
-    offset, gain = sub["glove_offset"], sub["glove_gain"]
+    return _Signals(
+        samples=samples,
+        t_st=t_st,
+        hand_st=scene.path.position(tl.phase(t_st)),
+        t_imu=t_imu,
+        angles=angles,
+        t_gz=t_gz,
+        gaze_px=gaze.gaze_path(t_gz, plan.p_hand0, plan.saccades),
+        in_blink=in_blink,
+        t_gl=t_gl,
+        hand_dof=hand.preshape(t_gl, cfg.hand, tl.t_onset, t_peak, tl.t_grasp, peak_scale),
+        t_peak=t_peak,
+        f_peak=f_peak,
+        peak_scale=peak_scale,
+    )
 
-    # --- sensors
-    sn = cfg.sensors
-    streams: dict[str, dict[str, np.ndarray]] = {}
-    spikes: dict[str, list] = {}
-    dropped: dict[str, list] = {}
-    duplicated: dict[str, list] = {}
-    channels: dict[str, list[str]] = {}
+
+@dataclass
+class _Streams:
+    """The emitted streams and, per topic, where the sensors corrupted them."""
+
+    streams: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    spikes: dict[str, list] = field(default_factory=dict)
+    dropped: dict[str, list] = field(default_factory=dict)
+    duplicated: dict[str, list] = field(default_factory=dict)
+    channels: dict[str, list[str]] = field(default_factory=dict)
 
     def emit(
+        self,
         topic: str,
-        device: str,
+        log_time_s: np.ndarray,
         fields: dict[str, np.ndarray],
         sd: dict[str, float],
+        sn: Any,
+        rng: np.random.Generator,
         absent: np.ndarray | None = None,
         integer: str | None = None,
     ) -> None:
+        """Corrupt ``fields`` (noise, spikes, drops, duplicates) and store the stream."""
         cs = sensors.corrupt(fields, sd, sn, rng, absent)
-        out = {
-            "log_time_ns": clocks.to_ns(samples[device][0])[cs.order],
-            "seq": cs.order.astype(np.int64),
-        }
+        out = {"log_time_ns": clocks.to_ns(log_time_s)[cs.order], "seq": cs.order.astype(np.int64)}
         for k, v in cs.fields.items():
             v = hand.quantise_counts(v) if k == integer else v
             out[k] = v[cs.order]
-        streams[topic] = out
-        spikes[topic] = cs.spikes.tolist()
-        dropped[topic] = cs.dropped.tolist()
-        duplicated[topic] = cs.duplicated.tolist()
-        channels[topic] = [f"{k}[{i}]" for k, v in fields.items() for i in range(v.shape[1])]
+        self.streams[topic] = out
+        self.spikes[topic] = cs.spikes.tolist()
+        self.dropped[topic] = cs.dropped.tolist()
+        self.duplicated[topic] = cs.duplicated.tolist()
+        self.channels[topic] = [f"{k}[{i}]" for k, v in fields.items() for i in range(v.shape[1])]
 
-    n_gz, n_st = t_gz.shape[0], t_st.shape[0]
-    gz_fields = {"gaze_px": gaze_px, "target_px": np.tile(p_target, (n_gz, 1))}
+
+def _emit_streams(
+    cfg: CohortConfig,
+    sub: dict[str, Any],
+    tl: _Timeline,
+    scene: _Scene,
+    plan: _GazePlan,
+    sig: _Signals,
+    obstacle_trial: bool,
+    rng: np.random.Generator,
+) -> _Streams:
+    """The four device streams through the sensor models, the sync pulses (one message per
+    pulse per device, pulse-major, with latency jitter) and the events."""
+    sn = cfg.sensors
+    out = _Streams()
+    n_gz, n_st = sig.t_gz.shape[0], sig.t_st.shape[0]
+    gz_fields = {"gaze_px": sig.gaze_px, "target_px": np.tile(plan.p_target, (n_gz, 1))}
     gz_sd = {"gaze_px": sn.gaze_px, "target_px": sn.object_px, "obstacle_px": sn.object_px}
-    st_fields = {"hand": hand_st, "target": np.tile(target, (n_st, 1))}
+    st_fields = {"hand": sig.hand_st, "target": np.tile(scene.target, (n_st, 1))}
     st_sd = {"hand": sn.stereo_hand_m, "target": sn.stereo_object_m, "obstacle": sn.stereo_object_m}
     if obstacle_trial:
-        gz_fields["obstacle_px"] = np.tile(p_obst, (n_gz, 1))
-        st_fields["obstacle"] = np.tile(obstacle, (n_st, 1))
-    emit("/gaze", "gaze", gz_fields, gz_sd, absent=in_blink)
-    emit("/imu/joints", "imu", {"angles": angles}, {"angles": sn.imu_rad})
-    emit(
-        "/glove",
-        "glove",
-        {"counts": hand.glove_counts(hand_dof, offset, gain)},
-        {"counts": sn.glove_counts},
+        gz_fields["obstacle_px"] = np.tile(plan.p_obst, (n_gz, 1))
+        st_fields["obstacle"] = np.tile(scene.obstacle, (n_st, 1))
+    t_dev = {d: sig.samples[d][0] for d in DEVICES}
+    out.emit("/gaze", t_dev["gaze"], gz_fields, gz_sd, sn, rng, absent=sig.in_blink)
+    out.emit("/imu/joints", t_dev["imu"], {"angles": sig.angles}, {"angles": sn.imu_rad}, sn, rng)
+    counts = hand.glove_counts(sig.hand_dof, sub["glove_offset"], sub["glove_gain"])
+    out.emit(
+        "/glove", t_dev["glove"], {"counts": counts}, {"counts": sn.glove_counts}, sn, rng,
         integer="counts",
-    )
-    emit("/stereo/points", "stereo", st_fields, st_sd)
-
-    # --- sync pulses (one message per pulse per device, pulse-major) and events
-    n_p = pulses.shape[0]
-    sync_t = np.stack([dev_clocks[d].to_device(pulses) for d in DEVICES], axis=1)
-    sync_t = sync_t + rng.normal(0.0, ck.sync_jitter_s, size=sync_t.shape)
-    streams["/sync"] = {
+    )  # fmt: skip
+    out.emit("/stereo/points", t_dev["stereo"], st_fields, st_sd, sn, rng)
+    n_p = tl.pulses.shape[0]
+    sync_t = np.stack([tl.dev_clocks[d].to_device(tl.pulses) for d in DEVICES], axis=1)
+    sync_t = sync_t + rng.normal(0.0, cfg.clocks.sync_jitter_s, size=sync_t.shape)
+    out.streams["/sync"] = {
         "log_time_ns": clocks.to_ns(sync_t.ravel()),
         "pulse": np.repeat(np.arange(n_p, dtype=np.int64), len(DEVICES)),
         "device": np.tile(np.array(DEVICES), n_p),
     }
-    streams["/events"] = {
-        "log_time_ns": clocks.to_ns(np.array([t_cue, t_grasp])),
+    out.streams["/events"] = {
+        "log_time_ns": clocks.to_ns(np.array([tl.t_cue, tl.t_grasp])),
         "event": np.array(["start_cue", "grasped"]),
     }
+    return out
 
-    # --- truth
-    t_land_o_val = t_land_o if obstacle_trial else None
+
+def _truth(
+    cfg: CohortConfig,
+    sub: dict[str, Any],
+    tl: _Timeline,
+    scene: _Scene,
+    plan: _GazePlan,
+    sig: _Signals,
+    st: _Streams,
+    obstacle_trial: bool,
+) -> dict[str, Any]:
+    """The generator's ground truth of one trial (JSON-ready)."""
+    g, T = cfg.gaze, tl.T
     truth: dict[str, Any] = {
         "generator": "sim.human",
         "clocks": {
-            d: {"offset_s": dev_clocks[d].offset_s, "drift": dev_clocks[d].drift} for d in DEVICES
+            d: {"offset_s": tl.dev_clocks[d].offset_s, "drift": tl.dev_clocks[d].drift}
+            for d in DEVICES
         },
-        "sync": {"t0_master_s": t0, "period_s": ck.sync_period_s, "n_pulses": int(n_p)},
-        "t_record_start": t0,
-        "t_record_end": float(t_end),
-        "t_start_cue": float(t_cue),
-        "t_onset": float(t_onset),
-        "t_arm_at_target": float(t_arrive),
-        "t_grasp": float(t_grasp),
-        "reaction_time": float(t_onset - t_cue),
+        "sync": {
+            "t0_master_s": tl.t0,
+            "period_s": cfg.clocks.sync_period_s,
+            "n_pulses": int(tl.pulses.shape[0]),
+        },
+        "t_record_start": tl.t0,
+        "t_record_end": float(tl.t_end),
+        "t_start_cue": float(tl.t_cue),
+        "t_onset": float(tl.t_onset),
+        "t_arm_at_target": float(tl.t_arrive),
+        "t_grasp": float(tl.t_grasp),
+        "reaction_time": float(tl.t_onset - tl.t_cue),
         "movement_time": float(T),
-        "t_gaze_target": float(t_land_t),
-        "gaze_lag_target": float((t_land_t - t_onset) / T),
-        "fixation_radius_px": float(R),
-        "t_aperture_peak": float(t_peak),
-        "aperture_peak_fraction": float(f_peak),
-        "aperture_peak": peak_scale,
+        "t_gaze_target": float(plan.t_land_t),
+        "gaze_lag_target": float((plan.t_land_t - tl.t_onset) / T),
+        "fixation_radius_px": float(g.fixation_radius_px),
+        "t_aperture_peak": float(sig.t_peak),
+        "aperture_peak_fraction": float(sig.f_peak),
+        "aperture_peak": sig.peak_scale,
         "saccades": [
             {
                 "t_start": float(s.t_start),
@@ -352,54 +495,75 @@ def generate_trial(cfg: CohortConfig, spec: TrialSpec) -> SyntheticTrial:
                 "from_px": _r(s.p_from, 4),
                 "to_px": _r(s.p_to, 4),
             }
-            for s in saccades
+            for s in plan.saccades
         ],
-        "blinks": [[float(a), float(b)] for a, b in blinks],
+        "blinks": [[float(a), float(b)] for a, b in plan.blinks],
         "objects": {
-            "hand_start": _r(x0, 6),
-            "target": _r(target, 6),
-            "hand_start_px": _r(p_hand0, 4),
-            "target_px": _r(p_target, 4),
+            "hand_start": _r(scene.x0, 6),
+            "target": _r(scene.target, 6),
+            "hand_start_px": _r(plan.p_hand0, 4),
+            "target_px": _r(plan.p_target, 4),
         },
         "subject_params": {
             "lag_mean": sub["lag_mean"],
             "lag_mean_condition": sub["lag_mean"]
             + (g.obstacle_lag_effect if obstacle_trial else 0.0),
-            "lag_sd": lag_sd,
+            "lag_sd": plan.lag_sd,
             "speed_factor": sub["speed_factor"],
-            "movement_time_mean": T_mean * sub["speed_factor"],
-            "movement_time_cv": cv,
+            "movement_time_mean": tl.T_mean * sub["speed_factor"],
+            "movement_time_cv": tl.cv,
         },
-        "channels": channels,
-        "spikes": spikes,
-        "dropped": dropped,
-        "duplicated": duplicated,
-        "blinked": {"/gaze": np.flatnonzero(in_blink).tolist()},
+        "channels": st.channels,
+        "spikes": st.spikes,
+        "dropped": st.dropped,
+        "duplicated": st.duplicated,
+        "blinked": {"/gaze": np.flatnonzero(sig.in_blink).tolist()},
         "signals": {
-            "/gaze": {"t_master": _r(t_gz, 6), "gaze_px": _r(gaze_px, 4)},
-            "/imu/joints": {"t_master": _r(t_imu, 6), "angles": _r(angles, 6)},
+            "/gaze": {"t_master": _r(sig.t_gz, 6), "gaze_px": _r(sig.gaze_px, 4)},
+            "/imu/joints": {"t_master": _r(sig.t_imu, 6), "angles": _r(sig.angles, 6)},
             "/glove": {
-                "t_master": _r(t_gl, 6),
-                "hand_dof": _r(hand_dof, 6),
-                "aperture": _r(hand.aperture(hand_dof, cfg.hand), 6),
+                "t_master": _r(sig.t_gl, 6),
+                "hand_dof": _r(sig.hand_dof, 6),
+                "aperture": _r(hand.aperture(sig.hand_dof, cfg.hand), 6),
             },
-            "/stereo/points": {"t_master": _r(t_st, 6), "hand": _r(hand_st, 6)},
+            "/stereo/points": {"t_master": _r(sig.t_st, 6), "hand": _r(sig.hand_st, 6)},
         },
     }
     if obstacle_trial:
         truth.update(
             {
-                "t_gaze_obstacle": float(t_land_o_val),
-                "t_closest_obstacle": float(t_close),
-                "gaze_lag_obstacle": float((t_land_o_val - t_onset) / (t_close - t_onset)),
-                "d_safety": d_real,
-                "d_safety_intended": d_intended,
-                "via_point": _r(path.via_point, 6),
-                "t_via": float(t_onset + path.s_v * T),
-                "lag_adjusted": lag_adjusted,
+                "t_gaze_obstacle": float(plan.t_land_o),
+                "t_closest_obstacle": float(scene.t_close),
+                "gaze_lag_obstacle": float(
+                    (plan.t_land_o - tl.t_onset) / (scene.t_close - tl.t_onset)
+                ),
+                "d_safety": scene.d_real,
+                "d_safety_intended": scene.d_intended,
+                "via_point": _r(scene.path.via_point, 6),
+                "t_via": float(tl.t_onset + scene.path.s_v * T),
+                "lag_adjusted": plan.lag_adjusted,
             }
         )
-        truth["objects"].update({"obstacle": _r(obstacle, 6), "obstacle_px": _r(p_obst, 4)})
+        truth["objects"].update(
+            {"obstacle": _r(scene.obstacle, 6), "obstacle_px": _r(plan.p_obst, 4)}
+        )
+    return truth
+
+
+def generate_trial(cfg: CohortConfig, spec: TrialSpec) -> SyntheticTrial:
+    """Generate one trial, deterministically from (cfg, spec): time line, scene, gaze plan,
+    noise-free signals, sensor streams and truth, each drawing from one seeded generator in
+    that order."""
+    if spec.condition not in cfg.conditions:
+        raise ValueError(f"condition {spec.condition!r} not in record.conditions {cfg.conditions}")
+    rng = np.random.default_rng(spec.seed)
+    obstacle_trial = spec.condition == "obstacle"
+    sub = subject_parameters(cfg, spec.subject_index)
+    tl = _timeline(cfg, sub, obstacle_trial, rng)
+    scene = _scene(cfg, spec, tl, obstacle_trial, rng)
+    plan = _gaze_plan(cfg, sub, tl, scene, obstacle_trial, rng)
+    sig = _signals(cfg, tl, scene, plan, obstacle_trial, rng)
+    st = _emit_streams(cfg, sub, tl, scene, plan, sig, obstacle_trial, rng)
     metadata = {
         "subject": spec.subject,
         "trial": spec.trial,
@@ -407,16 +571,19 @@ def generate_trial(cfg: CohortConfig, spec: TrialSpec) -> SyntheticTrial:
         "handedness": cfg.handedness,
         "session_order": spec.session_order,
         "seed": str(spec.seed),
-        "sync_period_s": ck.sync_period_s,
-        "sync_t0_master_s": t0,
+        "sync_period_s": cfg.clocks.sync_period_s,
+        "sync_t0_master_s": tl.t0,
         "joint_names": list(IMU_JOINTS),
         "glove_sensors": list(GLOVE_SENSORS),
         "hand_dof": list(HAND_DOF),
     }
     return SyntheticTrial(
         metadata=metadata,
-        glove_calibration={"offset": offset.tolist(), "gain": gain.tolist()},
-        camera_intrinsics=cam.intrinsics(),
-        truth=truth,
-        streams=streams,
+        glove_calibration={
+            "offset": sub["glove_offset"].tolist(),
+            "gain": sub["glove_gain"].tolist(),
+        },
+        camera_intrinsics=plan.cam.intrinsics(),
+        truth=_truth(cfg, sub, tl, scene, plan, sig, st, obstacle_trial),
+        streams=st.streams,
     )

@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .config import GLOVE_MAX_COUNT, GLOVE_SENSORS, HAND_DOF, HandConfig
+from recording.vocabulary import GLOVE_MAX_COUNT, GLOVE_SENSORS, HAND_DOF
+
+from .config import HandConfig
 from .reach import min_jerk_phase
 
 # Nominal gains (counts/rad): sensor -> {dof: gain}.

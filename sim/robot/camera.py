@@ -32,12 +32,12 @@ GAZE_JOINTS: tuple[str, ...] = ("eyes_tilt", "r_eye_pan_joint", "neck_pitch", "n
 class CameraConfig:
     """Pinhole intrinsics (iCub's 320 x 240 eye cameras, focal length in px)."""
 
-    width: int = 320
-    height: int = 240
-    focal_px: float = 257.0
-    eye_weight: float = 1.0
-    neck_weight: float = 0.3
-    damping: float = 1.0
+    width: int
+    height: int
+    focal_px: float
+    eye_weight: float
+    neck_weight: float
+    damping: float
 
 
 def project(
@@ -80,12 +80,12 @@ class EyeCamera:
         client: int,
         joints: dict[str, JointInfo],
         eye_link: int,
-        config: CameraConfig | None = None,
+        config: CameraConfig,
     ) -> None:
         self.body = body
         self.client = client
         self.eye_link = eye_link
-        self.config = config or CameraConfig()
+        self.config = config
         movable = sorted(joints.values(), key=lambda j: j.index)
         self._dof_indices = [j.index for j in movable]
         col = {j.name: k for k, j in enumerate(movable)}

@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -52,7 +52,6 @@ from numpy.typing import NDArray
 
 from models.cds import CDS
 from models.rest_posture import RestPostureModel
-from sim.robot import hand as hand_map
 from sim.robot.planning import (
     Cylinder,
     Plan,
@@ -79,39 +78,39 @@ class ControllerConfig:
     r_shoulder_pitch): ``q_robot = offset + sign * q_human``.
     """
 
-    arm_frame: str = "reach"
-    eye_gain: float = -2.0
+    arm_frame: str
+    eye_gain: float
     #: robot m per model m; None: per trial, start distance / the model's typical start distance
-    arm_scale: float | None = None
-    hand_open: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.4)
-    hand_contact: tuple[float, ...] = (0.0, 0.0, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.0)
-    hand_obstacle: tuple[float, ...] = (0.0, 0.0, 0.0, 0.75, 0.75, 0.75, 0.75, 0.75, 0.0)
-    hand_fingers: tuple[float, ...] = (0.0, 0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0)
-    hand_grasp: tuple[float, ...] = tuple(hand_map.POWER_GRASP)
-    max_opening: float = 1.5
+    arm_scale: float | None
+    hand_open: tuple[float, ...]
+    hand_contact: tuple[float, ...]
+    hand_obstacle: tuple[float, ...]
+    hand_fingers: tuple[float, ...]
+    hand_grasp: tuple[float, ...]
+    max_opening: float
     #: largest hand opening while the obstacle configuration is the hand attractor (segment 1
     #: until the palm has cleared the obstacle): 0 holds the fingers flexed away from it
-    obstacle_max_opening: float = 0.0
-    grasp_tol: float = 0.015
+    obstacle_max_opening: float
+    grasp_tol: float
     #: grasp phase: the palm goes the last few mm at ``approach_speed`` (m/s); the fingers close
     #: once it is within ``approach_tol`` (m) and slower than ``still_speed`` (m/s), or after
     #: ``approach_s`` (s)
-    approach_tol: float = 0.004
-    approach_s: float = 1.0
-    approach_speed: float = 0.04
-    still_speed: float = 0.01
-    settle_s: float = 0.5
-    close_fingers_s: float = 0.5
-    close_thumb_s: float = 0.6
-    lift: float = 0.12
-    lift_speed: float = 0.15
-    use_rest_posture: bool = True
-    rest_sign: tuple[float, float, float, float] = (1.0, 1.0, 1.0, -1.0)
-    rest_offset: tuple[float, float, float, float] = (0.0, 0.0, 0.35, 0.0)
-    gaze_at_obstacle: bool = True
+    approach_tol: float
+    approach_s: float
+    approach_speed: float
+    still_speed: float
+    settle_s: float
+    close_fingers_s: float
+    close_thumb_s: float
+    lift: float
+    lift_speed: float
+    use_rest_posture: bool
+    rest_sign: tuple[float, float, float, float]
+    rest_offset: tuple[float, float, float, float]
+    gaze_at_obstacle: bool
     #: feedback gain (1/s) of the gaze on the camera's error to the eye DS state
-    gaze_feedback: float = 5.0
-    planning: PlanningConfig = field(default_factory=PlanningConfig)
+    gaze_feedback: float
+    planning: PlanningConfig
 
 
 def model_references(cds: CDS) -> tuple[NDArray[np.float64], float]:
@@ -141,12 +140,12 @@ class CDSController:
         world: World,
         cds: CDS,
         rest_model: RestPostureModel | None,
-        config: ControllerConfig | None = None,
+        config: ControllerConfig,
     ) -> None:
         self.world = world
         self.cds = cds
         self.rest_model = rest_model
-        self.config = config or ControllerConfig()
+        self.config = config
         self.arm_ref_, self.hand_unit_ = model_references(cds)
         self._open = np.asarray(self.config.hand_open, dtype=float)
         self._n_sub = stable_substeps(cds, world.dt)

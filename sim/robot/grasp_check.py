@@ -49,15 +49,15 @@ _OTHER = set(HAND_LINKS) - _THUMB
 class GraspCriteria:
     """Thresholds of the success test (m, s, rad)."""
 
-    lift_height: float = 0.10
-    hold_time: float = 1.0
-    lift_detect: float = 0.02
-    knock_distance: float = 0.05
-    knock_tilt: float = 0.5
-    closed_closure: float = 0.5
+    lift_height: float
+    hold_time: float
+    lift_detect: float
+    knock_distance: float
+    knock_tilt: float
+    closed_closure: float
     #: contacts flicker from one physics step to the next: a link touched within this window
     #: (s) still counts as touching
-    contact_memory: float = 0.1
+    contact_memory: float
 
 
 @dataclass
@@ -84,11 +84,11 @@ class GraspMonitor:
     def __init__(
         self,
         world: World,
-        criteria: GraspCriteria | None = None,
+        criteria: GraspCriteria,
         rest_position: ArrayLike | None = None,
     ) -> None:
         self.world = world
-        self.criteria = criteria or GraspCriteria()
+        self.criteria = criteria
         self.rebase()
         if rest_position is not None:
             self.p0 = np.asarray(rest_position, dtype=float)
@@ -215,8 +215,8 @@ FULL_GRASP = hand_map.POWER_GRASP
 
 def scripted_grasp(
     world: World,
+    criteria: GraspCriteria,
     config: ScriptedGraspConfig | None = None,
-    criteria: GraspCriteria | None = None,
     rest_q: ArrayLike | None = None,
     grasp_at: ArrayLike | None = None,
 ) -> GraspResult:

@@ -37,13 +37,13 @@ PALM_OFFSET: NDArray[np.float64] = np.array([-0.070, -0.009, 0.015])
 class IKConfig:
     """Gains of the palm IK (units: 1/control step for gains, rad for damping and limits)."""
 
-    gain: float = 0.5
-    orientation_gain: float = 0.5
-    orientation_weight: float = 0.3
-    damping: float = 0.02
-    null_gain: float = 0.05
-    max_dq: float = 0.05
-    max_lead: float = 0.25
+    gain: float
+    orientation_gain: float
+    orientation_weight: float
+    damping: float
+    null_gain: float
+    max_dq: float
+    max_lead: float
 
 
 def rotation_error(r_current: NDArray[np.float64], r_target: NDArray[np.float64]) -> NDArray:
@@ -86,11 +86,11 @@ class PalmIK:
         client: int,
         joints: dict[str, JointInfo],
         hand_link: int,
-        config: IKConfig | None = None,
+        config: IKConfig,
     ) -> None:
         self.body = body
         self.client = client
-        self.config = config or IKConfig()
+        self.config = config
         self.hand_link = hand_link
         movable = sorted(joints.values(), key=lambda j: j.index)
         self._dof_indices = [j.index for j in movable]

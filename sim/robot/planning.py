@@ -23,7 +23,9 @@ own training units (:class:`StateMap` maps robot states to model states and back
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -39,11 +41,11 @@ __all__ = [
     "classify_collision",
     "closest_approach",
     "cylinder_hits",
-    "d_safety_from_analysis",
     "forearm_slice_hits",
     "make_plan",
     "objects_moved",
     "predict_arm_path",
+    "robot_d_safety",
     "via_point",
 ]
 
@@ -81,30 +83,32 @@ class PlanningConfig:
     (keys of :data:`DIRECTIONS`; ``lateral`` allows both lateral ones).
     """
 
-    d_safety: float = 0.071
-    margin: float = 0.06
-    margin_z: float = 0.03
-    coronal_x: float = 0.05
-    directions: tuple[str, ...] = ("anterior", "posterior", "lateral")
-    horizon_s: float = 8.0
-    dt: float = 0.04
-    replan_tol: float = 0.01
-    via_tol: float = 0.02
+    margin: float
+    margin_z: float
+    coronal_x: float
+    directions: tuple[str, ...]
+    horizon_s: float
+    dt: float
+    replan_tol: float
+    via_tol: float
     #: the hand keeps the obstacle configuration until the palm is this far (m) past the
     #: obstacle axis along the second segment
-    hand_release_distance: float = 0.06
-    enabled: bool = True
+    hand_release_distance: float
+    enabled: bool
+    #: set by the validate stage from the human analysis (not a params leaf)
+    d_safety: float = field(default=math.nan, metadata={"param": False})
 
 
-def d_safety_from_analysis(analysis: dict | None, scale: float = 0.5, default: float = 0.071):
-    """``d_safety`` for the robot (m): the human ``d_safety.mean`` of the analysis stage
-    (``out/report/analysis.json``) times ``scale`` (1/2: iCub is child-sized, section V), or
-    ``default`` when the analysis is missing or has no finite value."""
+def robot_d_safety(human: Mapping[str, Any], scale: float) -> float:
+    """``d_safety`` for the robot (m): the human ``mean_m`` of the analysis stage's
+    ``d_safety.json`` times ``scale`` (1/2: iCub is child-sized, section V)."""
     try:
-        value = float(analysis["d_safety"]["mean"])  # type: ignore[index]
+        value = float(human["mean_m"])
     except (KeyError, TypeError, ValueError):
-        return float(default)
-    return float(value * scale) if math.isfinite(value) and value > 0 else float(default)
+        raise ValueError(f"the human d_safety has no finite 'mean_m': {dict(human)!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"the human d_safety mean is {value!r}, not a positive distance")
+    return value * scale
 
 
 @dataclass(frozen=True)
@@ -117,9 +121,9 @@ class StateMap:
     world coordinates, columns).
     """
 
-    rotation: tuple[tuple[float, ...], ...] = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
-    eye_gain: float = -2.0
-    arm_scale: float = 1.0
+    rotation: tuple[tuple[float, ...], ...]
+    eye_gain: float
+    arm_scale: float
 
     @property
     def r(self) -> NDArray[np.float64]:

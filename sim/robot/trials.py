@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 import pybullet as pb
@@ -49,22 +49,10 @@ __all__ = [
     "run_trial",
 ]
 
-#: start posture (rad, REACH_JOINTS order): the palm 6 cm further right than the world's default
-#: home (at about (0.24, -0.30, 0.75) m), so that an obstacle fits between start and target
-HOME_Q: tuple[float, ...] = (
-    0.069,
-    -0.224,
-    0.027,
-    -0.049,
-    1.007,
-    -0.576,
-    1.426,
-    -0.772,
-    0.436,
-    0.25,
-)
-GRASP_HEIGHT = 0.045
-SCENARIOS: tuple[str, ...] = ("free", "obstacle", "target_perturbed", "obstacle_perturbed")
+Scenario = Literal["free", "obstacle", "target_perturbed", "obstacle_perturbed"]
+SCENARIOS: tuple[str, ...] = get_args(Scenario)
+Method = Literal["cds", "cds_no_avoidance"]
+"""``cds`` with obstacle handling, or the ablation without it."""
 ROW_COLUMNS: tuple[str, ...] = (
     "experiment",
     "method",
@@ -101,31 +89,28 @@ class TrialConfig:
     """Trial parameters (m, s). ``workspace_lo`` is the low corner of the target cube (target
     centres, world frame) and ``workspace_size`` its side."""
 
-    workspace_lo: tuple[float, float, float] = (0.20, -0.13, 0.62)
-    workspace_size: float = 0.15
-    timeout_s: float = 15.0
+    workspace_lo: tuple[float, float, float]
+    workspace_size: float
+    timeout_s: float
     #: obstacle centre: this far (m) beside the start palm along the reach (y), in front of the
     #: predicted path (x) by ``obstacle_offset``; at least ``obstacle_to_target`` (m, y) short
     #: of the grasp point
-    obstacle_lateral: tuple[float, float] = (0.09, 0.11)
-    obstacle_offset: tuple[float, float] = (0.045, 0.065)
-    obstacle_to_target: float = 0.14
+    obstacle_lateral: tuple[float, float]
+    obstacle_offset: tuple[float, float]
+    obstacle_to_target: float
     #: obstacle layouts need a target no deeper (x) than the start palm plus
     #: ``max_obstacle_depth`` (m), so that the second segment does not cut back in front of it
-    max_obstacle_depth: float = 0.02
-    obstacle_park: float = 0.15
-    obstacle_jump_time: tuple[float, float] = (0.3, 0.6)
-    jump_time: tuple[float, float] = (0.6, 1.2)
-    jump_distance: tuple[float, float] = (0.04, 0.08)
-    max_layout_draws: int = 200
-    #: the world, with the start posture :data:`HOME_Q` and the palm 4.5 cm above the target
-    #: centre (the world's 3 cm lets the forearm rest on the table for low targets)
-    world: WorldConfig = field(
-        default_factory=lambda: WorldConfig(home_q=HOME_Q, grasp_height=GRASP_HEIGHT)
-    )
-    controller: ControllerConfig = field(default_factory=ControllerConfig)
-    criteria: GraspCriteria = field(default_factory=GraspCriteria)
-    lag_rel_threshold: float = 0.05
+    max_obstacle_depth: float
+    obstacle_park: float
+    obstacle_jump_time: tuple[float, float]
+    jump_time: tuple[float, float]
+    jump_distance: tuple[float, float]
+    max_layout_draws: int
+    world: WorldConfig
+    controller: ControllerConfig
+    criteria: GraspCriteria
+    #: set by the validate stage from ``analysis.convergence.fraction`` (not a params leaf)
+    lag_rel_threshold: float = field(default=math.nan, metadata={"param": False})
 
 
 @dataclass(frozen=True)

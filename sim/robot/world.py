@@ -26,7 +26,7 @@ import contextlib
 import os
 import sys
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pybullet as pb
@@ -75,64 +75,60 @@ def _quiet_stdout() -> Iterator[None]:
 class ObjectConfig:
     """An upright cylinder (m, kg; friction coefficients dimensionless)."""
 
-    radius: float = 0.020
-    height: float = 0.18
-    mass: float = 0.05
-    lateral_friction: float = 1.2
-    spinning_friction: float = 0.002
-    rolling_friction: float = 0.0
-    rgba: tuple[float, float, float, float] = (0.8, 0.1, 0.1, 1.0)
-
-
-def _default_obstacle() -> ObjectConfig:
-    return ObjectConfig(radius=0.02, height=0.20, mass=0.10, rgba=(0.9, 0.8, 0.2, 1.0))
+    radius: float
+    height: float
+    mass: float
+    lateral_friction: float
+    spinning_friction: float
+    rolling_friction: float
+    rgba: tuple[float, float, float, float]
 
 
 @dataclass(frozen=True)
 class WorldConfig:
     """Everything tunable about the world (see module docstring for frames and units)."""
 
-    physics_hz: float = 240.0
-    control_substeps: int = 4
-    solver_iterations: int = 50
-    robot_base_xyz: tuple[float, float, float] = (0.0, 0.0, 0.64)
-    table_center_xy: tuple[float, float] = (0.33, -0.05)
-    table_size: tuple[float, float, float] = (0.40, 0.70, 0.04)
-    table_height: float = 0.58
-    table_friction: float = 0.6
-    target: ObjectConfig = field(default_factory=ObjectConfig)
-    obstacle: ObjectConfig = field(default_factory=_default_obstacle)
-    finger_friction: float = 1.5
-    torso_force: float = 60.0
-    arm_force: float = 30.0
+    physics_hz: float
+    control_substeps: int
+    solver_iterations: int
+    robot_base_xyz: tuple[float, float, float]
+    table_center_xy: tuple[float, float]
+    table_size: tuple[float, float, float]
+    table_height: float
+    table_friction: float
+    target: ObjectConfig
+    obstacle: ObjectConfig
+    finger_friction: float
+    torso_force: float
+    arm_force: float
     #: finger motor torques (N m): iCub-like, weak; stronger motors squeeze the thin cylinder
     #: out of the hand and drive the phalanges centimetres into it
-    hand_force: float = 0.3
-    thumb_force: float = 0.5
-    head_force: float = 10.0
-    arm_position_gain: float = 0.3
-    hand_position_gain: float = 0.2
-    hand_max_velocity: float = 2.0
+    hand_force: float
+    thumb_force: float
+    head_force: float
+    arm_position_gain: float
+    hand_position_gain: float
+    hand_max_velocity: float
     #: start posture (rad) of the REACH_JOINTS (torso pitch, roll, yaw, then the 7 arm joints)
-    home_q: tuple[float, ...] = (0.0, 0.0, 0.0, -0.1, 0.45, -0.6, 1.5, -0.5, 0.4, 0.0)
+    home_q: tuple[float, ...]
     #: start gaze (rad) of (eyes_tilt, eye pan, neck_pitch, neck_yaw): looking down at the table
-    home_gaze: tuple[float, float, float, float] = (-0.2, 0.0, -0.35, 0.0)
+    home_gaze: tuple[float, float, float, float]
     #: side power grasp: palm normal yaw (rad, from +x toward +y; pi/2 = palm facing the body
     #: midline, fingers forward), palm centre height above the target centre (m) and the gap
     #: between palm and cylinder surface (m)
-    approach_yaw: float = float(np.pi / 2)
-    grasp_height: float = 0.03
-    grasp_gap: float = 0.003
-    ik: IKConfig = field(default_factory=IKConfig)
-    camera: CameraConfig = field(default_factory=CameraConfig)
-    cache_dir: str | None = None
+    approach_yaw: float
+    grasp_height: float
+    grasp_gap: float
+    ik: IKConfig
+    camera: CameraConfig
+    cache_dir: str | None
 
 
 class World:
     """A PyBullet DIRECT world with the reduced iCub, a table, a target and an obstacle."""
 
-    def __init__(self, config: WorldConfig | None = None) -> None:
-        self.config = config or WorldConfig()
+    def __init__(self, config: WorldConfig) -> None:
+        self.config = config
         self.client = pb.connect(pb.DIRECT)
         self._urdf = str(reduced_urdf(self.config.cache_dir))
         self._build()

@@ -2,7 +2,7 @@
 
 A gap is an interval between two consecutive samples longer than ``gap_factor`` nominal sample
 periods. Gaps up to the device's maximum are bridged by the spline that is fitted through the
-samples around them (``stages.preprocessing.splines``); a longer gap within the trial window
+samples around them (``preprocessing.splines``); a longer gap within the trial window
 rejects the trial. All times in seconds on the master clock.
 """
 

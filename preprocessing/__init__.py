@@ -7,12 +7,11 @@ counts -> 9 hand DoF), ``states`` (the CDS eye/arm/hand states) and ``trial`` (o
 end). Times are seconds on the master clock unless a name says otherwise.
 """
 
-from .config import PreprocessConfig, PreprocessConfigError
+from .config import PreprocessConfig
 from .trial import TrialResult, preprocess_trial, rejected_row, sample_columns
 
 __all__ = [
     "PreprocessConfig",
-    "PreprocessConfigError",
     "TrialResult",
     "preprocess_trial",
     "rejected_row",

@@ -1,6 +1,6 @@
 """Clock synchronisation: each device's offset and drift to the master clock.
 
-Clock model (``stages.recording_format``): ``t_device = t_master * (1 + drift) + offset``.
+Clock model (``recording.vocabulary``): ``t_device = t_master * (1 + drift) + offset``.
 
 * From ``/sync`` pulses: pulse k fires at master time ``t0 + k * period`` and is stamped by each
   device on its own clock, so (master, device) pairs lie on a line whose slope is 1 + drift and

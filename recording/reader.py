@@ -1,4 +1,4 @@
-"""Ingest: MCAP recordings become per-topic pandas DataFrames with validated schema.
+"""The recording reader: MCAP recordings become per-topic pandas DataFrames with validated schema.
 
 ``read_recording(path)`` returns a :class:`Recording` (per-topic frames on device clocks,
 metadata, ground truth when the file is synthetic) or raises a :class:`RecordingError` subclass
@@ -26,67 +26,25 @@ import numpy as np
 import pandas as pd
 from fastjsonschema import JsonSchemaException
 from mcap.exceptions import McapError
+from mcap.reader import make_reader
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 
-from stages import recording_format as fmt
+from recording import vocabulary as fmt
+from recording.errors import (
+    EmptyRecordingError,
+    MissingFileError,
+    MissingTopicError,
+    NonFiniteError,
+    NotMcapError,
+    RecordingError,
+    SchemaMismatchError,
+    TimestampError,
+    TruncatedError,
+)
+from recording.schemas import validator
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
-
-
-class RecordingError(Exception):
-    """A recording that cannot be used as it is; says which file, topic and time."""
-
-    kind = "bad recording"
-
-    def __init__(
-        self, path: Path | str, what: str, topic: str | None = None, time_ns: int | None = None
-    ) -> None:
-        self.path = Path(path)
-        self.what = what
-        self.topic = topic
-        self.time_ns = time_ns
-        super().__init__(str(self))
-
-    def __reduce__(self):
-        return (type(self), (self.path, self.what, self.topic, self.time_ns))
-
-    def __str__(self) -> str:
-        where = self.topic or "-"
-        when = "" if self.time_ns is None else f" at t={self.time_ns * 1e-9:.6f} s"
-        return f"{self.path}: {where}{when}: {self.kind}: {self.what}"
-
-
-class MissingFileError(RecordingError):
-    kind = "missing file"
-
-
-class NotMcapError(RecordingError):
-    kind = "not an MCAP file"
-
-
-class TruncatedError(RecordingError):
-    kind = "truncated"
-
-
-class EmptyRecordingError(RecordingError):
-    kind = "empty recording"
-
-
-class MissingTopicError(RecordingError):
-    kind = "missing topic"
-
-
-class SchemaMismatchError(RecordingError):
-    kind = "schema mismatch"
-
-
-class NonFiniteError(RecordingError):
-    kind = "non-finite value"
-
-
-class TimestampError(RecordingError):
-    kind = "bad timestamps"
 
 
 @dataclass
@@ -111,28 +69,6 @@ class Recording:
     @property
     def n_messages(self) -> int:
         return sum(len(f) for f in self.frames.values())
-
-
-_VECTOR_COLUMNS: dict[str, dict[str, tuple[str, ...]]] = {
-    "/gaze": {
-        "gaze_px": ("gaze_u", "gaze_v"),
-        "target_px": ("target_u", "target_v"),
-        "obstacle_px": ("obstacle_u", "obstacle_v"),
-    },
-    "/imu/joints": {"angles": fmt.IMU_JOINTS},
-    "/glove": {"counts": fmt.GLOVE_SENSORS},
-    "/stereo/points": {
-        "hand": ("hand_x", "hand_y", "hand_z"),
-        "target": ("target_x", "target_y", "target_z"),
-        "obstacle": ("obstacle_x", "obstacle_y", "obstacle_z"),
-    },
-}
-
-FRAME_COLUMNS: dict[str, tuple[str, ...]] = {
-    topic: tuple(c for names in vectors.values() for c in names)
-    for topic, vectors in _VECTOR_COLUMNS.items()
-}
-"""Value columns of each device topic's frame, in payload order (after ``log_time_ns``, ``seq``)."""
 
 
 def _read_records(path: Path, data: bytes):
@@ -176,7 +112,7 @@ def _frame(path: Path, topic: str, times: np.ndarray, payloads: list[dict]) -> p
     """Vectorised payloads -> DataFrame; checks finiteness per column."""
     cols: dict[str, Any] = {"log_time_ns": times}
     first = payloads[0]
-    vectors = _VECTOR_COLUMNS.get(topic, {})
+    vectors = fmt.VECTOR_COLUMNS.get(topic, {})
     for key in first:
         values = [p[key] for p in payloads]
         if key in vectors:
@@ -293,7 +229,7 @@ def read_recording(path: Path | str) -> Recording:
         except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             i = next(i for i, b in enumerate(raw) if not _decodes(b))
             raise SchemaMismatchError(path, f"not JSON: {exc}", topic, int(times[i])) from None
-        validate = fmt.validator(spec.schema_name)
+        validate = validator(spec.schema_name)
         for i, p in enumerate(payloads):
             try:
                 validate(p)
@@ -325,6 +261,25 @@ def _decodes(b: bytes) -> bool:
     except (json.JSONDecodeError, UnicodeDecodeError):
         return False
     return True
+
+
+def read_truth(path: Path) -> dict[str, Any] | None:
+    """The generator's ground truth stored in an MCAP file's metadata, or None.
+
+    Reads the metadata records only (through the summary section); falls back to the full,
+    validated reader (:func:`read_recording`) for files without a usable summary.
+    """
+    try:
+        with open(path, "rb") as fh:
+            for meta in make_reader(fh).iter_metadata():
+                if meta.name == fmt.METADATA_TRUTH:
+                    return json.loads(meta.metadata["json"])
+        return None
+    except Exception:  # truncated or summary-less file: use the robust reader
+        try:
+            return read_recording(path).truth
+        except RecordingError:
+            return None
 
 
 @dataclass

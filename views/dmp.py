@@ -1,18 +1,18 @@
 """Rerun recording of a DMP reach with and without the ECVD detractor field (Kroemer 2.2-2.3).
 
-``log_dmp_demo`` builds a small scene (a target object and a cluttering box, both as ECVDs),
-imitates a reach in the supervisory task frame, rolls it out with and without the hand
-detractor and writes ``out/rerun/dmp.rrd``: trajectories (``LineStrips3D``), descriptors as
+``log_dmp_demo`` (stage ``dmp``) builds a small scene (a target object and a cluttering box,
+both as ECVDs), imitates a reach in the supervisory task frame, rolls it out with and without the
+hand detractor and writes ``out/rerun/dmp.rrd``: trajectories (``LineStrips3D``), descriptors as
 line segments, and the detractor field on a grid in the movement plane (``Arrows3D``).
 """
 
-import argparse
 import uuid
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
 
+from artifacts import rerun_file
 from models.dmp import SupervisedReach, TaskFrames
 from models.ecvd import ECVDs, HandDetractor, StrengthProfile, box_descriptors
 
@@ -96,11 +96,17 @@ def clearance(traj: np.ndarray, descriptors: ECVDs) -> float:
 def log_dmp_demo(path: Path, seed: int) -> dict:
     """Write the recording to ``path`` and return summary figures (clearances in m)."""
     scene = build_scene(seed)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.rrd")
-    rec = rr.RecordingStream("dmp_demo", recording_id=uuid.UUID(int=seed))
-    rec.save(tmp)
+    with rerun_file(path, "dmp_demo", str(uuid.UUID(int=seed))) as rec:
+        _log_scene(rec, scene)
+    clutter = scene["descriptors"].select(CLUTTER)
+    return {
+        "clearance_plain_m": clearance(scene["plain"], clutter),
+        "clearance_detractor_m": clearance(scene["curved"], clutter),
+        "goal_error_m": float(np.linalg.norm(scene["curved"][-1] - scene["goal"])),
+    }
+
+
+def _log_scene(rec: rr.RecordingStream, scene: dict) -> None:
     desc: ECVDs = scene["descriptors"]
     for label, name, colour in (
         (TARGET, "target", [40, 200, 60]),
@@ -137,28 +143,3 @@ def log_dmp_demo(path: Path, seed: int) -> dict:
         rec.log("world/field", rr.Arrows3D(origins=origins, vectors=0.002 * vectors))
         rec.log("world/hand/plain", rr.Points3D([scene["plain"][k]], radii=0.006))
         rec.log("world/hand/detractor", rr.Points3D([scene["curved"][k]], radii=0.006))
-    rec.flush()
-    rec.disconnect()
-    tmp.replace(path)
-    clutter = desc.select(CLUTTER)
-    return {
-        "clearance_plain_m": clearance(scene["plain"], clutter),
-        "clearance_detractor_m": clearance(scene["curved"], clutter),
-        "goal_error_m": float(np.linalg.norm(scene["curved"][-1] - scene["goal"])),
-    }
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m stages.dmp_demo --out out/rerun/dmp.rrd --seed 0``."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("out/rerun/dmp.rrd"))
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args(argv)
-    summary = log_dmp_demo(args.out, args.seed)
-    for k, v in summary.items():
-        print(f"{k}: {v:.4f}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from stages.recording_format import GLOVE_MAX_COUNT
+from recording.vocabulary import GLOVE_MAX_COUNT
 
 
 def dead_sensors(counts: np.ndarray, dead_sd: float, saturated_fraction: float) -> np.ndarray:

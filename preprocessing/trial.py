@@ -19,13 +19,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from stages import recording_format as fmt
-from stages.ingest import FRAME_COLUMNS, Recording
+from recording import vocabulary as fmt
+from recording.reader import Recording
+from recording.vocabulary import DEVICES, FRAME_COLUMNS
 
 from . import clocks as clk
 from . import hand_calibration as hc
 from . import outliers, segmentation, smoothing, splines, states
-from .config import DEVICES, PreprocessConfig
+from .config import PreprocessConfig
 from .gaps import edge_gaps, find_gaps
 
 STREAM_COLUMNS: dict[str, tuple[str, ...]] = FRAME_COLUMNS
@@ -367,6 +368,110 @@ def _truth_hand(rec: Recording, st: Stream) -> dict[str, float]:
 # ------------------------------------------------------------------------------------ trial
 
 
+def _calibrate_glove(
+    rec: Recording, streams: dict[str, Stream], cfg: PreprocessConfig, flags: list[str]
+) -> tuple[np.ndarray, np.ndarray]:
+    """(offset (14,), pseudo-inverse (9, 14)) of the glove calibration without dead sensors."""
+    if rec.glove_calibration is None:
+        raise TrialRejected("no glove calibration in the recording metadata")
+    offset = np.asarray(rec.glove_calibration["offset"], dtype=float)
+    gain = np.asarray(rec.glove_calibration["gain"], dtype=float)
+    dead = hc.dead_sensors(
+        streams["glove"].raw, cfg.glove.dead_sd_counts, cfg.glove.saturated_fraction
+    )
+    pinv, cond = hc.calibration_pinv(gain, ~dead)
+    if dead.any():
+        names = ", ".join(np.asarray(fmt.GLOVE_SENSORS)[dead])
+        if cond > cfg.glove.max_condition:
+            raise TrialRejected(
+                f"dead glove sensor(s) {names}: the hand DoF are not observable from the "
+                f"others (condition number {cond:.3g})"
+            )
+        flags.append(f"dead glove sensor(s) {names} left out of the calibration")
+    return offset, pinv
+
+
+def _synchronise(
+    rec: Recording,
+    streams: dict[str, Stream],
+    cfg: PreprocessConfig,
+    pinv: np.ndarray,
+    row: dict[str, Any],
+    flags: list[str],
+) -> None:
+    """Fit every device's clock (pulses, else motion cross-correlation); fills ``row``."""
+    missing = _sync(rec, streams, cfg)
+    if missing:
+        _xcorr_sync(streams, missing, cfg, pinv)
+        flags.append(f"clock of {', '.join(missing)} from motion cross-correlation")
+    fits = {d: streams[d].clock for d in DEVICES}
+    for d, f in fits.items():
+        row[f"offset_ms_{d}"] = f.offset_s * 1e3
+        row[f"drift_ppm_{d}"] = f.drift * 1e6
+    row["sync_method"] = "xcorr" if missing else "pulses"
+    row["sync_residual_ms"] = float(max(f.residual_ms for f in fits.values()))
+
+
+def _segment(
+    rec: Recording, streams: dict[str, Stream], cfg: PreprocessConfig, flags: list[str]
+) -> tuple[float, float, float]:
+    """(start cue, motion onset, grasp) in master-clock seconds."""
+    events = rec.frames["/events"]
+    ev_t = events["log_time_ns"].to_numpy(dtype=np.int64) * 1e-9
+    ev = events["event"].astype(str).to_numpy()
+    if not (ev == "start_cue").any():
+        raise TrialRejected("no start_cue event")
+    t_cue = float(ev_t[ev == "start_cue"][0])
+    grasp_ev = ev_t[(ev == "grasped") & (ev_t > t_cue)]
+    stereo = streams["stereo"]
+    t_end = float(min(st.t_master[-1] for st in streams.values()))
+    sc = cfg.segmentation
+    tg = np.arange(t_cue, t_end, 1.0 / sc.speed_rate_hz)
+    if tg.size < 10:
+        raise TrialRejected("the recording ends at the start cue")
+    vel = stereo.spline(tg, der=1)[:, 0:3]
+    speed = np.linalg.norm(vel, axis=1)
+    t_onset = segmentation.detect_onset(
+        tg, speed, t_cue, sc.onset_speed_mps, sc.min_motion_s, sc.fit_fractions, vel
+    )
+    if grasp_ev.size:
+        t_grasp = float(grasp_ev[0])
+    else:
+        i_peak = int(np.argmax(speed))
+        hs = stereo.spline(tg)
+        dist = np.linalg.norm(hs[:, 0:3] - hs[:, 3:6], axis=1)
+        q = streams["glove"].spline(tg)  # DoF up to a constant
+        t_grasp = segmentation.detect_grasp_fallback(
+            tg, dist, q, float(tg[i_peak]), sc.at_target_m, sc.closed_fraction
+        )
+        flags.append("no grasped event: grasp from hand at target with the glove closed")
+    if t_grasp <= t_onset:
+        raise TrialRejected(
+            f"grasp at {t_grasp:.3f} s is not after the motion onset at {t_onset:.3f} s"
+        )
+    if sc.refine_onset:
+        t_onset = _refine_onset(stereo, t_cue, t_onset, t_grasp, sc)
+    return t_cue, t_onset, t_grasp
+
+
+def _check_gaps(streams: dict[str, Stream], cfg: PreprocessConfig, w0: float, w1: float) -> float:
+    """The longest gap (s) of any device inside [w0, w1]; rejects a gap over its limit."""
+    max_gap = 0.0
+    for st in streams.values():
+        topic = TOPIC_OF[st.device]
+        period = 1.0 / fmt.TOPICS[topic].rate_hz
+        gaps = find_gaps(st.t_master, period, cfg.gaps.gap_factor).within(w0, w1)
+        g = max(gaps.max_duration(), edge_gaps(st.t_master, w0, w1))
+        max_gap = max(max_gap, g)
+        if g > cfg.gaps.max_gap_s[st.device]:
+            where = gaps.start[np.argmax(gaps.duration)] if gaps.start.size else w0
+            raise TrialRejected(
+                f"{topic}: gap of {g:.3f} s at t={where:.3f} s (master) exceeds "
+                f"{cfg.gaps.max_gap_s[st.device]:g} s"
+            )
+    return max_gap
+
+
 def preprocess_trial(rec: Recording, cfg: PreprocessConfig, with_view: bool = False) -> TrialResult:
     """Clean, synchronise, segment and resample one trial (see the module docstring).
 
@@ -388,99 +493,19 @@ def preprocess_trial(rec: Recording, cfg: PreprocessConfig, with_view: bool = Fa
             _clean(st, cfg)
         row["n_spikes_removed"] = int(sum(int(st.spikes.sum()) for st in streams.values()))
         timer.lap("outliers_smoothing")
-
-        # glove calibration (needed for the glove's motion signal)
-        if rec.glove_calibration is None:
-            raise TrialRejected("no glove calibration in the recording metadata")
-        offset = np.asarray(rec.glove_calibration["offset"], dtype=float)
-        gain = np.asarray(rec.glove_calibration["gain"], dtype=float)
-        dead = hc.dead_sensors(
-            streams["glove"].raw, cfg.glove.dead_sd_counts, cfg.glove.saturated_fraction
-        )
-        pinv, cond = hc.calibration_pinv(gain, ~dead)
-        if dead.any():
-            names = ", ".join(np.asarray(fmt.GLOVE_SENSORS)[dead])
-            if cond > cfg.glove.max_condition:
-                raise TrialRejected(
-                    f"dead glove sensor(s) {names}: the hand DoF are not observable from the "
-                    f"others (condition number {cond:.3g})"
-                )
-            flags.append(f"dead glove sensor(s) {names} left out of the calibration")
+        offset, pinv = _calibrate_glove(rec, streams, cfg, flags)
         timer.lap("glove_calibration")
-
-        missing = _sync(rec, streams, cfg)
-        if missing:
-            _xcorr_sync(streams, missing, cfg, pinv)
-            flags.append(f"clock of {', '.join(missing)} from motion cross-correlation")
-        fits = {d: streams[d].clock for d in DEVICES}
-        for d, f in fits.items():
-            row[f"offset_ms_{d}"] = f.offset_s * 1e3
-            row[f"drift_ppm_{d}"] = f.drift * 1e6
-        row["sync_method"] = "xcorr" if missing else "pulses"
-        row["sync_residual_ms"] = float(max(f.residual_ms for f in fits.values()))
+        _synchronise(rec, streams, cfg, pinv, row, flags)
         timer.lap("clocks")
-
         for st in streams.values():
             st.spline = _device_spline(st, cfg, pinv)
         timer.lap("splines")
-
-        events = rec.frames["/events"]
-        ev_t = events["log_time_ns"].to_numpy(dtype=np.int64) * 1e-9
-        ev = events["event"].astype(str).to_numpy()
-        if not (ev == "start_cue").any():
-            raise TrialRejected("no start_cue event")
-        t_cue = float(ev_t[ev == "start_cue"][0])
-        grasp_ev = ev_t[(ev == "grasped") & (ev_t > t_cue)]
-        stereo = streams["stereo"]
-        t_end = float(min(st.t_master[-1] for st in streams.values()))
-        sc = cfg.segmentation
-        tg = np.arange(t_cue, t_end, 1.0 / sc.speed_rate_hz)
-        if tg.size < 10:
-            raise TrialRejected("the recording ends at the start cue")
-        vel = stereo.spline(tg, der=1)[:, 0:3]
-        speed = np.linalg.norm(vel, axis=1)
-        t_onset = segmentation.detect_onset(
-            tg, speed, t_cue, sc.onset_speed_mps, sc.min_motion_s, sc.fit_fractions, vel
-        )
-        if grasp_ev.size:
-            t_grasp = float(grasp_ev[0])
-        else:
-            i_peak = int(np.argmax(speed))
-            hs = stereo.spline(tg)
-            dist = np.linalg.norm(hs[:, 0:3] - hs[:, 3:6], axis=1)
-            q = streams["glove"].spline(tg)  # DoF up to a constant
-            t_grasp = segmentation.detect_grasp_fallback(
-                tg, dist, q, float(tg[i_peak]), sc.at_target_m, sc.closed_fraction
-            )
-            flags.append("no grasped event: grasp from hand at target with the glove closed")
-        if t_grasp <= t_onset:
-            raise TrialRejected(
-                f"grasp at {t_grasp:.3f} s is not after the motion onset at {t_onset:.3f} s"
-            )
-        if sc.refine_onset:
-            t_onset = _refine_onset(stereo, t_cue, t_onset, t_grasp, sc)
+        t_cue, t_onset, t_grasp = _segment(rec, streams, cfg, flags)
         row["t_onset_s"], row["t_grasp_s"] = t_onset, t_grasp
         row["duration_s"] = t_grasp - t_onset
         timer.lap("segmentation")
-
-        # gaps inside the trial window
-        w0, w1 = t_cue, t_grasp + cfg.gaps.margin_s
-        max_gap = 0.0
-        for st in streams.values():
-            topic = TOPIC_OF[st.device]
-            period = 1.0 / fmt.TOPICS[topic].rate_hz
-            gaps = find_gaps(st.t_master, period, cfg.gaps.gap_factor).within(w0, w1)
-            g = max(gaps.max_duration(), edge_gaps(st.t_master, w0, w1))
-            max_gap = max(max_gap, g)
-            if g > cfg.gaps.max_gap_s[st.device]:
-                where = gaps.start[np.argmax(gaps.duration)] if gaps.start.size else w0
-                raise TrialRejected(
-                    f"{topic}: gap of {g:.3f} s at t={where:.3f} s (master) exceeds "
-                    f"{cfg.gaps.max_gap_s[st.device]:g} s"
-                )
-        row["max_gap_s"] = max_gap
+        row["max_gap_s"] = _check_gaps(streams, cfg, t_cue, t_grasp + cfg.gaps.margin_s)
         timer.lap("gaps")
-
         samples = _samples(rec, streams, row, t_onset, t_grasp, offset, pinv, cfg)
         row["n_samples"] = len(samples)
         timer.lap("states")

@@ -13,8 +13,9 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from stages import recording_format as fmt
-from stages.ingest import Recording
+from artifacts import rerun_file
+from recording import vocabulary as fmt
+from recording.reader import Recording
 
 _TIMELINE = {topic: f"{spec.device}_clock" for topic, spec in fmt.TOPICS.items()}
 
@@ -114,13 +115,6 @@ def log_recording(rec: Recording, stream: rr.RecordingStream) -> None:
 
 def write_record_view(rec: Recording, path: Path | str) -> Path:
     """Write ``path`` (an ``.rrd``) with the view of one recording and its blueprint."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    stream = rr.RecordingStream("reach_grasp_record", recording_id=f"record-{rec.path.stem}")
-    stream.save(tmp, default_blueprint=blueprint())
-    log_recording(rec, stream)
-    stream.flush()
-    stream.disconnect()
-    tmp.replace(path)
-    return path
+    with rerun_file(path, "reach_grasp_record", f"record-{rec.path.stem}", blueprint()) as stream:
+        log_recording(rec, stream)
+    return Path(path)

@@ -1,0 +1,104 @@
+"""The analysis of one cohort (Lukic et al., section III): lags, ANOVA, effort, safety distance.
+
+:func:`analyze` takes the clean tables (and, for a synthetic cohort, the generator's truth per
+trial) and returns the nested result that the analyze stage writes as ``analysis.json``, with the
+per-trial table beside it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import pandas as pd
+
+from analysis.anova import two_way_anova
+from analysis.effort import effort_table
+from analysis.lag import LagParams, summarise_lags, trial_lags
+from analysis.safety import min_obstacle_distance, safety_summary
+from analysis.truth import compare_with_truth, truth_table
+from recording.vocabulary import IMU_JOINTS
+
+
+@dataclass(frozen=True)
+class StatsConfig:
+    """``params.yaml`` ``analysis.stats``: ``alpha`` (significance level of the ANOVA decisions,
+    the effort tests after Holm correction and Tukey HSD), ``effort_test`` (joint-effort test)."""
+
+    alpha: float
+    effort_test: Literal["welch", "mannwhitney", "anova"]
+
+    def __post_init__(self) -> None:
+        if not 0 < self.alpha < 0.5:
+            raise ValueError(f"alpha: must be in (0, 0.5), got {self.alpha}")
+
+
+def _anova_section(res: Mapping[str, Any], alpha: float) -> dict[str, Any]:
+    out: dict[str, Any] = {
+        "ss_type": res["ss_type"],
+        "model": res["model"],
+        "n": res["n"],
+    }
+    for name, row in res["table"].items():
+        out[name] = dict(row)
+        if "p" in row:
+            out[name]["significant"] = bool(row["p"] < alpha)
+    out["shapiro"] = res["shapiro"]
+    out["levene"] = res["levene"]
+    out["tukey"] = {
+        f"{p['group1']}-{p['group2']}": {k: p[k] for k in p if k not in ("group1", "group2")}
+        for p in res["tukey"]
+    }
+    return out
+
+
+def analyze(
+    trials: pd.DataFrame,
+    samples: pd.DataFrame,
+    lag: LagParams,
+    stats: StatsConfig,
+    truths: Mapping[str, Mapping[str, Any]] | None = None,
+) -> tuple[dict[str, Any], pd.DataFrame]:
+    """The whole analysis of one cohort: ``(analysis dict, per-trial table)``.
+
+    ``truths``: the rig's truth dict per trial_id (synthetic cohorts) or None.
+    """
+    lags = trial_lags(samples, trials, lag)
+    if lags.empty:
+        raise ValueError("no kept trial with samples to analyse")
+    safety = min_obstacle_distance(samples)
+    lags = lags.merge(
+        safety[["trial_id", "d_min"]].rename(columns={"d_min": "d_safety"}),
+        on="trial_id",
+        how="left",
+    )
+    kept_samples = samples[samples["trial_id"].isin(lags["trial_id"])]
+    lag_summary = summarise_lags(lags)
+    result: dict[str, Any] = {
+        "n_trials": {
+            "total": len(trials),
+            "rejected": int(trials["rejected"].astype(bool).sum()),
+            "analysed": len(lags),
+            "lag_undetected": int(lags["lag_target"].isna().sum()),
+        },
+        "lag": lag_summary,
+    }
+    with_lag = lags.dropna(subset=["lag_target"]).assign(obstacle=lambda d: d["condition"])
+    result["anova"] = _anova_section(two_way_anova(with_lag, value="lag_target"), stats.alpha)
+    joints = [j for j in IMU_JOINTS if j in samples.columns]
+    result["effort"] = effort_table(kept_samples, joints, test=stats.effort_test, alpha=stats.alpha)
+    result["d_safety"] = safety_summary(safety[safety["trial_id"].isin(lags["trial_id"])])
+    if truths:
+        tt = truth_table(truths)
+        comp = compare_with_truth(lags, tt, safety)
+        if comp.get("available"):
+            result["truth"] = comp
+            lags = lags.merge(tt, on="trial_id", how="left")
+    result["params"] = {
+        **dataclasses.asdict(lag),
+        "alpha": stats.alpha,
+        "effort_test": stats.effort_test,
+    }
+    return result, lags

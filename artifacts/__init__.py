@@ -1,0 +1,18 @@
+"""How the pipeline writes its artifacts: atomically, as portable files.
+
+Every output goes to a temporary name beside its target and is renamed when complete, so a
+crashed or interrupted stage never leaves a half-written file under an output's real name (which
+DVC would take for a finished output). This package is a bottom layer: every other package of the
+project may use it, and it imports none of them.
+"""
+
+from artifacts.atomic import (
+    atomic_path,
+    json_ready,
+    rerun_file,
+    write_json,
+    write_parquet,
+    write_text,
+)
+
+__all__ = ["atomic_path", "json_ready", "rerun_file", "write_json", "write_parquet", "write_text"]

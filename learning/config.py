@@ -1,0 +1,124 @@
+"""Typed configuration of the learning procedure (``params.yaml`` ``train:``).
+
+Frozen dataclasses without defaults, built by ``pipeline.config``. The SEDS options split in two
+on purpose: ``selection.grid`` holds the options that cross-validation chooses per DS (number of
+Gaussians, objective, iterations), ``seds`` the ones it does not search; so no option can be set
+in one place and silently replaced from the other. The lag definition is not here: the train
+stage measures lags with ``analysis.lag`` (:class:`analysis.lag.LagParams`), as the analyze
+stage does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal
+
+Condition = Literal["free", "obstacle"]
+
+
+def _check(cond: bool, key: str, what: str, value: Any) -> None:
+    if not cond:
+        raise ValueError(f"{key}: {what}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class SedsOptions:
+    """SEDS options shared by the three DS and not searched (:class:`models.seds.SEDS`)."""
+
+    tol: float
+    stability_margin: float
+    max_samples: int
+
+    def __post_init__(self) -> None:
+        _check(self.tol > 0, "tol", "must be > 0", self.tol)
+        _check(self.stability_margin > 0, "stability_margin", "must be > 0", self.stability_margin)
+        _check(self.max_samples >= 10, "max_samples", "must be >= 10", self.max_samples)
+
+
+@dataclass(frozen=True)
+class CouplingOptions:
+    """The CDS beyond its three DS (:class:`models.cds.CDSConfig`): the couplings' number of
+    Gaussians, the gains alpha and beta of Algorithm 1, the tolerances (None: ``rel_tol`` times
+    the mean start norm), anchoring, and the EM regulariser of the couplings."""
+
+    coupling_ea_components: int
+    coupling_ah_components: int
+    alpha_a: float
+    alpha_h: float
+    beta_a: float
+    beta_h: float
+    eye_tol: float | None
+    arm_tol: float | None
+    hand_tol: float | None
+    rel_tol: float
+    anchor_couplings: bool
+    reg_covar: float
+
+    def __post_init__(self) -> None:
+        for key in ("coupling_ea_components", "coupling_ah_components"):
+            _check(getattr(self, key) >= 1, key, "must be >= 1", getattr(self, key))
+        _check(0 < self.rel_tol < 1, "rel_tol", "must be in (0, 1)", self.rel_tol)
+        _check(self.reg_covar >= 0, "reg_covar", "must be >= 0", self.reg_covar)
+
+
+@dataclass(frozen=True)
+class RestPostureOptions:
+    """``P(q | x)``: number of Gaussians; ``frame`` of x, ``target`` (palm - target) or
+    ``table`` (palm)."""
+
+    n_components: int
+    frame: Literal["target", "table"]
+
+    def __post_init__(self) -> None:
+        _check(self.n_components >= 1, "n_components", "must be >= 1", self.n_components)
+
+
+@dataclass(frozen=True)
+class GridConfig:
+    """The SEDS options model selection chooses per DS (every combination is tried)."""
+
+    n_components: tuple[int, ...]
+    objective: tuple[Literal["mse", "likelihood"], ...]
+    max_iter: tuple[int, ...]
+
+    def __post_init__(self) -> None:
+        for key in ("n_components", "objective", "max_iter"):
+            _check(len(getattr(self, key)) > 0, key, "must not be empty", getattr(self, key))
+        _check(min(self.n_components) >= 1, "n_components", "must be >= 1", self.n_components)
+        _check(min(self.max_iter) >= 1, "max_iter", "must be >= 1", self.max_iter)
+
+    def as_dict(self) -> dict[str, tuple]:
+        return {"n_components": self.n_components, "objective": self.objective,
+                "max_iter": self.max_iter}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class SelectionConfig:
+    """Grid search with ``n_folds``-fold cross-validation over trials (section V)."""
+
+    n_folds: int
+    grid: GridConfig
+
+    def __post_init__(self) -> None:
+        _check(self.n_folds >= 2, "n_folds", "must be >= 2", self.n_folds)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """The whole ``train:`` section. ``rollout_factor``: CDS rollouts last this many times the
+    demonstration's duration; ``cds_conditions`` / ``rest_conditions``: the trial conditions each
+    model learns from; ``seed``: folds and every estimator's ``random_state``."""
+
+    seds: SedsOptions
+    cds: CouplingOptions
+    rest_posture: RestPostureOptions
+    selection: SelectionConfig
+    rollout_factor: float
+    cds_conditions: tuple[Condition, ...]
+    rest_conditions: tuple[Condition, ...]
+    seed: int
+
+    def __post_init__(self) -> None:
+        _check(self.rollout_factor >= 1, "rollout_factor", "must be >= 1", self.rollout_factor)
+        for key in ("cds_conditions", "rest_conditions"):
+            _check(len(getattr(self, key)) > 0, key, "must not be empty", getattr(self, key))

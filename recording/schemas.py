@@ -1,0 +1,134 @@
+"""JSON Schemas of the recording format's messages, and compiled validators.
+
+The writer registers :func:`schema_bytes` of each schema in every file; the reader validates every
+message with :func:`validator` (fastjsonschema: about 75x faster than ``jsonschema`` here).
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import fastjsonschema
+
+from recording.vocabulary import DEVICES, EVENTS, GLOVE_MAX_COUNT, GLOVE_SENSORS, IMU_JOINTS
+
+_DRAFT = "http://json-schema.org/draft-07/schema#"
+
+
+def _vec(n: int, description: str, minimum: float | None = None, maximum: float | None = None):
+    item: dict[str, Any] = {"type": "number"}
+    if minimum is not None:
+        item["minimum"] = minimum
+    if maximum is not None:
+        item["maximum"] = maximum
+    return {
+        "type": "array",
+        "items": item,
+        "minItems": n,
+        "maxItems": n,
+        "description": description,
+    }
+
+
+_SEQ = {"type": "integer", "minimum": 0, "description": "device sample counter"}
+
+SCHEMAS: dict[str, dict[str, Any]] = {
+    "reach_grasp.Gaze": {
+        "$schema": _DRAFT,
+        "title": "reach_grasp.Gaze",
+        "description": "Head-mounted eye tracker sample: gaze and object positions in the scene "
+        "camera image (px, u right, v down). Blinks are gaps in the stream.",
+        "type": "object",
+        "properties": {
+            "seq": _SEQ,
+            "gaze_px": _vec(2, "gaze point (u, v) in px"),
+            "target_px": _vec(2, "target object centre (u, v) in px"),
+            "obstacle_px": {
+                "oneOf": [_vec(2, "obstacle centre (u, v) in px"), {"type": "null"}],
+                "description": "null when no obstacle is on the table",
+            },
+        },
+        "required": ["seq", "gaze_px", "target_px", "obstacle_px"],
+        "additionalProperties": False,
+    },
+    "reach_grasp.ImuJoints": {
+        "$schema": _DRAFT,
+        "title": "reach_grasp.ImuJoints",
+        "description": "IMU suit joint angles (rad), right arm and trunk, order: "
+        + ", ".join(IMU_JOINTS),
+        "type": "object",
+        "properties": {"seq": _SEQ, "angles": _vec(len(IMU_JOINTS), "joint angles (rad)")},
+        "required": ["seq", "angles"],
+        "additionalProperties": False,
+    },
+    "reach_grasp.Glove": {
+        "$schema": _DRAFT,
+        "title": "reach_grasp.Glove",
+        "description": "Data glove raw sensor counts (0..4095), order: " + ", ".join(GLOVE_SENSORS),
+        "type": "object",
+        "properties": {
+            "seq": _SEQ,
+            "counts": {
+                "type": "array",
+                "items": {"type": "integer", "minimum": 0, "maximum": GLOVE_MAX_COUNT},
+                "minItems": len(GLOVE_SENSORS),
+                "maxItems": len(GLOVE_SENSORS),
+            },
+        },
+        "required": ["seq", "counts"],
+        "additionalProperties": False,
+    },
+    "reach_grasp.StereoPoints": {
+        "$schema": _DRAFT,
+        "title": "reach_grasp.StereoPoints",
+        "description": "Stereo tracker 3D points in the table frame (m).",
+        "type": "object",
+        "properties": {
+            "seq": _SEQ,
+            "hand": _vec(3, "hand centre (m)"),
+            "target": _vec(3, "target object centre (m)"),
+            "obstacle": {
+                "oneOf": [_vec(3, "obstacle centre (m)"), {"type": "null"}],
+                "description": "null when no obstacle is on the table",
+            },
+        },
+        "required": ["seq", "hand", "target", "obstacle"],
+        "additionalProperties": False,
+    },
+    "reach_grasp.SyncPulse": {
+        "$schema": _DRAFT,
+        "title": "reach_grasp.SyncPulse",
+        "description": "A sync-box pulse as seen by one device, stamped on that device's clock.",
+        "type": "object",
+        "properties": {
+            "pulse": {"type": "integer", "minimum": 0},
+            "device": {"enum": list(DEVICES)},
+        },
+        "required": ["pulse", "device"],
+        "additionalProperties": False,
+    },
+    "reach_grasp.Event": {
+        "$schema": _DRAFT,
+        "title": "reach_grasp.Event",
+        "description": "Experiment-control event, stamped on the master clock.",
+        "type": "object",
+        "properties": {"event": {"enum": list(EVENTS)}},
+        "required": ["event"],
+        "additionalProperties": False,
+    },
+}
+
+
+def schema_bytes(schema_name: str) -> bytes:
+    """The schema as registered in MCAP files (compact, key-sorted JSON: stable bytes)."""
+    return json.dumps(SCHEMAS[schema_name], sort_keys=True, separators=(",", ":")).encode()
+
+
+_VALIDATORS = {name: fastjsonschema.compile(schema) for name, schema in SCHEMAS.items()}
+
+
+def validator(schema_name: str):
+    """A compiled validator for one schema of the format: call it on a decoded message; it
+    raises ``fastjsonschema.JsonSchemaException`` on the first violation."""
+    return _VALIDATORS[schema_name]
