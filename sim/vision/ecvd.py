@@ -1,25 +1,32 @@
-r"""ECVD extraction from a rendered stereo pair: edges -> 3D -> stereo check -> segments -> noise.
+r"""ECVD extraction from a rendered stereo pair: edges -> 3D -> stereo -> segments -> noise.
 
 Pipeline (all vectorised over pixels, groups and descriptors):
 
 1. Edges (:func:`sim.vision.edges.detect_edges`) in both eyes.
-2. Back-projection in the reference eye: each edge pixel takes the *foreground* depth and body
-   of its 3 x 3 neighbourhood (an edge pixel straddles the occluding contour; the contour belongs
-   to the nearer surface) and becomes a 3D point ``X = z R K^-1 (u, v, 1)^T + c`` (world, m).
+2. Back-projection in the reference eye (:func:`edge_depth`): an edge pixel straddles a
+   contour, which belongs to the nearer surface, so each edge point takes the *foreground*
+   body of its 3 x 3 neighbourhood and that body's depth there, fitted as an affine function
+   of the image position in inverse depth (exact for planes) and evaluated at the sub-pixel
+   edge position; it becomes ``X = c + R (z (u - c_u) / f, z (v - c_v) / f, z)`` (world, m).
    Pixels of bodies without a label (robot, ground, background) are dropped.
-3. Stereo confirmation: ``X`` projected into the other eye must land within
+3. Stereo (:func:`stereo_match`): ``X`` projected into the other eye must land within
    ``stereo_tolerance_px`` of an edge there, on the same body, and be visible there (the other
-   eye's foreground depth within ``stereo_depth_tolerance`` of ``X``'s depth), so edges seen by
-   one eye only (occluded, out of view) drop out, as in stereo matching.
-4. Segments: points are grouped by image cell (``cell_px`` squares of the reference eye), edge
-   orientation bin (``n_orientation_bins`` over 180 degrees) and label; a group of at least
-   ``min_points`` points gives one descriptor: its centroid and principal direction (PCA), kept
-   if the spread across it is below ``max_thickness`` (m).
-5. Vision noise (seeded ``numpy.random.Generator``): each descriptor survives with probability
-   ``1 - dropout``; its position is perturbed in the reference camera frame laterally by
-   ``z pixel_noise_px / f`` and along the optical axis by ``z^2 disparity_noise_px / (f b)``
-   (stereo triangulation error; ``f`` focal px, ``b`` baseline m); its direction is turned by
-   a Gaussian angle of ``direction_noise`` (rad) about a random axis normal to it.
+   eye's foreground depth within ``stereo_depth_tolerance`` of ``X``'s), so edges that one eye
+   does not see (occluded, out of view) drop out as in stereo matching. Occluding contours
+   crossing the epipolar lines steeply enough are re-made by triangulating the two eyes' rays
+   (there the depth buffer is ill-conditioned: the surface grazes the ray).
+4. Segments (:func:`fit_segments`): points are grouped by image cell (``cell_px`` squares of
+   the reference eye), edge orientation bin (``n_orientation_bins`` over 180 degrees) and label;
+   a group of at least ``min_points`` points gives one descriptor at its centroid, its
+   direction regressed on the image coordinate along the edge (pooled over
+   ``direction_support`` neighbouring cells along the edge), kept if the group is thinner than
+   ``max_thickness`` (m) across its principal axis.
+5. Vision noise (:func:`add_vision_noise`, seeded ``numpy.random.Generator``): each descriptor
+   survives with probability ``1 - dropout``; its position is perturbed in the reference camera
+   frame laterally by ``z pixel_noise_px / f`` and along the optical axis by ``z^2
+   disparity_noise_px / (f b)`` (the stereo triangulation error; ``f`` focal px, ``b`` baseline
+   m); its direction is turned by a Gaussian angle of ``direction_noise`` (rad) about a random
+   axis normal to it.
 
 The target's descriptors may instead come from its object model (Kroemer et al., section 3.1:
 the model's ECVDs are projected into the scene at the estimated pose, so occluded parts of the
@@ -31,7 +38,7 @@ descriptor noise; :func:`with_object_model` swaps it in for the observed target 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -51,6 +58,7 @@ class ECVDConfig:
     edges: EdgeConfig = field(default_factory=EdgeConfig)
     reference_eye: str = "left"
     max_depth: float = 1.5
+    foreground_tolerance: float = 0.02
     stereo_tolerance_px: float = 1.5
     stereo_depth_tolerance: float = 0.01
     min_epipolar_sine: float = 0.7
@@ -83,8 +91,6 @@ class ECVDConfig:
 
     def noiseless(self) -> ECVDConfig:
         """The same extraction without noise or dropout (for comparisons with the oracle)."""
-        from dataclasses import replace
-
         return replace(
             self,
             pixel_noise_px=0.0,
@@ -99,6 +105,17 @@ class ECVDConfig:
 _OFFSETS = np.array([(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)])
 
 
+def body_to_label(bodies: NDArray, labels: Mapping[int, int]) -> NDArray[np.int64]:
+    """ECVD labels of PyBullet unique ids (any shape); -1 for ids not in ``labels``."""
+    bodies = np.asarray(bodies, dtype=np.int64)
+    if not labels:
+        return np.full(bodies.shape, -1, dtype=np.int64)
+    ids = np.array(sorted(labels), dtype=np.int64)
+    lut = np.array([labels[i] for i in ids], dtype=np.int64)
+    pos = np.clip(np.searchsorted(ids, bodies), 0, len(ids) - 1)
+    return np.where(ids[pos] == bodies, lut[pos], -1)
+
+
 def foreground(view: View, labels: Mapping[int, int]) -> tuple[NDArray, NDArray]:
     """Per pixel, the nearest depth (m) in its 3 x 3 neighbourhood and the ECVD label of the
     body seen there (-1: no labelled body), both (H, W)."""
@@ -109,12 +126,7 @@ def foreground(view: View, labels: Mapping[int, int]) -> tuple[NDArray, NDArray]
     segs = np.stack([seg[1 + di : 1 + di + h, 1 + dj : 1 + dj + w] for di, dj in _OFFSETS])
     k = np.argmin(stack, axis=0)[None]
     z = np.take_along_axis(stack, k, 0)[0]
-    body = np.take_along_axis(segs, k, 0)[0]
-    ids = np.array(sorted(labels), dtype=np.int64)
-    lut = np.array([labels[i] for i in ids], dtype=np.int64)
-    pos = np.clip(np.searchsorted(ids, body), 0, max(len(ids) - 1, 0))
-    known = (ids[pos] == body) if len(ids) else np.zeros_like(body, dtype=bool)
-    return z, np.where(known, lut[pos] if len(ids) else -1, -1)
+    return z, body_to_label(np.take_along_axis(segs, k, 0)[0], labels)
 
 
 @dataclass(frozen=True)
@@ -178,11 +190,7 @@ def edge_depth(
     rhs = np.where(good[:, None], atb, 0.0)[..., None]
     coef = np.linalg.solve(np.where(good[:, None, None], ata, eye), rhs)[..., 0]
     z_fit = np.where(good & (coef[:, 2] > 0.0), 1.0 / np.maximum(coef[:, 2], 1e-12), z_min)
-    ids = np.array(sorted(labels), dtype=np.int64)
-    lut = np.array([labels[b] for b in ids], dtype=np.int64)
-    pos = np.clip(np.searchsorted(ids, fg), 0, max(len(ids) - 1, 0))
-    known = (ids[pos] == fg) if len(ids) else np.zeros(len(fg), dtype=bool)
-    lab = np.where(known, lut[pos] if len(ids) else -1, -1)
+    lab = body_to_label(fg, labels)
     occluding = np.any(~(z <= z_min[:, None] + tolerance), axis=1)
     return z_fit, lab, occluding
 
@@ -192,9 +200,10 @@ def back_project_edges(
     edges: EdgeMap,
     labels: Mapping[int, int],
     max_depth: float,
-    tolerance: float = 0.02,
+    tolerance: float,
 ) -> EdgePoints:
-    """Edge pixels of ``view`` as 3D points on their foreground surface (step 2), labelled."""
+    """Edge pixels of ``view`` as 3D points on their foreground surface (step 2), labelled;
+    ``tolerance`` (m) as in :func:`edge_depth`."""
     z, lab, occluding = edge_depth(view, edges, labels, tolerance)
     keep = np.isfinite(z) & (z <= max_depth) & (lab >= 0)
     uv = view.pixel_to_image(edges.xy[keep])
@@ -449,7 +458,7 @@ def extract_ecvds(
     cfg = config or ECVDConfig()
     ref, other = pair.eye(cfg.reference_eye), pair.other(cfg.reference_eye)
     e_ref, e_other = detect_edges(ref.rgb, cfg.edges), detect_edges(other.rgb, cfg.edges)
-    pts = back_project_edges(ref, e_ref, labels, cfg.max_depth)
+    pts = back_project_edges(ref, e_ref, labels, cfg.max_depth, cfg.foreground_tolerance)
     pts, ok = stereo_match(pts, ref, other, e_other, labels, cfg)
     segs = fit_segments(
         pts.take(ok),
