@@ -81,13 +81,18 @@ def test_projection_agrees_with_segmentation_and_depth(client):
     assert j.max() + 1 == pytest.approx(uv[:, 0].max(), abs=1.0)
     assert i.min() == pytest.approx(uv[:, 1].min(), abs=1.0)
     assert i.max() + 1 == pytest.approx(uv[:, 1].max(), abs=1.0)
-    # depth: pixels of the box back-project onto its surface (inside its bounding box)
-    pts = view.back_project(np.stack([j + 0.5, i + 0.5], axis=1), view.depth[i, j])
+    # depth: the box's pixels, at their sample points, back-project onto its faces
+    uv_pix = view.pixel_to_image(np.stack([j, i], axis=1))
+    pts = view.back_project(uv_pix, view.depth[i, j])
     local = (pts - box.position) @ box.parts[0].rotation()
-    assert np.all(np.abs(local) <= 0.5 * np.asarray(box.parts[0].size) + 1.5e-3)
-    # the surface: at least one coordinate on a face
-    on_face = np.min(0.5 * np.asarray(box.parts[0].size) - np.abs(local), axis=1)
-    assert np.percentile(on_face, 95) < 1.5e-3
+    half = 0.5 * np.asarray(box.parts[0].size)
+    assert np.all(np.abs(local) <= half + 1e-5)
+    np.testing.assert_allclose(np.min(half - np.abs(local), axis=1), 0.0, atol=1e-5)
+    # (the naive pixel centres miss the surface by up to a pixel's footprint)
+    naive = view.back_project(np.stack([j + 0.5, i + 0.5], axis=1), view.depth[i, j])
+    off = np.min(half - np.abs((naive - box.position) @ box.parts[0].rotation()), axis=1)
+    assert np.max(np.abs(off)) > 5e-4
+    np.testing.assert_array_equal(view.image_to_pixel(uv_pix), np.stack([j, i], axis=1))
     assert np.isinf(view.depth[view.segmentation == -1]).all()
     # round trip
     p = np.array([[0.4, 0.0, 0.6], [0.5, 0.05, 0.7]])

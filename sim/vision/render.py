@@ -27,7 +27,7 @@ import numpy as np
 import pybullet as pb
 from numpy.typing import ArrayLike, NDArray
 
-from sim.robot.camera import CameraConfig
+from sim.robot.camera import GAZE_JOINTS, CameraConfig
 
 #: the URDF links of the iCub's eyes (left, right)
 EYE_LINKS: tuple[str, str] = ("l_eye", "r_eye")
@@ -270,7 +270,7 @@ def fixate(world, point: ArrayLike, iterations: int = 30, tolerance_px: float = 
     p = np.asarray(point, dtype=float)
     cam = world.camera
     c = world.client
-    names = ("eyes_tilt", "r_eye_pan_joint", "neck_pitch", "neck_yaw", "l_eye_pan_joint")
+    names = (*GAZE_JOINTS, "l_eye_pan_joint")  # the left eye pans with the right (version)
     err = float("inf")
     for _ in range(iterations):
         xi = cam.retinal_error(p)
