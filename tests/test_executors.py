@@ -31,6 +31,9 @@ from pipeline.executors import (
     stage_map,
 )
 
+if os.environ.get("EXECUTORS_TEST_SLOW_IMPORT"):  # set only for the children of one test
+    time.sleep(1.5)
+
 
 # ----------------------------------------------------------------------------- item functions
 def seeded(x: int) -> dict:
@@ -126,6 +129,14 @@ def test_hung_item_is_killed_at_the_limit_and_the_pool_goes_on(tmp_path):
     assert "wall-clock limit" in out[1].message
     assert [r["x"] for i, r in enumerate(out) if i != 1] == [0, 2, 3, 4, 5]
     assert n_calls(tmp_path, 1) == 1  # a hang is not retried
+
+
+def test_limit_does_not_count_loading_the_function(tmp_path, monkeypatch):
+    # spawned children import this module to load `faulty`, which here takes 1.5 s
+    monkeypatch.setenv("EXECUTORS_TEST_SLOW_IMPORT", "1")
+    items = items_of(["ok", "ok"], tmp_path)
+    out = LocalExecutor(2, "spawn").map(faulty, items, policy=FaultPolicy(timeout_s=0.5))
+    assert out == [{"x": 0, "v": 0.0}, {"x": 1, "v": 1.0}]
 
 
 @pytest.mark.skipif(not hasattr(signal, "setitimer"), reason="needs SIGALRM")

@@ -2,7 +2,7 @@
 
 The cluster's scheduler allows one failure per task (``allowed-failures: 1``), so a task whose
 Dask worker dies is tried once more before it fails, as the executor's own local cluster does.
-The test that kills a Dask worker runs last: the nanny restarts it, but later tests would wait.
+The tests that kill a Dask worker run last: the nanny restarts it, but later tests would wait.
 """
 
 from __future__ import annotations
@@ -40,6 +40,8 @@ def cluster():
             processes=True,
             n_workers=2,
             threads_per_worker=1,
+            # as DaskExecutor's own cluster: the scheduler's HTTP routes on a free loopback port
+            scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
         ) as c,
     ):
         yield c
@@ -67,6 +69,9 @@ def kill_worker_once(item: tuple[str, int, str]) -> dict:
         (Path(folder) / "done-before-kill.txt").write_text("\n".join(done))
         os.kill(os.getppid(), signal.SIGKILL)
         time.sleep(60)  # this process exits with its parent
+    if action == "kill_always":
+        os.kill(os.getppid(), signal.SIGKILL)
+        time.sleep(60)
     return faulty(("slow" if action == "slow" else "ok", x, folder))
 
 
@@ -134,3 +139,10 @@ def test_dask_killed_worker_loses_no_finished_result(dask_ex, tmp_path):
     assert [n_calls(tmp_path, index[name]) for name in done_before] == [1] * len(done_before)
     assert n_calls(tmp_path, 1) == 1  # the killed item's first try died before `faulty` ran
     assert (tmp_path / "killed-1").exists()
+
+
+def test_dask_item_killing_its_worker_every_time_fails_after_one_retry(dask_ex, tmp_path):
+    # one item, so that the map ends without waiting for the nannies to restart the workers
+    (out,) = dask_ex.map(kill_worker_once, items_of(["kill_always"], tmp_path))
+    assert isinstance(out, Failure) and out.kind == "worker_lost"
+    assert "Dask worker died" in out.message

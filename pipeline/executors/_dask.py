@@ -55,6 +55,8 @@ class DaskExecutor(BaseExecutor):
                         processes=True,
                         host="127.0.0.1",
                         dashboard_address=None,
+                        # no dashboard, and the scheduler's HTTP routes on a free loopback port
+                        scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
                     )
                 self._client = Client(self._cluster)
             else:

@@ -16,7 +16,7 @@ from collections import Counter, deque
 from multiprocessing.connection import Connection, wait
 
 from pipeline.executors._run import BaseExecutor, MapRun, dumps_fn, dumps_item
-from pipeline.executors._sandbox import Sandbox, timeout_reply
+from pipeline.executors._sandbox import Sandbox
 
 
 class LocalExecutor(BaseExecutor):
@@ -55,9 +55,12 @@ class LocalExecutor(BaseExecutor):
                 deadlines = [s.deadline for s in busy.values() if s.deadline is not None]
                 wait_s = max(0.0, min(deadlines) - time.monotonic()) if deadlines else None
                 for conn in wait(list(busy), wait_s):
-                    sandbox = busy.pop(conn)
+                    sandbox = busy[conn]
                     i = sandbox.index
                     reply = sandbox.receive()
+                    if reply is None:  # the function is loaded; the item runs on
+                        continue
+                    del busy[conn]
                     if reply[0] == "worker_lost":
                         sandbox.kill()
                     else:
@@ -69,8 +72,7 @@ class LocalExecutor(BaseExecutor):
                     if sandbox.deadline is not None and now >= sandbox.deadline:
                         del busy[conn]
                         i = sandbox.index
-                        sandbox.kill()
-                        run.settle(i, timeout_reply(timeout_s), attempts[i])
+                        run.settle(i, sandbox.expire(), attempts[i])
         finally:
             for sandbox in idle:
                 sandbox.close()

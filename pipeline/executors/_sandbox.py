@@ -1,9 +1,11 @@
 """A child process that runs items one at a time, so that a fault in an item stays in it.
 
-The parent sends ``("fn", pickled function)`` once, then ``("item", pickled item)`` per item,
-and reads one reply per item (see :data:`pipeline.executors._outcome.Reply`). An item that raises
-becomes an ``error`` reply; an item that hangs is stopped by killing the process (the only
-way to stop running Python code), and a process that dies gives ``worker_lost``. The child
+The parent sends ``("fn", pickled function)`` once (the child answers ``("loaded",)``), then
+``("item", pickled item)`` per item, and reads one reply per item (see
+:data:`pipeline.executors._outcome.Reply`). An item that raises becomes an ``error`` reply; an
+item that hangs is stopped by killing the process (the only way to stop running Python code),
+and a process that dies gives ``worker_lost``. The item's wall-clock limit starts once the
+function is loaded, so importing its modules does not count against it. The child
 ignores SIGINT (the parent decides what an interrupt stops) and exits when its parent dies, so
 a killed driver or Dask worker leaves no orphan running.
 
@@ -31,6 +33,8 @@ from pipeline.executors._outcome import Reply, exception_summary
 
 _CHILD = "import sys; from pipeline.executors._sandbox import serve_fd; serve_fd(int(sys.argv[1]))"
 _PARENT_POLL_S = 0.5
+LOAD_LIMIT_S = 120.0
+"""Least wall-clock limit for a child to load the function (import its modules)."""
 
 
 class Sandbox:
@@ -40,6 +44,9 @@ class Sandbox:
         self.conn = conn
         self._proc = proc
         self._fn_digest: str | None = None
+        self._timeout_s: float | None = None
+        self.loading = False
+        """Whether the child is still loading the function of the running item."""
         self.index: int | None = None
         """Input position of the running item (None when idle)."""
         self.deadline: float | None = None
@@ -77,31 +84,63 @@ class Sandbox:
     def submit(
         self, index: int, fn_bytes: bytes, fn_digest: str, item: bytes, timeout_s: float | None
     ) -> None:
-        """Start item ``index`` (its pickle ``item``) with ``fn``, sent only when it changed."""
-        if self._fn_digest != fn_digest:
+        """Start item ``index`` (its pickle ``item``) with ``fn``, sent only when it changed.
+
+        The item's wall-clock limit starts once the child has loaded ``fn`` (which may import
+        modules); the loading has its own limit of at least :data:`LOAD_LIMIT_S`.
+        """
+        self._timeout_s = timeout_s
+        self.loading = self._fn_digest != fn_digest
+        if self.loading:
             self._send(("fn", fn_bytes))
             self._fn_digest = fn_digest
         self._send(("item", item))
         self.index = index
-        self.deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        self._start_clock()
 
-    def receive(self) -> Reply:
-        """The reply for the running item (blocks); a dead child gives ``worker_lost``."""
+    def receive(self) -> Reply | None:
+        """The reply for the running item (blocks); a dead child gives ``worker_lost``.
+
+        None means the child has only loaded the function: the item is still running.
+        """
         try:
             reply = self.conn.recv()
         except (EOFError, OSError):
             reply = ("worker_lost", f"worker process died while running the item ({self._exit()})")
+        if reply[0] == "loaded":
+            self.loading = False
+            self._start_clock()
+            return None
         self.index, self.deadline = None, None
         return reply
 
+    def expire(self) -> Reply:
+        """Kill the child at its deadline; the timeout reply for its item."""
+        what = "the worker was still loading the function" if self.loading else "still running"
+        limit = self._limit()
+        self.kill()
+        self.index, self.deadline = None, None
+        return timeout_reply(limit, "process killed", what)
+
     def run(self, fn_bytes: bytes, fn_digest: str, item: bytes, timeout_s: float | None) -> Reply:
-        """Run one item to its reply, killing the child when it passes ``timeout_s``."""
+        """Run one item to its reply, killing the child when it passes its limit."""
         self.submit(0, fn_bytes, fn_digest, item, timeout_s)
-        if not self.conn.poll(timeout_s):
-            self.kill()
-            self.index, self.deadline = None, None
-            return timeout_reply(timeout_s)
-        return self.receive()
+        while True:
+            wait_s = None if self.deadline is None else max(0.0, self.deadline - time.monotonic())
+            if not self.conn.poll(wait_s):
+                return self.expire()
+            reply = self.receive()
+            if reply is not None:
+                return reply
+
+    def _limit(self) -> float | None:
+        if self._timeout_s is None:
+            return None
+        return max(self._timeout_s, LOAD_LIMIT_S) if self.loading else self._timeout_s
+
+    def _start_clock(self) -> None:
+        limit = self._limit()
+        self.deadline = None if limit is None else time.monotonic() + limit
 
     def kill(self) -> None:
         """Stop the child now (SIGKILL) and reap it."""
@@ -146,9 +185,9 @@ class Sandbox:
         return f"exit code {code}"
 
 
-def timeout_reply(timeout_s: float | None, action: str = "process killed") -> Reply:
+def timeout_reply(timeout_s: float | None, action: str, what: str = "still running") -> Reply:
     """The reply for an item stopped at its wall-clock limit."""
-    return ("timeout", f"still running after the {timeout_s:g} s wall-clock limit; {action}")
+    return ("timeout", f"{what} after the {timeout_s:g} s wall-clock limit; {action}")
 
 
 def serve(conn: Connection) -> None:
@@ -172,6 +211,7 @@ def serve(conn: Connection) -> None:
                 fn, load_error = pickle.loads(payload), None
             except BaseException as exc:
                 fn, load_error = None, exc
+            conn.send(("loaded",))
         else:
             conn.send(_call(fn, load_error, payload))
 
