@@ -8,6 +8,7 @@ one file per call (to count how often an item ran) and the markers of faults tha
 from __future__ import annotations
 
 import functools
+import multiprocessing
 import os
 import pickle
 import signal
@@ -21,6 +22,7 @@ import numpy as np
 import pytest
 
 from pipeline.executors import (
+    CheckpointStore,
     Failure,
     FaultPolicy,
     ItemsFailed,
@@ -223,6 +225,30 @@ def test_faults_give_the_same_failure_kinds_serial_and_local(tmp_path):
     b = LocalExecutor(2).map(faulty, items_of(actions, tmp_path / "b"), policy=policy)
     kinds = [[o.kind if isinstance(o, Failure) else o["v"] for o in out] for out in (a, b)]
     assert kinds[0] == kinds[1] == [0.0, "error", "non_finite", 9.0]
+
+
+@pytest.mark.parametrize("kind", sorted(EXECUTORS))
+def test_progress_is_quiet_when_stderr_is_not_a_terminal(kind, capfd):
+    EXECUTORS[kind]().map(seeded, list(range(5)), "quiet")
+    assert capfd.readouterr().err == ""
+
+
+def _interrupt_at_x2(value: dict) -> None:
+    if value["x"] == 2:
+        raise KeyboardInterrupt
+
+
+def test_interrupt_stops_the_workers_and_keeps_finished_items(tmp_path):
+    store = CheckpointStore(tmp_path / "ckpt")
+    items = items_of(["ok", "ok", "ok", "slow", "slow", "slow"], tmp_path)
+    with pytest.raises(KeyboardInterrupt):
+        LocalExecutor(1).map(
+            faulty, items, checkpoint=store, policy=FaultPolicy(check=_interrupt_at_x2)
+        )
+    assert multiprocessing.active_children() == []
+    out = LocalExecutor(2).map(faulty, items, checkpoint=store)
+    assert [r["x"] for r in out] == list(range(6))
+    assert [n_calls(tmp_path, x) for x in range(3)] == [1, 1, 2]  # 2 was never stored
 
 
 def test_local_sends_closures_and_partials():
