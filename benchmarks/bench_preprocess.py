@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import config
 
-from pipeline.executors import LocalExecutor, SerialExecutor
+from pipeline.executors import LocalExecutor, SerialExecutor, stage_map
 from preprocessing import PreprocessConfig
 from preprocessing import cohort as preprocess
 from sim.human import CohortConfig
@@ -29,12 +29,13 @@ from stages.record import record_cohort
 def main() -> None:
     cfg = config("preprocess", PreprocessConfig)
     with tempfile.TemporaryDirectory() as d:
-        record_cohort(config("record", CohortConfig), d, LocalExecutor(2).map)
+        with LocalExecutor(2) as ex:
+            record_cohort(config("record", CohortConfig), d, stage_map(ex, "record"))
         out = []
         rates = {}
         for n, ex in ((1, SerialExecutor()), (2, LocalExecutor(2))):
             t0 = time.perf_counter()
-            results = preprocess.process_paths([d], cfg, ex.map)
+            results = preprocess.process_paths([d], cfg, stage_map(ex, "preprocess"))
             preprocess.tables(results)
             dt = time.perf_counter() - t0
             rates[n] = len(results) / dt

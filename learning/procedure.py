@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -53,8 +54,38 @@ from recording.vocabulary import REST_JOINTS
 MapFn = Callable[[Callable, Sequence], list]
 
 
-def _serial(fn: Callable, items: Sequence) -> list:
+def _serial(fn: Callable, items: Sequence, **_: Any) -> list:
     return [fn(x) for x in items]
+
+
+def _failed_fold(job: Any, failure: Any) -> dict[str, Any]:
+    """The score of a SEDS fold fit that gave no result: NaN everywhere, never chosen."""
+    nan = {"velocity_rmse": float("nan"), "direction_error": float("nan")}
+    return {
+        "tag": job.tag,
+        "params": job.params,
+        "fold": job.fold,
+        "test_rmse": [float("nan")] * len(job.test),
+        "train": nan,
+        "test": nan,
+        "fit_time_s": float("nan"),
+        "stable": False,
+        "failed": f"{failure.kind}: {failure.message}",
+    }
+
+
+def _failed_cds(job: CdsJob, failure: Any) -> dict[str, Any]:
+    if job.fold is None:
+        raise RuntimeError(f"the final CDS fit failed: {failure.kind}: {failure.message}")
+    nan = {"eye_arm": float("nan"), "arm_hand": float("nan")}
+    return {
+        "fold": job.fold,
+        "fit_time_s": float("nan"),
+        "rollouts": [],
+        "coupling_train": nan,
+        "coupling_test": nan,
+        "failed": f"{failure.kind}: {failure.message}",
+    }
 
 
 @dataclass
@@ -97,7 +128,9 @@ def select_seds(
         )
     ]
     t0 = time.perf_counter()
-    scores = map_fn(score_fold, jobs)
+    scores = map_fn(
+        score_fold, jobs, keys=lambda j: f"{j.tag}/{j.params}/fold{j.fold}", on_failure=_failed_fold
+    )
     selection: dict[str, Any] = {
         "metric": "trajectory_rmse",
         "n_folds": len(folds),
@@ -146,7 +179,7 @@ def fit_cds(
         for i in range(len(folds))
     ]
     jobs.append(CdsJob(config, None, tuple(demos), (), cfg.seed, cfg.rollout_factor, lag))
-    results = map_fn(fit_cds_job, jobs)
+    results = map_fn(fit_cds_job, jobs, keys=lambda j: f"cds/fold{j.fold}", on_failure=_failed_cds)
     return results[:-1], results[-1]
 
 
@@ -183,7 +216,10 @@ def _ds_metrics(
     for part, (state, _) in PARTS.items():
         ds = getattr(model, f"{part}_")
         chosen = selection["parts"][part]
-        best = min(chosen["results"], key=lambda r: r["mean_rmse"])
+        best = min(
+            chosen["results"],
+            key=lambda r: math.inf if math.isnan(r["mean_rmse"]) else r["mean_rmse"],
+        )
         out[part] = {
             "state": state,
             "K": int(ds.n_components_),

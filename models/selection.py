@@ -214,15 +214,18 @@ def summarise_grid(
     scores: Sequence[Mapping[str, Any]], points: Sequence[Mapping[str, Any]], n_folds: int
 ) -> SelectionResult:
     """One row per grid point from the fold scores of :func:`score_fold`; the best point has
-    the lowest mean held-out trajectory RMSE (the first of the grid order on ties)."""
+    the lowest mean held-out trajectory RMSE (the first of the grid order on ties). A score
+    marked ``failed`` (a fit that gave no result) makes its point's RMSE NaN: never chosen."""
     rows = []
     for p in points:
         res = [r for r in scores if all(r["params"].get(k) == v for k, v in p.items())]
         rmse = [x for r in res for x in r["test_rmse"]]
+        failed = [r["failed"] for r in res if r.get("failed")]
         rows.append(
             {
                 "params": dict(p),
-                "mean_rmse": _mean(rmse),
+                "mean_rmse": math.nan if failed else _mean(rmse),
+                "failed_folds": failed,
                 "std_rmse": float(np.std(rmse)),
                 "demo_rmse": [float(x) for x in rmse],
                 "train_velocity_rmse": _mean(r["train"]["velocity_rmse"] for r in res),

@@ -22,7 +22,20 @@ from types import ModuleType
 from typing import Any
 
 from pipeline.config import DEFAULT_PARAMS, ConfigError, Params, load_params
-from pipeline.executors import make_executor
+from pipeline.executors import (
+    CheckpointStore,
+    FaultPolicy,
+    ItemsFailed,
+    digest,
+    fingerprint,
+    make_executor,
+    stage_map,
+)
+
+CHECKPOINTS = Path(".cache/pipeline")
+"""Finished items of an interrupted stage, per stage (a private cache, never a DVC output)."""
+SOURCES = ("pipeline", "stages", "analysis", "models", "sim", "recording", "preprocessing",
+           "learning", "artifacts", "views")  # fmt: skip
 
 STAGES: tuple[str, ...] = ("record", "preprocess", "analyze", "report", "train", "validate", "dmp")
 """The stage modules (``stages.<name>``), in pipeline order; ``dvc.yaml`` has a stage of each."""
@@ -60,17 +73,42 @@ def stage_configs(
     return out
 
 
-def _map_fn(args: argparse.Namespace, desc: str) -> Callable[[Callable, Sequence], list]:
-    if getattr(args, "executor", None) is None:
-        return lambda f, xs: [f(x) for x in xs]
-    ex = make_executor(args.executor, args.workers, args.scheduler)
-    return lambda f, xs: ex.map(f, xs, desc=desc)
+def _serial_map(fn: Callable, items: Sequence, **_: Any) -> list:
+    return [fn(x) for x in items]
+
+
+def _checkpoint(name: str, args: argparse.Namespace, configs: dict[str, Any]) -> CheckpointStore:
+    """The stage's store of finished items. Its salt covers what item digests cannot see: the
+    configs, the files the stage reads (``INPUTS`` of the stage module) and the source code."""
+    mod = stage_module(name)
+    inputs = [getattr(args, a) for a in getattr(mod, "INPUTS", ()) if getattr(args, a, None)]
+    here = Path(__file__).resolve().parents[1]
+    code = [here / pkg for pkg in SOURCES if (here / pkg).is_dir()]
+    salt = digest((configs, fingerprint(inputs), fingerprint(code)))
+    return CheckpointStore(args.checkpoint or CHECKPOINTS / name, salt=salt)
 
 
 def run_stage(name: str, args: argparse.Namespace) -> int:
-    """Load the stage's configs, build its ``map_fn`` and run its ``main``."""
+    """Load the stage's configs, build its ``map_fn`` and run its ``main``.
+
+    Mapping stages run on the chosen executor with the wall-clock limit and retries of the
+    command line; finished items go to a checkpoint, so an interrupted run resumes where it
+    stopped, and the checkpoint is removed once the stage has written its outputs."""
+    mod = stage_module(name)
     configs = stage_configs(name, load_params(args.params), args)
-    return int(stage_module(name).main(args, _map_fn(args, name), **configs) or 0)
+    if not mod.USES_EXECUTOR:
+        return int(mod.main(args, _serial_map, **configs) or 0)
+    store = _checkpoint(name, args, configs) if getattr(mod, "INPUTS", None) else None
+    if store is not None and args.fresh:
+        store.clear()
+    policy = FaultPolicy(timeout_s=args.timeout, retries=args.retries)
+    with make_executor(args.executor, args.workers, args.scheduler) as ex:
+        rc = int(
+            mod.main(args, stage_map(ex, name, policy=policy, checkpoint=store), **configs) or 0
+        )
+    if store is not None and rc == 0:
+        store.clear()
+    return rc
 
 
 def _add_executor_args(p: argparse.ArgumentParser) -> None:
@@ -84,6 +122,17 @@ def _add_executor_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--scheduler", default=None, help="Dask scheduler address (with --executor dask)"
     )
+    p.add_argument(
+        "--timeout", type=float, default=None, help="wall-clock limit per item, s (default: none)"
+    )
+    p.add_argument(
+        "--retries", type=int, default=1, help="retries of an item whose worker died (default 1)"
+    )
+    p.add_argument(
+        "--checkpoint", type=Path, default=None,
+        help=f"folder of finished items, for resuming (default: {CHECKPOINTS}/<stage>)",
+    )  # fmt: skip
+    p.add_argument("--fresh", action="store_true", help="ignore finished items of an earlier run")
 
 
 def cmd_check(args: argparse.Namespace) -> int:
@@ -184,6 +233,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, StageError, FileNotFoundError) as exc:
         print(f"pipeline {args.command}: {exc}", file=sys.stderr)
         return 2
+    except ItemsFailed as exc:
+        print(f"pipeline {args.command}: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("pipeline: interrupted", file=sys.stderr)
         return 130

@@ -38,11 +38,21 @@ def _process(item: tuple[str, bool], cfg: PreprocessConfig) -> TrialResult:
 def process_paths(
     paths: Sequence[Path | str], cfg: PreprocessConfig, map_fn: MapFn | None = None
 ) -> list[TrialResult]:
-    """Per-trial results of every recording (files or folders), in file order."""
+    """Per-trial results of every recording (files or folders), in file order. A trial whose
+    processing fails in the executor (an exception, a wall-clock limit, a lost worker) becomes a
+    rejected row naming the failure."""
     files = list_recordings(paths)
     items = [(str(p), i < cfg.rerun_trials) for i, p in enumerate(files)]
     fn = functools.partial(_process, cfg=cfg)
-    return (map_fn or (lambda f, xs: [f(x) for x in xs]))(fn, items)
+    if map_fn is None:
+        return [fn(x) for x in items]
+    return map_fn(fn, items, keys=lambda it: Path(it[0]).name, on_failure=_failed_trial)
+
+
+def _failed_trial(item: tuple[str, bool], failure: Any) -> TrialResult:
+    return TrialResult(
+        row=rejected_row(item[0], f"{failure.kind}: {failure.message}"), samples=None
+    )
 
 
 def _max_abs(values: list[float]) -> float | None:

@@ -22,6 +22,7 @@ from stages import StageError
 HELP = "clean, synchronise, segment and resample trials"
 PARAMS = {"cfg": ("preprocess", PreprocessConfig)}
 USES_EXECUTOR = True
+INPUTS = ("raw",)
 
 MapFn = Callable[[Callable, Sequence], list]
 HEADLINE = (

@@ -47,7 +47,10 @@ def record_cohort(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     jobs = [RecordJob(cohort, spec, out_dir) for spec in trial_specs(cohort)]
-    paths = (map_fn or (lambda f, xs: [f(x) for x in xs]))(record_trial, jobs)
+    if map_fn is None:
+        paths = [record_trial(j) for j in jobs]
+    else:  # a failure here is a bug of the generator: the map raises, naming the trials
+        paths = map_fn(record_trial, jobs, keys=lambda j: f"{j.spec.subject}_T{j.spec.trial:02d}")
     keep = {p.name for p in paths}
     for stale in out_dir.glob("*.mcap"):
         if stale.name not in keep:

@@ -32,6 +32,7 @@ PARAMS = {
     "convergence": ("analysis.convergence", ConvergenceLag),
 }
 USES_EXECUTOR = True
+INPUTS = ("clean",)
 
 MapFn = Callable[[Callable, Sequence], list]
 CREATED_BY = "stages.train"

@@ -27,7 +27,7 @@ import pandas as pd
 from analysis.lag import ConvergenceLag
 from analysis.robot_trials import summarise
 from artifacts import write_json, write_parquet
-from sim.robot.campaign import run_campaign, trial_specs
+from sim.robot.campaign import SWEEP_FAILURES, run_campaign, trial_specs
 from sim.robot.grasp_check import FAILURE_CLASSES
 from sim.robot.planning import robot_d_safety
 from sim.robot.trials import ROW_COLUMNS, Method, Scenario, TrialConfig
@@ -64,6 +64,7 @@ HELP = "PyBullet trials of the CDS on the simulated iCub"
 PARAMS = {"cfg": ("validate", ValidateConfig), "lag": ("analysis.convergence", ConvergenceLag)}
 OVERRIDES = {"cfg": {"n_trials": "trials"}}
 USES_EXECUTOR = True
+INPUTS = ("models", "d_safety")
 
 
 def trial_config(
@@ -110,7 +111,7 @@ def run(
     table["success"] = table["success"].astype(bool)
     table["seed"] = table["seed"].astype("int64")
     write_parquet(table, Path(out_dir) / f"{experiment}.parquet")
-    metrics = summarise(table, FAILURE_CLASSES)
+    metrics = summarise(table, FAILURE_CLASSES + SWEEP_FAILURES)
     metrics["d_safety_m"] = tcfg.controller.planning.d_safety
     metrics["d_safety_source"] = "params validate.d_safety" if human is None else str(d_safety_path)
     write_json(metrics_path, metrics)

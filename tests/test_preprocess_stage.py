@@ -5,7 +5,7 @@ import pytest
 from _params import config
 from rrd import rrd_summary
 
-from pipeline.executors import LocalExecutor
+from pipeline.executors import LocalExecutor, stage_map
 from preprocessing import PreprocessConfig, preprocess_trial
 from preprocessing.cohort import metrics, process_paths, tables
 from recording.reader import read_recording
@@ -62,7 +62,8 @@ def test_samples_table(stage):
 
 
 def test_parallel_equals_serial(raw_dir, stage):
-    t2, s2, m2 = preprocess_paths([raw_dir], CFG, LocalExecutor(2).map)
+    with LocalExecutor(2) as ex:
+        t2, s2, m2 = preprocess_paths([raw_dir], CFG, stage_map(ex, "preprocess"))
     assert t2.equals(stage[0]) and s2.equals(stage[1]) and m2 == stage[2]
 
 

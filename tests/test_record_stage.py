@@ -10,7 +10,7 @@ import pytest
 from _params import config
 from rrd import rrd_has_blueprint, rrd_summary
 
-from pipeline.executors import LocalExecutor
+from pipeline.executors import LocalExecutor, stage_map
 from recording.reader import ingest_paths, read_recording
 from sim.human import CohortConfig
 from stages.record import record_cohort
@@ -75,7 +75,8 @@ def test_cli_record_writes_one_valid_file_per_trial(tmp_path):
 def test_same_params_same_bytes_parallel_equals_serial(tmp_path):
     cohort = _cohort()
     serial = record_cohort(cohort, tmp_path / "a")
-    parallel = record_cohort(cohort, tmp_path / "b", lambda f, xs: LocalExecutor(2).map(f, xs))
+    with LocalExecutor(2) as ex:
+        parallel = record_cohort(cohort, tmp_path / "b", stage_map(ex, "record"))
     assert [p.name for p in serial] == [p.name for p in parallel]
     for a, b in zip(serial, parallel, strict=True):
         assert a.read_bytes() == b.read_bytes()

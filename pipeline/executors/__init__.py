@@ -48,7 +48,6 @@ __all__ = [
     "digest",
     "fingerprint",
     "make_executor",
-    "map_in_order",
     "non_finite",
     "stage_map",
 ]
@@ -148,10 +147,3 @@ def make_executor(
     if kind == "dask":
         return DaskExecutor(address, n_workers)
     raise ValueError(f"unknown executor {kind!r}: choose serial, local or dask")
-
-
-def map_in_order(
-    executor: Executor | None, fn: Callable[[Any], Any], items: Sequence[Any], desc: str
-) -> list[Any]:
-    """``executor.map`` or a serial map when no executor is given (outcomes in input order)."""
-    return (executor or SerialExecutor()).map(fn, items, desc=desc)

@@ -11,7 +11,17 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from sim.robot.trials import TrialConfig, TrialModels, TrialSpec, run_trial
+from sim.robot.trials import ROW_COLUMNS, TrialConfig, TrialModels, TrialSpec, run_trial
+
+SWEEP_FAILURES: tuple[str, ...] = ("crashed", "wall_timeout", "worker_lost", "non_finite")
+"""Failure classes of trials that gave no result: an exception escaped the trial, it ran past
+the wall-clock limit, its worker process died (twice), or its result held non-finite values."""
+_SWEEP_CLASS = {
+    "error": "crashed",
+    "timeout": "wall_timeout",
+    "worker_lost": "worker_lost",
+    "non_finite": "non_finite",
+}
 
 MapFn = Callable[[Callable, Sequence], list]
 
@@ -63,4 +73,25 @@ def run_campaign(
     """(row, log or None) of every trial through ``map_fn`` (default: serial), in spec order."""
     load_models(models_dir)  # fail early with a clear message
     fn = functools.partial(_run_item, models_dir=str(Path(models_dir).resolve()), cfg=cfg)
-    return (map_fn or (lambda f, xs: [f(x) for x in xs]))(fn, list(specs))
+    if map_fn is None:
+        return [fn(s) for s in specs]
+    return map_fn(fn, list(specs), keys=spec_key, on_failure=failed_trial)
+
+
+def spec_key(spec: TrialSpec) -> str:
+    return f"{spec.method}/{spec.scenario}/seed{spec.seed}"
+
+
+def failed_trial(spec: TrialSpec, failure: Any) -> tuple[dict[str, Any], None]:
+    """The row of a trial that gave no result (see :data:`SWEEP_FAILURES`), with its cause."""
+    row: dict[str, Any] = dict.fromkeys(ROW_COLUMNS)
+    row.update(
+        experiment=spec.experiment,
+        method=spec.method,
+        scenario=spec.scenario,
+        seed=int(spec.seed),
+        success=False,
+        failure=_SWEEP_CLASS.get(failure.kind, "crashed"),
+        cause=f"{failure.kind}: {failure.message}",
+    )
+    return row, None
