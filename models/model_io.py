@@ -66,7 +66,6 @@ _SEDS_FITTED = (
     "n_iter_",
     "converged_",
     "objective_value_",
-    "fit_time_",
     "length_scale_",
     "time_scale_",
 )
