@@ -1,17 +1,19 @@
 stages:
   record:
-    cmd: pipeline record --params params.yaml --out data/raw --rerun out/rerun/record.rrd
-    deps:
-      - sim/human
-      - recording
-      - artifacts
-      - stages/record.py
-      - views/record.py
-    params:
-      - record
-    outs:
-      - data/raw
-      - out/rerun/record.rrd
+    foreach: ${source.generate}
+    do:
+      cmd: pipeline record --params params.yaml --out ${source.raw} --rerun out/rerun/record.rrd
+      deps:
+        - sim/human
+        - recording
+        - artifacts
+        - stages/record.py
+        - views/record.py
+      params:
+        - ${item}
+      outs:
+        - ${source.raw}
+        - out/rerun/record.rrd
   dmp:
     cmd: pipeline dmp --params params.yaml --out out/rerun/dmp.rrd --metrics out/metrics/dmp.json
     deps:
@@ -27,9 +29,9 @@ stages:
       - out/metrics/dmp.json:
           cache: false
   preprocess:
-    cmd: pipeline preprocess --params params.yaml --raw data/raw --out data/clean --metrics out/metrics/preprocess.json --rerun out/rerun/preprocess.rrd
+    cmd: pipeline preprocess --params params.yaml --raw ${source.raw} --out data/clean --metrics out/metrics/preprocess.json --rerun out/rerun/preprocess.rrd
     deps:
-      - data/raw
+      - ${source.raw}
       - recording
       - preprocessing
       - artifacts
@@ -45,11 +47,11 @@ stages:
       - out/metrics/preprocess.json:
           cache: false
   analyze:
-    cmd: pipeline analyze --params params.yaml --clean data/clean --raw data/raw --out out/report
+    cmd: pipeline analyze --params params.yaml --clean data/clean --raw ${source.raw} --out out/report
     deps:
       - data/clean/trials.parquet
       - data/clean/samples.parquet
-      - data/raw
+      - ${source.raw}
       - stages/analyze.py
       - analysis/cohort_analysis.py
       - analysis/lag.py

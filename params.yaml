@@ -1,3 +1,11 @@
+# Where the recordings come from. `raw` is the folder of MCAP recordings (docs/recording-format.md)
+# that the pipeline reads; `generate` names the synthetic cohorts that the `record` stage writes
+# into it (from the params section given). For your own recordings: `raw: path/to/them` and
+# `generate: {}`; DVC then tracks that folder instead of running `record`.
+source:
+  raw: data/raw
+  generate: {synthetic: record}
+
 # Synthetic human cohort (sim.human, stage `record`). Defaults follow section III of Lukic et al.
 # Units: SI, radians; positions in the table frame (x right, y away from the subject, z up).
 record:

@@ -164,6 +164,26 @@ def cmd_params(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_status(args: argparse.Namespace) -> int:
+    from pipeline.status import status_lines
+
+    lines, rc = status_lines()
+    for line in lines:
+        print(line)
+    return rc
+
+
+def cmd_inspect(args: argparse.Namespace) -> int:
+    from pipeline.status import has_display, open_command, recording_for
+
+    path = recording_for(args.target, args.raw, args.out)
+    cmd = open_command(path)
+    if args.print or not has_display():
+        print(" ".join(cmd))
+        return 0
+    return subprocess.call(cmd)
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     env = dict(os.environ)
     bindir = str(Path(sys.executable).parent)
@@ -215,6 +235,16 @@ def build_parser() -> argparse.ArgumentParser:
         "declare for it",
     )
     p.set_defaults(func=cmd_params)
+
+    p = sub.add_parser("status", help="what is stale in the pipeline, and why (dvc status)")
+    p.set_defaults(func=cmd_status)
+
+    p = sub.add_parser("inspect", help="open a stage's or a trial's Rerun recording")
+    p.add_argument("target", help="a stage (train, validate, ...) or a trial id (S01_T03_free)")
+    p.add_argument("--raw", type=Path, default=Path("data/raw"), help="folder of recordings")
+    p.add_argument("--out", type=Path, default=Path("out/rerun/inspect"), help="trial views")
+    p.add_argument("--print", action="store_true", help="print the viewer command only")
+    p.set_defaults(func=cmd_inspect)
 
     p = sub.add_parser("reproduce", help="run the whole pipeline (dvc repro)")
     p.add_argument("targets", nargs="*", help="stages to reproduce (default: all)")

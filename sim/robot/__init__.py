@@ -17,3 +17,30 @@ root link, robot facing +x with its right arm on the -y side; time in seconds; r
 pixels of a 320 x 240 image. State spaces follow DESIGN.md: ``xi_e`` (2, px), ``xi_a`` = palm
 centre minus grasp point (3, m), ``xi_h`` = 9 hand motor closures minus the grasp closure.
 """
+
+import os as _os
+import sys as _sys
+
+
+def _import_pybullet_quietly() -> None:
+    """Import PyBullet once with C-level stderr closed: it prints its build time on import,
+    which would mix into every command's messages."""
+    if "pybullet" in _sys.modules:
+        return
+    _sys.stderr.flush()
+    try:
+        fd = _sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):  # captured or replaced stderr
+        import pybullet
+        return
+    saved, null = _os.dup(fd), _os.open(_os.devnull, _os.O_WRONLY)
+    try:
+        _os.dup2(null, fd)
+        import pybullet  # noqa: F401
+    finally:
+        _os.dup2(saved, fd)
+        _os.close(saved)
+        _os.close(null)
+
+
+_import_pybullet_quietly()
