@@ -47,7 +47,7 @@ stages:
       - out/metrics/preprocess.json:
           cache: false
   analyze:
-    cmd: pipeline analyze --params params.yaml --clean data/clean --raw ${source.raw} --out out/report
+    cmd: pipeline analyze --params params.yaml --clean data/clean --raw ${source.raw} --out out/report --metrics out/metrics/analyze.json --plots out/plots
     deps:
       - data/clean/trials.parquet
       - data/clean/samples.parquet
@@ -64,11 +64,19 @@ stages:
       - analysis.lag
       - analysis.stats
     outs:
+      - out/report/analysis.json
       - out/report/lags.parquet
       - out/report/d_safety.json
     metrics:
-      - out/report/analysis.json:
+      - out/metrics/analyze.json:
           cache: false
+    plots:
+      - out/plots/lags.csv:
+          cache: false
+          x: subject
+          y: lag_target
+          template: scatter
+          title: Gaze-to-target lag per trial (% of the arm's movement time)
   report:
     cmd: pipeline report --params params.yaml --analysis out/report/analysis.json --clean data/clean --out out/report
     deps:

@@ -8,11 +8,22 @@ project may use it, and it imports none of them.
 
 from artifacts.atomic import (
     atomic_path,
+    headline,
     json_ready,
     rerun_file,
+    write_csv,
     write_json,
     write_parquet,
     write_text,
 )
 
-__all__ = ["atomic_path", "json_ready", "rerun_file", "write_json", "write_parquet", "write_text"]
+__all__ = [
+    "atomic_path",
+    "headline",
+    "json_ready",
+    "rerun_file",
+    "write_csv",
+    "write_json",
+    "write_parquet",
+    "write_text",
+]

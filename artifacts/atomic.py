@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -90,3 +90,29 @@ def rerun_file(
         finally:
             stream.flush()
             stream.disconnect()
+
+
+def headline(data: Mapping[str, Any], keys: Sequence[str]) -> dict[str, Any]:
+    """The values at the dotted ``keys`` of nested mappings, nested the same way (keys that are
+    absent are left out): the few figures a stage reports as DVC metrics, from its full result."""
+    out: dict[str, Any] = {}
+    for key in keys:
+        node: Any = data
+        for part in key.split("."):
+            if not isinstance(node, Mapping) or part not in node:
+                break
+            node = node[part]
+        else:
+            *path, last = key.split(".")
+            target = out
+            for part in path:
+                target = target.setdefault(part, {})
+            target[last] = node
+    return out
+
+
+def write_csv(df: pd.DataFrame, path: Path | str) -> Path:
+    """Write ``df`` as CSV (no index), atomically (DVC plots read CSV)."""
+    with atomic_path(path) as tmp:
+        df.to_csv(tmp, index=False)
+    return Path(path)

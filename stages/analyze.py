@@ -21,13 +21,24 @@ from typing import Any
 from analysis.cohort_analysis import StatsConfig, analyze
 from analysis.lag import LagParams
 from analysis.truth import read_truths
-from artifacts import json_ready, write_json, write_parquet
+from artifacts import headline, json_ready, write_csv, write_json, write_parquet
 from preprocessing.cohort import read_tables
 from stages import StageError
 
 HELP = "eye-arm lag, two-way ANOVA, joint effort, safety distance"
 PARAMS = {"lag": ("analysis.lag", LagParams), "stats": ("analysis.stats", StatsConfig)}
 USES_EXECUTOR = False
+
+HEADLINE = (
+    "n_trials.analysed", "n_trials.rejected", "n_trials.lag_undetected",
+    "lag.free.mean", "lag.free.sd", "lag.free.duration_cv_pct",
+    "lag.obstacle.mean", "lag.obstacle.sd", "lag.obstacle.duration_cv_pct",
+    "lag.to_obstacle.mean", "lag.to_obstacle.sd",
+    "anova.subject.F", "anova.subject.p", "anova.obstacle.F", "anova.obstacle.p",
+    "anova.interaction.p", "anova.shapiro.p", "anova.levene.p",
+    "d_safety.mean", "d_safety.sd", "truth.lag_error_pp_max", "truth.lag_error_pp_max_cell",
+)  # fmt: skip
+"""The figures of ``analysis.json`` that go to the DVC metrics (``--metrics``)."""
 
 
 def run(
@@ -36,8 +47,11 @@ def run(
     lag: LagParams,
     stats: StatsConfig,
     raw_dir: Path | str | None = None,
+    metrics_path: Path | str | None = None,
+    plots_dir: Path | str | None = None,
 ) -> dict[str, Any]:
-    """Read the clean tables (and truth), analyse, write the three outputs."""
+    """Read the clean tables (and truth), analyse, write the outputs; the headline figures to
+    ``metrics_path`` and the per-trial lags as a plot table into ``plots_dir``."""
     trials, samples = read_tables(clean_dir)
     try:
         result, lags = analyze(trials, samples, lag, stats, read_truths(trials, raw_dir))
@@ -51,6 +65,11 @@ def run(
     write_json(
         out_dir / "d_safety.json", {"mean_m": ds["mean"], "sd_m": ds["sd"], "n_trials": ds["n"]}
     )
+    if metrics_path is not None:
+        write_json(metrics_path, headline(result, HEADLINE), sort_keys=False)
+    if plots_dir is not None:
+        cols = ["trial_id", "subject", "condition", "lag_target"]
+        write_csv(lags[cols].sort_values("trial_id"), Path(plots_dir) / "lags.csv")
     return result
 
 
@@ -85,6 +104,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--raw", type=Path, default=None, help="raw MCAP folder (truth of synthetic cohorts)"
     )
     p.add_argument("--out", type=Path, default=Path("out/report"), help="output folder")
+    p.add_argument("--metrics", type=Path, default=None, help="headline figures (DVC metrics)")
+    p.add_argument("--plots", type=Path, default=None, help="folder of the plot tables")
 
 
 def main(
@@ -93,7 +114,7 @@ def main(
     lag: LagParams,
     stats: StatsConfig,
 ) -> int:
-    result = run(args.clean, args.out, lag, stats, args.raw)
+    result = run(args.clean, args.out, lag, stats, args.raw, args.metrics, args.plots)
     for line in summary_lines(result):
         print(f"analyze: {line}")
     print(f"analyze: wrote {Path(args.out) / 'analysis.json'} and d_safety.json")

@@ -51,7 +51,8 @@ def run(
     write_parquet(trials, Path(out_dir) / "trials.parquet")
     write_parquet(samples, Path(out_dir) / "samples.parquet")
     m = metrics(results)
-    write_json(metrics_path, m)
+    # the DVC metrics hold the scalar figures; rejections and their reasons are in trials.parquet
+    write_json(metrics_path, {k: v for k, v in m.items() if not isinstance(v, dict | list)})
     if rerun_path is not None:
         from views.preprocess import write_preprocess_view
 
