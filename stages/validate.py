@@ -116,6 +116,7 @@ def run(
     metrics["d_safety_source"] = "params validate.d_safety" if human is None else str(d_safety_path)
     write_json(metrics_path, metrics)
     if rerun_path is not None:
+        from sim.robot.visual_model import robot_visuals
         from views.validate import write_validate_view
 
         world = tcfg.world
@@ -124,7 +125,7 @@ def run(
             "_obstacle_size": (world.obstacle.radius, world.obstacle.height),
         }
         logs = [({**row, **sizes}, log) for row, log in results if log is not None]
-        write_validate_view(logs, rerun_path, cfg.rerun_every)
+        write_validate_view(logs, rerun_path, cfg.rerun_every, robot_visuals(world))
     return metrics
 
 

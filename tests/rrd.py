@@ -21,3 +21,12 @@ def rrd_summary(path: Path | str) -> dict[str, dict]:
 
 def rrd_has_blueprint(path: Path | str) -> bool:
     return len(rr.chunk.RrdReader(Path(path)).blueprints()) > 0
+
+
+def rrd_components(path: Path | str, entity: str) -> set[str]:
+    """Names of the component columns logged at ``entity`` (``Mesh3D:vertex_positions``, ...)."""
+    names: set[str] = set()
+    for chunk in rr.chunk.RrdReader(Path(path)).stream():
+        if chunk.entity_path == entity:
+            names.update(chunk.to_record_batch().schema.names)
+    return names

@@ -20,7 +20,7 @@ from sim.robot.grasp_check import FAILURE_CLASSES
 from sim.robot.trials import ROW_COLUMNS, TrialModels, TrialSpec, run_trial
 from stages.validate import ValidateConfig, run, trial_config
 from tests._shapes import make_cds_demos
-from tests.rrd import rrd_has_blueprint, rrd_summary
+from tests.rrd import rrd_components, rrd_has_blueprint, rrd_summary
 
 LAG = config("analysis.convergence", ConvergenceLag)
 HUMAN = {"mean_m": 0.142, "sd_m": 0.01, "n_trials": 24}
@@ -138,7 +138,7 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
     d_safety.write_text(json.dumps(HUMAN))
     calls = []
 
-    def map_fn(fn, items):
+    def map_fn(fn, items, **_):
         calls.append(len(items))
         return [fn(x) for x in items]
 
@@ -189,6 +189,12 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
     assert rrd_has_blueprint(tmp_path / "validate_cds.rrd")
     hand = rrd["/obstacle_seed0/robot/r_hand"]
     assert "sim_time" in hand["timelines"] and hand["rows"] > 50
+    # the robot is drawn with its visual meshes, each a static child of its moving link
+    meshes = [e for e in rrd if e.startswith("/obstacle_seed0/robot/r_hand/visual_")]
+    assert meshes and all(rrd[e]["static"] for e in meshes)
+    names = rrd_components(tmp_path / "validate_cds.rrd", meshes[0])
+    assert {"Mesh3D:vertex_positions", "Mesh3D:triangle_indices"} <= names, names
+    assert not any(e.endswith("/robot/r_hand") and "Boxes3D" in str(rrd[e]) for e in rrd)
     for key in ("xi_e", "xi_a", "xi_h"):
         assert rrd[f"/states/free_seed0/{key}"]["rows"] > 50
     assert "/obstacle_perturbed_seed0/perturbation" in rrd

@@ -1,8 +1,9 @@
 """Rerun view of the robot trials (stage ``validate``): ``out/rerun/validate_<experiment>.rrd``.
 
-The representative trials: the robot (a box per link with per-step link transforms), the objects
-(cylinders), the gaze ray, the palm path, the ``||xi_e||``, ``||xi_a||``, ``||xi_h||`` time series
-and the perturbation markers, with a blueprint that puts the 3D view beside the state plots.
+The representative trials: the robot (its visual meshes, animated by per-step link transforms),
+the objects (cylinders), the gaze ray, the palm path, the ``||xi_e||``, ``||xi_a||``,
+``||xi_h||`` time series and the perturbation markers, with a blueprint that puts the 3D view
+beside the state plots.
 """
 
 from __future__ import annotations
@@ -14,18 +15,44 @@ from typing import Any
 import numpy as np
 
 from artifacts import rerun_file
+from sim.robot.visual_model import LinkVisual, load_obj
 
 
 def write_validate_view(
-    logs: Sequence[tuple[dict, dict]], path: Path | str, every: int = 2
+    logs: Sequence[tuple[dict, dict]],
+    path: Path | str,
+    every: int = 2,
+    visuals: Sequence[LinkVisual] = (),
 ) -> Path:
-    """The trials of ``logs`` ((row, log) pairs), every ``every``-th control step."""
+    """The trials of ``logs`` ((row, log) pairs), every ``every``-th control step; the robot is
+    drawn with its visual meshes (``visuals``, :func:`sim.robot.visual_model.link_visuals`), or
+    with a box per link where none are given."""
     names = [f"{row['scenario']}_seed{row['seed']}" for row, _ in logs]
     first = names[0] if names else "trial"
     with rerun_file(path, "reach_grasp_validate", "validate", _blueprint(first)) as stream:
         for name, (row, log) in zip(names, logs, strict=True):
-            _log_trial(stream, f"/{name}", row, log, every)
+            _log_trial(stream, f"/{name}", row, log, every, visuals)
     return Path(path)
+
+
+def _log_meshes(stream, root: str, link_names: Sequence[str], visuals: Sequence[LinkVisual]):
+    """The visual meshes, static, each in its link's frame (a child entity of the link)."""
+    import rerun as rr
+
+    for k, v in enumerate(visuals):
+        vertices, triangles = load_obj(v.mesh)
+        ent = f"{root}/robot/{link_names[v.link + 1]}/visual_{k}"
+        stream.log(
+            ent,
+            rr.Transform3D(translation=v.pose[:3], quaternion=v.pose[3:], scale=v.scale),
+            static=True,
+        )
+        color = (np.asarray(v.rgba) * 255).astype(np.uint8)
+        stream.log(
+            ent,
+            rr.Mesh3D(vertex_positions=vertices, triangle_indices=triangles, albedo_factor=color),
+            static=True,
+        )
 
 
 def _blueprint(first: str) -> Any:
@@ -49,7 +76,9 @@ def _blueprint(first: str) -> Any:
     )
 
 
-def _log_trial(stream, root: str, row: dict, log: dict, every: int) -> None:
+def _log_trial(
+    stream, root: str, row: dict, log: dict, every: int, visuals: Sequence[LinkVisual]
+) -> None:
     import rerun as rr
 
     t = np.asarray(log["t"])[::every]
@@ -73,12 +102,14 @@ def _log_trial(stream, root: str, row: dict, log: dict, every: int) -> None:
                     translation=poses[:, k, :3], quaternion=poses[:, k, 3:]
                 ),
             )
-            if np.any(box[3:] > 0):
+            if not visuals and np.any(box[3:] > 0):
                 stream.log(
                     ent,
                     rr.Boxes3D(centers=[box[:3]], half_sizes=[box[3:]], colors=[[180, 180, 190]]),
                     static=True,
                 )
+        if visuals:
+            _log_meshes(stream, root, log["link_names"], visuals)
     for obj, color, size in (
         ("target", [220, 40, 40], row.get("_target_size")),
         ("obstacle", [230, 200, 50], row.get("_obstacle_size")),

@@ -32,6 +32,7 @@ def _import_pybullet_quietly() -> None:
         fd = _sys.stderr.fileno()
     except (AttributeError, OSError, ValueError):  # captured or replaced stderr
         import pybullet
+
         return
     saved, null = _os.dup(fd), _os.open(_os.devnull, _os.O_WRONLY)
     try:
