@@ -93,7 +93,7 @@ stages:
       - out/report/report.html
       - out/report/report.md
   train:
-    cmd: pipeline train --params params.yaml --clean data/clean --models out/models --metrics out/metrics/train.json --rerun out/rerun/train.rrd
+    cmd: pipeline train --params params.yaml --clean data/clean --models out/models --metrics out/metrics/train.json --rerun out/rerun/train.rrd --plots out/plots
     deps:
       - data/clean/trials.parquet
       - data/clean/samples.parquet
@@ -118,8 +118,15 @@ stages:
     metrics:
       - out/metrics/train.json:
           cache: false
+    plots:
+      - out/plots/cv_curves.csv:
+          cache: false
+          x: n_components
+          y: mean_rmse
+          template: linear
+          title: Held-out trajectory RMSE over the number of Gaussians, per DS and option
   validate:
-    cmd: pipeline validate --params params.yaml --models out/models --d-safety out/report/d_safety.json --out out/trials --metrics out/metrics/validate_cds.json --rerun out/rerun/validate_cds.rrd --experiment cds
+    cmd: pipeline validate --params params.yaml --models out/models --d-safety out/report/d_safety.json --out out/trials --metrics out/metrics/validate_cds.json --rerun out/rerun/validate_cds.rrd --experiment cds --plots out/plots
     deps:
       - out/models
       - out/report/d_safety.json
@@ -138,7 +145,15 @@ stages:
       - analysis.convergence
     outs:
       - out/trials/cds.parquet
+      - out/trials/cds_summary.json
       - out/rerun/validate_cds.rrd
     metrics:
       - out/metrics/validate_cds.json:
           cache: false
+    plots:
+      - out/plots/validate_cds.csv:
+          cache: false
+          x: scenario
+          y: success_rate
+          template: bar_horizontal_sorted
+          title: Robot success per scenario (CDS on the simulated iCub)

@@ -16,8 +16,10 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
+
 from analysis.lag import ConvergenceLag, LagParams
-from artifacts import write_json
+from artifacts import headline, write_csv, write_json
 from learning.config import TrainConfig
 from learning.evaluation import LagDefinitions
 from learning.procedure import LearnedModels, learn
@@ -36,6 +38,19 @@ INPUTS = ("clean",)
 
 MapFn = Callable[[Callable, Sequence], list]
 CREATED_BY = "stages.train"
+_DS_HEADLINE = ("K", "held_out.velocity_rmse", "held_out.direction_error",
+                "held_out.direction_error_moving", "held_out.trajectory_rmse")  # fmt: skip
+HEADLINE = (
+    *(f"models.{part}.{key}" for part in ("eye", "arm", "hand") for key in _DS_HEADLINE),
+    "models.rest_posture.held_out.rmse_rad",
+    "cds.held_out_rollouts.all_reached", "cds.train_rollouts.all_reached",
+    "cds.lag.rollout_held_out_analysis_pct", "cds.lag.human_analysis_pct",
+    "cds.lag.rollout_held_out_conv_pct", "cds.lag.human_conv_pct",
+    "cds.aperture.rollout_peak_fraction", "cds.aperture.human_peak_fraction",
+    "timing_s.total",
+)  # fmt: skip
+"""The figures of the full evaluation (``evaluation.json`` beside the models) that go to the
+DVC metrics."""
 
 
 def save_models(learned: LearnedModels, models_dir: Path | str) -> dict[str, Path]:
@@ -64,8 +79,11 @@ def run(
     cfg: TrainConfig,
     lag: LagDefinitions,
     map_fn: MapFn | None = None,
+    plots_dir: Path | str | None = None,
 ) -> dict[str, Any]:
-    """Read the clean tables, learn, write the models, metrics and view; returns the metrics."""
+    """Read the clean tables, learn, write the models and their full evaluation
+    (``evaluation.json``), the headline metrics, the CV curves and the view; returns the
+    evaluation."""
     trials, samples = read_tables(clean_dir)
     try:
         learned = learn(samples, trials, cfg, lag, map_fn)
@@ -77,7 +95,10 @@ def run(
         "files": {k: str(v) for k, v in files.items()},
         "config": {"train": dataclasses.asdict(cfg), "lag": dataclasses.asdict(lag)},
     }
-    write_json(metrics_path, metrics)
+    write_json(Path(models_dir) / "evaluation.json", metrics)
+    write_json(metrics_path, headline(metrics, HEADLINE), sort_keys=False)
+    if plots_dir is not None:
+        write_csv(cv_curves(learned.selection), Path(plots_dir) / "cv_curves.csv")
     if rerun_path is not None:
         from views.train import write_train_view
 
@@ -88,11 +109,22 @@ def run(
     return metrics
 
 
+def cv_curves(selection: dict[str, Any]) -> pd.DataFrame:
+    """One row per DS and grid point: the held-out trajectory RMSE over K (the DVC plot)."""
+    rows = [
+        {"ds": part, **r["params"], "mean_rmse": r["mean_rmse"], "std_rmse": r["std_rmse"]}
+        for part, sel in selection["parts"].items()
+        for r in sel["results"]
+    ]
+    return pd.DataFrame(rows)
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--clean", type=Path, default=Path("data/clean"), help="clean tables folder")
     p.add_argument("--models", type=Path, default=Path("out/models"), help="model files folder")
     p.add_argument("--metrics", type=Path, default=Path("out/metrics/train.json"))
     p.add_argument("--rerun", type=Path, default=None, help="write the models' .rrd view here")
+    p.add_argument("--plots", type=Path, default=None, help="folder of the plot tables")
 
 
 def main(
@@ -103,7 +135,7 @@ def main(
     convergence: ConvergenceLag,
 ) -> int:
     lags = LagDefinitions(lag, convergence)
-    m = run(args.clean, args.models, args.metrics, args.rerun, cfg, lags, map_fn)
+    m = run(args.clean, args.models, args.metrics, args.rerun, cfg, lags, map_fn, args.plots)
     lag_m = m["cds"]["lag"]
     print(
         f"train: models in {args.models}/; held-out CDS rollouts reach all attractors: "

@@ -26,7 +26,7 @@ import pandas as pd
 
 from analysis.lag import ConvergenceLag
 from analysis.robot_trials import summarise
-from artifacts import write_json, write_parquet
+from artifacts import headline, write_csv, write_json, write_parquet
 from sim.robot.campaign import SWEEP_FAILURES, run_campaign, trial_specs
 from sim.robot.grasp_check import FAILURE_CLASSES
 from sim.robot.planning import robot_d_safety
@@ -95,8 +95,11 @@ def run(
     experiment: str = "cds",
     d_safety_path: Path | str | None = None,
     map_fn: MapFn | None = None,
+    plots_dir: Path | str | None = None,
 ) -> dict[str, Any]:
-    """The whole stage; returns the metrics (trials in spec order, whatever ``map_fn``)."""
+    """The whole stage; returns the full summary (``<out>/<experiment>_summary.json``), of
+    which the headline figures go to ``metrics_path`` and the success per scenario to
+    ``plots_dir`` (trials in spec order, whatever ``map_fn``)."""
     human = None
     if d_safety_path is not None:
         if not Path(d_safety_path).is_file():
@@ -114,7 +117,10 @@ def run(
     metrics = summarise(table, FAILURE_CLASSES + SWEEP_FAILURES)
     metrics["d_safety_m"] = tcfg.controller.planning.d_safety
     metrics["d_safety_source"] = "params validate.d_safety" if human is None else str(d_safety_path)
-    write_json(metrics_path, metrics)
+    write_json(Path(out_dir) / f"{experiment}_summary.json", metrics)
+    write_json(metrics_path, headline(metrics, headline_keys(metrics)), sort_keys=False)
+    if plots_dir is not None:
+        write_csv(success_table(metrics), Path(plots_dir) / f"validate_{experiment}.csv")
     if rerun_path is not None:
         from sim.robot.visual_model import robot_visuals
         from views.validate import write_validate_view
@@ -127,6 +133,23 @@ def run(
         logs = [({**row, **sizes}, log) for row, log in results if log is not None]
         write_validate_view(logs, rerun_path, cfg.rerun_every, robot_visuals(world))
     return metrics
+
+
+def headline_keys(metrics: dict[str, Any]) -> list[str]:
+    """Per method and scenario: n, success rate, obstacle collisions, lag; and the criteria."""
+    per = ("n", "success_rate", "failures.obstacle_collision", "gaze_arm_lag_pct_mean")
+    keys = [f"scenarios.{name}.{k}" for name in metrics["scenarios"] for k in per]
+    return [*keys, *(f"done.{k}" for k in metrics.get("done", {})), "n_trials", "d_safety_m"]
+
+
+def success_table(metrics: dict[str, Any]) -> pd.DataFrame:
+    """method, scenario, success rate and n of every scenario (the DVC plot)."""
+    rows = [
+        {"method": s["method"], "scenario": name.split("/")[-1], "success_rate": s["success_rate"],
+         "n": s["n"]}
+        for name, s in metrics["scenarios"].items()
+    ]  # fmt: skip
+    return pd.DataFrame(rows)
 
 
 def summary_lines(metrics: dict[str, Any]) -> list[str]:
@@ -154,12 +177,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--experiment", default="cds", help="name of the trials table")
     p.add_argument("--d-safety", type=Path, default=None, help="the analyze stage's d_safety.json")
     p.add_argument("--trials", type=int, default=None, help="trials per scenario")
+    p.add_argument("--plots", type=Path, default=None, help="folder of the plot tables")
 
 
 def main(args: argparse.Namespace, map_fn: MapFn, cfg: ValidateConfig, lag: ConvergenceLag) -> int:
     m = run(
         args.models, args.out, args.metrics, args.rerun, cfg, lag, args.experiment,
-        args.d_safety, map_fn,
+        args.d_safety, map_fn, args.plots,
     )  # fmt: skip
     for line in summary_lines(m):
         print(f"validate: {line}")

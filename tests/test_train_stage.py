@@ -96,8 +96,14 @@ def test_folds_split_trials_without_overlap():
 
 def test_metrics_keys_and_lag_reported(trained):
     out, m = trained
-    on_disk = json.loads((out / "metrics" / "train.json").read_text())
+    on_disk = json.loads((out / "models" / "evaluation.json").read_text())
     assert on_disk["models"].keys() == m["models"].keys()
+    headline = json.loads((out / "metrics" / "train.json").read_text())  # the DVC metrics
+    assert headline["models"]["arm"]["K"] == m["models"]["arm"]["K"]
+    assert headline["cds"]["lag"]["human_conv_pct"] == pytest.approx(
+        m["cds"]["lag"]["human_conv_pct"]
+    )
+    assert len(json.dumps(headline)) < len(json.dumps(on_disk)) / 5
     assert set(m["models"]) == {"eye", "arm", "hand", "coupling_ea", "coupling_ah", "rest_posture"}
     for part in PARTS:
         pm = m["models"][part]

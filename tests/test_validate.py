@@ -171,8 +171,10 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
     assert by.loc["obstacle_perturbed", "replan_latency_steps"] == 1.0
     assert by.loc["obstacle_perturbed", "via_side"] is not None
     assert math.isnan(by.loc["free", "replan_latency_steps"])
-    metrics = json.loads((tmp_path / "metrics" / "validate_cds.json").read_text())
+    metrics = json.loads((tmp_path / "trials" / "cds_summary.json").read_text())
     assert metrics == m
+    head = json.loads((tmp_path / "metrics" / "validate_cds.json").read_text())
+    assert head["scenarios"]["free"]["success_rate"] == 1.0 and head["done"] == m["done"]
     assert metrics["d_safety_m"] == pytest.approx(0.071)
     assert metrics["done"] == {
         "success_ge_90pct_every_scenario": True,
