@@ -145,6 +145,7 @@ stages:
       - analysis.convergence
     outs:
       - out/trials/cds.parquet
+      - out/trials/cds_timing.parquet
       - out/trials/cds_summary.json
       - out/rerun/validate_cds.rrd
     metrics:

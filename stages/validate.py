@@ -4,7 +4,8 @@ Loads the trained models (``--models``: ``cds.npz``, ``rest_posture.npz``), runs
 seeded trials per method and scenario (``free``, ``obstacle``, ``target_perturbed``,
 ``obstacle_perturbed``; :mod:`sim.robot.trials`) through ``map_fn`` and writes
 
-* ``<out>/<experiment>.parquet``: one row per trial (:data:`sim.robot.trials.ROW_COLUMNS`);
+* ``<out>/<experiment>.parquet``: one row per trial (:data:`sim.robot.trials.ROW_COLUMNS`
+  but the wall-clock timings, which go to ``<out>/<experiment>_timing.parquet``);
 * the metrics JSON (:func:`analysis.robot_trials.summarise`);
 * a Rerun recording of ``rerun_trials`` representative trials per scenario.
 
@@ -113,7 +114,10 @@ def run(
     table = pd.DataFrame([r for r, _ in results], columns=list(ROW_COLUMNS))
     table["success"] = table["success"].astype(bool)
     table["seed"] = table["seed"].astype("int64")
-    write_parquet(table, Path(out_dir) / f"{experiment}.parquet")
+    timing = [c for c in table.columns if _is_timing(c)]
+    ids = ["experiment", "method", "scenario", "seed"]
+    write_parquet(table.drop(columns=timing), Path(out_dir) / f"{experiment}.parquet")
+    write_parquet(table[ids + timing], Path(out_dir) / f"{experiment}_timing.parquet")
     metrics = summarise(table, FAILURE_CLASSES + SWEEP_FAILURES)
     metrics["d_safety_m"] = tcfg.controller.planning.d_safety
     metrics["d_safety_source"] = "params validate.d_safety" if human is None else str(d_safety_path)
@@ -133,6 +137,12 @@ def run(
         logs = [({**row, **sizes}, log) for row, log in results if log is not None]
         write_validate_view(logs, rerun_path, cfg.rerun_every, robot_visuals(world))
     return metrics
+
+
+def _is_timing(column: str) -> bool:
+    """Wall-clock measurements (they differ between identical runs): kept out of the trials
+    table, whose bytes are a function of the inputs alone, in a table of their own."""
+    return column.startswith("wall_") or "_ms" in column or column.endswith("_realtime")
 
 
 def headline_keys(metrics: dict[str, Any]) -> list[str]:

@@ -155,7 +155,9 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
     )
     assert calls == [4]
     table = pd.read_parquet(tmp_path / "trials" / "cds.parquet")
-    assert list(table.columns) == list(ROW_COLUMNS)
+    timing = pd.read_parquet(tmp_path / "trials" / "cds_timing.parquet")
+    assert set(table.columns) | set(timing.columns) == set(ROW_COLUMNS)
+    assert "wall_time_s" in timing.columns and "wall_time_s" not in table.columns
     assert table["success"].dtype == bool
     by = table.set_index("scenario")
     for scenario in ("free", "obstacle", "target_perturbed", "obstacle_perturbed"):
