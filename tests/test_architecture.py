@@ -90,4 +90,5 @@ def test_every_stage_has_the_same_shape_and_a_dvc_stage():
         for attr in ("HELP", "PARAMS", "USES_EXECUTOR", "add_arguments", "main"):
             assert hasattr(mod, attr), (name, attr)
         assert name in dvc, name
-        assert f"pipeline {name} " in dvc[name]["cmd"], name
+        stage = dvc[name].get("do", dvc[name])  # foreach stages keep the stage under "do"
+        assert f"pipeline {name} " in stage["cmd"], name
