@@ -58,3 +58,25 @@ class NonFiniteError(RecordingError):
 
 class TimestampError(RecordingError):
     kind = "bad timestamps"
+
+
+class UnreadableFileError(RecordingError):
+    kind = "unreadable file"
+
+
+class LimitError(RecordingError):
+    """A file, record, message or count over its limit (:mod:`recording.limits`)."""
+
+    kind = "over a limit"
+
+
+class RangeError(RecordingError):
+    """A value outside its physical range (:mod:`recording.limits`): names field, value, limit."""
+
+    kind = "value out of range"
+
+
+class BadIdError(RecordingError):
+    """A subject id, trial number or trial id (file name) that does not match its pattern."""
+
+    kind = "bad id"

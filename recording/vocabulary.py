@@ -76,6 +76,9 @@ Device = Literal["gaze", "imu", "glove", "stereo"]
 assert get_args(Device) == DEVICES
 EVENTS: tuple[str, ...] = ("start_cue", "grasped")
 CONDITIONS: tuple[str, ...] = ("free", "obstacle")
+HANDEDNESS: tuple[str, ...] = ("right",)
+"""Allowed metadata ``handedness``: format v1 describes right-hand reaches (the IMU suit's arm
+joints are the right arm's, x points to the subject's right)."""
 
 GLOVE_MAX_COUNT = 4095
 
@@ -126,6 +129,15 @@ REQUIRED_RECORDING_KEYS: tuple[str, ...] = (
     "condition",
     "handedness",
 )
+
+
+NAME_LISTS: dict[str, tuple[str, ...]] = {
+    "joint_names": IMU_JOINTS,
+    "glove_sensors": GLOVE_SENSORS,
+    "hand_dof": HAND_DOF,
+}
+"""Optional ``recording`` metadata keys that restate an order of the format (JSON lists); a file
+that has one must have the format's order."""
 
 
 PAYLOAD_FIELDS: dict[str, tuple[str, ...]] = {
