@@ -1,11 +1,18 @@
 """JSON Schemas of the recording format's messages, and compiled validators.
 
-The writer registers :func:`schema_bytes` of each schema in every file; the reader validates every
-message with :func:`validator` (fastjsonschema: about 75x faster than ``jsonschema`` here).
+The writer registers :func:`schema_bytes` of each schema in every file; the reader compares the
+schema text of each channel with it (after :func:`canonical_schema_bytes`, so whitespace and key
+order do not matter) and validates messages with :func:`validator` (fastjsonschema: about 75x
+faster than ``jsonschema`` here). The physical ranges of the values are not in these schemas
+(they would change the bytes of every file, and image ranges depend on each file's camera); they
+are in :mod:`recording.limits`. :data:`METADATA_SCHEMAS` describe metadata records; they are
+not registered in files.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import json
 from typing import Any
 
@@ -120,12 +127,102 @@ SCHEMAS: dict[str, dict[str, Any]] = {
 }
 
 
+_NUMBER = {"type": "number"}
+_TIMES = {"type": "array", "items": _NUMBER}
+
+METADATA_SCHEMAS: dict[str, dict[str, Any]] = {
+    "reach_grasp.GroundTruth": {
+        "$schema": _DRAFT,
+        "title": "reach_grasp.GroundTruth",
+        "description": "The ground_truth metadata record of a synthetic recording (optional). "
+        "Only the keys the stages read are described; the generator writes more (sim.human). "
+        "Times in s on the master clock, lags as fractions of the movement time.",
+        "type": "object",
+        "properties": {
+            **{
+                key: _NUMBER
+                for key in (
+                    "t_onset",
+                    "t_grasp",
+                    "t_start_cue",
+                    "t_arm_at_target",
+                    "t_gaze_target",
+                    "gaze_lag_target",
+                    "gaze_lag_obstacle",
+                    "movement_time",
+                    "d_safety",
+                )
+            },
+            "clocks": {
+                "type": "object",
+                "description": "per device: t_device = t_master * (1 + drift) + offset_s",
+                "properties": {
+                    d: {
+                        "type": "object",
+                        "properties": {"offset_s": _NUMBER, "drift": _NUMBER},
+                        "required": ["offset_s", "drift"],
+                    }
+                    for d in DEVICES
+                },
+                "required": list(DEVICES),
+            },
+            "spikes": {
+                "type": "object",
+                "description": "per topic: [seq, channel] of every injected spike",
+                "additionalProperties": {
+                    "type": "array",
+                    "items": {
+                        "type": "array",
+                        "items": {"type": "integer", "minimum": 0},
+                        "minItems": 2,
+                        "maxItems": 2,
+                    },
+                },
+            },
+            "signals": {
+                "type": "object",
+                "description": "per topic: noise-free signals at every seq",
+                "properties": {
+                    "/stereo/points": {
+                        "type": "object",
+                        "properties": {"t_master": _TIMES, "hand": {"type": "array"}},
+                        "required": ["t_master", "hand"],
+                    }
+                },
+            },
+            "subject_params": {
+                "type": "object",
+                "properties": {"lag_mean": _NUMBER, "lag_mean_condition": _NUMBER},
+            },
+        },
+    },
+}
+"""JSON Schemas of metadata records (validated by the reader, not registered in files)."""
+
+
+@functools.cache
 def schema_bytes(schema_name: str) -> bytes:
     """The schema as registered in MCAP files (compact, key-sorted JSON: stable bytes)."""
     return json.dumps(SCHEMAS[schema_name], sort_keys=True, separators=(",", ":")).encode()
 
 
-_VALIDATORS = {name: fastjsonschema.compile(schema) for name, schema in SCHEMAS.items()}
+def canonical_schema_bytes(data: bytes) -> bytes | None:
+    """A schema text in the form of :func:`schema_bytes` (compact, key-sorted), or None when it
+    is not JSON: two schema texts are the same schema when these bytes are equal."""
+    try:
+        return json.dumps(json.loads(data), sort_keys=True, separators=(",", ":")).encode()
+    except (ValueError, RecursionError):
+        return None
+
+
+def schema_sha256(schema_name: str) -> str:
+    """The SHA-256 (hex) of :func:`schema_bytes`: a short name for the exact schema text."""
+    return hashlib.sha256(schema_bytes(schema_name)).hexdigest()
+
+
+_VALIDATORS = {
+    name: fastjsonschema.compile(schema) for name, schema in {**SCHEMAS, **METADATA_SCHEMAS}.items()
+}
 
 
 def validator(schema_name: str):

@@ -12,6 +12,10 @@ import numpy as np
 from recording import vocabulary as fmt
 
 
+POSTURE = np.array([0.0, 0.1, 0.0, 0.5, 0.2, 0.2, 1.2, 0.2, 0.0, 0.1])
+"""A seated reaching posture (rad, order of ``IMU_JOINTS``), well inside the joints' ranges."""
+
+
 @dataclass
 class SimpleTrial:
     metadata: dict
@@ -48,7 +52,7 @@ def make_trial(condition: str = "free", duration_s: float = 2.0, seed: int = 0) 
     streams["/imu/joints"] = {
         "log_time_ns": clock("imu", t),
         "seq": np.arange(n),
-        "angles": 0.1 * rng.standard_normal((n, len(fmt.IMU_JOINTS))),
+        "angles": POSTURE + 0.1 * rng.standard_normal((n, len(fmt.IMU_JOINTS))),
     }
     streams["/glove"] = {
         "log_time_ns": clock("glove", t),
