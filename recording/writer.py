@@ -1,10 +1,10 @@
 """The recording writer: one trial -> one MCAP file in the recording format.
 
 It takes any trial-like object with ``metadata``, ``glove_calibration``, ``camera_intrinsics``,
-``truth`` and ``streams`` (see ``sim.human.SyntheticTrial``): ``streams`` maps each topic to
-arrays with ``log_time_ns`` (device clock, ns) and the payload fields of
-:data:`recording.vocabulary.PAYLOAD_FIELDS`. Files are written atomically (temporary name, then
-rename), and the same trial gives the same bytes.
+``truth`` (None for a real recording) and ``streams`` (see ``sim.human.SyntheticTrial``):
+``streams`` maps each topic to arrays with ``log_time_ns`` (device clock, ns) and the payload
+fields of :data:`recording.vocabulary.PAYLOAD_FIELDS`. Files are written atomically (temporary
+name, then rename), and the same trial gives the same bytes.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from mcap.writer import CompressionType, Writer
 
 from artifacts import atomic_path
 from recording import vocabulary as fmt
+from recording.limits import id_problem
 from recording.schemas import SCHEMAS, schema_bytes
 
 CHUNK_SIZE = 16 * 1024
@@ -27,8 +28,33 @@ CHUNK_SIZE = 16 * 1024
 
 
 def trial_filename(metadata: Mapping[str, Any]) -> str:
-    """``S01_T03_obstacle.mcap``: subject, 1-based trial number, condition."""
-    return f"{metadata['subject']}_T{int(metadata['trial']):02d}_{metadata['condition']}.mcap"
+    """``S01_T03_obstacle.mcap``: subject, 1-based trial number, condition.
+
+    The ids are checked against their patterns (:mod:`recording.limits`) first, so that no
+    metadata can make a name with a path separator, ``..`` or markup in it (ValueError)."""
+    subject, condition = metadata["subject"], metadata["condition"]
+    trial = metadata["trial"]
+    problem = id_problem("subject", subject) or id_problem("trial", str(trial))
+    if problem is None and (type(trial) is not int and not isinstance(trial, str)):
+        problem = f"trial {trial!r} is not an integer"
+    if problem is None and condition not in fmt.CONDITIONS:
+        problem = f"condition {condition!r} is not one of {list(fmt.CONDITIONS)}"
+    if problem:
+        raise ValueError(f"cannot name a recording file: {problem}")
+    name = f"{subject}_T{int(trial):02d}_{condition}.mcap"
+    assert id_problem("trial id", name[: -len(".mcap")]) is None
+    return name
+
+
+def output_path(out_dir: Path | str, metadata: Mapping[str, Any]) -> Path:
+    """``out_dir / trial_filename(metadata)`` (``out_dir`` created), checked to lie in
+    ``out_dir``."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / trial_filename(metadata)
+    if path.resolve().parent != out_dir.resolve():
+        raise ValueError(f"{path} lies outside {out_dir}")
+    return path
 
 
 def _payloads(topic: str, stream: Mapping[str, np.ndarray]) -> list[bytes]:
@@ -54,12 +80,14 @@ def _metadata_records(trial: Any) -> list[tuple[str, dict[str, str]]]:
     meta = {str(k): v if isinstance(v, str) else json.dumps(v) for k, v in trial.metadata.items()}
     meta["format"] = fmt.FORMAT_NAME
     meta["format_version"] = str(fmt.FORMAT_VERSION)
-    return [
+    records = [
         (fmt.METADATA_RECORDING, dict(sorted(meta.items()))),
         (fmt.METADATA_GLOVE, {"json": json.dumps(trial.glove_calibration, sort_keys=True)}),
         (fmt.METADATA_CAMERA, {"json": json.dumps(trial.camera_intrinsics, sort_keys=True)}),
-        (fmt.METADATA_TRUTH, {"json": json.dumps(trial.truth, sort_keys=True)}),
     ]
+    if trial.truth is not None:  # only synthetic recordings know their ground truth
+        records.append((fmt.METADATA_TRUTH, {"json": json.dumps(trial.truth, sort_keys=True)}))
+    return records
 
 
 def _write(fh: Any, trial: Any, chunk_size: int) -> None:
