@@ -22,7 +22,20 @@ from types import ModuleType
 from typing import Any
 
 from pipeline.config import DEFAULT_PARAMS, ConfigError, Params, load_params
-from pipeline.executors import make_executor
+from pipeline.executors import (
+    CheckpointStore,
+    FaultPolicy,
+    ItemsFailed,
+    digest,
+    fingerprint,
+    make_executor,
+    stage_map,
+)
+
+CHECKPOINTS = Path(".cache/pipeline")
+"""Finished items of an interrupted stage, per stage (a private cache, never a DVC output)."""
+SOURCES = ("pipeline", "stages", "analysis", "models", "sim", "recording", "preprocessing",
+           "learning", "artifacts", "views")  # fmt: skip
 
 STAGES: tuple[str, ...] = ("record", "preprocess", "analyze", "report", "train", "validate", "dmp")
 """The stage modules (``stages.<name>``), in pipeline order; ``dvc.yaml`` has a stage of each."""
@@ -60,17 +73,42 @@ def stage_configs(
     return out
 
 
-def _map_fn(args: argparse.Namespace, desc: str) -> Callable[[Callable, Sequence], list]:
-    if getattr(args, "executor", None) is None:
-        return lambda f, xs: [f(x) for x in xs]
-    ex = make_executor(args.executor, args.workers, args.scheduler)
-    return lambda f, xs: ex.map(f, xs, desc=desc)
+def _serial_map(fn: Callable, items: Sequence, **_: Any) -> list:
+    return [fn(x) for x in items]
+
+
+def _checkpoint(name: str, args: argparse.Namespace, configs: dict[str, Any]) -> CheckpointStore:
+    """The stage's store of finished items. Its salt covers what item digests cannot see: the
+    configs, the files the stage reads (``INPUTS`` of the stage module) and the source code."""
+    mod = stage_module(name)
+    inputs = [getattr(args, a) for a in getattr(mod, "INPUTS", ()) if getattr(args, a, None)]
+    here = Path(__file__).resolve().parents[1]
+    code = [here / pkg for pkg in SOURCES if (here / pkg).is_dir()]
+    salt = digest((configs, fingerprint(inputs), fingerprint(code)))
+    return CheckpointStore(args.checkpoint or CHECKPOINTS / name, salt=salt)
 
 
 def run_stage(name: str, args: argparse.Namespace) -> int:
-    """Load the stage's configs, build its ``map_fn`` and run its ``main``."""
+    """Load the stage's configs, build its ``map_fn`` and run its ``main``.
+
+    Mapping stages run on the chosen executor with the wall-clock limit and retries of the
+    command line; finished items go to a checkpoint, so an interrupted run resumes where it
+    stopped, and the checkpoint is removed once the stage has written its outputs."""
+    mod = stage_module(name)
     configs = stage_configs(name, load_params(args.params), args)
-    return int(stage_module(name).main(args, _map_fn(args, name), **configs) or 0)
+    if not mod.USES_EXECUTOR:
+        return int(mod.main(args, _serial_map, **configs) or 0)
+    store = _checkpoint(name, args, configs) if getattr(mod, "INPUTS", None) else None
+    if store is not None and args.fresh:
+        store.clear()
+    policy = FaultPolicy(timeout_s=args.timeout, retries=args.retries)
+    with make_executor(args.executor, args.workers, args.scheduler) as ex:
+        rc = int(
+            mod.main(args, stage_map(ex, name, policy=policy, checkpoint=store), **configs) or 0
+        )
+    if store is not None and rc == 0:
+        store.clear()
+    return rc
 
 
 def _add_executor_args(p: argparse.ArgumentParser) -> None:
@@ -84,6 +122,17 @@ def _add_executor_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--scheduler", default=None, help="Dask scheduler address (with --executor dask)"
     )
+    p.add_argument(
+        "--timeout", type=float, default=None, help="wall-clock limit per item, s (default: none)"
+    )
+    p.add_argument(
+        "--retries", type=int, default=1, help="retries of an item whose worker died (default 1)"
+    )
+    p.add_argument(
+        "--checkpoint", type=Path, default=None,
+        help=f"folder of finished items, for resuming (default: {CHECKPOINTS}/<stage>)",
+    )  # fmt: skip
+    p.add_argument("--fresh", action="store_true", help="ignore finished items of an earlier run")
 
 
 def cmd_check(args: argparse.Namespace) -> int:
@@ -113,6 +162,26 @@ def cmd_params(args: argparse.Namespace) -> int:
         print(f"params: {len(problems)} problem(s)", file=sys.stderr)
         return 1 if problems else 0
     return 0
+
+
+def cmd_status(args: argparse.Namespace) -> int:
+    from pipeline.status import status_lines
+
+    lines, rc = status_lines()
+    for line in lines:
+        print(line)
+    return rc
+
+
+def cmd_inspect(args: argparse.Namespace) -> int:
+    from pipeline.status import has_display, open_command, recording_for
+
+    path = recording_for(args.target, args.raw, args.out)
+    cmd = open_command(path)
+    if args.print or not has_display():
+        print(" ".join(cmd))
+        return 0
+    return subprocess.call(cmd)
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
@@ -167,6 +236,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=cmd_params)
 
+    p = sub.add_parser("status", help="what is stale in the pipeline, and why (dvc status)")
+    p.set_defaults(func=cmd_status)
+
+    p = sub.add_parser("inspect", help="open a stage's or a trial's Rerun recording")
+    p.add_argument("target", help="a stage (train, validate, ...) or a trial id (S01_T03_free)")
+    p.add_argument("--raw", type=Path, default=Path("data/raw"), help="folder of recordings")
+    p.add_argument("--out", type=Path, default=Path("out/rerun/inspect"), help="trial views")
+    p.add_argument("--print", action="store_true", help="print the viewer command only")
+    p.set_defaults(func=cmd_inspect)
+
     p = sub.add_parser("reproduce", help="run the whole pipeline (dvc repro)")
     p.add_argument("targets", nargs="*", help="stages to reproduce (default: all)")
     p.add_argument("--force", action="store_true", help="rerun stages even if unchanged")
@@ -184,6 +263,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, StageError, FileNotFoundError) as exc:
         print(f"pipeline {args.command}: {exc}", file=sys.stderr)
         return 2
+    except ItemsFailed as exc:
+        print(f"pipeline {args.command}: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("pipeline: interrupted", file=sys.stderr)
         return 130
