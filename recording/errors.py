@@ -40,6 +40,12 @@ class TruncatedError(RecordingError):
     kind = "truncated"
 
 
+class DamagedError(TruncatedError):
+    """Bytes changed on disk (a CRC or a record that does not match) before any intact data."""
+
+    kind = "damaged"
+
+
 class EmptyRecordingError(RecordingError):
     kind = "empty recording"
 

@@ -50,6 +50,7 @@ except ImportError:  # pragma: no cover
 from recording import vocabulary as fmt
 from recording.errors import (
     BadIdError,
+    DamagedError,
     EmptyRecordingError,
     LimitError,
     MissingFileError,
@@ -78,6 +79,7 @@ from recording.schemas import canonical_schema_bytes, schema_bytes, validator
 __all__ = [
     "MCAP_MAGIC",
     "BadIdError",
+    "DamagedError",
     "EmptyRecordingError",
     "IngestResult",
     "LimitError",
@@ -608,7 +610,9 @@ def read_recording(path: Path | str, limits: Limits = LIMITS) -> Recording:
         notes.append(f"{sc.damage}; recovered {sc.n_messages} messages")
     if not sc.n_messages:
         if sc.damage:
-            raise TruncatedError(path, f"{sc.damage}; no intact chunk")
+            kind, _, what = sc.damage.partition(": ")
+            error = DamagedError if kind == "damaged" else TruncatedError
+            raise error(path, f"{what}; no intact chunk")
         raise EmptyRecordingError(path, "the file holds no messages")
     rec_meta = _recording_metadata(path, sc.metadata)
     glove = _glove_calibration(path, sc.metadata)

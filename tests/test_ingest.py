@@ -3,16 +3,17 @@
 from __future__ import annotations
 
 import json
-import math
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from bad_recordings import KINDS, PARTIAL, make_all
 from recording_factory import make_trial
 
 from recording import reader as ingest
+from recording.check import check_recordings
 from recording.writer import write_recording
 
 
@@ -61,7 +62,7 @@ def test_exact_duplicates_are_dropped_and_noted(tmp_path):
     assert any("duplicate" in n for n in rec.notes)
 
 
-# --- bad input: each case through read_recording and through `pipeline check` ----------------
+# --- bad input: each kind through read_recording and through `pipeline check` ----------------
 
 
 def _truncate(path: Path) -> Path:
@@ -70,87 +71,45 @@ def _truncate(path: Path) -> Path:
     return path
 
 
-def _bad_missing(tmp_path):
-    return tmp_path / "nope.mcap"
-
-
-def _bad_not_mcap(tmp_path):
-    p = tmp_path / "notes.mcap"
-    p.write_text("this is a text file, not a recording\n")
-    return p
-
-
-def _bad_missing_topic(tmp_path):
-    trial = make_trial()
-    del trial.streams["/glove"]
-    return _write(tmp_path, trial)
-
-
-def _bad_schema(tmp_path):
-    trial = make_trial()
-    trial.streams["/stereo/points"]["hand"] = trial.streams["/stereo/points"]["hand"][:, :2]
-    return _write(tmp_path, trial)
-
-
-def _bad_nan(tmp_path):
-    trial = make_trial()
-    trial.streams["/imu/joints"]["angles"][5, 3] = math.nan
-    return _write(tmp_path, trial)
-
-
-def _bad_inf(tmp_path):
-    trial = make_trial()
-    trial.streams["/gaze"]["gaze_px"][7, 0] = math.inf
-    return _write(tmp_path, trial)
-
-
-def _bad_backwards(tmp_path):
-    trial = make_trial()
-    t = trial.streams["/glove"]["log_time_ns"]
-    t[20], t[21] = t[21], t[20]
-    return _write(tmp_path, trial)
-
-
-def _bad_dup_time(tmp_path):
-    trial = make_trial()
-    t = trial.streams["/stereo/points"]["log_time_ns"]
-    t[31] = t[30]
-    return _write(tmp_path, trial)
-
-
-def _bad_empty(tmp_path):
-    trial = make_trial()
-    trial.streams = {}
-    return _write(tmp_path, trial)
-
-
-BAD_CASES = {
-    "missing file": (_bad_missing, ingest.MissingFileError, None),
-    "not mcap": (_bad_not_mcap, ingest.NotMcapError, None),
-    "missing topic": (_bad_missing_topic, ingest.MissingTopicError, "/glove"),
-    "schema mismatch": (_bad_schema, ingest.SchemaMismatchError, "/stereo/points"),
-    "nan": (_bad_nan, ingest.NonFiniteError, "/imu/joints"),
-    "inf": (_bad_inf, ingest.NonFiniteError, "/gaze"),
-    "non-monotonic": (_bad_backwards, ingest.TimestampError, "/glove"),
-    "duplicate timestamp": (_bad_dup_time, ingest.TimestampError, "/stereo/points"),
-    "empty": (_bad_empty, ingest.EmptyRecordingError, None),
-}
-
-
-@pytest.mark.parametrize("case", list(BAD_CASES))
-def test_bad_input_typed_error(tmp_path, case):
-    make, error, topic = BAD_CASES[case]
-    path = make(tmp_path)
-    before = path.read_bytes() if path.exists() else None
-    with pytest.raises(error) as info:
-        ingest.read_recording(path)
-    exc = info.value
-    assert exc.path == path and str(path) in str(exc)
-    assert exc.topic == topic
-    if topic is not None and case not in ("missing topic",):
-        assert exc.time_ns is not None and "t=" in str(exc)
+@pytest.mark.parametrize("kind", list(KINDS))
+def test_bad_input_typed_error(tmp_path, kind):
+    path = KINDS[kind].make(tmp_path)
+    expected = KINDS[kind].expected
+    before = path.read_bytes()[: 1 << 20] if path.exists() else None
+    if expected == PARTIAL:
+        rec = ingest.read_recording(path)
+        assert rec.partial and rec.notes[0].startswith(("truncated:", "damaged:"))
+        assert "recovered" in rec.notes[0]
+    else:
+        with pytest.raises(expected) as info:
+            ingest.read_recording(path)
+        exc = info.value
+        assert type(exc) is expected, f"{type(exc).__name__}: {exc}"
+        assert exc.path == path and str(exc).startswith(str(path))
+        if exc.topic is not None and expected is not ingest.MissingTopicError:
+            assert exc.topic in str(exc)
+        if exc.time_ns is not None:
+            assert "t=" in str(exc)
     if before is not None:
-        assert path.read_bytes() == before, "raw files are never modified"
+        assert path.read_bytes()[: 1 << 20] == before, "raw files are never modified"
+
+
+def test_range_errors_name_field_value_limit_and_time(tmp_path):
+    path = KINDS["hand 1e12 m away"].make(tmp_path)
+    with pytest.raises(ingest.RangeError) as info:
+        ingest.read_recording(path)
+    t = int(make_trial("obstacle").streams["/stereo/points"]["log_time_ns"][10])
+    assert info.value.time_ns == t and info.value.topic == "/stereo/points"
+    assert "hand_x = 1e+12 m is outside [-2, 2] m" in str(info.value)
+
+
+def test_image_range_follows_the_camera(tmp_path):
+    trial = make_trial("obstacle")
+    trial.streams["/gaze"]["gaze_px"][4] = [1900.0, 240.0]  # off a 640 px image, on a 1920 one
+    with pytest.raises(ingest.RangeError, match="gaze_u = 1900 px is outside"):
+        ingest.read_recording(_write(tmp_path, trial, "a.mcap"))
+    trial.camera_intrinsics["width"] = 1920
+    assert ingest.read_recording(_write(tmp_path, trial, "b.mcap")).frames["/gaze"].shape[0]
 
 
 def test_truncated_file_recovers_intact_chunks(tmp_path):
@@ -170,8 +129,11 @@ def test_truncated_file_recovers_intact_chunks(tmp_path):
 
 def test_directory_skips_bad_files_and_goes_on(tmp_path):
     for i in range(3):
-        _write(tmp_path, make_trial(seed=i), f"good{i}.mcap")
-    _bad_nan(tmp_path).rename(tmp_path / "bad.mcap")
+        trial = make_trial(seed=i)
+        trial.metadata["trial"] = i + 1
+        _write(tmp_path, trial, f"good{i}.mcap")
+    (tmp_path / "x").mkdir()
+    KINDS["NaN"].make(tmp_path / "x").rename(tmp_path / "bad.mcap")
     res = ingest.ingest_paths([tmp_path])
     assert len(res.recordings) == 3
     assert [e.path.name for e in res.errors] == ["bad.mcap"]
@@ -207,24 +169,31 @@ def test_check_good_files_exit_zero(tmp_path):
     assert "2 of 2" in out.stderr
 
 
-def test_check_reports_every_bad_case_one_line_each(tmp_path):
-    paths = []
-    for i, (make, _, _) in enumerate(BAD_CASES.values()):
-        d = tmp_path / f"c{i}"
-        d.mkdir()
-        paths.append(make(d))
-    paths.append(_truncate(_write(tmp_path, make_trial(duration_s=6.0), "cut.mcap")))
+def test_check_reports_every_bad_kind_one_line_each(tmp_path):
+    made = make_all(tmp_path / "bad")
+    paths = [p for p, _ in made.values()]
     good = _write(tmp_path, make_trial(), "good.mcap")
     out = _check(*paths, good)
     assert out.returncode == 1
     assert "Traceback" not in out.stdout + out.stderr
     lines = out.stdout.strip().splitlines()
     assert len(lines) == len(paths)
-    for line, path in zip(lines, paths, strict=True):
-        assert line.startswith(str(path))
-    assert "truncated" in lines[-1]
-    assert "/imu/joints" in lines[list(BAD_CASES).index("nan")]
+    for (kind, (path, expected)), line in zip(made.items(), lines, strict=True):
+        assert line.startswith(f"{path}: "), kind
+        if expected == PARTIAL:
+            assert "(partial trial)" in line and ("truncated" in line or "damaged" in line)
+        else:
+            assert f": {expected.kind}: " in line, (kind, line)
     assert str(good) not in out.stdout
+    assert f"check: 1 of {len(paths) + 1} recordings ok" in out.stderr
+
+
+def test_check_reports_a_trial_given_twice(tmp_path):
+    a = _write(tmp_path, make_trial(seed=1), "a.mcap")
+    b = _write(tmp_path, make_trial(seed=2), "b.mcap")
+    report = check_recordings([tmp_path])
+    assert report.n_bad == 1 and not report.ok
+    assert report.lines == [f"{b}: -: bad id: subject S01 trial 1 (free) is also {a}"]
 
 
 def test_truth_metadata_is_json(tmp_path):
