@@ -180,7 +180,7 @@ def _glove_calibration(path: Path, metadata: dict) -> dict:
     cal = _json_meta(path, metadata, fmt.METADATA_GLOVE)
     if cal is None:
         raise SchemaMismatchError(path, f"metadata record {fmt.METADATA_GLOVE!r} missing")
-    if not isinstance(cal, dict) or set(cal) < {"offset", "gain"}:
+    if not isinstance(cal, dict) or not {"offset", "gain"} <= set(cal):
         raise SchemaMismatchError(path, "metadata glove_calibration needs 'offset' and 'gain'")
     n, k = len(fmt.GLOVE_SENSORS), len(fmt.HAND_DOF)
     _finite_array(path, "glove_calibration.offset", cal["offset"], (n,))
@@ -384,7 +384,9 @@ def _each_payload(path: Path, topic: str, spec: fmt.TopicSpec, times, raw) -> li
     return out
 
 
-def _payload_fields(topic: str, payloads: list[dict]) -> tuple[Fields, Fields]:
+def _payload_fields(
+    path: Path, topic: str, times: np.ndarray, payloads: list[dict]
+) -> tuple[Fields, Fields]:
     """(fields, nulls) of validated payloads (the per-message path)."""
     fields: Fields = {}
     nulls: Fields = {}
@@ -394,7 +396,17 @@ def _payload_fields(topic: str, payloads: list[dict]) -> tuple[Fields, Fields]:
         if key in vectors:
             k = len(vectors[key])
             rows = [v if v is not None else [math.nan] * k for v in values]
-            fields[key] = np.asarray(rows, dtype=float).reshape(len(rows), k)
+            try:
+                fields[key] = np.asarray(rows, dtype=float).reshape(len(rows), k)
+            except OverflowError:  # a JSON integer beyond the range of a float
+                i, j = next((i, j) for i, r in enumerate(rows) for j, x in enumerate(r)
+                            if abs(x) > 1e308)  # fmt: skip
+                raise RangeError(
+                    path,
+                    f"{vectors[key][j]} = {_show(rows[i][j])} does not fit a 64-bit float",
+                    topic,
+                    int(times[i]),
+                ) from None
             if key in fmt.NULLABLE_FIELDS:
                 nulls[key] = np.array([v is None for v in values], dtype=bool)
         else:
@@ -571,7 +583,7 @@ def _topic_frame(
     times = _log_times(path, topic, times_list)
     decoded = _bulk_fields(topic, raw) if topic in fmt.VECTOR_COLUMNS else None
     if decoded is None:
-        decoded = _payload_fields(topic, _each_payload(path, topic, spec, times, raw))
+        decoded = _payload_fields(path, topic, times, _each_payload(path, topic, spec, times, raw))
     fields, nulls = decoded
     group = fields["device"] if topic == "/sync" else None
     keep = _check_times(path, topic, times, raw, limits, group)
