@@ -248,17 +248,74 @@ def read_header(path: str | Path) -> dict:
     return _open(Path(path))[0]
 
 
+def _check_arrays(path: Path, header: dict, arrays: dict) -> None:
+    """Every array as the header lists it (shape, dtype), finite numbers, nothing unlisted."""
+    listed = header.get("arrays")
+    if not isinstance(listed, dict):
+        raise ModelFileError(f"{path}: header field 'arrays' must map each array to its shape")
+    missing = sorted(set(listed) - set(arrays))
+    if missing:
+        raise ModelFileError(f"{path}: arrays listed in the header are missing: {missing}")
+    unlisted = sorted(set(arrays) - set(listed))
+    if unlisted:
+        raise ModelFileError(f"{path}: arrays not listed in the header: {unlisted}")
+    for name, spec in sorted(listed.items()):
+        arr = arrays[name]
+        if not isinstance(spec, dict) or not {"shape", "dtype"} <= set(spec):
+            raise ModelFileError(f"{path}: header field 'arrays.{name}' needs shape and dtype")
+        if list(arr.shape) != list(spec["shape"]):
+            raise ModelFileError(
+                f"{path}: array {name!r} has shape {tuple(arr.shape)}, the header says "
+                f"{tuple(spec['shape'])}"
+            )
+        if str(arr.dtype) != spec["dtype"]:
+            raise ModelFileError(
+                f"{path}: array {name!r} has dtype {arr.dtype}, the header says {spec['dtype']}"
+            )
+        if arr.dtype.kind not in "fiu":
+            raise ModelFileError(
+                f"{path}: array {name!r} has dtype {arr.dtype}; model arrays hold numbers"
+            )
+        if arr.dtype.kind == "f" and not np.isfinite(arr).all():
+            raise ModelFileError(f"{path}: array {name!r} holds NaN or infinite values")
+
+
+def _check_mixtures(path: Path, arrays: dict) -> None:
+    """The shapes of every mixture in the file agree: priors (K,), means (K, D), covariances
+    (K, D, D), and for SEDS A (K, d, d) and attractor (d,) with D = 2 d."""
+    for name in sorted(arrays):
+        if not name.endswith("priors"):
+            continue
+        p = name[: -len("priors")]
+        k = arrays[name].shape[0] if arrays[name].ndim == 1 else -1
+        means = arrays.get(f"{p}means")
+        d = means.shape[1] if means is not None and means.ndim == 2 else -1
+        expected = {f"{p}priors": (k,), f"{p}means": (k, d), f"{p}covariances": (k, d, d)}
+        if f"{p}A" in arrays:
+            expected.update({f"{p}A": (k, d // 2, d // 2), f"{p}attractor": (d // 2,)})
+        for key, shape in expected.items():
+            got = arrays[key].shape if key in arrays else None
+            if k < 1 or d < 1 or got != shape:
+                raise ModelFileError(
+                    f"{path}: array {key!r} has shape {got}, expected {shape} from "
+                    f"{p}priors {arrays[name].shape} and {p}means "
+                    f"{None if means is None else means.shape}"
+                )
+
+
 def load_model(path: str | Path):
-    """Load a model written by :func:`save_model`; no pickle involved."""
+    """Load a model written by :func:`save_model`; no pickle involved. A malformed file raises
+    :class:`ModelFileError` naming the file and the field (header key or array)."""
     path = Path(path)
     header, arrays = _open(path)
     cls = header.get("class")
     if cls not in _REGISTRY:
         raise ModelFileError(f"{path}: unknown model class {cls!r}; known: {sorted(_REGISTRY)}")
-    missing = sorted(set(header.get("arrays", {})) - set(arrays))
-    if missing:
-        raise ModelFileError(f"{path}: arrays listed in the header are missing: {missing}")
+    _check_arrays(path, header, arrays)
+    _check_mixtures(path, arrays)
     try:
         return _REGISTRY[cls][2](header, arrays)
-    except (KeyError, TypeError, ValueError) as exc:
+    except KeyError as exc:
+        raise ModelFileError(f"{path}: {cls} file lacks header field {exc.args[0]!r}") from exc
+    except (TypeError, ValueError, AttributeError, np.linalg.LinAlgError) as exc:
         raise ModelFileError(f"{path}: inconsistent {cls} file ({exc})") from exc
