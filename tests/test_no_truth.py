@@ -1,0 +1,55 @@
+"""Recordings without ground truth (a user's own data) go through reading, preprocessing and
+the analysis; only the comparisons with the truth are left out."""
+
+from __future__ import annotations
+
+import pytest
+from _params import config
+
+from analysis.cohort_analysis import StatsConfig, analyze
+from analysis.lag import LagParams
+from analysis.report import render_html, render_markdown
+from analysis.truth import read_truths
+from artifacts import json_ready
+from preprocessing import PreprocessConfig
+from preprocessing.cohort import preprocess_paths
+from recording.check import check_recordings
+from recording.reader import read_recording, read_truth
+from recording.writer import output_path, write_recording
+from sim.human import CohortConfig, generate_trial, trial_specs
+
+COHORT = config("record", CohortConfig, n_subjects=2, n_trials=2)
+
+
+@pytest.fixture(scope="module")
+def raw(tmp_path_factory):
+    d = tmp_path_factory.mktemp("raw")
+    for spec in trial_specs(COHORT):
+        trial = generate_trial(COHORT, spec)
+        trial.truth = None  # as recorded from real people
+        write_recording(output_path(d, trial.metadata), trial)
+    return d
+
+
+def test_files_hold_no_truth_and_are_valid(raw):
+    files = sorted(raw.glob("*.mcap"))
+    assert len(files) == 8
+    assert all(read_recording(p).truth is None and read_truth(p) is None for p in files)
+    assert check_recordings([raw]).ok
+
+
+def test_preprocessing_and_analysis_run_without_truth(raw):
+    trials, samples, metrics = preprocess_paths([raw], config("preprocess", PreprocessConfig))
+    assert not trials.rejected.any(), trials.reason.tolist()
+    assert len(samples) > 0
+    assert "spike_recall" not in metrics and "onset_error_ms" not in metrics
+    result, lags = analyze(
+        trials,
+        samples,
+        config("analysis.lag", LagParams),
+        config("analysis.stats", StatsConfig),
+        read_truths(trials, raw) or None,
+    )
+    assert len(lags) == 8 and lags["lag_target"].notna().all()
+    page = render_html(json_ready(result), {})
+    assert "<table" in page and render_markdown(json_ready(result))
