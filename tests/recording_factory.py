@@ -11,7 +11,6 @@ import numpy as np
 
 from recording import vocabulary as fmt
 
-
 POSTURE = np.array([0.0, 0.1, 0.0, 0.5, 0.2, 0.2, 1.2, 0.2, 0.0, 0.1])
 """A seated reaching posture (rad, order of ``IMU_JOINTS``), well inside the joints' ranges."""
 
