@@ -446,7 +446,9 @@ def cmd_import(args: argparse.Namespace) -> int:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The arguments of ``pipeline import``."""
     p.add_argument("src", nargs="+", type=Path, help="trial folders, or folders of them")
-    p.add_argument("--out", type=Path, default=Path("data/raw"), help="output folder")
+    p.add_argument(
+        "--out", type=Path, required=True, help="output folder (e.g. the params' source.raw)"
+    )
 
 
 # ---------------------------------------------------------------------------------- export
