@@ -40,6 +40,12 @@ class TruncatedError(RecordingError):
     kind = "truncated"
 
 
+class DamagedError(TruncatedError):
+    """Bytes changed on disk (a CRC or a record that does not match) before any intact data."""
+
+    kind = "damaged"
+
+
 class EmptyRecordingError(RecordingError):
     kind = "empty recording"
 
@@ -58,3 +64,25 @@ class NonFiniteError(RecordingError):
 
 class TimestampError(RecordingError):
     kind = "bad timestamps"
+
+
+class UnreadableFileError(RecordingError):
+    kind = "unreadable file"
+
+
+class LimitError(RecordingError):
+    """A file, record, message or count over its limit (:mod:`recording.limits`)."""
+
+    kind = "over a limit"
+
+
+class RangeError(RecordingError):
+    """A value outside its physical range (:mod:`recording.limits`): names field, value, limit."""
+
+    kind = "value out of range"
+
+
+class BadIdError(RecordingError):
+    """A subject id, trial number or trial id (file name) that does not match its pattern."""
+
+    kind = "bad id"
