@@ -150,6 +150,12 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 0 if report.ok else 1
 
 
+def cmd_import(args: argparse.Namespace) -> int:
+    from recording.csv_import import cmd_import as run_import
+
+    return run_import(args)
+
+
 def cmd_params(args: argparse.Namespace) -> int:
     from pipeline.params_check import check_params
 
@@ -224,6 +230,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("paths", nargs="+", type=Path, help="MCAP files or folders of them")
     p.add_argument("-v", "--verbose", action="store_true", help="also list the good files")
     p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("import", help="convert CSV recordings (one folder per trial) to MCAP")
+    p.add_argument("src", nargs="+", type=Path, help="trial folders, or folders of them")
+    p.add_argument("--out", type=Path, required=True, help="output folder (e.g. source.raw)")
+    p.set_defaults(func=cmd_import)
 
     p = sub.add_parser("params", help="every params.yaml leaf and the stages that read it")
     p.add_argument("--params", type=Path, default=DEFAULT_PARAMS, help="params file")
