@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from recording.reader import read_recording
-from recording.writer import trial_filename, write_recording
+from recording.writer import output_path, write_recording
 from sim.human import CohortConfig, TrialSpec, generate_trial, trial_specs
 
 HELP = "generate a synthetic cohort as MCAP recordings"
@@ -37,7 +37,7 @@ class RecordJob:
 def record_trial(job: RecordJob) -> Path:
     """Generate one trial and write it; returns the file's path."""
     trial = generate_trial(job.cohort, job.spec)
-    return write_recording(job.out_dir / trial_filename(trial.metadata), trial)
+    return write_recording(output_path(job.out_dir, trial.metadata), trial)
 
 
 def record_cohort(
