@@ -8,7 +8,20 @@ import numpy as np
 import pytest
 
 from sim.robot.camera import CameraConfig, interaction_matrix, project
-from sim.robot.icub_model import ACTIVE_JOINTS, icub_dir, reduced_urdf, rewrite_urdf_text
+from sim.robot.icub_model import (
+    ACTIVE_JOINTS,
+    FROZEN_JOINTS,
+    icub_dir,
+    reduced_urdf,
+    rewrite_urdf_text,
+)
+from sim.robot.shapes import (
+    COLLISION_LINKS,
+    fitted_primitives,
+    link_vertices,
+    matrix_rpy,
+    rpy_matrix,
+)
 from sim.robot.world import World
 
 
@@ -19,16 +32,66 @@ def world():
     w.close()
 
 
-def test_rewrite_uses_vhacd_collisions_and_fixes_unused_joints(tmp_path):
+def test_rewrite_uses_primitive_collisions_and_fixes_unused_joints():
     root = icub_dir()
     text = rewrite_urdf_text((root / "full.urdf").read_text(), root)
     collisions = re.findall(r"<collision>.*?</collision>", text, flags=re.S)
-    assert collisions
-    assert all("meshes/vhacd/" in c and "meshes/visual/" not in c for c in collisions)
+    assert len(collisions) == len(COLLISION_LINKS)
+    assert all("<mesh" not in c and ("<box" in c or "<capsule" in c) for c in collisions)
+    assert "<visual>" not in text  # no mesh to parse at every rebuild
     assert "package://" not in text
     movable = re.findall(r'<joint name="([^"]+)" type="revolute"', text)
     assert sorted(movable) == sorted(ACTIVE_JOINTS)
     assert not any(n.startswith(("l_hip", "l_shoulder", "r_knee", "l_hand")) for n in movable)
+    assert not set(FROZEN_JOINTS) & set(movable)
+    # the legs, the left arm and the head have no collision geometry at all
+    for link in ("l_foot", "r_lower_leg", "l_hand", "l_forearm", "head", "r_eye"):
+        block = re.search(rf'<link name="{link}">.*?</link>', text, flags=re.S).group(0)
+        assert "<collision>" not in block, link
+
+
+def test_rewrite_can_keep_the_vhacd_decompositions():
+    root = icub_dir()
+    text = rewrite_urdf_text((root / "full.urdf").read_text(), root, "vhacd", visuals=True)
+    collisions = re.findall(r"<collision>.*?</collision>", text, flags=re.S)
+    assert collisions
+    assert all("meshes/vhacd/" in c and "meshes/visual/" not in c for c in collisions)
+    assert "<visual>" in text
+    with pytest.raises(ValueError, match="collision model"):
+        rewrite_urdf_text(text, root, "spheres")
+
+
+def test_primitives_enclose_their_link_meshes():
+    """Each fitted box contains every vertex of its link's mesh; each capsule every vertex up
+    to 3 mm (its round cross-section cuts the edges of the phalanx's square one) and is no
+    wider than the phalanx (a fatter finger would touch obstacles the real one misses)."""
+    root = icub_dir()
+    text = (root / "full.urdf").read_text()
+    links = {
+        m.group(1): m.group(0)
+        for m in re.finditer(r'<link name="([^"]+)">.*?</link>', text, flags=re.S)
+    }
+    for prim in fitted_primitives(text, root):
+        v = link_vertices(links[prim.link], root)
+        local = (v - np.asarray(prim.xyz)) @ rpy_matrix(prim.rpy)
+        if prim.kind == "box":
+            half = np.asarray(prim.size) / 2.0
+            assert np.all(np.abs(local) <= half + 1e-9), prim.link
+        else:
+            radius, length = prim.size
+            z = np.clip(local[:, 2], -length / 2.0, length / 2.0)
+            dist = np.linalg.norm(local - np.column_stack([0 * z, 0 * z, z]), axis=1)
+            assert np.all(dist <= radius + 3e-3), prim.link
+            assert radius <= 0.5 * np.ptp(local[:, :2], axis=0).max() + 1e-9, prim.link
+
+
+def test_rpy_round_trip():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        rpy = rng.uniform([-np.pi, -1.5, -np.pi], [np.pi, 1.5, np.pi])
+        np.testing.assert_allclose(
+            rpy_matrix(matrix_rpy(rpy_matrix(rpy))), rpy_matrix(rpy), atol=1e-12
+        )
 
 
 def test_reduced_urdf_is_deterministic(tmp_path):
@@ -40,7 +103,7 @@ def test_reduced_urdf_is_deterministic(tmp_path):
 
 def test_world_has_the_task_dof_only(world):
     assert set(world.joints) == set(ACTIVE_JOINTS)
-    assert len(world.joints) == 36
+    assert len(world.joints) == 34
     assert world.n_constraints() == 0
 
 

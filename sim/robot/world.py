@@ -23,6 +23,7 @@ No constraint or weld ever holds an object: grasps are by contact friction only.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import sys
 from collections.abc import Iterator
@@ -37,10 +38,9 @@ from sim.robot.camera import GAZE_JOINTS, CameraConfig, EyeCamera
 from sim.robot.icub_model import (
     ACTIVE_JOINTS,
     ARM_JOINTS,
-    EYE_JOINTS,
+    HAND_DRIVEN_JOINTS,
     HAND_JOINTS,
     HAND_LINKS,
-    NECK_JOINTS,
     REACH_JOINTS,
     TORSO_JOINTS,
     joint_table,
@@ -88,6 +88,23 @@ def _default_obstacle() -> ObjectConfig:
     return ObjectConfig(radius=0.02, height=0.20, mass=0.10, rgba=(0.9, 0.8, 0.2, 1.0))
 
 
+@dataclass
+class StepContacts:
+    """What the physics steps of the last :meth:`World.step` call saw (every physics step).
+
+    ``obstacle_links``: robot links with a contact point on the obstacle (a point within
+    Bullet's contact margin, about a millimetre, counts: conservative); ``obstacle_clearance``:
+    the smallest robot-obstacle distance (m; negative = penetration; inf when nothing was within
+    ``WorldConfig.clearance_range``); ``target_depth``: the deepest hand-target
+    interpenetration (m, >= 0).
+    """
+
+    obstacle_links: set[str] = field(default_factory=set)
+    obstacle_clearance: float = math.inf
+    target_depth: float = 0.0
+    n_physics_steps: int = 0
+
+
 @dataclass(frozen=True)
 class WorldConfig:
     """Everything tunable about the world (see module docstring for frames and units)."""
@@ -105,10 +122,11 @@ class WorldConfig:
     finger_friction: float = 1.5
     torso_force: float = 60.0
     arm_force: float = 30.0
-    #: finger motor torques (N m): iCub-like, weak; stronger motors squeeze the thin cylinder
-    #: out of the hand and drive the phalanges centimetres into it
-    hand_force: float = 0.3
-    thumb_force: float = 0.5
+    #: finger motor torques (N m): weak, as on the iCub (tendon-driven phalanges). A held
+    #: 50 g glass needs well under 1 N of grip; 0.3 / 0.5 N m squeezed it with some 200 N and
+    #: drove the phalanges 5-19 mm into it (contacts are soft under such forces)
+    hand_force: float = 0.05
+    thumb_force: float = 0.08
     head_force: float = 10.0
     arm_position_gain: float = 0.3
     hand_position_gain: float = 0.2
@@ -126,6 +144,15 @@ class WorldConfig:
     ik: IKConfig = field(default_factory=IKConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     cache_dir: str | None = None
+    #: robot collision shapes: "primitive" (capsule per phalanx, box palm and arm links, none
+    #: on links that cannot touch anything; :mod:`sim.robot.shapes`) or "vhacd" (the shipped
+    #: convex decompositions, several hundred hulls on the hand)
+    collision_model: str = "primitive"
+    #: load the robot's visual meshes (only a rendered camera image needs them; parsing them
+    #: takes most of the 1-2 s of a rebuild)
+    visuals: bool = False
+    #: robot-obstacle distances are resolved up to this range (m) at every physics step
+    clearance_range: float = 0.1
 
 
 class World:
@@ -134,7 +161,9 @@ class World:
     def __init__(self, config: WorldConfig | None = None) -> None:
         self.config = config or WorldConfig()
         self.client = pb.connect(pb.DIRECT)
-        self._urdf = str(reduced_urdf(self.config.cache_dir))
+        self._urdf = str(
+            reduced_urdf(self.config.cache_dir, self.config.collision_model, self.config.visuals)
+        )
         self._build()
         self.reset(target_xyz=None, rebuild=False)
 
@@ -163,6 +192,10 @@ class World:
             )
         self.joints = joint_table(self.robot, c)
         self.links = link_table(self.robot, c)
+        # the robot stands on a fixed base above the ground: no contact search against the
+        # ground plane (whose infinite bounding box overlaps every link)
+        for link in self.links.values():
+            pb.setCollisionFilterPair(self.ground, self.robot, -1, link, 0, physicsClientId=c)
         missing = [n for n in ACTIVE_JOINTS if n not in self.joints]
         if missing:
             raise RuntimeError(f"reduced iCub URDF lacks joints {missing}")
@@ -185,11 +218,29 @@ class World:
         self.ik = PalmIK(self.robot, c, self.joints, self.links["r_hand"], cfg.ik)
         self.camera = EyeCamera(self.robot, c, self.joints, self.links["r_eye"], cfg.camera)
         self._idx = {n: self.joints[n].index for n in ACTIVE_JOINTS}
+        self._link_names = {v: k for k, v in self.links.items()}
+        self._reach_idx = [self._idx[n] for n in REACH_JOINTS]
+        self._reach_forces = [cfg.torso_force] * len(TORSO_JOINTS) + [cfg.arm_force] * len(
+            ARM_JOINTS
+        )
+        self._reach_gains = [cfg.arm_position_gain] * len(REACH_JOINTS)
+        self._head_idx = [self._idx[n] for n in GAZE_JOINTS]
+        self._head_forces = [cfg.head_force] * len(self._head_idx)
+        self._hand_idx = [self._idx[n] for n in HAND_DRIVEN_JOINTS]
+        self._hand_cols = [HAND_JOINTS.index(n) for n in HAND_DRIVEN_JOINTS]
+        self._hand_gains = [cfg.hand_position_gain] * len(HAND_DRIVEN_JOINTS)
+        self._present = dict.fromkeys(OBJECT_NAMES, False)
+        self.step_contacts = StepContacts()
         self._hand_forces = [
-            cfg.thumb_force if "thumb" in n else cfg.hand_force for n in HAND_JOINTS
+            cfg.thumb_force if "thumb" in n else cfg.hand_force for n in HAND_DRIVEN_JOINTS
         ]
-        self._hand_lower = np.array([self.joints[n].lower for n in HAND_JOINTS])
-        self._hand_upper = np.array([self.joints[n].upper for n in HAND_JOINTS])
+        # frozen finger joints (fixed in the URDF) have the limits [0, 0]
+        self._hand_lower = np.array(
+            [self.joints[n].lower if n in self.joints else 0.0 for n in HAND_JOINTS]
+        )
+        self._hand_upper = np.array(
+            [self.joints[n].upper if n in self.joints else 0.0 for n in HAND_JOINTS]
+        )
         self._gaze_lower = self.camera.lower
         self._gaze_upper = self.camera.upper
         self.table_top = cfg.table_height
@@ -265,21 +316,20 @@ class World:
             self.place_object(name, xyz)
         for k, n in enumerate(REACH_JOINTS):
             pb.resetJointState(self.robot, self._idx[n], cfg.home_q[k], 0.0, physicsClientId=c)
-        for n in HAND_JOINTS + NECK_JOINTS + EYE_JOINTS:
+        for n in HAND_DRIVEN_JOINTS + GAZE_JOINTS:
             pb.resetJointState(self.robot, self._idx[n], 0.0, 0.0, physicsClientId=c)
         self.q_gaze = np.asarray(cfg.home_gaze, dtype=float).copy()
-        for n, q in zip(
-            (*GAZE_JOINTS, "l_eye_pan_joint"), (*self.q_gaze, self.q_gaze[1]), strict=True
-        ):
+        for n, q in zip(GAZE_JOINTS, self.q_gaze, strict=True):
             pb.resetJointState(self.robot, self._idx[n], q, 0.0, physicsClientId=c)
         self.q_reach = np.asarray(cfg.home_q, dtype=float).copy()
         self.q9 = hand_map.OPEN.copy()
         self.time = 0.0
         self.n_steps = 0
         self._hand_q = self._hand_targets()
-        q_hand = self._hand_q
-        for k, n in enumerate(HAND_JOINTS):
-            pb.resetJointState(self.robot, self._idx[n], q_hand[k], 0.0, physicsClientId=c)
+        self._hand_goal = self._hand_q
+        self.step_contacts = StepContacts()
+        for k, n in zip(self._hand_cols, HAND_DRIVEN_JOINTS, strict=True):
+            pb.resetJointState(self.robot, self._idx[n], self._hand_q[k], 0.0, physicsClientId=c)
         for _ in range(settle_steps):
             self._apply_motors()
             pb.stepSimulation(physicsClientId=c)
@@ -291,6 +341,7 @@ class World:
         """
         body = self.objects[name]
         oc = self.config.target if name == "target" else self.config.obstacle
+        self._present[name] = xyz is not None
         if xyz is None:
             pos = [5.0 + OBJECT_NAMES.index(name), 0.0, -1.0]
             pb.resetBasePositionAndOrientation(body, pos, [0, 0, 0, 1], physicsClientId=self.client)
@@ -344,55 +395,81 @@ class World:
         motor = hand_map.closure_to_motor(self.q9)
         return hand_map.motor_to_joints(motor, self._hand_lower, self._hand_upper)
 
-    def _apply_motors(self) -> None:
+    def _apply_motors(self, arm_and_head: bool = True) -> None:
+        """Send the motor targets; the arm and head targets only change once per control step
+        (``arm_and_head=False`` sends the rate-limited finger targets alone)."""
         cfg = self.config
         c = self.client
-        n_t = len(TORSO_JOINTS)
-        reach_idx = [self._idx[n] for n in REACH_JOINTS]
-        forces = [cfg.torso_force] * n_t + [cfg.arm_force] * len(ARM_JOINTS)
-        pb.setJointMotorControlArray(
-            self.robot,
-            reach_idx,
-            pb.POSITION_CONTROL,
-            targetPositions=self.q_reach.tolist(),
-            forces=forces,
-            positionGains=[cfg.arm_position_gain] * len(reach_idx),
-            physicsClientId=c,
-        )
+        if arm_and_head:
+            pb.setJointMotorControlArray(
+                self.robot,
+                self._reach_idx,
+                pb.POSITION_CONTROL,
+                targetPositions=self.q_reach.tolist(),
+                forces=self._reach_forces,
+                positionGains=self._reach_gains,
+                physicsClientId=c,
+            )
+            g = self.q_gaze
+            pb.setJointMotorControlArray(
+                self.robot,
+                self._head_idx,
+                pb.POSITION_CONTROL,
+                targetPositions=g.tolist(),
+                forces=self._head_forces,
+                physicsClientId=c,
+            )
+            self._hand_goal = self._hand_targets()
         # fingers: a rate-limited target so that closing is slow and contacts stop it
-        target = self._hand_targets()
         step = cfg.hand_max_velocity / cfg.physics_hz
-        self._hand_q = self._hand_q + np.clip(target - self._hand_q, -step, step)
-        hand_idx = [self._idx[n] for n in HAND_JOINTS]
+        self._hand_q = self._hand_q + np.clip(self._hand_goal - self._hand_q, -step, step)
         pb.setJointMotorControlArray(
             self.robot,
-            hand_idx,
+            self._hand_idx,
             pb.POSITION_CONTROL,
-            targetPositions=self._hand_q.tolist(),
+            targetPositions=self._hand_q[self._hand_cols].tolist(),
             forces=self._hand_forces,
-            positionGains=[cfg.hand_position_gain] * len(hand_idx),
-            physicsClientId=c,
-        )
-        g = self.q_gaze
-        head_idx = [self._idx[n] for n in (*GAZE_JOINTS, "l_eye_pan_joint", "neck_roll")]
-        head_q = [g[0], g[1], g[2], g[3], g[1], 0.0]
-        pb.setJointMotorControlArray(
-            self.robot,
-            head_idx,
-            pb.POSITION_CONTROL,
-            targetPositions=head_q,
-            forces=[cfg.head_force] * len(head_idx),
+            positionGains=self._hand_gains,
             physicsClientId=c,
         )
 
     def step(self, n: int = 1) -> None:
-        """Advance ``n`` control steps (each ``control_substeps`` physics steps)."""
+        """Advance ``n`` control steps (each ``control_substeps`` physics steps).
+
+        After every physics step the contacts that decide a trial are read
+        (:attr:`step_contacts`: robot links touching the obstacle, the robot-obstacle clearance,
+        the deepest hand-target penetration), so that a touch shorter than a control step is
+        not missed.
+        """
+        acc = StepContacts()
         for _ in range(n):
-            for _ in range(self.config.control_substeps):
-                self._apply_motors()
+            for k in range(self.config.control_substeps):
+                self._apply_motors(arm_and_head=k == 0)
                 pb.stepSimulation(physicsClientId=self.client)
+                self._watch_contacts(acc)
             self.time += self.dt
             self.n_steps += 1
+        self.step_contacts = acc
+
+    def _watch_contacts(self, acc: StepContacts) -> None:
+        """Fold this physics step's obstacle and target contacts into ``acc``."""
+        c, robot = self.client, self.robot
+        acc.n_physics_steps += 1
+        if self._present["obstacle"]:
+            body = self.objects["obstacle"]
+            pts = pb.getContactPoints(robot, body, physicsClientId=c)
+            if pts:
+                acc.obstacle_links |= {self._link_names[p[3]] for p in pts}
+            near = pts or pb.getClosestPoints(
+                robot, body, self.config.clearance_range, physicsClientId=c
+            )
+            if near:
+                acc.obstacle_clearance = min(acc.obstacle_clearance, min(p[8] for p in near))
+        if self._present["target"]:
+            pts = pb.getContactPoints(robot, self.objects["target"], physicsClientId=c)
+            depth = [-p[8] for p in pts if p[3] in self.hand_link_ids]
+            if depth:
+                acc.target_depth = max(acc.target_depth, max(depth))
 
     # -- state ----------------------------------------------------------------------------------
     def palm_position(self) -> NDArray[np.float64]:
@@ -421,10 +498,9 @@ class World:
 
     def hand_closure(self) -> NDArray[np.float64]:
         """Measured 9 hand motor closures (least squares from the 20 finger joints)."""
-        idx = [self._idx[n] for n in HAND_JOINTS]
-        q = np.array(
-            [s[0] for s in pb.getJointStates(self.robot, idx, physicsClientId=self.client)]
-        )
+        q = np.zeros(len(HAND_JOINTS))
+        states = pb.getJointStates(self.robot, self._hand_idx, physicsClientId=self.client)
+        q[self._hand_cols] = [s[0] for s in states]
         return hand_map.motor_to_closure(hand_map.joints_to_motor(q))
 
     def reach_positions(self) -> NDArray[np.float64]:
@@ -432,12 +508,15 @@ class World:
         return self.ik.measured()
 
     # -- contacts -------------------------------------------------------------------------------
+    def object_present(self, name: str) -> bool:
+        """Whether object ``name`` is in the scene (placed, not parked)."""
+        return self._present[name]
+
     def contact_links(self, name: str) -> set[str]:
-        """Names of robot links touching object ``name`` (``"table"`` for the table)."""
+        """Names of robot links touching object ``name`` (``"table"`` for the table) now."""
         body = self.table if name == "table" else self.objects[name]
         pts = pb.getContactPoints(self.robot, body, physicsClientId=self.client)
-        inv = {v: k for k, v in self.links.items()}
-        return {inv[p[3]] for p in pts}
+        return {self._link_names[p[3]] for p in pts}
 
     def hand_contacts(self, name: str) -> set[str]:
         """Hand links (palm, finger segments) touching object ``name``."""
@@ -447,8 +526,7 @@ class World:
         """Contacts of the robot with ``name``: (link, signed distance m, normal force N)."""
         body = self.table if name == "table" else self.objects[name]
         pts = pb.getContactPoints(self.robot, body, physicsClientId=self.client)
-        inv = {v: k for k, v in self.links.items()}
-        return [(inv[p[3]], float(p[8]), float(p[9])) for p in pts]
+        return [(self._link_names[p[3]], float(p[8]), float(p[9])) for p in pts]
 
     def touching(self, a: str, b: str) -> bool:
         """Whether bodies ``a`` and ``b`` ("target", "obstacle", "table", "robot") touch."""
