@@ -4,6 +4,7 @@ failure class is detected from contacts."""
 from __future__ import annotations
 
 import numpy as np
+import pybullet as pb
 import pytest
 
 from sim.robot.grasp_check import (
@@ -12,7 +13,7 @@ from sim.robot.grasp_check import (
     GraspMonitor,
     scripted_grasp,
 )
-from sim.robot.world import World
+from sim.robot.world import World, WorldConfig
 
 #: seeded targets (cylinder centres, world m) inside the 15 cm workspace cube
 _RNG = np.random.default_rng(7)
@@ -104,4 +105,69 @@ def test_timeout_and_error_classes(world):
         "dropped",
         "timeout",
         "error",
+        "penetration",
     }
+
+
+def test_a_weld_is_an_error(world):
+    world.reset((0.30, -0.05))
+    monitor = GraspMonitor(world)
+    c = world.client
+    pb.createConstraint(
+        world.robot,
+        world.links["r_hand"],
+        world.objects["target"],
+        -1,
+        pb.JOINT_FIXED,
+        [0, 0, 0],
+        [0, 0, 0],
+        [0, 0, 0],
+        physicsClientId=c,
+    )
+    world.step()
+    result = monitor.update()
+    assert result is not None and result.failure == "error" and "constraint" in result.cause
+    world.reset((0.30, -0.05))  # rebuilt: the weld is gone
+    assert world.n_constraints() == 0
+
+
+def test_default_grasp_is_held_by_friction_not_penetration(world):
+    """The weak iCub-like finger motors hold the glass with the hand links at most a few mm
+    inside it, at every physics step of the lift and hold."""
+    world.reset(TARGETS[1])
+    result = scripted_grasp(world)
+    assert result.success, result.cause
+    assert 0.0 < result.max_penetration <= GraspCriteria().max_penetration
+
+
+def test_a_grasp_that_relies_on_penetration_fails(world):
+    """Finger motors 20 times stronger squeeze the phalanges centimetres into the glass: the
+    solver then holds it by pushing the shapes apart, which is the `penetration` failure."""
+    strong = World(WorldConfig(hand_force=1.0, thumb_force=1.6))
+    try:
+        strong.reset(TARGETS[1])
+        result = scripted_grasp(strong)
+    finally:
+        strong.close()
+    assert result.failure == "penetration", result.cause
+    assert result.max_penetration > GraspCriteria().max_penetration
+    assert not result.success
+
+
+def test_a_touch_shorter_than_a_control_step_is_a_collision(world):
+    """The obstacle grazes the palm and flies off within one control step: a contact check once
+    per control step would miss it; the world checks after every physics step."""
+    world.reset(None)
+    monitor = GraspMonitor(world)
+    palm, rot = world.palm_position(), world.palm_rotation()
+    normal = -rot[:, 1]
+    r = world.config.obstacle.radius
+    world.place_object("obstacle", palm + normal * (r - 0.001))
+    body = world.objects["obstacle"]
+    pb.resetBaseVelocity(body, (normal * 3.0).tolist(), [0, 0, 0], physicsClientId=world.client)
+    world.step()
+    assert world.contact_links("obstacle") == set()  # gone by the end of the control step
+    assert world.step_contacts.n_physics_steps == world.config.control_substeps
+    result = monitor.update()
+    assert result is not None and result.failure == "obstacle_collision", result
+    assert "r_hand" in result.cause

@@ -7,12 +7,16 @@ resting height, and both have held for ``hold_time`` (s) without interruption.
 
 Failure classes, first one wins (terminal), with a cause string:
 
-* ``obstacle_collision``: any robot link touches the obstacle;
+* ``obstacle_collision``: any robot link touches the obstacle at any physics step (the world
+  reads the contacts after every physics step, :attr:`sim.robot.world.World.step_contacts`);
 * ``target_knocked``: the target moved more than ``knock_distance`` (m, horizontally) or tilted
   more than ``knock_tilt`` (rad) while not held and before it was ever lifted;
 * ``dropped``: the target was lifted (more than ``lift_detect`` m) and then lost (not held, or
   fell back below ``lift_detect``);
 * ``dropped`` also at finish when the lift stayed below ``lift_height`` (slipped);
+* ``penetration``: while the target is held and lifted, a hand link sinks deeper than
+  ``max_penetration`` (m) into it at some physics step: such a grasp is held by the contact
+  solver pushing interpenetrating shapes apart, not by friction;
 * ``missed_grasp`` (at :meth:`GraspMonitor.finish`): the hand closed (mean closure above 0.5)
   but the target was never lifted;
 * ``timeout`` (at finish): none of the above happened, but no success either;
@@ -40,6 +44,7 @@ FAILURE_CLASSES: tuple[str, ...] = (
     "dropped",
     "timeout",
     "error",
+    "penetration",
 )
 _THUMB = {n for n in HAND_LINKS if "thumb" in n}
 _OTHER = set(HAND_LINKS) - _THUMB
@@ -58,6 +63,9 @@ class GraspCriteria:
     #: contacts flicker from one physics step to the next: a link touched within this window
     #: (s) still counts as touching
     contact_memory: float = 0.1
+    #: deepest hand-target interpenetration (m) a held, lifted target may show at any physics
+    #: step; deeper is the ``penetration`` failure
+    max_penetration: float = 0.005
 
 
 @dataclass
@@ -70,8 +78,8 @@ class GraspResult:
     max_rise: float
     held_time: float
     time: float
-    #: deepest hand-target interpenetration seen while held and lifted (m, >= 0): a sanity
-    #: figure; a grasp relying on deep penetration rather than friction shows centimetres here
+    #: deepest hand-target interpenetration seen while held and lifted (m, >= 0, every physics
+    #: step); above ``GraspCriteria.max_penetration`` the trial is a ``penetration`` failure
     max_penetration: float = 0.0
 
 
@@ -95,9 +103,7 @@ class GraspMonitor:
         self.max_rise = 0.0
         self.held_time = 0.0
         self.done: GraspResult | None = None
-        self.obstacle_present = world.object_position("obstacle")[2] > 0.0
         self.max_penetration = 0.0
-        self._depth = 0.0
         self._thumb_seen = -np.inf
         self._other_seen = -np.inf
 
@@ -108,9 +114,7 @@ class GraspMonitor:
     def held(self) -> bool:
         """Thumb and another hand link touch the target (within ``contact_memory``), and the
         target does not touch the table."""
-        contacts = [c for c in self.world.robot_contacts("target") if c[0] in HAND_LINKS]
-        links = {c[0] for c in contacts}
-        self._depth = -min((c[1] for c in contacts), default=0.0)
+        links = self.world.hand_contacts("target")
         now = self.world.time
         if links & _THUMB:
             self._thumb_seen = now
@@ -142,9 +146,13 @@ class GraspMonitor:
         w, cr = self.world, self.criteria
         if w.n_constraints() > 0:
             return self._finish("error", "a constraint exists in the world (welds are forbidden)")
-        if self.obstacle_present and w.contact_links("obstacle"):
-            links = sorted(w.contact_links("obstacle"))
-            return self._finish("obstacle_collision", f"robot links {links} touched the obstacle")
+        touched = w.step_contacts.obstacle_links
+        if w.object_present("obstacle"):
+            touched = touched | w.contact_links("obstacle")
+        if touched:
+            return self._finish(
+                "obstacle_collision", f"robot links {sorted(touched)} touched the obstacle"
+            )
         p = w.object_position("target")
         if not np.all(np.isfinite(p)):
             return self._finish("error", "target pose is not finite (physics blew up)")
@@ -163,7 +171,13 @@ class GraspMonitor:
             why = "lost hand contact" if not held else f"fell back to rise {rise:.3f} m"
             return self._finish("dropped", f"target {why} after a lift of {self.max_rise:.3f} m")
         if held and lifted:
-            self.max_penetration = max(self.max_penetration, self._depth)
+            self.max_penetration = max(self.max_penetration, w.step_contacts.target_depth)
+            if self.max_penetration > cr.max_penetration:
+                return self._finish(
+                    "penetration",
+                    f"a hand link {1e3 * self.max_penetration:.1f} mm deep in the held target "
+                    f"(limit {1e3 * cr.max_penetration:.1f} mm)",
+                )
         if held and rise >= cr.lift_height:
             self.held_time += w.dt
             if self.held_time >= cr.hold_time - 1e-9:
