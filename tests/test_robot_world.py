@@ -6,6 +6,7 @@ import re
 
 import numpy as np
 import pytest
+from scipy.spatial import ConvexHull
 
 from sim.robot.camera import CameraConfig, interaction_matrix, project
 from sim.robot.icub_model import (
@@ -37,7 +38,9 @@ def test_rewrite_uses_primitive_collisions_and_fixes_unused_joints():
     text = rewrite_urdf_text((root / "full.urdf").read_text(), root)
     collisions = re.findall(r"<collision>.*?</collision>", text, flags=re.S)
     assert len(collisions) == len(COLLISION_LINKS)
-    assert all("<mesh" not in c and ("<box" in c or "<capsule" in c) for c in collisions)
+    for c in collisions:  # primitives, or a single convex hull of an arm link's mesh
+        assert "<box" in c or "<capsule" in c or re.search(r'filename="hull_r_\w+\.obj"', c), c
+        assert "meshes/" not in c
     assert "<visual>" not in text  # no mesh to parse at every rebuild
     assert "package://" not in text
     movable = re.findall(r'<joint name="([^"]+)" type="revolute"', text)
@@ -62,7 +65,7 @@ def test_rewrite_can_keep_the_vhacd_decompositions():
 
 
 def test_primitives_enclose_their_link_meshes():
-    """Each fitted box contains every vertex of its link's mesh; each capsule every vertex up
+    """Each hull and box contains every vertex of its link's mesh; each capsule every vertex up
     to 3 mm (its round cross-section cuts the edges of the phalanx's square one) and is no
     wider than the phalanx (a fatter finger would touch obstacles the real one misses)."""
     root = icub_dir()
@@ -74,7 +77,11 @@ def test_primitives_enclose_their_link_meshes():
     for prim in fitted_primitives(text, root):
         v = link_vertices(links[prim.link], root)
         local = (v - np.asarray(prim.xyz)) @ rpy_matrix(prim.rpy)
-        if prim.kind == "box":
+        if prim.kind == "hull":
+            eq = ConvexHull(np.asarray(prim.vertices)).equations
+            assert np.all(v @ eq[:, :3].T + eq[:, 3] <= 1e-9), prim.link
+            assert len(prim.vertices) < len(v)
+        elif prim.kind == "box":
             half = np.asarray(prim.size) / 2.0
             assert np.all(np.abs(local) <= half + 1e-9), prim.link
         else:
@@ -95,10 +102,13 @@ def test_rpy_round_trip():
 
 
 def test_reduced_urdf_is_deterministic(tmp_path):
-    a = reduced_urdf(tmp_path)
-    b = reduced_urdf(tmp_path)
+    a = reduced_urdf(tmp_path / "one")
+    b = reduced_urdf(tmp_path / "one")
+    c = reduced_urdf(tmp_path / "two")  # cold cache: written again, the same bytes
     assert a == b
-    assert a.read_bytes() == b.read_bytes()
+    assert a.name == c.name and a.read_bytes() == c.read_bytes()
+    hulls = re.findall(r'filename="(hull_[^"]+)"', a.read_text())
+    assert hulls and all((c.parent / h).is_file() for h in hulls)
 
 
 def test_world_has_the_task_dof_only(world):

@@ -6,9 +6,10 @@ uses the visual meshes as collision meshes; :func:`reduced_urdf` rewrites it so 
 
 * collisions are simple primitives (default, ``collision="primitive"``: a capsule per finger
   phalanx, a box palm, an oriented box per arm or trunk link that can touch the table or an
-  obstacle, no geometry on the legs, the left arm, the neck and the head;
-  :mod:`sim.robot.shapes`), or the convex decompositions ``meshes/vhacd/<name>_vhacd.obj``
-  (``collision="vhacd"``; the eye balls, which have none, keep no collision geometry),
+  obstacle, no geometry on the legs, the left arm, the neck and the head; and the hand's
+  placeholder inertias replaced by those of its links' shapes; :mod:`sim.robot.shapes`), or
+  the convex decompositions ``meshes/vhacd/<name>_vhacd.obj`` (``collision="vhacd"``; the eye
+  balls, which have none, keep no collision geometry),
 * the visual meshes are dropped unless asked for (``visuals=True``): nothing in a trial renders
   an image, and parsing them is most of the cost of loading the robot,
 * ``package://iCub/`` mesh paths become absolute, so the file loads from any directory,
@@ -29,6 +30,7 @@ import hashlib
 import importlib.util
 import os
 import re
+import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -132,9 +134,8 @@ def rewrite_urdf_text(
     if collision not in COLLISION_MODELS:
         raise ValueError(f"collision model {collision!r}; known: {COLLISION_MODELS}")
     if collision == "primitive":
-        from sim.robot.shapes import primitive_collisions
-
-        text = primitive_collisions(text, root)
+        shapes = _shapes()
+        text = shapes.primitive_collisions(shapes.physical_inertias(text, root), root)
     vhacd = root / "meshes" / "vhacd"
 
     def _collision(match: re.Match[str]) -> str:
@@ -174,18 +175,37 @@ def reduced_urdf(
     collision, visuals : collision model and visual meshes, see :func:`rewrite_urdf_text`.
     """
     root = icub_dir()
-    text = rewrite_urdf_text((root / "full.urdf").read_text(), root, collision, visuals)
-    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
+    source = (root / "full.urdf").read_text()
+    # the file name hashes the inputs and the rewriting code, so a warm cache costs no mesh
+    # parsing (the primitive fit reads ~60k vertices, about 1 s)
+    code = b"".join(Path(m.__file__).read_bytes() for m in (sys.modules[__name__], _shapes()))
+    key = hashlib.sha256(
+        source.encode() + code + f"{collision}|{visuals}|{root.as_posix()}".encode()
+    ).hexdigest()[:16]
     folder = Path(cache_dir) if cache_dir is not None else Path(tempfile.gettempdir())
     folder = folder / "reach_grasp_icub" if cache_dir is None else folder
     folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"icub_reduced_{digest}.urdf"
-    if not path.is_file():
-        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".urdf.tmp")
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
+    path = folder / f"icub_reduced_{collision}_{key}.urdf"
+    if path.is_file():
+        return path
+    text = rewrite_urdf_text(source, root, collision, visuals)
+    files = _shapes().hull_meshes(source, root) if collision == "primitive" else {}
+    for name, content in (*files.items(), (path.name, text)):  # the URDF last
+        _atomic_write(folder / name, content)
     return path
+
+
+def _shapes():
+    from sim.robot import shapes
+
+    return shapes
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
 
 
 @dataclass(frozen=True)

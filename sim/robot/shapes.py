@@ -10,9 +10,13 @@ is much less (Lukic et al. model the hand as a point and the objects as cylinder
   the visual mesh, spanning its length;
 * the palm (``r_hand``): the bounding box of its mesh in the link frame (the palm surface is the
   box's ``-y`` face, the palm normal of :mod:`sim.robot.ik`);
-* the other links of the right arm and of the trunk that may touch the table or an obstacle
-  (wrist, forearm, elbow, upper arm, shoulder, torso, chest, pelvis): the principal-axes bounding
-  box of the mesh (an oriented box);
+* the links of the right arm below the shoulder (wrist, forearm, elbow, upper arm), which do
+  touch the table and pass beside obstacles: the convex hull of the mesh, one convex shape each
+  (an oriented box over-approximates the chunky forearm by up to 2 cm at the wrist, enough to
+  rest on the table where the real forearm clears it);
+* the shoulder and trunk links (shoulder, torso, chest, pelvis), which nothing reaches in a
+  trial but which must not pass through the table either: the principal-axes bounding box of
+  the mesh (an oriented box);
 * every other link (legs, left arm, neck, head, eyes, the knuckle links
   ``r_hand_<finger>_0`` inside the palm box): no collision geometry at all, so they cost nothing.
 
@@ -26,6 +30,7 @@ more steadily than boxes, whose edges catch it. Units: metres, link frames of th
 from __future__ import annotations
 
 import functools
+import hashlib
 import math
 import re
 from dataclasses import dataclass
@@ -33,6 +38,7 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial import ConvexHull
 
 FINGERS: tuple[str, ...] = ("thumb", "index", "middle", "ring", "little")
 
@@ -43,12 +49,10 @@ CAPSULE_LINKS: tuple[str, ...] = (
 )
 #: the palm: a box in the link frame
 PALM_LINKS: tuple[str, ...] = ("r_hand",)
-#: arm and trunk links that can reach the table or an obstacle: an oriented box each
+#: arm links that touch the table or pass beside obstacles: the convex hull of the mesh
+HULL_LINKS: tuple[str, ...] = ("r_wrist_1", "r_forearm", "r_elbow_1", "r_upper_arm")
+#: shoulder and trunk links: an oriented box each
 BOX_LINKS: tuple[str, ...] = (
-    "r_wrist_1",
-    "r_forearm",
-    "r_elbow_1",
-    "r_upper_arm",
     "r_shoulder_1",
     "r_shoulder_2",
     "r_shoulder_3",
@@ -57,24 +61,51 @@ BOX_LINKS: tuple[str, ...] = (
     "chest",
     "root_link",
 )
-COLLISION_LINKS: tuple[str, ...] = CAPSULE_LINKS + PALM_LINKS + BOX_LINKS
+COLLISION_LINKS: tuple[str, ...] = CAPSULE_LINKS + PALM_LINKS + HULL_LINKS + BOX_LINKS
+#: links whose URDF inertia is a placeholder (0.001 kg m^2 on a 10 g phalanx, 0.01 on the 250 g
+#: palm and the 36 g wrist: the rotational inertia of a 10 g mass 32 cm from the axis), which
+#: makes each finger respond like a 2.5 kg body at its contact point: they get the inertia of a
+#: solid box of their mesh's extents and their own mass, about the box centre
+INERTIA_LINKS: tuple[str, ...] = (
+    "r_wrist_1",
+    "r_hand",
+    *(f"r_hand_{f}_{k}" for f in FINGERS for k in range(4)),
+)
 
 
 @dataclass(frozen=True)
 class Primitive:
     """One collision primitive in its link frame: ``kind`` ``box`` (``size`` = full extents,
-    m) or ``capsule`` (``size`` = (radius, cylinder length), m, axis along the local z of the
-    rotated frame); ``xyz`` / ``rpy`` its origin (m, rad, URDF convention)."""
+    m), ``capsule`` (``size`` = (radius, cylinder length), m, axis along the local z of the
+    rotated frame) or ``hull`` (a convex mesh: ``vertices`` (n, 3) and triangle ``faces``
+    (m, 3), link frame, m); ``xyz`` / ``rpy`` its origin (m, rad, URDF convention)."""
 
     link: str
     kind: str
     size: tuple[float, ...]
     xyz: tuple[float, float, float]
     rpy: tuple[float, float, float]
+    vertices: tuple[tuple[float, float, float], ...] = ()
+    faces: tuple[tuple[int, int, int], ...] = ()
+
+    def obj_text(self) -> str:
+        """The hull as a Wavefront OBJ file (``hull`` only)."""
+        lines = ["# convex hull of the link's visual mesh (sim.robot.shapes)"]
+        lines += ["v {:.6f} {:.6f} {:.6f}".format(*v) for v in self.vertices]
+        lines += ["f {} {} {}".format(*(i + 1 for i in f)) for f in self.faces]
+        return "\n".join(lines) + "\n"
+
+    @property
+    def mesh_name(self) -> str:
+        """File name of the hull's OBJ (content-addressed), beside the URDF."""
+        digest = hashlib.sha256(self.obj_text().encode()).hexdigest()[:12]
+        return f"hull_{self.link}_{digest}.obj"
 
     def geometry_xml(self) -> str:
         if self.kind == "box":
             return '<box size="{:.6f} {:.6f} {:.6f}"/>'.format(*self.size)
+        if self.kind == "hull":
+            return f'<mesh filename="{self.mesh_name}" scale="1 1 1"/>'
         return '<capsule radius="{:.6f}" length="{:.6f}"/>'.format(*self.size)
 
     def collision_xml(self) -> str:
@@ -173,7 +204,24 @@ def fit_oriented_box(link: str, v: NDArray[np.float64]) -> Primitive:
     return Primitive(link, "box", tuple(hi - lo), tuple(centre), matrix_rpy(rot))
 
 
-_FITS = {"capsule": fit_capsule, "palm": fit_box, "box": fit_oriented_box}
+def fit_hull(link: str, v: NDArray[np.float64]) -> Primitive:
+    """The convex hull of ``v``, with outward-oriented triangles."""
+    hull = ConvexHull(v)
+    keep = hull.vertices
+    index = {int(k): i for i, k in enumerate(keep)}
+    faces = []
+    centre = v[keep].mean(axis=0)
+    for tri in hull.simplices:
+        a, b, c = (int(k) for k in tri)
+        n = np.cross(v[b] - v[a], v[c] - v[a])
+        if float(n @ (v[a] - centre)) < 0:
+            b, c = c, b
+        faces.append((index[a], index[b], index[c]))
+    verts = tuple(tuple(float(x) for x in p) for p in v[keep])
+    return Primitive(link, "hull", (), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), verts, tuple(faces))
+
+
+_FITS = {"capsule": fit_capsule, "palm": fit_box, "hull": fit_hull, "box": fit_oriented_box}
 
 
 def _kind(link: str) -> str | None:
@@ -181,6 +229,8 @@ def _kind(link: str) -> str | None:
         return "capsule"
     if link in PALM_LINKS:
         return "palm"
+    if link in HULL_LINKS:
+        return "hull"
     if link in BOX_LINKS:
         return "box"
     return None
@@ -204,9 +254,52 @@ def fitted_primitives(urdf_text: str, root: Path) -> tuple[Primitive, ...]:
     return tuple(out)
 
 
+def box_inertia(mass: float, size: tuple[float, ...] | NDArray[np.float64]) -> NDArray[np.float64]:
+    """Principal moments (3,) of a solid box of ``mass`` (kg) and full extents ``size`` (m)."""
+    a, b, c = (float(v) for v in size)
+    return mass / 12.0 * np.array([b * b + c * c, a * a + c * c, a * a + b * b])
+
+
+def _inertial_xml(mass: float, box: Primitive) -> str:
+    ixx, iyy, izz = box_inertia(mass, box.size)
+    return (
+        '<inertial>\n      <origin xyz="{:.6f} {:.6f} {:.6f}" rpy="0 0 0"/>\n'.format(*box.xyz)
+        + f'      <mass value="{mass:.6g}"/>\n'
+        f'      <inertia ixx="{ixx:.6g}" ixy="0" ixz="0" iyy="{iyy:.6g}" iyz="0" '
+        f'izz="{izz:.6g}"/>\n'
+        "    </inertial>"
+    )
+
+
+def physical_inertias(urdf_text: str, root: Path) -> str:
+    """``urdf_text`` with the placeholder inertias of :data:`INERTIA_LINKS` replaced by those
+    of a solid box of the link's mesh extents (link frame) and the link's own mass."""
+
+    def _link(m: re.Match[str]) -> str:
+        if m.group(1) not in INERTIA_LINKS:
+            return m.group(0)
+        block = m.group(0)
+        mass = re.search(r'<mass value="([^"]+)"', block)
+        v = link_vertices(block, root)
+        if mass is None or v is None:
+            raise ValueError(f"{root / 'full.urdf'}: link {m.group(1)} has no mass or mesh")
+        box = fit_box(m.group(1), v)
+        new = _inertial_xml(float(mass.group(1)), box)
+        return re.sub(r"<inertial>.*?</inertial>", new, block, count=1, flags=re.S)
+
+    return re.sub(r'<link name="([^"]+)">.*?</link>', _link, urdf_text, flags=re.S)
+
+
+def hull_meshes(urdf_text: str, root: Path) -> dict[str, str]:
+    """OBJ files (name -> text) of the hulls that :func:`primitive_collisions` refers to; they
+    belong in the folder of the rewritten URDF."""
+    return {p.mesh_name: p.obj_text() for p in fitted_primitives(urdf_text, root) if p.vertices}
+
+
 def primitive_collisions(urdf_text: str, root: Path) -> str:
     """``urdf_text`` with every ``<collision>`` replaced: the fitted primitive for the links of
-    :data:`COLLISION_LINKS`, nothing for the others."""
+    :data:`COLLISION_LINKS`, nothing for the others (hull meshes by file name, relative to the
+    URDF: write :func:`hull_meshes` beside it)."""
     prims = {p.link: p for p in fitted_primitives(urdf_text, root)}
 
     def _link(m: re.Match[str]) -> str:

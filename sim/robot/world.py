@@ -111,7 +111,9 @@ class WorldConfig:
 
     physics_hz: float = 240.0
     control_substeps: int = 4
-    solver_iterations: int = 50
+    #: constraint-solver iterations per physics step; each costs ~17 us per 34 motor rows
+    #: plus the contacts (50 iterations: 1.3 ms per step, 20: 0.8 ms)
+    solver_iterations: int = 20
     robot_base_xyz: tuple[float, float, float] = (0.0, 0.0, 0.64)
     table_center_xy: tuple[float, float] = (0.33, -0.05)
     table_size: tuple[float, float, float] = (0.40, 0.70, 0.04)
@@ -124,9 +126,10 @@ class WorldConfig:
     arm_force: float = 30.0
     #: finger motor torques (N m): weak, as on the iCub (tendon-driven phalanges). A held
     #: 50 g glass needs well under 1 N of grip; 0.3 / 0.5 N m squeezed it with some 200 N and
-    #: drove the phalanges 5-19 mm into it (contacts are soft under such forces)
-    hand_force: float = 0.05
-    thumb_force: float = 0.08
+    #: drove the phalanges 5-19 mm into it; 0.02 / 0.03 no longer hold the open fingers' pose
+    #: during a fast reach (the thumb sags onto its joint limit and the fingertips clip the glass)
+    hand_force: float = 0.04
+    thumb_force: float = 0.06
     head_force: float = 10.0
     arm_position_gain: float = 0.3
     hand_position_gain: float = 0.2
@@ -153,6 +156,10 @@ class WorldConfig:
     visuals: bool = False
     #: robot-obstacle distances are resolved up to this range (m) at every physics step
     clearance_range: float = 0.1
+    #: error reduction of contacts (fraction of the penetration removed per physics step);
+    #: Bullet's 0.2 lets the phalanges sink 3-6 mm into a held glass at 20 solver iterations,
+    #: 0.8 keeps them mostly under 1 mm
+    contact_erp: float = 0.8
 
 
 class World:
@@ -176,6 +183,7 @@ class World:
         pb.setPhysicsEngineParameter(
             fixedTimeStep=1.0 / cfg.physics_hz,
             numSolverIterations=cfg.solver_iterations,
+            contactERP=cfg.contact_erp,
             physicsClientId=c,
         )
         self.dt = cfg.control_substeps / cfg.physics_hz
