@@ -93,6 +93,7 @@ ROW_COLUMNS: tuple[str, ...] = (
     "obstacle_y",
     "sim_time_s",
     "wall_time_s",
+    "max_penetration_m",
 )
 
 
@@ -333,8 +334,8 @@ def run_trial(
             rec = ctl.step()
             world.step()
             result = monitor.update()
-            if world.object_position("obstacle")[2] > 0.0:
-                clearance = min(clearance, world.min_distance("robot", "obstacle", 0.1))
+            if world.object_present("obstacle"):  # smallest over every physics step
+                clearance = min(clearance, world.step_contacts.obstacle_clearance)
             rec["phase_after"] = ctl.phase
             records.append(rec)
             if spec.record_links:
@@ -349,6 +350,7 @@ def run_trial(
         if result is None:
             result = monitor.finish()
         row.update(success=bool(result.success), failure=result.failure, cause=result.cause)
+        row["max_penetration_m"] = float(result.max_penetration)
         _summarise(row, records, ctl, reach_end, lift_start, jump_tick, clearance, cfg)
     except Exception as exc:  # IK, physics or layout: an `error` row with its cause
         row.update(success=False, failure="error", cause=f"{type(exc).__name__}: {exc}")
