@@ -43,6 +43,7 @@ from sim.robot.icub_model import (
     HAND_LINKS,
     REACH_JOINTS,
     TORSO_JOINTS,
+    icub_dir,
     joint_table,
     link_table,
     reduced_urdf,
@@ -147,9 +148,11 @@ class WorldConfig:
     ik: IKConfig = field(default_factory=IKConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     cache_dir: str | None = None
-    #: robot collision shapes: "primitive" (capsule per phalanx, box palm and arm links, none
-    #: on links that cannot touch anything; :mod:`sim.robot.shapes`) or "vhacd" (the shipped
-    #: convex decompositions, several hundred hulls on the hand)
+    #: robot model: "primitive" (capsule per phalanx, box palm, hulls and boxes on the arm and
+    #: trunk, none on links that cannot touch anything; :mod:`sim.robot.shapes`), "vhacd" (the
+    #: shipped convex decompositions, several hundred hulls on the hand), or "shipped" (the
+    #: package's ``full.urdf`` loaded with no change at all: 75 joints, visual meshes as
+    #: collision meshes, touching the ground; a benchmark peer)
     collision_model: str = "primitive"
     #: load the robot's visual meshes (only a rendered camera image needs them; parsing them
     #: takes most of the 1-2 s of a rebuild)
@@ -168,9 +171,13 @@ class World:
     def __init__(self, config: WorldConfig | None = None) -> None:
         self.config = config or WorldConfig()
         self.client = pb.connect(pb.DIRECT)
-        self._urdf = str(
-            reduced_urdf(self.config.cache_dir, self.config.collision_model, self.config.visuals)
-        )
+        if self.config.collision_model == "shipped":
+            self._urdf = str(icub_dir() / "full.urdf")
+            # its mesh paths are package://iCub/...: found from the package's folder
+            pb.setAdditionalSearchPath(str(icub_dir().parent), physicsClientId=self.client)
+        else:
+            cfg = self.config
+            self._urdf = str(reduced_urdf(cfg.cache_dir, cfg.collision_model, cfg.visuals))
         self._build()
         self.reset(target_xyz=None, rebuild=False)
 
@@ -202,7 +209,7 @@ class World:
         self.links = link_table(self.robot, c)
         # the robot stands on a fixed base above the ground: no contact search against the
         # ground plane (whose infinite bounding box overlaps every link)
-        for link in self.links.values():
+        for link in self.links.values() if cfg.collision_model != "shipped" else ():
             pb.setCollisionFilterPair(self.ground, self.robot, -1, link, 0, physicsClientId=c)
         missing = [n for n in ACTIVE_JOINTS if n not in self.joints]
         if missing:
