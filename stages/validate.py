@@ -47,6 +47,7 @@ from stages.atomic import atomic_path, write_json, write_parquet
 __all__ = ["ValidateConfig", "ValidateConfigError", "load_models", "main", "run", "summarise"]
 
 MapFn = Callable[[Callable, Sequence], list]
+PERTURBED: tuple[str, ...] = ("target_perturbed", "obstacle_perturbed")
 HUMAN_LAG_PCT = 45.0  # Lukic et al. section III.B: 44.45 % (obstacle), 46.69 % (free)
 
 
@@ -186,6 +187,20 @@ def _f(x: Any) -> float | None:
     return v if math.isfinite(v) else None
 
 
+def _ratio(a: pd.Series, b: pd.Series) -> pd.Series:
+    a, b = pd.to_numeric(a, errors="coerce"), pd.to_numeric(b, errors="coerce")
+    return (a / b.where(b > 0)).replace([np.inf, -np.inf], np.nan)
+
+
+def _quantiles(s: pd.Series) -> dict[str, float] | None:
+    """min, 10 %, 50 %, 90 % and max of a column (None when it has no finite value)."""
+    v = pd.to_numeric(s, errors="coerce").dropna()
+    if not len(v):
+        return None
+    qs = {"min": 0.0, "p10": 0.1, "p50": 0.5, "p90": 0.9, "max": 1.0}
+    return {k: float(v.quantile(q)) for k, q in qs.items()}
+
+
 def _stat(s: pd.Series, fn: str) -> float | None:
     v = pd.to_numeric(s, errors="coerce").dropna()
     return _f(getattr(v, fn)()) if len(v) else None
@@ -216,10 +231,27 @@ def summarise(table: pd.DataFrame, human_lag: float | None = None) -> dict[str, 
             "final_eye_error_px_mean": _stat(g["final_eye_error_px"], "mean"),
             "final_hand_error_mean": _stat(g["final_hand_error"], "mean"),
             "wall_time_s_mean": _stat(g["wall_time_s"], "mean"),
+            "max_penetration_m_mean": _stat(g["max_penetration_m"], "mean"),
+            "max_penetration_m_max": _stat(g["max_penetration_m"], "max"),
+            "min_clearance_m_quantiles": _quantiles(g["min_obstacle_clearance_m"]),
+            "realtime_factor_median": _stat(_ratio(g["sim_time_s"], g["wall_time_s"]), "median"),
+            "realtime_factor_min": _stat(_ratio(g["sim_time_s"], g["wall_time_s"]), "min"),
+            "realtime_factor_cpu_median": _stat(_ratio(g["sim_time_s"], g["cpu_time_s"]), "median"),
+            "n_perturbed": int(pd.to_numeric(g["jump_time_s"], errors="coerce").notna().sum()),
         }
     ours = table[table["method"] == "cds"]
     per = [v for v in out["scenarios"].values() if v["method"] == "cds"]
-    lat = _stat(ours["replan_latency_steps"], "max")
+    perturbed = ours[ours["scenario"].isin(PERTURBED)]
+    latency = pd.to_numeric(perturbed["replan_latency_steps"], errors="coerce")
+    jumped = pd.to_numeric(perturbed["jump_time_s"], errors="coerce").notna()
+    rt = _ratio(table["sim_time_s"], table["wall_time_s"])
+    rt_cpu = _ratio(table["sim_time_s"], table["cpu_time_s"])
+    out["realtime_factor"] = {
+        "median": _stat(rt, "median"),
+        "min": _stat(rt, "min"),
+        "cpu_median": _stat(rt_cpu, "median"),
+        "cpu_min": _stat(rt_cpu, "min"),
+    }
     free = ours[ours["scenario"] == "free"]
     out["gaze_arm_lag_pct"] = {
         "robot_free_mean": _stat(free["gaze_arm_lag_pct"], "mean"),
@@ -231,7 +263,14 @@ def summarise(table: pd.DataFrame, human_lag: float | None = None) -> dict[str, 
     out["done"] = {
         "success_ge_90pct_every_scenario": bool(per) and all(v["success_rate"] >= 0.9 for v in per),
         "zero_obstacle_collisions": int((ours["failure"] == "obstacle_collision").sum()) == 0,
-        "replan_within_one_step": lat is None or lat <= 1.0,
+        # every perturbed trial must have jumped and re-planned within one control step: a
+        # perturbed trial with no latency fails the check (it was not perturbed, or never
+        # re-planned), and so does a run with no perturbed trial at all
+        "every_perturbed_trial_perturbed": bool(len(perturbed)) and bool(jumped.all()),
+        "replan_within_one_step": bool(len(perturbed))
+        and bool(latency.notna().all())
+        and bool((latency <= 1.0).all()),
+        "realtime_factor_median_ge_3": (out["realtime_factor"]["median"] or 0.0) >= 3.0,
     }
     out["n_trials"] = len(table)
     return out
@@ -423,12 +462,20 @@ def summary_lines(metrics: Mapping[str, Any]) -> list[str]:
             f"{name}: {100 * s['success_rate']:.0f} % of {s['n']}, failures {fails or 'none'}, "
             f"lag {s['gaze_arm_lag_pct_mean'] or float('nan'):.0f} %, "
             f"ctrl {s['ctrl_ms_mean'] or float('nan'):.2f} ms/step, "
-            f"re-plan {'-' if lat is None else f'{lat:.0f} step(s)'}"
+            f"re-plan {'-' if lat is None else f'{lat:.0f} step(s)'}, "
+            f"penetration max {1e3 * (s['max_penetration_m_max'] or 0.0):.1f} mm, "
+            f"real-time x{s['realtime_factor_median'] or float('nan'):.2f} (median)"
         )
     lag = metrics["gaze_arm_lag_pct"]
     lines.append(
         f"gaze-arm lag: robot (free) {lag['robot_free_mean'] or float('nan'):.1f} %, "
         f"human {lag['human_mean']:.1f} % ({lag['human_source']})"
+    )
+    rt = metrics["realtime_factor"]
+    lines.append(
+        f"real-time factor (sim s / wall s per trial): median {rt['median'] or float('nan'):.2f}"
+        f", min {rt['min'] or float('nan'):.2f}; per CPU s: median "
+        f"{rt['cpu_median'] or float('nan'):.2f}"
     )
     lines.append(f"done criteria: {metrics['done']}")
     return lines

@@ -59,13 +59,11 @@ def test_config_from_params():
         ValidateConfig.from_dict({"scenarios": ["flying"]})
 
 
-def test_summary_counts_and_done_criteria():
+def _rows(outcomes: dict[str, list], **extra) -> list[dict]:
     rows = []
-    for scenario, outcomes in (
-        ("free", [None] * 9 + ["missed_grasp"]),
-        ("obstacle", [None] * 8 + ["obstacle_collision", "timeout"]),
-    ):
-        for seed, failure in enumerate(outcomes):
+    for scenario, items in outcomes.items():
+        for seed, item in enumerate(items):
+            failure, latency, jump = item if isinstance(item, tuple) else (item, None, None)
             row = dict.fromkeys(ROW_COLUMNS)
             row.update(
                 method="cds",
@@ -74,9 +72,25 @@ def test_summary_counts_and_done_criteria():
                 success=failure is None,
                 failure=failure,
                 gaze_arm_lag_pct=40.0 + seed,
-                replan_latency_steps=1.0 if scenario == "obstacle" else np.nan,
+                replan_latency_steps=np.nan if latency is None else latency,
+                jump_time_s=np.nan if jump is None else jump,
+                sim_time_s=5.0,
+                wall_time_s=1.0 + seed,
+                cpu_time_s=1.0,
+                **extra,
             )
             rows.append(row)
+    return rows
+
+
+def test_summary_counts_and_done_criteria():
+    rows = _rows(
+        {
+            "free": [None] * 9 + ["missed_grasp"],
+            "obstacle": [None] * 8 + ["obstacle_collision", "timeout"],
+            "target_perturbed": [(None, 1.0, 0.8)] * 3,
+        }
+    )
     m = summarise(pd.DataFrame(rows, columns=list(ROW_COLUMNS)))
     assert m["scenarios"]["free"]["success_rate"] == pytest.approx(0.9)
     assert m["scenarios"]["obstacle"]["failures"]["obstacle_collision"] == 1
@@ -84,7 +98,37 @@ def test_summary_counts_and_done_criteria():
     assert m["done"]["success_ge_90pct_every_scenario"] is False  # obstacle: 80 %
     assert m["done"]["zero_obstacle_collisions"] is False
     assert m["done"]["replan_within_one_step"] is True
+    assert m["done"]["every_perturbed_trial_perturbed"] is True
+    assert m["scenarios"]["target_perturbed"]["n_perturbed"] == 3
     assert m["gaze_arm_lag_pct"]["robot_free_mean"] == pytest.approx(44.5)
+    # sim 5 s over wall 1..10 s: the median of the per-trial ratios, not a ratio of sums
+    assert m["realtime_factor"]["median"] == pytest.approx(
+        np.median(5.0 / (1.0 + np.r_[0:10, 0:10, 0:3]))
+    )
+
+
+def test_perturbed_trials_without_a_jump_or_a_latency_fail_the_checks():
+    unperturbed = _rows({"target_perturbed": [(None, 1.0, 0.8), (None, None, None)]})
+    m = summarise(pd.DataFrame(unperturbed, columns=list(ROW_COLUMNS)))
+    assert m["scenarios"]["target_perturbed"]["n_perturbed"] == 1
+    assert m["done"]["every_perturbed_trial_perturbed"] is False
+    assert m["done"]["replan_within_one_step"] is False  # no latency at all counts as a failure
+    no_replan = _rows({"obstacle_perturbed": [(None, 1.0, 0.5), (None, None, 0.5)]})
+    m = summarise(pd.DataFrame(no_replan, columns=list(ROW_COLUMNS)))
+    assert m["done"]["every_perturbed_trial_perturbed"] is True
+    assert m["done"]["replan_within_one_step"] is False
+    late = _rows({"obstacle_perturbed": [(None, 2.0, 0.5)]})
+    assert (
+        summarise(pd.DataFrame(late, columns=list(ROW_COLUMNS)))["done"]["replan_within_one_step"]
+        is False
+    )
+    free_only = _rows({"free": [None]})
+    assert (
+        summarise(pd.DataFrame(free_only, columns=list(ROW_COLUMNS)))["done"][
+            "replan_within_one_step"
+        ]
+        is False
+    )
 
 
 @pytest.mark.slow
@@ -151,11 +195,15 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
     metrics = json.loads((tmp_path / "metrics" / "validate_cds.json").read_text())
     assert metrics == m
     assert metrics["d_safety_m"] == pytest.approx(0.071)
-    assert metrics["done"] == {
+    done = {k: v for k, v in metrics["done"].items() if k != "realtime_factor_median_ge_3"}
+    assert done == {  # (the real-time check is a timing: benchmarks only)
         "success_ge_90pct_every_scenario": True,
         "zero_obstacle_collisions": True,
+        "every_perturbed_trial_perturbed": True,
         "replan_within_one_step": True,
     }
+    assert list(table["max_penetration_m"] <= 0.005) == [True] * 4
+    assert table.loc[table["scenario"].str.endswith("perturbed"), "jump_time_s"].notna().all()
     assert set(metrics["scenarios"]) == {
         "free",
         "obstacle",

@@ -94,6 +94,8 @@ ROW_COLUMNS: tuple[str, ...] = (
     "sim_time_s",
     "wall_time_s",
     "max_penetration_m",
+    "cpu_time_s",
+    "jump_time_s",
 )
 
 
@@ -105,14 +107,13 @@ class TrialConfig:
     workspace_lo: tuple[float, float, float] = (0.20, -0.13, 0.62)
     workspace_size: float = 0.15
     timeout_s: float = 15.0
-    #: obstacle centre: this far (m) beside the start palm along the reach (y), in front of the
-    #: predicted path (x) by ``obstacle_offset``; at least ``obstacle_to_target`` (m, y) short
-    #: of the grasp point
+    #: obstacle_layout "predicted_path" (issue 7): the obstacle this far (m) beside the start palm
+    #: along the reach (y), in front of the model's predicted path (x) by ``obstacle_offset``;
+    #: at least ``obstacle_to_target`` (m, y) short of the grasp point
     obstacle_lateral: tuple[float, float] = (0.09, 0.11)
     obstacle_offset: tuple[float, float] = (0.045, 0.065)
     obstacle_to_target: float = 0.14
-    #: obstacle layouts need a target no deeper (x) than the start palm plus
-    #: ``max_obstacle_depth`` (m), so that the second segment does not cut back in front of it
+    #: ... and a target no deeper (x) than the start palm plus ``max_obstacle_depth`` (m)
     max_obstacle_depth: float = 0.02
     obstacle_park: float = 0.15
     obstacle_jump_time: tuple[float, float] = (0.3, 0.6)
@@ -127,6 +128,17 @@ class TrialConfig:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     criteria: GraspCriteria = field(default_factory=GraspCriteria)
     lag_rel_threshold: float = 0.05
+    #: obstacle layouts (a rule that consults no model): the obstacle's axis stands on the
+    #: horizontal segment from the start palm to the grasp point, at this fraction of its
+    #: length from the start, displaced perpendicular to it by ``obstacle_side_offset`` (m;
+    #: positive = to the segment's right looking along it, i.e. away from the body for a reach
+    #: to the left)
+    obstacle_fraction: tuple[float, float] = (0.35, 0.55)
+    obstacle_side_offset: tuple[float, float] = (-0.03, 0.03)
+    #: "segment" (the rule above) or "predicted_path" (issue 7: beside the model's own predicted
+    #: path, the target redrawn until it fits). The default stays "predicted_path" until the
+    #: obstacle handling succeeds on the segment layouts (2 of 20 on seed 0 so far)
+    obstacle_layout: str = "predicted_path"
 
 
 @dataclass(frozen=True)
@@ -169,16 +181,72 @@ def _world(cfg: WorldConfig) -> World:
     return w
 
 
+def obstacle_on_segment(
+    start: NDArray[np.float64], goal: NDArray[np.float64], fraction: float, side_offset: float
+) -> NDArray[np.float64]:
+    """Obstacle axis (x, y) on the horizontal segment ``start`` -> ``goal`` (world m) at
+    ``fraction`` of its length, displaced ``side_offset`` (m) to its right (perpendicular)."""
+    seg = np.asarray(goal, dtype=float)[:2] - np.asarray(start, dtype=float)[:2]
+    length = math.hypot(*seg)
+    if length < 1e-9:
+        raise ValueError("start and goal coincide: no segment to place the obstacle on")
+    u = seg / length
+    right = np.array([u[1], -u[0]])
+    return np.asarray(start, dtype=float)[:2] + fraction * seg + side_offset * right
+
+
 def layout(
+    world: World,
+    scenario: str,
+    rng: np.random.Generator,
+    cfg: TrialConfig,
+    models: TrialModels | None = None,
+) -> Layout:
+    """Draw the trial's layout (seeded); the world is reset with the target in place.
+
+    The target is uniform in the workspace cube. Obstacles (``cfg.obstacle_layout``):
+    ``"segment"`` places the obstacle by a rule that consults no learned model, on the straight
+    start-to-grasp segment (:func:`obstacle_on_segment`, seeded fraction and side offset), and
+    never redraws the target; ``"predicted_path"`` (issue 7) redraws the target until the
+    obstacle fits beside the model's own predicted palm path and places it there (needs
+    ``models``).
+    """
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario {scenario!r}; known: {SCENARIOS}")
+    if cfg.obstacle_layout == "predicted_path":
+        if models is None:
+            raise ValueError("obstacle_layout 'predicted_path' needs the models")
+        return _layout_on_predicted_path(world, models, scenario, rng, cfg)
+    if cfg.obstacle_layout != "segment":
+        raise ValueError(f"obstacle_layout {cfg.obstacle_layout!r}: 'segment' or 'predicted_path'")
+    lo = np.asarray(cfg.workspace_lo, dtype=float)
+    target = rng.uniform(lo, lo + cfg.workspace_size)
+    world.reset(target, rebuild=True)
+    if scenario == "free":
+        return Layout(target)
+    if scenario == "target_perturbed":
+        t_jump = float(rng.uniform(*cfg.jump_time))
+        return Layout(target, jump_time=t_jump)
+    start, goal = world.palm_position(), world.grasp_point()
+    fraction = float(rng.uniform(*cfg.obstacle_fraction))
+    side = float(rng.uniform(*cfg.obstacle_side_offset))
+    obstacle = obstacle_on_segment(start, goal, fraction, side)
+    if scenario == "obstacle":
+        return Layout(target, obstacle=obstacle)
+    away = obstacle + np.array([cfg.obstacle_park, 0.0])
+    t_jump = float(rng.uniform(*cfg.obstacle_jump_time))
+    return Layout(target, obstacle=obstacle, jump_time=t_jump, jump_to=away)
+
+
+def _layout_on_predicted_path(
     world: World,
     models: TrialModels,
     scenario: str,
     rng: np.random.Generator,
     cfg: TrialConfig,
 ) -> Layout:
-    """Draw the trial's layout (seeded); the world is reset with the target in place."""
-    if scenario not in SCENARIOS:
-        raise ValueError(f"unknown scenario {scenario!r}; known: {SCENARIOS}")
+    """The layouts of issue 7: the target redrawn until the obstacle fits ``obstacle_lateral``
+    along the reach beside the model's predicted palm path, ``obstacle_offset`` in front of it."""
     lo = np.asarray(cfg.workspace_lo, dtype=float)
     need_obstacle = scenario in ("obstacle", "obstacle_perturbed")
     lateral = float(rng.uniform(*cfg.obstacle_lateral)) if need_obstacle else 0.0
@@ -285,7 +353,7 @@ def run_trial(
 ) -> tuple[dict[str, Any], dict[str, Any]]:
     """Run one seeded trial; returns (row, log). ``row`` has :data:`ROW_COLUMNS`; ``log`` holds
     per-step arrays (``t``, states, palm, objects, ``ctrl_ms``, ...) and events."""
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     rng = np.random.default_rng([spec.seed, SCENARIOS.index(spec.scenario)])
     ccfg = cfg.controller
     if spec.method == "cds_no_avoidance":
@@ -300,7 +368,7 @@ def run_trial(
     links: list[NDArray[np.float64]] = []
     events: list[dict[str, Any]] = []
     try:
-        lay = layout(world, models, spec.scenario, rng, cfg)
+        lay = layout(world, spec.scenario, rng, cfg, models)
         world.reset(lay.target, rebuild=True)
         if lay.obstacle is not None:
             world.place_object("obstacle", lay.obstacle)
@@ -349,6 +417,8 @@ def run_trial(
                 lift_start = len(records) - 1
         if result is None:
             result = monitor.finish()
+        jumps = [e["t"] for e in events if e["kind"].endswith("_jump")]
+        row["jump_time_s"] = float(jumps[0]) if jumps else _nan()
         row.update(success=bool(result.success), failure=result.failure, cause=result.cause)
         row["max_penetration_m"] = float(result.max_penetration)
         _summarise(row, records, ctl, reach_end, lift_start, jump_tick, clearance, cfg)
@@ -356,6 +426,7 @@ def run_trial(
         row.update(success=False, failure="error", cause=f"{type(exc).__name__}: {exc}")
     row["sim_time_s"] = float(world.time)
     row["wall_time_s"] = float(time.perf_counter() - wall0)
+    row["cpu_time_s"] = float(time.process_time() - cpu0)  # this process's core only
     log = _log(records, links, events)
     return row, log
 
