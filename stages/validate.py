@@ -206,7 +206,9 @@ def _stat(s: pd.Series, fn: str) -> float | None:
     return _f(getattr(v, fn)()) if len(v) else None
 
 
-def summarise(table: pd.DataFrame, human_lag: float | None = None) -> dict[str, Any]:
+def summarise(
+    table: pd.DataFrame, human_lag: float | None = None, control_period_s: float = 4.0 / 240.0
+) -> dict[str, Any]:
     """Per method and scenario: n, success rate, failure counts, clearance, lag, timing,
     re-plan latency; and the issue's done criteria."""
     out: dict[str, Any] = {"scenarios": {}}
@@ -238,6 +240,9 @@ def summarise(table: pd.DataFrame, human_lag: float | None = None) -> dict[str, 
             "realtime_factor_min": _stat(_ratio(g["sim_time_s"], g["wall_time_s"]), "min"),
             "realtime_factor_cpu_median": _stat(_ratio(g["sim_time_s"], g["cpu_time_s"]), "median"),
             "n_perturbed": int(pd.to_numeric(g["jump_time_s"], errors="coerce").notna().sum()),
+            "plan_ms_max": _stat(g["plan_ms_max"], "max"),
+            "plan_ms_median": _stat(g["plan_ms_max"], "median"),
+            "replan_ms_max": _stat(g["replan_ms_max"], "max"),
         }
     ours = table[table["method"] == "cds"]
     per = [v for v in out["scenarios"].values() if v["method"] == "cds"]
@@ -246,6 +251,12 @@ def summarise(table: pd.DataFrame, human_lag: float | None = None) -> dict[str, 
     jumped = pd.to_numeric(perturbed["jump_time_s"], errors="coerce").notna()
     rt = _ratio(table["sim_time_s"], table["wall_time_s"])
     rt_cpu = _ratio(table["sim_time_s"], table["cpu_time_s"])
+    plans = pd.concat([table["plan_ms_max"], table["replan_ms_max"]])
+    out["plan_compute_ms"] = {
+        "worst": _stat(plans, "max"),
+        "median": _stat(plans, "median"),
+        "control_period_ms": 1e3 * control_period_s,
+    }
     out["realtime_factor"] = {
         "median": _stat(rt, "median"),
         "min": _stat(rt, "min"),
@@ -271,6 +282,8 @@ def summarise(table: pd.DataFrame, human_lag: float | None = None) -> dict[str, 
         and bool(latency.notna().all())
         and bool((latency <= 1.0).all()),
         "realtime_factor_median_ge_3": (out["realtime_factor"]["median"] or 0.0) >= 3.0,
+        "plan_compute_within_control_period": (out["plan_compute_ms"]["worst"] or math.inf)
+        <= 1e3 * control_period_s,
     }
     out["n_trials"] = len(table)
     return out
@@ -433,7 +446,8 @@ def run(
     table["success"] = table["success"].astype(bool)
     table["seed"] = table["seed"].astype("int64")
     write_parquet(table, Path(out_dir) / f"{cfg.experiment}.parquet")
-    metrics = summarise(table, _human_lag(analysis))
+    wc = cfg.trial.world
+    metrics = summarise(table, _human_lag(analysis), wc.control_substeps / wc.physics_hz)
     metrics["d_safety_m"] = cfg.trial.controller.planning.d_safety
     metrics["d_safety_source"] = "analysis.json" if analysis else "params default"
     write_json(metrics_path, metrics)

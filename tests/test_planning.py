@@ -23,6 +23,7 @@ from sim.robot.planning import (
     make_plan,
     objects_moved,
     predict_arm_path,
+    predict_arm_path_multirate,
     reach_rotation,
     via_point,
 )
@@ -201,3 +202,21 @@ def test_plan_makes_a_via_point_and_replans_after_a_move(cds):
     # handling switched off: the path goes straight through
     off = PlanningConfig(margin=0.03, enabled=False)
     assert _plan(cds, [cyl], objects, off).via is None
+
+
+def test_multirate_forward_model_stays_near_the_euler_path(cds):
+    """Each DS at its own stable step: the predicted arm path stays within 12 % of the start
+    distance (2.4 cm on the robot's 20 cm reach, against the planner's 6 cm margin; 5 % with
+    the trained model) of Algorithm 1's Euler sub-steps, from several gaze errors, and ends at
+    the attractor."""
+    rng = np.random.default_rng(4)
+    xi_a = np.array([0.05, 0.25, 0.03])
+    for _ in range(4):
+        xi_e = rng.normal(size=2) * 120.0
+        ref, _ = predict_arm_path(cds, xi_e, xi_a, 0.04, 8.0)
+        fast, _ = predict_arm_path_multirate(cds, xi_e, xi_a, 0.04, 8.0)
+        n = min(len(ref), len(fast))
+        err = np.linalg.norm(ref[:n] - fast[:n], axis=1).max()
+        assert err <= 0.12 * np.linalg.norm(xi_a), err
+        assert abs(len(ref) - len(fast)) <= 0.1 * len(ref) + 1
+        assert np.linalg.norm(fast[-1]) <= 0.01 * np.linalg.norm(xi_a) + cds.arm_tol_

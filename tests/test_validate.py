@@ -195,8 +195,9 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
     metrics = json.loads((tmp_path / "metrics" / "validate_cds.json").read_text())
     assert metrics == m
     assert metrics["d_safety_m"] == pytest.approx(0.071)
-    done = {k: v for k, v in metrics["done"].items() if k != "realtime_factor_median_ge_3"}
-    assert done == {  # (the real-time check is a timing: benchmarks only)
+    timings = ("realtime_factor_median_ge_3", "plan_compute_within_control_period")
+    done = {k: v for k, v in metrics["done"].items() if k not in timings}
+    assert done == {  # (the timing checks are for the benchmarks, not the tests)
         "success_ge_90pct_every_scenario": True,
         "zero_obstacle_collisions": True,
         "every_perturbed_trial_perturbed": True,

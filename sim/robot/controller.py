@@ -200,6 +200,7 @@ class CDSController:
         w = self.world
         self.grasp_goal = w.grasp_point(centre=objects["target"])
         smap = self._smap(self.p_ref, self.grasp_goal)
+        t0 = time.perf_counter()
         self.plan: Plan = make_plan(
             self.cds,
             smap,
@@ -210,6 +211,7 @@ class CDSController:
             objects,
             self.config.planning,
         )
+        self.plan_ms.append(1e3 * (time.perf_counter() - t0))
         self.n_plans += 1
         self.collisions.append(self.plan.collision)
         # a new via-point starts a new two-segment reach (rescaled); a moved target keeps the
@@ -248,6 +250,8 @@ class CDSController:
         self.q9_cmd = w.q9.copy()
         self.arm_scale_ = 1.0 if self.config.arm_scale is None else float(self.config.arm_scale)
         self.n_plans = 0
+        #: compute time (ms) of every plan (forward model + collision check + via-point)
+        self.plan_ms: list[float] = []
         self.collisions: list = []
         self.replan_ticks: list[int] = []
         self.segment_ticks: list[int] = []

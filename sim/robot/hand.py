@@ -74,6 +74,7 @@ _set("index_0", "finger_abduction", -1.0 / 3.0)
 _set("ring_0", "finger_abduction", 1.0 / 3.0)
 _set("little_0", "finger_abduction", 1.0 / 3.0)
 COUPLING: NDArray[np.float64] = _COUPLING
+_COUPLING_PINV_T: NDArray[np.float64] = np.linalg.pinv(COUPLING).T
 
 #: Open hand, closure units: thumb along the index side (not opposed, so that it clears the
 #: cylinder on the approach), fingers straight and together.
@@ -112,4 +113,4 @@ def motor_to_joints(
 def joints_to_motor(q_joints: ArrayLike) -> NDArray[np.float64]:
     """Least-squares motor angles (rad) that explain URDF finger joint angles (20,) -> (9,)."""
     q = np.asarray(q_joints, dtype=float)
-    return q @ np.linalg.pinv(COUPLING).T
+    return q @ _COUPLING_PINV_T

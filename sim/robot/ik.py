@@ -106,23 +106,28 @@ class PalmIK:
         states = pb.getJointStates(self.body, self._dof_indices, physicsClientId=self.client)
         return [s[0] for s in states]
 
-    def palm_pose(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Palm centre (3,) in world frame (m) and the ``r_hand`` rotation matrix (3, 3)."""
-        s = pb.getLinkState(
+    def _link_state(self):
+        return pb.getLinkState(
             self.body, self.hand_link, computeForwardKinematics=True, physicsClientId=self.client
         )
+
+    def palm_pose(self, state=None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Palm centre (3,) in world frame (m) and the ``r_hand`` rotation matrix (3, 3);
+        ``state``: a ``getLinkState`` result of the hand link to reuse."""
+        s = self._link_state() if state is None else state
         rot = np.array(pb.getMatrixFromQuaternion(s[5])).reshape(3, 3)
         return np.asarray(s[4]) + rot @ PALM_OFFSET, rot
 
-    def jacobian(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Linear (3, 10) and angular (3, 10) Jacobians of the palm centre w.r.t. REACH_JOINTS."""
-        s = pb.getLinkState(
-            self.body, self.hand_link, computeForwardKinematics=True, physicsClientId=self.client
-        )
+    def jacobian(
+        self, state=None, q: list[float] | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Linear (3, 10) and angular (3, 10) Jacobians of the palm centre w.r.t. REACH_JOINTS
+        (``state``, ``q``: the hand link's state and all joint positions, to reuse)."""
+        s = self._link_state() if state is None else state
         com_rot = np.array(pb.getMatrixFromQuaternion(s[1])).reshape(3, 3)
-        palm, _ = self.palm_pose()
+        palm, _ = self.palm_pose(s)
         local = com_rot.T @ (palm - np.asarray(s[0]))  # calculateJacobian wants the COM frame
-        q = self.all_positions()
+        q = self.all_positions() if q is None else q
         zeros = [0.0] * len(q)
         lin, ang = pb.calculateJacobian(
             self.body, self.hand_link, local.tolist(), q, zeros, zeros, physicsClientId=self.client
@@ -152,8 +157,11 @@ class PalmIK:
         """
         cfg = self.config
         q_cmd = np.asarray(q_cmd, dtype=float)
-        palm, rot = self.palm_pose()
-        jl, ja = self.jacobian()
+        state = self._link_state()
+        q_all = self.all_positions()
+        q_meas = np.asarray(q_all)[self.columns]  # REACH_JOINTS, measured
+        palm, rot = self.palm_pose(state)
+        jl, ja = self.jacobian(state, q_all)
         err = cfg.gain * (np.asarray(target_xyz, dtype=float) - palm)
         jac = jl
         if target_rot is not None:
@@ -165,12 +173,10 @@ class PalmIK:
         j_pinv = jac.T @ np.linalg.solve(jjt, np.eye(jac.shape[0]))
         dq = j_pinv @ err
         if rest_q is not None:
-            q = self.measured()
-            pull = np.zeros(len(q))
-            pull[self.rest_select] = np.asarray(rest_q, dtype=float) - q[self.rest_select]
-            dq = dq + (np.eye(len(q)) - j_pinv @ jac) @ (cfg.null_gain * pull)
+            pull = np.zeros(len(q_meas))
+            pull[self.rest_select] = np.asarray(rest_q, dtype=float) - q_meas[self.rest_select]
+            dq = dq + (np.eye(len(q_meas)) - j_pinv @ jac) @ (cfg.null_gain * pull)
         dq = np.clip(dq, -cfg.max_dq, cfg.max_dq)
         # anti wind-up: the command never leads the measured joints by more than max_lead
-        q_meas = self.measured()
         q_new = np.clip(q_cmd + dq, q_meas - cfg.max_lead, q_meas + cfg.max_lead)
         return np.clip(q_new, self.lower, self.upper)

@@ -94,6 +94,9 @@ class PlanningConfig:
     #: obstacle axis along the second segment
     hand_release_distance: float = 0.06
     enabled: bool = True
+    #: forward-model integrator: "multirate" (each DS at its own stable Euler step; fits a
+    #: control period) or "euler" (Algorithm 1's sub-steps at the stiffest DS's step)
+    forward_model: str = "multirate"
 
 
 def d_safety_from_analysis(analysis: dict | None, scale: float = 0.5, default: float = 0.071):
@@ -204,6 +207,57 @@ def predict_arm_path(
         if math.sqrt(float(a @ a)) <= tol:
             break
     return np.asarray(arm), np.asarray(eye)
+
+
+def predict_arm_path_multirate(
+    cds: CDS,
+    xi_e: ArrayLike,
+    xi_a: ArrayLike,
+    dt: float,
+    horizon_s: float,
+    stop_fraction: float = 0.005,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`predict_arm_path` with each DS at its own stable Euler step (multirate).
+
+    Algorithm 1's sub-steps are set by the stiffest DS, the eye (about 3.5 ms against the
+    arm's 21 ms). Here the eye DS, a master that no slave feeds back into, is integrated alone
+    at its stable step until it is at its attractor (after which ``Psi_e = 0``), and the arm at
+    its own stable step (at most ``dt``), reading the eye state at its step's end, as
+    Algorithm 1 does. The eye needs a few hundred cheap 2-D evaluations once, the arm one or two
+    per sample: about 5x less compute; the distance to the Euler path is bounded in the tests.
+    """
+    cfg = cds.get_config()
+    gain = float(cfg["alpha_a"])
+    beta = float(cfg["beta_a"])
+    f_e, f_a = cds.eye_.conditional_.predict_one, cds.arm_.conditional_.predict_one
+    c_ea = cds.coupling_ea_.conditional_.predict_one
+    e = np.asarray(xi_e, dtype=float).copy()
+    a = np.asarray(xi_a, dtype=float).copy()
+    h_e = dt / stable_substeps(cds, dt, ("eye",))
+    n_arm = stable_substeps(cds, dt, ("arm",))
+    h_a = dt / n_arm
+    n_max = max(1, math.ceil(horizon_s / dt))
+    arms, eyes = [a], [e]
+    tol = max(cds.arm_tol_, stop_fraction * math.sqrt(float(a @ a)))
+    t_eye = 0.0  # the eye state is integrated up to this time
+    eye_done = math.sqrt(float(e @ e)) <= cds.eye_tol_
+    t = 0.0
+    for _ in range(n_max):
+        for _ in range(n_arm):
+            t += h_a
+            while not eye_done and t_eye < t - 1e-12:
+                e = e + h_e * f_e(e)
+                t_eye += h_e
+                eye_done = math.sqrt(float(e @ e)) <= cds.eye_tol_
+            psi = 0.0 if eye_done else math.sqrt(float(e @ e))
+            if math.sqrt(float(a @ a)) > cds.arm_tol_:
+                des = c_ea(np.array([psi])) - cds.offset_a_
+                a = a + (gain * h_a) * f_a(beta * (a - des))
+        arms.append(a)
+        eyes.append(e)
+        if math.sqrt(float(a @ a)) <= tol:
+            break
+    return np.asarray(arms), np.asarray(eyes)
 
 
 def densify(path: ArrayLike, step: float = 0.005) -> NDArray[np.float64]:
@@ -365,7 +419,10 @@ def make_plan(
     The first obstacle (closest along the path) that collides makes a via-point.
     """
     attractor = np.asarray(attractor, dtype=float)
-    arm, _ = predict_arm_path(
+    predict = _FORWARD_MODELS.get(cfg.forward_model)
+    if predict is None:
+        raise ValueError(f"forward_model {cfg.forward_model!r}; known: {sorted(_FORWARD_MODELS)}")
+    arm, _ = predict(
         cds,
         smap.eye_to_model(xi_e_robot),
         smap.arm_to_model(np.asarray(palm, dtype=float) - attractor),
@@ -385,6 +442,9 @@ def make_plan(
     height = float(dense[col.index, 2])
     via = via_point(cyl, col.side, cfg.d_safety, height)
     return Plan(via, col, path, objects, cyl)
+
+
+_FORWARD_MODELS = {"euler": predict_arm_path, "multirate": predict_arm_path_multirate}
 
 
 def objects_moved(plan: Plan, objects: dict[str, NDArray[np.float64]], tol: float) -> list[str]:

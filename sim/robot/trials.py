@@ -96,6 +96,8 @@ ROW_COLUMNS: tuple[str, ...] = (
     "max_penetration_m",
     "cpu_time_s",
     "jump_time_s",
+    "plan_ms_max",
+    "replan_ms_max",
 )
 
 
@@ -453,6 +455,9 @@ def _summarise(
     row["ctrl_ms_mean"] = float(ms.mean())
     row["ctrl_ms_max"] = float(ms.max())
     row["n_replans"] = len(ctl.replan_ticks)
+    # plan compute (ms): the first plan (before motion) and the re-plans during the reach
+    row["plan_ms_max"] = float(max(ctl.plan_ms)) if ctl.plan_ms else _nan()
+    row["replan_ms_max"] = float(max(ctl.plan_ms[1:])) if len(ctl.plan_ms) > 1 else _nan()
     if jump_tick is not None and jump_tick >= 0:
         after = [k for k in ctl.replan_ticks if k >= jump_tick]
         row["replan_latency_steps"] = float(after[0] - jump_tick + 1) if after else _nan()
