@@ -199,6 +199,7 @@ validate:
     replan_tol: 0.01            # m, an object moved more than this -> re-plan
     via_tol: 0.02               # m, via-point reached
     hand_release_distance: 0.06 # m past the obstacle before the hand re-opens
+    forward_model: multirate    # multirate (each DS at its own stable Euler step) | euler
   controller:
     arm_frame: reach            # reach | table
     eye_gain: -2.0              # robot px -> model px
@@ -224,3 +225,9 @@ validate:
     obstacle_jump_time: [0.3, 0.6]       # s
     jump_time: [0.6, 1.2]                # s, target_perturbed
     jump_distance: [0.04, 0.08]          # m
+    # issue 11 layouts (obstacle_layout: segment): the obstacle on the start-to-grasp segment at
+    # a seeded fraction of it, displaced perpendicular by a seeded offset (m, + = away from the
+    # body); predicted_path keeps the issue-7 layouts above
+    obstacle_fraction: [0.35, 0.55]
+    obstacle_side_offset: [-0.03, 0.03]
+    obstacle_layout: predicted_path

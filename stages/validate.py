@@ -207,7 +207,10 @@ def _stat(s: pd.Series, fn: str) -> float | None:
 
 
 def summarise(
-    table: pd.DataFrame, human_lag: float | None = None, control_period_s: float = 4.0 / 240.0
+    table: pd.DataFrame,
+    human_lag: float | None = None,
+    control_period_s: float = 4.0 / 240.0,
+    human_lags: Mapping[str, Mapping[str, float | None]] | None = None,
 ) -> dict[str, Any]:
     """Per method and scenario: n, success rate, failure counts, clearance, lag, timing,
     re-plan latency; and the issue's done criteria."""
@@ -271,6 +274,26 @@ def summarise(
         "human_mean": human_lag if human_lag is not None else HUMAN_LAG_PCT,
         "human_source": "analysis.json" if human_lag is not None else "paper (~45 %)",
     }
+    # per scenario beside the human lag of the same condition (perturbed scenarios beside the
+    # condition they start from); issue 11: within 10 pp of the human mean, sd under 20 pp
+    per_scenario = {}
+    for scenario, g in ours.groupby("scenario", sort=False):
+        cond = "obstacle" if scenario.startswith("obstacle") else "free"
+        human = (human_lags or {}).get(cond) or {}
+        robot_mean = _stat(g["gaze_arm_lag_pct"], "mean")
+        robot_sd = _stat(g["gaze_arm_lag_pct"], "std")
+        h_mean = _f(human.get("mean"))
+        per_scenario[scenario] = {
+            "condition": cond,
+            "robot_mean": robot_mean,
+            "robot_sd": robot_sd,
+            "human_mean": h_mean,
+            "human_sd": _f(human.get("sd")),
+            "within_10pp_sd_under_20": None
+            if robot_mean is None or h_mean is None or robot_sd is None
+            else bool(abs(robot_mean - h_mean) <= 10.0 and robot_sd < 20.0),
+        }
+    out["gaze_arm_lag_pct"]["per_scenario"] = per_scenario
     out["done"] = {
         "success_ge_90pct_every_scenario": bool(per) and all(v["success_rate"] >= 0.9 for v in per),
         "zero_obstacle_collisions": int((ours["failure"] == "obstacle_collision").sum()) == 0,
@@ -284,9 +307,26 @@ def summarise(
         "realtime_factor_median_ge_3": (out["realtime_factor"]["median"] or 0.0) >= 3.0,
         "plan_compute_within_control_period": (out["plan_compute_ms"]["worst"] or math.inf)
         <= 1e3 * control_period_s,
+        "lag_like_humans_free_and_obstacle": all(
+            per_scenario.get(k, {}).get("within_10pp_sd_under_20") is True
+            for k in ("free", "obstacle")
+        ),
     }
     out["n_trials"] = len(table)
     return out
+
+
+def _human_lags(analysis: Mapping | None) -> dict[str, dict[str, float | None]]:
+    """The human gaze-arm lag (%) per condition (``lag.<condition>.mean`` and ``.sd`` of the
+    analysis stage's ``analysis.json``), for the conditions it reports."""
+    lag = (analysis or {}).get("lag")
+    if not isinstance(lag, Mapping):
+        return {}
+    return {
+        cond: {"mean": _f(v.get("mean")), "sd": _f(v.get("sd"))}
+        for cond, v in lag.items()
+        if isinstance(v, Mapping)
+    }
 
 
 def _human_lag(analysis: Mapping | None) -> float | None:
@@ -447,7 +487,12 @@ def run(
     table["seed"] = table["seed"].astype("int64")
     write_parquet(table, Path(out_dir) / f"{cfg.experiment}.parquet")
     wc = cfg.trial.world
-    metrics = summarise(table, _human_lag(analysis), wc.control_substeps / wc.physics_hz)
+    metrics = summarise(
+        table,
+        _human_lag(analysis),
+        wc.control_substeps / wc.physics_hz,
+        _human_lags(analysis),
+    )
     metrics["d_safety_m"] = cfg.trial.controller.planning.d_safety
     metrics["d_safety_source"] = "analysis.json" if analysis else "params default"
     write_json(metrics_path, metrics)
@@ -485,6 +530,12 @@ def summary_lines(metrics: Mapping[str, Any]) -> list[str]:
         f"gaze-arm lag: robot (free) {lag['robot_free_mean'] or float('nan'):.1f} %, "
         f"human {lag['human_mean']:.1f} % ({lag['human_source']})"
     )
+    for name, v in lag.get("per_scenario", {}).items():
+        lines.append(
+            f"lag {name}: robot {v['robot_mean'] or float('nan'):.1f} % "
+            f"(sd {v['robot_sd'] or float('nan'):.1f}), human {v['condition']} "
+            f"{v['human_mean'] or float('nan'):.1f} % (sd {v['human_sd'] or float('nan'):.1f})"
+        )
     rt = metrics["realtime_factor"]
     lines.append(
         f"real-time factor (sim s / wall s per trial): median {rt['median'] or float('nan'):.2f}"

@@ -107,6 +107,18 @@ def test_summary_counts_and_done_criteria():
     )
 
 
+def test_lag_is_reported_per_scenario_beside_the_humans_condition():
+    rows = _rows({"free": [None] * 4, "obstacle": [None] * 4, "obstacle_perturbed": [None] * 2})
+    human = {"free": {"mean": 42.0, "sd": 12.0}, "obstacle": {"mean": 55.0, "sd": 10.0}}
+    m = summarise(pd.DataFrame(rows, columns=list(ROW_COLUMNS)), human_lags=human)
+    per = m["gaze_arm_lag_pct"]["per_scenario"]
+    assert per["free"]["human_mean"] == 42.0 and per["free"]["robot_mean"] == pytest.approx(41.5)
+    assert per["obstacle_perturbed"]["condition"] == "obstacle"
+    assert per["free"]["within_10pp_sd_under_20"] is True  # 0.5 pp off, sd 1.3 pp
+    assert per["obstacle"]["within_10pp_sd_under_20"] is False  # 13.5 pp off
+    assert m["done"]["lag_like_humans_free_and_obstacle"] is False
+
+
 def test_perturbed_trials_without_a_jump_or_a_latency_fail_the_checks():
     unperturbed = _rows({"target_perturbed": [(None, 1.0, 0.8), (None, None, None)]})
     m = summarise(pd.DataFrame(unperturbed, columns=list(ROW_COLUMNS)))
@@ -196,6 +208,9 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
     assert metrics == m
     assert metrics["d_safety_m"] == pytest.approx(0.071)
     timings = ("realtime_factor_median_ge_3", "plan_compute_within_control_period")
+    # one trial per scenario has no lag sd: the lag check cannot pass
+    assert metrics["done"]["lag_like_humans_free_and_obstacle"] is False
+    timings = (*timings, "lag_like_humans_free_and_obstacle")
     done = {k: v for k, v in metrics["done"].items() if k not in timings}
     assert done == {  # (the timing checks are for the benchmarks, not the tests)
         "success_ge_90pct_every_scenario": True,
