@@ -199,7 +199,7 @@ validate:
     replan_tol: 0.01            # m, an object moved more than this -> re-plan
     via_tol: 0.02               # m, via-point reached
     hand_release_distance: 0.06 # m past the obstacle before the hand re-opens
-    forward_model: multirate    # multirate (each DS at its own stable Euler step) | euler
+    forward_model: euler        # euler (Algorithm 1's sub-steps) | multirate (each DS its own step)
   controller:
     arm_frame: reach            # reach | table
     eye_gain: -2.0              # robot px -> model px

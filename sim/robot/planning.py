@@ -94,9 +94,10 @@ class PlanningConfig:
     #: obstacle axis along the second segment
     hand_release_distance: float = 0.06
     enabled: bool = True
-    #: forward-model integrator: "multirate" (each DS at its own stable Euler step; fits a
-    #: control period) or "euler" (Algorithm 1's sub-steps at the stiffest DS's step)
-    forward_model: str = "multirate"
+    #: forward-model integrator: "euler" (Algorithm 1's sub-steps at the stiffest DS's step) or
+    #: "multirate" (each DS at its own stable Euler step: ~2.5x less compute, within ~5 % of the
+    #: Euler path with the trained model; not yet validated on the full runs)
+    forward_model: str = "euler"
 
 
 def d_safety_from_analysis(analysis: dict | None, scale: float = 0.5, default: float = 0.071):

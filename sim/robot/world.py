@@ -127,10 +127,12 @@ class WorldConfig:
     arm_force: float = 30.0
     #: finger motor torques (N m): weak, as on the iCub (tendon-driven phalanges). A held
     #: 50 g glass needs well under 1 N of grip; 0.3 / 0.5 N m squeezed it with some 200 N and
-    #: drove the phalanges 5-19 mm into it; 0.02-0.04 no longer hold the open fingers' pose
-    #: during a fast reach (the thumb sags onto its joint limit, the fingertips clip the glass)
-    hand_force: float = 0.05
-    thumb_force: float = 0.08
+    #: drove the phalanges 5-19 mm into it; 0.02-0.03 no longer hold the open fingers' pose
+    #: during a fast reach (the thumb sags onto its joint limit, the fingertips clip the glass:
+    #: 2 of 20 free reaches at 0.04), 0.05 / 0.08 squeeze the glass out of the lifted hand (5 of
+    #: 40 obstacle trials): the grasp is sensitive to these two numbers
+    hand_force: float = 0.04
+    thumb_force: float = 0.06
     head_force: float = 10.0
     arm_position_gain: float = 0.3
     hand_position_gain: float = 0.2
