@@ -206,10 +206,16 @@ validate:
     jump_time: [0.6, 1.2]                # s, target_perturbed
     jump_distance: [0.04, 0.08]          # m
     max_layout_draws: 200
+    # obstacle_layout segment (a rule that consults no model): the obstacle on the start-to-grasp
+    # segment at a seeded fraction of it, displaced perpendicular by a seeded offset (m, + = away
+    # from the body); predicted_path: the issue-7 layouts above, beside the model's predicted path
+    obstacle_fraction: [0.35, 0.55]
+    obstacle_side_offset: [-0.03, 0.03]
+    obstacle_layout: predicted_path
     world:
       physics_hz: 240.0
       control_substeps: 4
-      solver_iterations: 50
+      solver_iterations: 20    # each costs ~17 us per 34 motor rows plus the contacts
       robot_base_xyz: [0.0, 0.0, 0.64]
       table_center_xy: [0.33, -0.05]
       table_size: [0.4, 0.7, 0.04]
@@ -234,8 +240,8 @@ validate:
       finger_friction: 1.5
       torso_force: 60.0         # motor forces (N) and torques (N m)
       arm_force: 30.0
-      hand_force: 0.3           # iCub-like, weak: stronger ones squeeze the thin glass out
-      thumb_force: 0.5
+      hand_force: 0.04          # N m, iCub-like and weak (sim.robot.world: the grasp is sensitive)
+      thumb_force: 0.06
       head_force: 10.0
       arm_position_gain: 0.3
       hand_position_gain: 0.2
@@ -251,6 +257,10 @@ validate:
       camera: {width: 320, height: 240, focal_px: 257.0, eye_weight: 1.0, neck_weight: 0.3,
                damping: 1.0}
       cache_dir: null           # folder of the rewritten URDF; null: the system temp folder
+      collision_model: primitive  # primitive (capsules, boxes, hulls) | vhacd | shipped (peer)
+      visuals: false            # load the visual meshes (only rendered images need them)
+      clearance_range: 0.1      # m, robot-obstacle distances resolved at every physics step
+      contact_erp: 0.8          # contact error reduction per physics step
     controller:
       arm_frame: reach          # reach | table
       eye_gain: -2.0            # robot px -> model px
@@ -288,6 +298,7 @@ validate:
         via_tol: 0.02           # m, via-point reached
         hand_release_distance: 0.06   # m past the obstacle before the hand re-opens
         enabled: true           # obstacle handling (method cds_no_avoidance switches it off)
+        forward_model: euler    # euler (Algorithm 1's sub-steps) | multirate (each DS its own step)
     criteria:                   # success: grasped, lifted and held by friction alone
       lift_height: 0.1
       hold_time: 1.0
@@ -296,3 +307,4 @@ validate:
       knock_tilt: 0.5
       closed_closure: 0.5
       contact_memory: 0.1
+      max_penetration: 0.005    # m, deeper hand-target penetration is the penetration failure

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from analysis import paper_values as pv
@@ -20,14 +21,34 @@ def _f(x: Any) -> float | None:
     return v if math.isfinite(v) else None
 
 
+PERTURBED: tuple[str, ...] = ("target_perturbed", "obstacle_perturbed")
+
+
+def _ratio(a: pd.Series, b: pd.Series) -> pd.Series:
+    a, b = pd.to_numeric(a, errors="coerce"), pd.to_numeric(b, errors="coerce")
+    return (a / b.where(b > 0)).replace([np.inf, -np.inf], np.nan)
+
+
+def _quantiles(s: pd.Series) -> dict[str, float] | None:
+    """min, 10 %, 50 %, 90 % and max of a column (None when it has no finite value)."""
+    v = pd.to_numeric(s, errors="coerce").dropna()
+    if not len(v):
+        return None
+    qs = {"min": 0.0, "p10": 0.1, "p50": 0.5, "p90": 0.9, "max": 1.0}
+    return {k: float(v.quantile(q)) for k, q in qs.items()}
+
+
 def _stat(s: pd.Series, fn: str) -> float | None:
     v = pd.to_numeric(s, errors="coerce").dropna()
     return _f(getattr(v, fn)()) if len(v) else None
 
 
-def summarise(table: pd.DataFrame, failure_classes: tuple[str, ...]) -> dict[str, Any]:
-    """Per method and scenario: n, success rate, failure counts, clearance, lag, timing,
-    re-plan latency; and the issue's done criteria."""
+def summarise(
+    table: pd.DataFrame, failure_classes: tuple[str, ...], control_period_s: float
+) -> dict[str, Any]:
+    """Per method and scenario: n, success rate, failure counts, clearance, penetration, lag,
+    timing, re-plan latency and compute; the real-time factor; and the done criteria of the CDS
+    validation. ``control_period_s``: the controller's period, the budget of a re-plan."""
     out: dict[str, Any] = {"scenarios": {}}
     for (method, scenario), g in table.groupby(["method", "scenario"], sort=False):
         fails = g["failure"].dropna()
@@ -50,21 +71,63 @@ def summarise(table: pd.DataFrame, failure_classes: tuple[str, ...]) -> dict[str
             "final_eye_error_px_mean": _stat(g["final_eye_error_px"], "mean"),
             "final_hand_error_mean": _stat(g["final_hand_error"], "mean"),
             "wall_time_s_mean": _stat(g["wall_time_s"], "mean"),
+            "max_penetration_m_mean": _stat(g["max_penetration_m"], "mean"),
+            "max_penetration_m_max": _stat(g["max_penetration_m"], "max"),
+            "min_clearance_m_quantiles": _quantiles(g["min_obstacle_clearance_m"]),
+            "realtime_factor_median": _stat(_ratio(g["sim_time_s"], g["wall_time_s"]), "median"),
+            "realtime_factor_min": _stat(_ratio(g["sim_time_s"], g["wall_time_s"]), "min"),
+            "realtime_factor_cpu_median": _stat(_ratio(g["sim_time_s"], g["cpu_time_s"]), "median"),
+            "n_perturbed": int(pd.to_numeric(g["jump_time_s"], errors="coerce").notna().sum()),
+            "plan_ms_max": _stat(g["plan_ms_max"], "max"),
+            "plan_ms_median": _stat(g["plan_ms_max"], "median"),
+            "replan_ms_max": _stat(g["replan_ms_max"], "max"),
         }
     ours = table[table["method"] == "cds"]
     per = [v for v in out["scenarios"].values() if v["method"] == "cds"]
-    lat = _stat(ours["replan_latency_steps"], "max")
+    perturbed = ours[ours["scenario"].isin(PERTURBED)]
+    latency = pd.to_numeric(perturbed["replan_latency_steps"], errors="coerce")
+    jumped = pd.to_numeric(perturbed["jump_time_s"], errors="coerce").notna()
+    rt = _ratio(table["sim_time_s"], table["wall_time_s"])
+    rt_cpu = _ratio(table["sim_time_s"], table["cpu_time_s"])
+    plans = pd.concat([table["plan_ms_max"], table["replan_ms_max"]])
+    out["plan_compute_ms"] = {
+        "worst": _stat(plans, "max"),
+        "median": _stat(plans, "median"),
+        "control_period_ms": 1e3 * control_period_s,
+    }
+    out["realtime_factor"] = {
+        "median": _stat(rt, "median"),
+        "min": _stat(rt, "min"),
+        "cpu_median": _stat(rt_cpu, "median"),
+        "cpu_min": _stat(rt_cpu, "min"),
+    }
     free = ours[ours["scenario"] == "free"]
     out["gaze_arm_lag_pct"] = {
         "robot_free_mean": _stat(free["gaze_arm_lag_pct"], "mean"),
         "robot_free_sd": _stat(free["gaze_arm_lag_pct"], "std"),
         "robot_all_mean": _stat(ours["gaze_arm_lag_pct"], "mean"),
         "paper_human_free": pv.LAG_FREE.mean,
+        "per_scenario": {
+            scenario: {
+                "mean": _stat(g["gaze_arm_lag_pct"], "mean"),
+                "sd": _stat(g["gaze_arm_lag_pct"], "std"),
+            }
+            for scenario, g in ours.groupby("scenario", sort=False)
+        },
     }
     out["done"] = {
         "success_ge_90pct_every_scenario": bool(per) and all(v["success_rate"] >= 0.9 for v in per),
         "zero_obstacle_collisions": int((ours["failure"] == "obstacle_collision").sum()) == 0,
-        "replan_within_one_step": lat is None or lat <= 1.0,
+        # every perturbed trial must have jumped and re-planned within one control step: a
+        # perturbed trial with no latency fails the check (it was not perturbed, or never
+        # re-planned), and so does a run with no perturbed trial at all
+        "every_perturbed_trial_perturbed": bool(len(perturbed)) and bool(jumped.all()),
+        "replan_within_one_step": bool(len(perturbed))
+        and bool(latency.notna().all())
+        and bool((latency <= 1.0).all()),
+        "realtime_factor_median_ge_3": (out["realtime_factor"]["median"] or 0.0) >= 3.0,
+        "plan_compute_within_control_period": (out["plan_compute_ms"]["worst"] or math.inf)
+        <= 1e3 * control_period_s,
     }
     out["n_trials"] = len(table)
     return out

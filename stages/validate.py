@@ -118,7 +118,10 @@ def run(
     ids = ["experiment", "method", "scenario", "seed"]
     write_parquet(table.drop(columns=timing), Path(out_dir) / f"{experiment}.parquet")
     write_parquet(table[ids + timing], Path(out_dir) / f"{experiment}_timing.parquet")
-    metrics = summarise(table, FAILURE_CLASSES + SWEEP_FAILURES)
+    wc = tcfg.world
+    metrics = summarise(
+        table, FAILURE_CLASSES + SWEEP_FAILURES, wc.control_substeps / wc.physics_hz
+    )
     metrics["d_safety_m"] = tcfg.controller.planning.d_safety
     metrics["d_safety_source"] = "params validate.d_safety" if human is None else str(d_safety_path)
     write_json(Path(out_dir) / f"{experiment}_summary.json", metrics)
@@ -142,7 +145,7 @@ def run(
 def _is_timing(column: str) -> bool:
     """Wall-clock measurements (they differ between identical runs): kept out of the trials
     table, whose bytes are a function of the inputs alone, in a table of their own."""
-    return column.startswith("wall_") or "_ms" in column or column.endswith("_realtime")
+    return column.startswith(("wall_", "cpu_")) or "_ms" in column
 
 
 def headline_keys(metrics: dict[str, Any]) -> list[str]:
@@ -173,8 +176,16 @@ def summary_lines(metrics: dict[str, Any]) -> list[str]:
             f"{name}: {100 * s['success_rate']:.0f} % of {s['n']}, failures {fails or 'none'}, "
             f"lag {s['gaze_arm_lag_pct_mean'] or nan:.0f} %, "
             f"ctrl {s['ctrl_ms_mean'] or nan:.2f} ms/step, "
-            f"re-plan {'-' if lat is None else f'{lat:.0f} step(s)'}"
+            f"re-plan {'-' if lat is None else f'{lat:.0f} step(s)'}, "
+            f"penetration max {1e3 * (s['max_penetration_m_max'] or 0.0):.1f} mm, "
+            f"real-time x{s['realtime_factor_median'] or nan:.2f} (median)"
         )
+    rt, plan = metrics["realtime_factor"], metrics["plan_compute_ms"]
+    lines.append(
+        f"real-time factor (sim s / wall s per trial): median {rt['median'] or nan:.2f}, min "
+        f"{rt['min'] or nan:.2f}; per CPU s: median {rt['cpu_median'] or nan:.2f}; plan compute "
+        f"worst {plan['worst'] or nan:.1f} ms, median {plan['median'] or nan:.1f} ms"
+    )
     lines.append(f"done criteria: {metrics['done']}")
     return lines
 

@@ -16,6 +16,7 @@ from analysis.robot_trials import summarise
 from models.cds import CDS, CDSConfig
 from models.model_io import save_model
 from pipeline.config import ConfigError
+from sim.robot.campaign import SWEEP_FAILURES
 from sim.robot.grasp_check import FAILURE_CLASSES
 from sim.robot.trials import ROW_COLUMNS, TrialModels, TrialSpec, run_trial
 from stages.validate import ValidateConfig, run, trial_config
@@ -80,13 +81,11 @@ def test_config_from_params():
         config("validate", ValidateConfig, **{"trial.controller.planning.d_safety": 0.1})
 
 
-def test_summary_counts_and_done_criteria():
+def _rows(outcomes: dict[str, list], **extra) -> list[dict]:
     rows = []
-    for scenario, outcomes in (
-        ("free", [None] * 9 + ["missed_grasp"]),
-        ("obstacle", [None] * 8 + ["obstacle_collision", "timeout"]),
-    ):
-        for seed, failure in enumerate(outcomes):
+    for scenario, items in outcomes.items():
+        for seed, item in enumerate(items):
+            failure, latency, jump = item if isinstance(item, tuple) else (item, None, None)
             row = dict.fromkeys(ROW_COLUMNS)
             row.update(
                 method="cds",
@@ -95,17 +94,68 @@ def test_summary_counts_and_done_criteria():
                 success=failure is None,
                 failure=failure,
                 gaze_arm_lag_pct=40.0 + seed,
-                replan_latency_steps=1.0 if scenario == "obstacle" else np.nan,
+                replan_latency_steps=np.nan if latency is None else latency,
+                jump_time_s=np.nan if jump is None else jump,
+                sim_time_s=5.0,
+                wall_time_s=1.0 + seed,
+                cpu_time_s=1.0,
+                **extra,
             )
             rows.append(row)
-    m = summarise(pd.DataFrame(rows, columns=list(ROW_COLUMNS)), FAILURE_CLASSES)
+    return rows
+
+
+def _summary(rows):
+    table = pd.DataFrame(rows, columns=list(ROW_COLUMNS))
+    return summarise(table, FAILURE_CLASSES + SWEEP_FAILURES, 4 / 240)
+
+
+def test_summary_counts_and_done_criteria():
+    rows = _rows(
+        {
+            "free": [None] * 9 + ["missed_grasp"],
+            "obstacle": [None] * 8 + ["obstacle_collision", "timeout"],
+            "target_perturbed": [(None, 1.0, 0.8)] * 3,
+        }
+    )
+    m = _summary(rows)
     assert m["scenarios"]["free"]["success_rate"] == pytest.approx(0.9)
     assert m["scenarios"]["obstacle"]["failures"]["obstacle_collision"] == 1
     assert m["scenarios"]["obstacle"]["failures"]["timeout"] == 1
     assert m["done"]["success_ge_90pct_every_scenario"] is False  # obstacle: 80 %
     assert m["done"]["zero_obstacle_collisions"] is False
     assert m["done"]["replan_within_one_step"] is True
+    assert m["done"]["every_perturbed_trial_perturbed"] is True
+    assert m["scenarios"]["target_perturbed"]["n_perturbed"] == 3
     assert m["gaze_arm_lag_pct"]["robot_free_mean"] == pytest.approx(44.5)
+    # sim 5 s over wall 1..10 s: the median of the per-trial ratios, not a ratio of sums
+    assert m["realtime_factor"]["median"] == pytest.approx(
+        np.median(5.0 / (1.0 + np.r_[0:10, 0:10, 0:3]))
+    )
+
+
+def test_lag_is_reported_per_scenario():
+    rows = _rows({"free": [None] * 4, "obstacle": [None] * 4, "obstacle_perturbed": [None] * 2})
+    per = _summary(rows)["gaze_arm_lag_pct"]["per_scenario"]
+    assert per["free"]["mean"] == pytest.approx(41.5)  # lags 40 + seed
+    assert per["free"]["sd"] == pytest.approx(np.std([40, 41, 42, 43], ddof=1))
+    assert per["obstacle_perturbed"]["mean"] == pytest.approx(40.5)
+
+
+def test_perturbed_trials_without_a_jump_or_a_latency_fail_the_checks():
+    unperturbed = _rows({"target_perturbed": [(None, 1.0, 0.8), (None, None, None)]})
+    m = _summary(unperturbed)
+    assert m["scenarios"]["target_perturbed"]["n_perturbed"] == 1
+    assert m["done"]["every_perturbed_trial_perturbed"] is False
+    assert m["done"]["replan_within_one_step"] is False  # no latency at all counts as a failure
+    no_replan = _rows({"obstacle_perturbed": [(None, 1.0, 0.5), (None, None, 0.5)]})
+    m = _summary(no_replan)
+    assert m["done"]["every_perturbed_trial_perturbed"] is True
+    assert m["done"]["replan_within_one_step"] is False
+    late = _rows({"obstacle_perturbed": [(None, 2.0, 0.5)]})
+    assert _summary(late)["done"]["replan_within_one_step"] is False
+    free_only = _rows({"free": [None]})
+    assert _summary(free_only)["done"]["replan_within_one_step"] is False
 
 
 @pytest.mark.slow
@@ -178,11 +228,19 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
     head = json.loads((tmp_path / "metrics" / "validate_cds.json").read_text())
     assert head["scenarios"]["free"]["success_rate"] == 1.0 and head["done"] == m["done"]
     assert metrics["d_safety_m"] == pytest.approx(0.071)
-    assert metrics["done"] == {
+    timings = ("realtime_factor_median_ge_3", "plan_compute_within_control_period")
+    # one trial per scenario has no lag sd: the lag check cannot pass
+    assert metrics["done"]["lag_like_humans_free_and_obstacle"] is False
+    timings = (*timings, "lag_like_humans_free_and_obstacle")
+    done = {k: v for k, v in metrics["done"].items() if k not in timings}
+    assert done == {  # (the timing checks are for the benchmarks, not the tests)
         "success_ge_90pct_every_scenario": True,
         "zero_obstacle_collisions": True,
+        "every_perturbed_trial_perturbed": True,
         "replan_within_one_step": True,
     }
+    assert list(table["max_penetration_m"] <= 0.005) == [True] * 4
+    assert table.loc[table["scenario"].str.endswith("perturbed"), "jump_time_s"].notna().all()
     assert set(metrics["scenarios"]) == {
         "free",
         "obstacle",

@@ -79,9 +79,11 @@ def load_obj(path: Path) -> tuple[NDArray[np.float32], NDArray[np.int32]]:
 
 def robot_visuals(config) -> list[LinkVisual]:
     """The visual meshes of the robot of a world configuration (a world is built, then closed)."""
+    import dataclasses
+
     from sim.robot.world import World
 
-    world = World(config)
+    world = World(dataclasses.replace(config, visuals=True))
     try:
         return link_visuals(world.robot, world.client)
     finally:
