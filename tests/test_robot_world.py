@@ -10,19 +10,19 @@ from _params import world_config
 from scipy.spatial import ConvexHull
 
 from sim.robot.camera import interaction_matrix, project
-from sim.robot.icub_model import (
-    ACTIVE_JOINTS,
-    FROZEN_JOINTS,
-    icub_dir,
-    reduced_urdf,
-    rewrite_urdf_text,
-)
 from sim.robot.collision_shapes import (
     COLLISION_LINKS,
     fitted_primitives,
     link_vertices,
     matrix_rpy,
     rpy_matrix,
+)
+from sim.robot.icub_model import (
+    ACTIVE_JOINTS,
+    FROZEN_JOINTS,
+    icub_dir,
+    reduced_urdf,
+    rewrite_urdf_text,
 )
 from sim.robot.world import World
 

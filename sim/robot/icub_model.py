@@ -196,7 +196,7 @@ def reduced_urdf(
 
 
 def _shapes():
-    from sim.robot import shapes
+    from sim.robot import collision_shapes as shapes
 
     return shapes
 
