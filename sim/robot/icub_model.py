@@ -7,7 +7,8 @@ uses the visual meshes as collision meshes; :func:`reduced_urdf` rewrites it so 
 * collisions are simple primitives (default, ``collision="primitive"``: a capsule per finger
   phalanx, a box palm, an oriented box per arm or trunk link that can touch the table or an
   obstacle, no geometry on the legs, the left arm, the neck and the head; and the hand's
-  placeholder inertias replaced by those of its links' shapes; :mod:`sim.robot.collision_shapes`), or
+  placeholder inertias replaced by those of its links' shapes;
+  :mod:`sim.robot.collision_shapes`), or
   the convex decompositions ``meshes/vhacd/<name>_vhacd.obj`` (``collision="vhacd"``; the eye
   balls, which have none, keep no collision geometry),
 * the visual meshes are dropped unless asked for (``visuals=True``): nothing in a trial renders
@@ -36,6 +37,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pybullet as pb
+
+from artifacts import write_text
 
 #: Torso joints, in the order used by the IK.
 TORSO_JOINTS: tuple[str, ...] = ("torso_pitch", "torso_roll", "torso_yaw")
@@ -191,7 +194,7 @@ def reduced_urdf(
     text = rewrite_urdf_text(source, root, collision, visuals)
     files = _shapes().hull_meshes(source, root) if collision == "primitive" else {}
     for name, content in (*files.items(), (path.name, text)):  # the URDF last
-        _atomic_write(folder / name, content)
+        write_text(folder / name, content)
     return path
 
 
@@ -199,13 +202,6 @@ def _shapes():
     from sim.robot import collision_shapes as shapes
 
     return shapes
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
 
 
 @dataclass(frozen=True)

@@ -148,9 +148,9 @@ class WorldConfig:
     camera: CameraConfig
     cache_dir: str | None
     #: robot model: "primitive" (capsule per phalanx, box palm, hulls and boxes on the arm and
-    #: trunk, none on links that cannot touch anything; :mod:`sim.robot.collision_shapes`), "vhacd" (the
-    #: shipped convex decompositions, several hundred hulls on the hand), or "shipped" (the
-    #: package's ``full.urdf`` loaded with no change at all: 75 joints, visual meshes as
+    #: trunk, none on links that cannot touch anything; :mod:`sim.robot.collision_shapes`),
+    #: "vhacd" (the shipped convex decompositions, several hundred hulls on the hand), or
+    #: "shipped" (the package's ``full.urdf`` loaded with no change at all: 75 joints, visual meshes as
     #: collision meshes, touching the ground; a benchmark peer)
     collision_model: Literal["primitive", "vhacd", "shipped"]
     #: load the robot's visual meshes (only a rendered camera image needs them; parsing them
