@@ -150,8 +150,8 @@ class WorldConfig:
     #: robot model: "primitive" (capsule per phalanx, box palm, hulls and boxes on the arm and
     #: trunk, none on links that cannot touch anything; :mod:`sim.robot.collision_shapes`),
     #: "vhacd" (the shipped convex decompositions, several hundred hulls on the hand), or
-    #: "shipped" (the package's ``full.urdf`` loaded with no change at all: 75 joints, visual meshes as
-    #: collision meshes, touching the ground; a benchmark peer)
+    #: "shipped" (the package's ``full.urdf`` loaded with no change at all: 75 joints, visual
+    #: meshes as collision meshes, touching the ground; a benchmark peer)
     collision_model: Literal["primitive", "vhacd", "shipped"]
     #: load the robot's visual meshes (only a rendered camera image needs them; parsing them
     #: takes most of the 1-2 s of a rebuild)
