@@ -143,9 +143,9 @@ def test_default_grasp_is_held_by_friction_not_penetration(world):
 
 
 def test_a_grasp_that_relies_on_penetration_fails(world):
-    """Finger motors 20 times stronger squeeze the phalanges centimetres into the glass: the
+    """Finger motors 12 times stronger squeeze the phalanges millimetres into the glass: the
     solver then holds it by pushing the shapes apart, which is the `penetration` failure."""
-    strong = World(dataclasses.replace(world_config(), hand_force=1.0, thumb_force=1.6))
+    strong = World(dataclasses.replace(world_config(), hand_force=0.5, thumb_force=0.8))
     try:
         strong.reset(TARGETS[1])
         result = scripted_grasp(strong, grasp_criteria())

@@ -229,9 +229,6 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
     assert head["scenarios"]["free"]["success_rate"] == 1.0 and head["done"] == m["done"]
     assert metrics["d_safety_m"] == pytest.approx(0.071)
     timings = ("realtime_factor_median_ge_3", "plan_compute_within_control_period")
-    # one trial per scenario has no lag sd: the lag check cannot pass
-    assert metrics["done"]["lag_like_humans_free_and_obstacle"] is False
-    timings = (*timings, "lag_like_humans_free_and_obstacle")
     done = {k: v for k, v in metrics["done"].items() if k not in timings}
     assert done == {  # (the timing checks are for the benchmarks, not the tests)
         "success_ge_90pct_every_scenario": True,
