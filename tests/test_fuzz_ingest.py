@@ -15,6 +15,8 @@ from __future__ import annotations
 import resource
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -114,8 +116,25 @@ def _exercise(recipe: tuple, w: dict[str, Path]) -> None:
     assert not any(str(w["good"]) in line for line in report.lines)
 
 
-def _peak_rss_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: kB
+def _rss_mb() -> float:
+    """This process's resident memory now (Linux /proc), MB."""
+    with open("/proc/self/statm") as fh:
+        return int(fh.read().split()[1]) * resource.getpagesize() / 2**20
+
+
+class _RssSampler(threading.Thread):
+    """The largest resident memory seen, sampled every few milliseconds in the background
+    (``ru_maxrss`` would hold the peak of every earlier test of the session)."""
+
+    def __init__(self) -> None:
+        super().__init__(daemon=True)
+        self.peak = _rss_mb()
+        self.running = True
+
+    def run(self) -> None:
+        while self.running:
+            self.peak = max(self.peak, _rss_mb())
+            time.sleep(0.002)
 
 
 def _with_corpus(test, level: str):
@@ -127,10 +146,14 @@ def _with_corpus(test, level: str):
 
 @pytest.fixture(scope="module", autouse=True)
 def _memory_stays_bounded():
-    before = _peak_rss_mb()
+    before = _rss_mb()
+    sampler = _RssSampler()
+    sampler.start()
     yield
-    grown = _peak_rss_mb() - before
-    assert grown < 200, f"the peak memory grew by {grown:.0f} MB while reading corrupted files"
+    sampler.running = False
+    sampler.join()
+    grown = sampler.peak - before
+    assert grown < 200, f"the memory grew by {grown:.0f} MB while reading corrupted files"
 
 
 def test_fuzz_byte_damage(work):

@@ -83,7 +83,7 @@ def test_failed_rows_are_counted_in_the_summary():
     rows = [campaign.failed_trial(TrialSpec("cds", "cds", "obstacle", s), F())[0] for s in range(2)]
     table = pd.DataFrame(rows, columns=list(ROW_COLUMNS))
     table["success"] = table["success"].astype(bool)
-    m = summarise(table, FAILURE_CLASSES + campaign.SWEEP_FAILURES)
+    m = summarise(table, FAILURE_CLASSES + campaign.SWEEP_FAILURES, 4 / 240)
     assert m["scenarios"]["obstacle"]["failures"]["wall_timeout"] == 2
     assert m["scenarios"]["obstacle"]["success_rate"] == 0.0
     assert m["done"]["success_ge_90pct_every_scenario"] is False
