@@ -288,3 +288,76 @@ validate:
       knock_tilt: 0.5
       closed_closure: 0.5
       contact_memory: 0.1
+
+# Grasping in clutter with DMPs and ECVD detractor fields (Kroemer et al. section 3; stages
+# `train_dmp` and `validate_dmp`). World frame of `validate.trial.world` (m, rad, z up).
+validate_dmp:
+  scenes:                       # the 45 grasps and their clutter (sim.robot.clutter_scene)
+    n_scenes: 45
+    n_approach_yaws: 9
+    n_heights: 5
+    approach_yaw_range: [0.0, 1.5707963267948966]  # rad: 0 from the robot's side, pi/2 its right
+    approach_yaw_jitter: 0.05   # rad
+    height_range: [-0.02, 0.05] # palm centre above the target centre (m)
+    height_jitter: 0.005
+    target_xy: [0.35, -0.04]
+    target_xy_jitter: 0.02
+    stand_size: [0.07, 0.07, 0.05]
+    stand_rgba: [0.35, 0.35, 0.38, 1.0]
+    n_obstacles: [2, 4]
+    obstacle_kinds: [glass, box, bottle]
+    sizes:                      # uniform ranges (m), masses (kg)
+      glass_radius: [0.025, 0.040]
+      glass_height: [0.08, 0.14]
+      bottle_radius: [0.028, 0.040]
+      bottle_height: [0.18, 0.26]
+      bottle_body_fraction: 0.62
+      bottle_neck_fraction: 0.40
+      box_side: [0.04, 0.07]
+      box_height: [0.08, 0.20]
+      glass_mass: 0.15
+      bottle_mass: 0.30
+      box_mass: 0.20
+    corridor_length: 0.25       # the approach corridor back from the grasp point (m)
+    corridor_extension: 0.06    # ... and past it (the fingers around the target)
+    corridor_half_width: 0.055  # the open hand
+    clearance_range: [0.01, 0.05]   # obstacle footprint outside the corridor (m)
+    along_range: [-0.06, 0.06]  # first obstacle on a side, along the corridor (m)
+    along_gap: [0.0, 0.04]
+    min_gap: 0.01
+    table_margin: 0.02
+    start_keepout: [0.07, -0.24, 0.27, -0.27]   # the arm's start posture from above (x0 y0 x1 y1)
+    start_keepout_radius: 0.06
+    max_tries: 2000
+  vision:                       # stereo ECVDs of each scene at the start (sim.vision)
+    render:                     # intrinsics: the eye camera of validate.trial.world.camera
+      near: 0.04
+      far: 3.0
+      light_direction: [0.4, -0.3, 1.0]
+      ambient: 0.55
+      diffuse: 0.45
+      specular: 0.0
+    ecvd:
+      edges: {sigma: 1.0, low: 0.02, high: 0.05}
+      reference_eye: left
+      max_depth: 1.5
+      foreground_tolerance: 0.02
+      stereo_tolerance_px: 1.5
+      stereo_depth_tolerance: 0.01
+      min_epipolar_sine: 0.7
+      triangulation_tolerance: 0.03
+      cell_px: 8
+      n_orientation_bins: 8
+      min_points: 4
+      direction_support: 1
+      max_thickness: 0.003
+      pixel_noise_px: 0.5
+      disparity_noise_px: 0.3
+      direction_noise: 0.08726646259971647   # rad (5 deg)
+      dropout: 0.2
+      model_spacing: 0.01       # the target's ECVD model (section 3.1)
+      pose_position_noise: 0.003
+      pose_yaw_noise: 0.05235987755982988    # rad (3 deg)
+    fixate_target: true
+    include_robot: false
+    target_from_model: true

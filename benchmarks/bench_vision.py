@@ -23,23 +23,31 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numpy as np
 from _common import OUT, best_of, row, write
 
-from sim.robot.clutter_scene import draw_scenes
+from pipeline.config import load_params
+from sim.robot.clutter_scene import ClutterConfig, draw_scenes
 from sim.robot.clutter_world import build_clutter_world, reset_clutter_world
-from sim.vision.ecvd import ECVDConfig, extract_ecvds
+from sim.robot.world import WorldConfig
+from sim.vision.ecvd import extract_ecvds
 from sim.vision.evaluation import error_table, summarise
-from sim.vision.observe import render_scene_only
-from sim.vision.render import RenderConfig, eye_poses, fixate, render_world_stereo
+from sim.vision.observe import VisionConfig, render_scene_only
+from sim.vision.render import eye_poses, fixate, render_world_stereo
 
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--all", action="store_true", help="all 45 scenes (default: every 5th)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--params", type=Path, default=Path("params.yaml"))
     args = ap.parse_args(argv)
-    scenes = draw_scenes(args.seed)
+    params = load_params(args.params)
+    wc = params.section("validate.trial.world", WorldConfig, stage="bench")
+    vision = params.section("validate_dmp.vision", VisionConfig, stage="bench")
+    clutter = params.section("validate_dmp.scenes", ClutterConfig, stage="bench")
+    scenes = draw_scenes(args.seed, clutter, wc)
     scenes = scenes if args.all else scenes[::5]
-    render = RenderConfig()
-    world, _ = build_clutter_world(scenes[0])
+    render = vision.render.with_camera(wc.camera)
+    noisy = vision.ecvd
+    world, _ = build_clutter_world(scenes[0], wc)
     tables: dict[str, list] = {"clean": [], "noisy": []}
     n_obstacles: list[int] = []
     t_robot, t_alone, t_extract = [], [], []
@@ -54,7 +62,7 @@ def main(argv: list[str] | None = None) -> None:
             t0 = time.perf_counter()
             pair, labels = render_scene_only(scene, poses, render)
             t_alone.append(time.perf_counter() - t0)
-            for name, cfg in (("clean", ECVDConfig().noiseless()), ("noisy", ECVDConfig())):
+            for name, cfg in (("clean", noisy.noiseless()), ("noisy", noisy)):
                 t0 = time.perf_counter()
                 d = extract_ecvds(pair, labels, cfg, rng)
                 t_extract.append(time.perf_counter() - t0)

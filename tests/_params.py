@@ -42,3 +42,31 @@ def grasp_criteria():
     from sim.robot.grasp_check import GraspCriteria
 
     return config("validate.trial.criteria", GraspCriteria)
+
+
+def clutter_config(**overrides):
+    """The clutter scenes of the validate_dmp stage (``validate_dmp.scenes``)."""
+    from sim.robot.clutter_scene import ClutterConfig
+
+    return config("validate_dmp.scenes", ClutterConfig, **overrides)
+
+
+def vision_config(**overrides):
+    """The stereo vision of the validate_dmp stage (``validate_dmp.vision``)."""
+    from sim.vision.observe import VisionConfig
+
+    return config("validate_dmp.vision", VisionConfig, **overrides)
+
+
+def clutter_scenes(seed: int = 0):
+    """The scenes of ``seed`` for the validate stage's robot world."""
+    from sim.robot.clutter_scene import draw_scenes
+
+    return draw_scenes(seed, clutter_config(), world_config())
+
+
+def clutter_scene(seed: int, index: int):
+    """Scene ``index`` of ``seed`` for the validate stage's robot world."""
+    from sim.robot.clutter_scene import draw_scene
+
+    return draw_scene(seed, index, clutter_config(), world_config())

@@ -6,6 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from _params import clutter_config, clutter_scene, clutter_scenes, world_config
 
 from sim.robot.clutter_scene import (
     FIRST_OBSTACLE_LABEL,
@@ -13,19 +14,17 @@ from sim.robot.clutter_scene import (
     STAND_LABEL,
     TABLE_LABEL,
     TARGET_LABEL,
-    ClutterConfig,
     corridor_distance,
     draw_scene,
     draw_scenes,
     keepout_distance,
 )
-from sim.robot.world import WorldConfig
 from sim.shapes import Body, Part, horizontal_gap
 
 
 @pytest.fixture(scope="module")
 def scenes():
-    return draw_scenes(seed=0)
+    return clutter_scenes(0)
 
 
 def test_45_scenes_with_two_to_four_obstacles_of_the_three_kinds(scenes):
@@ -47,22 +46,22 @@ def _content(scene):
 
 
 def test_same_seed_same_scenes_different_seed_different_scenes(scenes):
-    again = draw_scenes(seed=0)
+    again = clutter_scenes(0)
     assert [_content(s) for s in again] == [_content(s) for s in scenes]
-    other = draw_scenes(seed=1)
+    other = clutter_scenes(1)
     assert all(_content(a) != _content(b) for a, b in zip(scenes, other, strict=True))
     # the scenes of one seed differ from each other too
     assert len({_content(s)[1][0].position.tobytes() for s in scenes}) == 45
 
 
 def test_a_scene_does_not_depend_on_how_many_are_drawn(scenes):
-    few = draw_scenes(seed=0, config=ClutterConfig(n_scenes=45))[:5]
+    few = draw_scenes(0, clutter_config(n_scenes=45), world_config())[:5]
     assert few == scenes[:5]
-    assert draw_scene(0, 17) == scenes[17]
+    assert clutter_scene(0, 17) == scenes[17]
 
 
 def test_grasps_fill_the_grid_of_approach_directions_and_heights(scenes):
-    cfg = ClutterConfig()
+    cfg = clutter_config()
     yaw = np.array([s.grasp.approach_yaw for s in scenes])
     h = np.array([s.grasp.height for s in scenes])
     step_yaw = np.diff(cfg.approach_yaw_range)[0] / (cfg.n_approach_yaws - 1)
@@ -78,7 +77,7 @@ def test_grasps_fill_the_grid_of_approach_directions_and_heights(scenes):
 
 
 def test_grasp_point_is_the_worlds_side_grasp_point(scenes):
-    wc = WorldConfig()
+    wc = world_config()
     for s in scenes[::7]:
         c = s.target.position
         n = s.grasp.approach
@@ -96,7 +95,7 @@ def test_target_stands_on_the_stand_on_the_table(scenes):
 
 
 def test_obstacles_intersect_neither_target_stand_nor_each_other(scenes):
-    gap = ClutterConfig().min_gap
+    gap = clutter_config().min_gap
     for s in scenes:
         for k, o in enumerate(s.obstacles):
             assert horizontal_gap(o, s.target) >= gap - 1e-12
@@ -106,7 +105,7 @@ def test_obstacles_intersect_neither_target_stand_nor_each_other(scenes):
 
 
 def test_obstacles_stand_on_the_table(scenes):
-    margin = ClutterConfig().table_margin
+    margin = clutter_config().table_margin
     for s in scenes:
         t = s.table.parts[0]
         for o in s.obstacles:
@@ -115,7 +114,7 @@ def test_obstacles_stand_on_the_table(scenes):
 
 
 def test_corridor_rule_obstacles_beside_the_corridor_at_drawn_clearances(scenes):
-    cfg = ClutterConfig()
+    cfg = clutter_config()
     lo = cfg.corridor_half_width + cfg.clearance_range[0]
     hi = cfg.corridor_half_width + cfg.clearance_range[1]
     clearances = []
@@ -135,7 +134,7 @@ def test_corridor_rule_obstacles_beside_the_corridor_at_drawn_clearances(scenes)
 
 
 def test_corridor_is_free_of_obstacles_but_they_are_near_it(scenes):
-    cfg = ClutterConfig()
+    cfg = clutter_config()
     for s in scenes:
         axis = s.corridor()
         pts = axis[0] + np.linspace(0, 1, 50)[:, None] * (axis[1] - axis[0])
@@ -146,7 +145,7 @@ def test_corridor_is_free_of_obstacles_but_they_are_near_it(scenes):
 
 
 def test_corridor_distance_of_points():
-    scene = draw_scene(0, 0)
+    scene = clutter_scene(0, 0)
     g = scene.grasp
     p = np.asarray(g.point) - 0.1 * g.approach + 0.07 * g.lateral
     assert corridor_distance(p[:2], g, 0.2) == pytest.approx(0.07)
@@ -158,7 +157,7 @@ def test_corridor_distance_of_points():
 
 
 def test_obstacles_keep_out_of_the_arms_start_posture(scenes):
-    cfg = ClutterConfig()
+    cfg = clutter_config()
     for s in scenes:
         for o in s.obstacles:
             d = keepout_distance(o.position[:2], cfg) - o.footprint_radius
@@ -168,26 +167,30 @@ def test_obstacles_keep_out_of_the_arms_start_posture(scenes):
     inside = [
         keepout_distance(o.position[:2], cfg) - o.footprint_radius < cfg.start_keepout_radius
         for i in range(45)
-        for o in draw_scene(0, i, free).obstacles
+        for o in draw_scene(0, i, free, world_config()).obstacles
     ]
     assert any(inside)
 
 
 def test_impossible_layout_raises_with_a_remedy():
-    cfg = ClutterConfig(
-        n_obstacles=(4, 4), corridor_length=0.06, along_range=(0.0, 0.01), max_tries=20
+    cfg = replace(
+        clutter_config(),
+        n_obstacles=(4, 4),
+        corridor_length=0.06,
+        along_range=(0.0, 0.01),
+        max_tries=20,
     )
     with pytest.raises(RuntimeError, match="could not place"):
-        draw_scene(0, 0, cfg)
+        draw_scene(0, 0, cfg, world_config())
 
 
 def test_config_validation():
     with pytest.raises(ValueError, match="grasp grid"):
-        ClutterConfig(n_scenes=46)
+        replace(clutter_config(), n_scenes=46)
     with pytest.raises(ValueError, match="along_range"):
-        ClutterConfig(along_range=(0.0, 0.5))
+        replace(clutter_config(), along_range=(0.0, 0.5))
     with pytest.raises(ValueError, match="unknown obstacle kinds"):
-        ClutterConfig(obstacle_kinds=("glass", "vase"))
+        replace(clutter_config(), obstacle_kinds=("glass", "vase"))
 
 
 def test_shapes_footprint_and_box_corners():
@@ -214,7 +217,7 @@ def test_shapes_footprint_and_box_corners():
 
 
 def test_a_bigger_world_target_changes_the_grasp_point():
-    wc = replace(WorldConfig(), target=replace(WorldConfig().target, radius=0.03))
-    a, b = draw_scene(0, 3), draw_scene(0, 3, world=wc)
+    wc = replace(world_config(), target=replace(world_config().target, radius=0.03))
+    a, b = clutter_scene(0, 3), draw_scene(0, 3, clutter_config(), wc)
     d = np.linalg.norm(np.asarray(a.grasp.point) - np.asarray(b.grasp.point))
     assert d == pytest.approx(0.01)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pybullet as pb
 import pytest
+from _params import clutter_scene, world_config
 
-from sim.robot.clutter_scene import draw_scene
 from sim.robot.clutter_world import (
     add_bodies,
     body_labels,
@@ -32,7 +32,7 @@ def _aabb(client, body):
 
 
 def test_bodies_are_built_where_the_spec_puts_them(bare):
-    scene = draw_scene(0, 4)
+    scene = clutter_scene(0, 4)
     ids = add_bodies(bare, scene.bodies)
     assert set(ids) == {b.name for b in scene.bodies}
     for b in scene.bodies:
@@ -46,7 +46,7 @@ def test_bodies_are_built_where_the_spec_puts_them(bare):
 
 
 def test_scene_is_at_rest_and_obstacles_clear_of_target_and_stand(bare):
-    scene = draw_scene(0, 31)
+    scene = clutter_scene(0, 31)
     ids = add_bodies(bare, scene.bodies)
     start = {
         n: np.asarray(pb.getBasePositionAndOrientation(i, physicsClientId=bare)[0])
@@ -64,8 +64,8 @@ def test_scene_is_at_rest_and_obstacles_clear_of_target_and_stand(bare):
 
 
 def test_world_holds_the_scene_and_its_grasp():
-    scene = draw_scene(0, 22)
-    world, ids = build_clutter_world(scene)
+    scene = clutter_scene(0, 22)
+    world, ids = build_clutter_world(scene, world_config())
     try:
         np.testing.assert_allclose(world.grasp_point(), scene.grasp.point, atol=1e-9)
         assert world.config.approach_yaw == scene.grasp.approach_yaw
@@ -82,7 +82,7 @@ def test_world_holds_the_scene_and_its_grasp():
             world.object_position("target"), scene.target.position, atol=2e-3
         )
         # a new scene in the same world replaces the old one
-        other = draw_scene(0, 23)
+        other = clutter_scene(0, 23)
         ids2 = reset_clutter_world(world, other)
         assert set(ids2) == {b.name for b in other.bodies}
         np.testing.assert_allclose(

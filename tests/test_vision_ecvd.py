@@ -7,13 +7,13 @@ from dataclasses import replace
 import numpy as np
 import pybullet as pb
 import pytest
+from _params import clutter_scene, vision_config, world_config
 
 from models.ecvd import ECVDs
-from sim.robot.clutter_scene import TARGET_LABEL, draw_scene
+from sim.robot.clutter_scene import TARGET_LABEL
 from sim.robot.clutter_world import add_bodies, body_labels
 from sim.shapes import Body, Part
 from sim.vision.ecvd import (
-    ECVDConfig,
     add_vision_noise,
     extract_ecvds,
     object_model_descriptors,
@@ -22,18 +22,20 @@ from sim.vision.ecvd import (
 )
 from sim.vision.evaluation import error_table
 from sim.vision.oracle import body_edges, coverage, scene_edges
-from sim.vision.render import RenderConfig, View, look_at_rig, render_stereo_poses
+from sim.vision.render import View, look_at_rig, render_stereo_poses
 
 #: the iCub's eye centre at the home gaze (world, m)
 HEAD = (0.085, 0.0, 0.966)
-CLEAN = ECVDConfig().noiseless()
+NOISY = vision_config().ecvd
+CLEAN = NOISY.noiseless()
+RENDER = vision_config().render.with_camera(world_config().camera)
 
 
 def _render(bodies, target, config=None):
     client = pb.connect(pb.DIRECT)
     try:
         ids = add_bodies(client, tuple(bodies))
-        pair = render_stereo_poses(client, look_at_rig(HEAD, target), config or RenderConfig())
+        pair = render_stereo_poses(client, look_at_rig(HEAD, target), config or RENDER)
     finally:
         pb.disconnect(physicsClientId=client)
     return pair, ids
@@ -41,11 +43,11 @@ def _render(bodies, target, config=None):
 
 @pytest.fixture(scope="module")
 def rendered():
-    scene = draw_scene(0, 12)
+    scene = clutter_scene(0, 12)
     pair, ids = _render(scene.bodies, scene.target.position)
     labels = body_labels(scene, ids)
     clean = extract_ecvds(pair, labels, CLEAN)
-    noisy = extract_ecvds(pair, labels, ECVDConfig(), np.random.default_rng(0))
+    noisy = extract_ecvds(pair, labels, NOISY, np.random.default_rng(0))
     return scene, pair, labels, clean, noisy
 
 
@@ -143,7 +145,7 @@ def test_occluded_edges_give_no_descriptors():
 
 
 def test_edges_seen_by_one_eye_only_are_dropped():
-    scene = draw_scene(0, 12)
+    scene = clutter_scene(0, 12)
     others = tuple(b for b in scene.bodies if b.name != "target")
     # the target created last, so the other bodies get the same ids in both clients
     pair, ids = _render((*others, scene.target), scene.target.position)
@@ -160,12 +162,12 @@ def test_edges_seen_by_one_eye_only_are_dropped():
 
 def test_same_seed_same_descriptors(rendered):
     _, pair, labels, _, noisy = rendered
-    again = extract_ecvds(pair, labels, ECVDConfig(), np.random.default_rng(0))
+    again = extract_ecvds(pair, labels, NOISY, np.random.default_rng(0))
     np.testing.assert_array_equal(again.positions, noisy.positions)
-    other = extract_ecvds(pair, labels, ECVDConfig(), np.random.default_rng(1))
+    other = extract_ecvds(pair, labels, NOISY, np.random.default_rng(1))
     assert len(other) != len(noisy) or not np.array_equal(other.positions, noisy.positions)
     with pytest.raises(ValueError, match="Generator"):
-        extract_ecvds(pair, labels, ECVDConfig())
+        extract_ecvds(pair, labels, NOISY)
 
 
 def _flat_view(z: float) -> View:
@@ -186,8 +188,12 @@ def test_vision_noise_has_the_configured_statistics():
     n, z, b = 20000, 0.5, 0.068
     e = rng.normal(size=(n, 3))
     d = ECVDs(np.tile([0.0, 0.0, z], (n, 1)), e, np.zeros(n, int))
-    cfg = ECVDConfig(
-        pixel_noise_px=0.5, disparity_noise_px=0.3, direction_noise=np.deg2rad(5), dropout=0.0
+    cfg = replace(
+        NOISY,
+        pixel_noise_px=0.5,
+        disparity_noise_px=0.3,
+        direction_noise=np.deg2rad(5),
+        dropout=0.0,
     )
     noisy = add_vision_noise(d, _flat_view(z), b, cfg, rng)
     assert len(noisy) == n
@@ -245,8 +251,8 @@ def test_object_model_is_the_targets_edges_at_the_estimated_pose(rendered):
 
 def test_config_validation():
     with pytest.raises(ValueError, match="reference_eye"):
-        ECVDConfig(reference_eye="middle")
+        replace(NOISY, reference_eye="middle")
     with pytest.raises(ValueError, match="dropout"):
-        ECVDConfig(dropout=1.0)
+        replace(NOISY, dropout=1.0)
     with pytest.raises(ValueError, match="noise"):
-        ECVDConfig(direction_noise=-0.1)
+        replace(NOISY, direction_noise=-0.1)

@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
+from _params import vision_config
 
-from sim.vision.edges import EdgeConfig, detect_edges, hysteresis
+from sim.vision.edges import detect_edges, hysteresis
+
+EDGES = vision_config().ecvd.edges
 
 
 def half_plane(angle: float, offset: float, shape=(60, 80), dark=40, bright=200) -> np.ndarray:
@@ -24,7 +29,7 @@ def half_plane(angle: float, offset: float, shape=(60, 80), dark=40, bright=200)
 
 def test_vertical_step_is_found_at_its_sub_pixel_position():
     img = half_plane(0.0, 40.3)
-    e = detect_edges(img)
+    e = detect_edges(img, EDGES)
     inner = (e.rows > 5) & (e.rows < 55)
     assert inner.sum() >= 45  # one edge pixel per row
     np.testing.assert_allclose(e.xy[inner, 0], 40.3, atol=0.15)
@@ -36,7 +41,7 @@ def test_vertical_step_is_found_at_its_sub_pixel_position():
 def test_slanted_step_orientation_and_position(angle_deg):
     a = np.deg2rad(angle_deg)
     img = half_plane(a, 0.0 + np.cos(a) * 40.0 + np.sin(a) * 30.0)
-    e = detect_edges(img)
+    e = detect_edges(img, EDGES)
     n = np.array([np.cos(a), np.sin(a)])
     centre = (e.xy - [40.0, 30.0]) @ n  # signed distance from the true line
     away = np.all((e.xy > 5) & (e.xy < [75, 55]), axis=1)
@@ -47,19 +52,19 @@ def test_slanted_step_orientation_and_position(angle_deg):
 
 
 def test_flat_and_faint_images_have_no_edges():
-    assert len(detect_edges(np.full((40, 50, 3), 128, np.uint8))) == 0
+    assert len(detect_edges(np.full((40, 50, 3), 128, np.uint8), EDGES)) == 0
     faint = half_plane(0.3, 25.0, shape=(40, 50), dark=120, bright=124)
-    assert len(detect_edges(faint)) == 0
+    assert len(detect_edges(faint, EDGES)) == 0
     rng = np.random.default_rng(0)
     noise = (128 + rng.normal(0.0, 1.0, (40, 50, 3))).round().astype(np.uint8)
-    assert len(detect_edges(noise)) == 0
+    assert len(detect_edges(noise, EDGES)) == 0
 
 
 def test_colour_edge_between_equal_brightness_colours():
     img = np.zeros((40, 50, 3), np.uint8)
     img[:, :25] = (200, 40, 40)
     img[:, 25:] = (40, 40, 200)
-    e = detect_edges(img)
+    e = detect_edges(img, EDGES)
     assert len(e) >= 30
     np.testing.assert_allclose(e.xy[:, 0], 24.5, atol=0.3)
 
@@ -78,6 +83,6 @@ def test_hysteresis_keeps_weak_chains_touching_strong_ones():
 
 def test_config_validation():
     with pytest.raises(ValueError):
-        EdgeConfig(low=0.1, high=0.05)
+        replace(EDGES, low=0.1, high=0.05)
     with pytest.raises(ValueError):
-        EdgeConfig(sigma=0.0)
+        replace(EDGES, sigma=0.0)

@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pybullet as pb
 import pytest
+from _params import clutter_scene, vision_config, world_config
 
-from sim.robot.clutter_scene import draw_scene
 from sim.robot.clutter_world import add_bodies, build_clutter_world
 from sim.shapes import Body, Part
 from sim.vision.render import (
-    RenderConfig,
     eye_poses,
     fixate,
     linearise_depth,
@@ -21,7 +22,8 @@ from sim.vision.render import (
     view_matrix,
 )
 
-SMALL = RenderConfig(width=160, height=120, focal_px=128.5)
+RENDER = vision_config().render.with_camera(world_config().camera)
+SMALL = replace(RENDER, width=160, height=120, focal_px=128.5)
 
 
 @pytest.fixture()
@@ -32,7 +34,7 @@ def client():
 
 
 def test_matrices_match_pybullets_own():
-    cfg = RenderConfig()
+    cfg = RENDER
     fov = np.rad2deg(2 * np.arctan(cfg.height / 2 / cfg.focal_px))
     expected = pb.computeProjectionMatrixFOV(fov, cfg.width / cfg.height, cfg.near, cfg.far)
     np.testing.assert_allclose(projection_matrix(cfg), expected, rtol=1e-6, atol=1e-7)
@@ -101,11 +103,11 @@ def test_projection_agrees_with_segmentation_and_depth(client):
 
 
 def test_the_iCubs_two_eyes_see_the_fixated_target():
-    scene = draw_scene(0, 5)
-    world, ids = build_clutter_world(scene)
+    scene = clutter_scene(0, 5)
+    world, ids = build_clutter_world(scene, world_config())
     try:
         assert fixate(world, scene.target.position) < 0.5
-        pair = render_world_stereo(world)
+        pair = render_world_stereo(world, RENDER)
         (pl, rl), (pr, rr) = eye_poses(world)
         np.testing.assert_allclose(pair.left.position, pl)
         np.testing.assert_allclose(pair.right.position, pr)

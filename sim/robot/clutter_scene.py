@@ -28,7 +28,7 @@ the number of scenes drawn or workers; nothing here touches PyBullet
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -55,62 +55,63 @@ PALETTE: tuple[tuple[float, float, float, float], ...] = (
 class ObstacleSizes:
     """Seeded size ranges (m, uniform) of the obstacle kinds and their masses (kg)."""
 
-    glass_radius: tuple[float, float] = (0.025, 0.040)
-    glass_height: tuple[float, float] = (0.08, 0.14)
-    bottle_radius: tuple[float, float] = (0.028, 0.040)
-    bottle_height: tuple[float, float] = (0.18, 0.26)
+    glass_radius: tuple[float, float]
+    glass_height: tuple[float, float]
+    bottle_radius: tuple[float, float]
+    bottle_height: tuple[float, float]
     #: bottle body height as a fraction of the total (the neck is the rest), neck radius fraction
-    bottle_body_fraction: float = 0.62
-    bottle_neck_fraction: float = 0.40
-    box_side: tuple[float, float] = (0.04, 0.07)
-    box_height: tuple[float, float] = (0.08, 0.20)
-    glass_mass: float = 0.15
-    bottle_mass: float = 0.30
-    box_mass: float = 0.20
+    bottle_body_fraction: float
+    bottle_neck_fraction: float
+    box_side: tuple[float, float]
+    box_height: tuple[float, float]
+    glass_mass: float
+    bottle_mass: float
+    box_mass: float
 
 
 @dataclass(frozen=True)
 class ClutterConfig:
     """Everything tunable about the clutter scenes (m, rad)."""
 
-    n_scenes: int = 45
-    n_approach_yaws: int = 9
-    n_heights: int = 5
+    n_scenes: int
+    n_approach_yaws: int
+    n_heights: int
     #: palm-normal yaws (rad) spanned by the grasps: 0 = from the robot's side, pi/2 = from its
     #: right (the right hand's reachable half-plane)
-    approach_yaw_range: tuple[float, float] = (0.0, float(np.pi / 2))
+    approach_yaw_range: tuple[float, float]
     #: uniform jitter (rad) of each grasp's yaw about its grid value
-    approach_yaw_jitter: float = 0.05
+    approach_yaw_jitter: float
     #: palm centre heights above the target centre (m) spanned by the grasps, and their jitter
-    height_range: tuple[float, float] = (-0.02, 0.05)
-    height_jitter: float = 0.005
+    height_range: tuple[float, float]
+    height_jitter: float
     #: nominal target centre (x, y, world m) and its uniform jitter (m)
-    target_xy: tuple[float, float] = (0.35, -0.04)
-    target_xy_jitter: float = 0.02
+    target_xy: tuple[float, float]
+    target_xy_jitter: float
     #: stand under the target (box full extents, m)
-    stand_size: tuple[float, float, float] = (0.07, 0.07, 0.05)
-    stand_rgba: tuple[float, float, float, float] = (0.35, 0.35, 0.38, 1.0)
-    n_obstacles: tuple[int, int] = (2, 4)
-    obstacle_kinds: tuple[str, ...] = OBSTACLE_KINDS
-    sizes: ObstacleSizes = field(default_factory=ObstacleSizes)
-    corridor_length: float = 0.25
+    stand_size: tuple[float, float, float]
+    stand_rgba: tuple[float, float, float, float]
+    n_obstacles: tuple[int, int]
+    obstacle_kinds: tuple[str, ...]
+    sizes: ObstacleSizes
+    corridor_length: float
     #: the corridor also runs this far past the grasp point (the fingers around the target)
-    corridor_extension: float = 0.06
-    corridor_half_width: float = 0.055
+    corridor_extension: float
+    corridor_half_width: float
     #: seeded distance (m) of an obstacle's footprint outside the corridor
-    clearance_range: tuple[float, float] = (0.01, 0.05)
+    clearance_range: tuple[float, float]
     #: seeded position of the first obstacle on a side along the corridor, from the grasp
     #: point back (m; negative: beside the target)
-    along_range: tuple[float, float] = (-0.06, 0.06)
+    along_range: tuple[float, float]
     #: seeded free gap (m) along the corridor between neighbouring obstacles beyond contact
-    along_gap: tuple[float, float] = (0.0, 0.04)
-    min_gap: float = 0.01
-    table_margin: float = 0.02
+    along_gap: tuple[float, float]
+    min_gap: float
+    table_margin: float
     #: where the arm rests at the start (forearm and hand at the world's home posture), seen
-    #: from above: a capsule (segment ends x, y in m, and radius m) no obstacle may enter
-    start_keepout: tuple[tuple[float, float], tuple[float, float]] = ((0.07, -0.24), (0.27, -0.27))
-    start_keepout_radius: float = 0.06
-    max_tries: int = 2000
+    #: from above: a capsule (segment ends (x0, y0, x1, y1) in m, and radius m) no obstacle
+    #: may enter
+    start_keepout: tuple[float, float, float, float]
+    start_keepout_radius: float
+    max_tries: int
 
     def __post_init__(self) -> None:
         if self.n_scenes > self.n_approach_yaws * self.n_heights:
@@ -203,10 +204,10 @@ class ClutterScene:
         return tuple(b for b in self.bodies if b.label >= FIRST_OBSTACLE_LABEL)
 
 
-def table_body(world: WorldConfig | None = None, top: float | None = None) -> Body:
+def table_body(world: WorldConfig, top: float | None = None) -> Body:
     """The table of a :class:`~sim.robot.world.WorldConfig` as a static box body (top at
     ``top`` m, default ``table_height``)."""
-    wc = world or WorldConfig()
+    wc = world
     size = tuple(float(s) for s in wc.table_size)
     z_top = wc.table_height if top is None else float(top)
     centre = (*(float(c) for c in wc.table_center_xy), z_top - 0.5 * size[2])
@@ -270,7 +271,7 @@ def draw_obstacle_shape(
 def keepout_distance(xy: NDArray, config: ClutterConfig) -> NDArray[np.float64]:
     """Horizontal distance (m) of points ``xy`` (..., 2) from the start keep-out capsule's
     axis (subtract ``start_keepout_radius`` for the distance from the capsule)."""
-    a, b = (np.asarray(p, dtype=float) for p in config.start_keepout)
+    a, b = np.asarray(config.start_keepout, dtype=float).reshape(2, 2)
     ab = b - a
     p = np.asarray(xy, dtype=float)
     t = np.clip(np.sum((p - a) * ab, axis=-1) / (ab @ ab), 0.0, 1.0)
@@ -369,15 +370,13 @@ def draw_obstacles(
     )
 
 
-def draw_scene(
-    seed: int, index: int, config: ClutterConfig | None = None, world: WorldConfig | None = None
-) -> ClutterScene:
+def draw_scene(seed: int, index: int, config: ClutterConfig, world: WorldConfig) -> ClutterScene:
     """Scene ``index`` of the experiment with seed ``seed`` (its own generator, module doc).
 
     ``world``: the world the scene will be built in (its table, target cylinder and
-    ``grasp_gap``; default :class:`~sim.robot.world.WorldConfig`)."""
-    cfg = config or ClutterConfig()
-    wc = world or WorldConfig()
+    ``grasp_gap``)."""
+    cfg = config
+    wc = world
     if not 0 <= index < cfg.n_scenes:
         raise IndexError(f"scene index {index} outside [0, {cfg.n_scenes})")
     ss = np.random.SeedSequence(seed).spawn(cfg.n_scenes)[index]
@@ -415,9 +414,6 @@ def draw_scene(
     )
 
 
-def draw_scenes(
-    seed: int, config: ClutterConfig | None = None, world: WorldConfig | None = None
-) -> tuple[ClutterScene, ...]:
+def draw_scenes(seed: int, config: ClutterConfig, world: WorldConfig) -> tuple[ClutterScene, ...]:
     """All ``n_scenes`` scenes of seed ``seed``: the same for every method."""
-    cfg = config or ClutterConfig()
-    return tuple(draw_scene(seed, i, cfg, world) for i in range(cfg.n_scenes))
+    return tuple(draw_scene(seed, i, config, world) for i in range(config.n_scenes))

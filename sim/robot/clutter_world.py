@@ -98,10 +98,10 @@ def add_bodies(client: int, bodies: tuple[Body, ...]) -> dict[str, int]:
     return {b.name: add_body(client, b) for b in bodies}
 
 
-def scene_world_config(scene: ClutterScene, base: WorldConfig | None = None) -> WorldConfig:
+def scene_world_config(scene: ClutterScene, base: WorldConfig) -> WorldConfig:
     """``base`` with the scene's grasp (``approach_yaw``, ``grasp_height``): the scene was drawn
     for ``base``'s table and target cylinder, which must therefore be the same."""
-    wc = base or WorldConfig()
+    wc = base
     t = scene.target.parts[0]
     if not np.isclose(t.size[0], wc.target.radius) or not np.isclose(t.height, wc.target.height):
         raise ValueError(
@@ -131,9 +131,7 @@ def reset_clutter_world(
     return {"target": world.objects["target"], "table": world.table, **ids}
 
 
-def build_clutter_world(
-    scene: ClutterScene, base: WorldConfig | None = None
-) -> tuple[World, dict[str, int]]:
+def build_clutter_world(scene: ClutterScene, base: WorldConfig) -> tuple[World, dict[str, int]]:
     """A new :class:`~sim.robot.world.World` holding ``scene``, and its body ids by name."""
     world = World(scene_world_config(scene, base))
     return world, reset_clutter_world(world, scene)

@@ -38,7 +38,7 @@ descriptor noise; :func:`with_object_model` swaps it in for the observed target 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -55,28 +55,28 @@ from sim.vision.render import StereoPair, View
 class ECVDConfig:
     """Extraction and noise figures (px, m, rad; see the module docstring)."""
 
-    edges: EdgeConfig = field(default_factory=EdgeConfig)
-    reference_eye: str = "left"
-    max_depth: float = 1.5
-    foreground_tolerance: float = 0.02
-    stereo_tolerance_px: float = 1.5
-    stereo_depth_tolerance: float = 0.01
-    min_epipolar_sine: float = 0.7
-    triangulation_tolerance: float = 0.03
-    cell_px: int = 8
-    n_orientation_bins: int = 8
-    min_points: int = 4
-    direction_support: int = 1
-    max_thickness: float = 0.003
+    edges: EdgeConfig
+    reference_eye: str
+    max_depth: float
+    foreground_tolerance: float
+    stereo_tolerance_px: float
+    stereo_depth_tolerance: float
+    min_epipolar_sine: float
+    triangulation_tolerance: float
+    cell_px: int
+    n_orientation_bins: int
+    min_points: int
+    direction_support: int
+    max_thickness: float
     # -- vision noise --
-    pixel_noise_px: float = 0.5
-    disparity_noise_px: float = 0.3
-    direction_noise: float = float(np.deg2rad(5.0))
-    dropout: float = 0.2
+    pixel_noise_px: float
+    disparity_noise_px: float
+    direction_noise: float
+    dropout: float
     # -- object model of the target (section 3.1) --
-    model_spacing: float = 0.01
-    pose_position_noise: float = 0.003
-    pose_yaw_noise: float = float(np.deg2rad(3.0))
+    model_spacing: float
+    pose_position_noise: float
+    pose_yaw_noise: float
 
     def __post_init__(self) -> None:
         if self.reference_eye not in ("left", "right"):
@@ -449,13 +449,13 @@ def add_vision_noise(
 def extract_ecvds(
     pair: StereoPair,
     labels: Mapping[int, int],
-    config: ECVDConfig | None = None,
+    config: ECVDConfig,
     rng: np.random.Generator | None = None,
 ) -> ECVDs:
     """ECVDs (world frame) of a stereo pair; ``labels`` maps PyBullet unique ids (the
     segmentation's values) to ECVD labels, bodies not in it are ignored. ``rng`` is required
     unless the config is noiseless."""
-    cfg = config or ECVDConfig()
+    cfg = config
     ref, other = pair.eye(cfg.reference_eye), pair.other(cfg.reference_eye)
     e_ref, e_other = detect_edges(ref.rgb, cfg.edges), detect_edges(other.rgb, cfg.edges)
     pts = back_project_edges(ref, e_ref, labels, cfg.max_depth, cfg.foreground_tolerance)
@@ -499,13 +499,13 @@ def object_model_descriptors(
     body: Body,
     view: View,
     baseline: float,
-    config: ECVDConfig | None = None,
+    config: ECVDConfig,
     rng: np.random.Generator | None = None,
 ) -> ECVDs:
     """The body's ECVD model (its oracle edges every ``model_spacing`` m, silhouettes as seen
     from ``view``) at a pose estimate off by ``pose_position_noise`` (m, per axis) and
     ``pose_yaw_noise`` (rad), with the descriptor noise and dropout of step 5."""
-    cfg = config or ECVDConfig()
+    cfg = config
     model = body_edges(body, cfg.model_spacing, viewpoint=view.position)
     if cfg.pose_position_noise > 0.0 or cfg.pose_yaw_noise > 0.0:
         if rng is None:

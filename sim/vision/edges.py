@@ -29,9 +29,9 @@ class EdgeConfig:
     """Smoothing ``sigma`` (px) and hysteresis thresholds ``low < high`` on the gradient
     magnitude (intensity per px, channels in [0, 1])."""
 
-    sigma: float = 1.0
-    low: float = 0.02
-    high: float = 0.05
+    sigma: float
+    low: float
+    high: float
 
     def __post_init__(self) -> None:
         if self.sigma <= 0.0 or not 0.0 < self.low <= self.high:
@@ -105,9 +105,9 @@ def hysteresis(
     return strong[labels]
 
 
-def detect_edges(rgb: NDArray, config: EdgeConfig | None = None) -> EdgeMap:
+def detect_edges(rgb: NDArray, config: EdgeConfig) -> EdgeMap:
     """Edge map (module docstring) of an (H, W, 3) image."""
-    cfg = config or EdgeConfig()
+    cfg = config
     gu, gv = colour_gradients(rgb, cfg.sigma)
     mag = np.hypot(gu, gv)
     maxima, offset = non_max_suppression(mag, gu, gv, mag >= cfg.low)

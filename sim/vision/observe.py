@@ -14,7 +14,7 @@ and the same at a trial's start, when the hand is out of view.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pybullet as pb
@@ -37,11 +37,11 @@ from sim.vision.render import (
 class VisionConfig:
     """Rendering, extraction and the scene-level switches (see the module docstring)."""
 
-    render: RenderConfig = field(default_factory=RenderConfig)
-    ecvd: ECVDConfig = field(default_factory=ECVDConfig)
-    fixate_target: bool = True
-    include_robot: bool = False
-    target_from_model: bool = False
+    render: RenderConfig
+    ecvd: ECVDConfig
+    fixate_target: bool
+    include_robot: bool
+    target_from_model: bool
 
 
 def render_scene_only(scene: ClutterScene, poses, config: RenderConfig) -> tuple[StereoPair, dict]:
@@ -60,20 +60,22 @@ def observe_scene(
     world,
     scene: ClutterScene,
     ids: dict[str, int],
-    config: VisionConfig | None = None,
+    config: VisionConfig,
     rng: np.random.Generator | None = None,
 ) -> tuple[ECVDs, StereoPair]:
     """ECVDs (world frame) of ``scene`` built in ``world`` (``ids`` from
-    :func:`sim.robot.clutter_world.reset_clutter_world`), and the stereo pair they came from.
-    ``rng`` draws the vision noise (required unless the ECVD config is noiseless)."""
-    cfg = config or VisionConfig()
+    :func:`sim.robot.clutter_world.reset_clutter_world`), and the stereo pair they came from,
+    rendered with the intrinsics of the world's eye camera. ``rng`` draws the vision noise
+    (required unless the ECVD config is noiseless)."""
+    cfg = config
     if cfg.fixate_target:
         fixate(world, scene.target.position)
     if cfg.include_robot:
         pair = render_world_stereo(world, cfg.render)
         labels = body_labels(scene, ids)
     else:
-        pair, labels = render_scene_only(scene, eye_poses(world), cfg.render)
+        render = cfg.render.with_camera(world.config.camera)
+        pair, labels = render_scene_only(scene, eye_poses(world), render)
     descriptors = extract_ecvds(pair, labels, cfg.ecvd, rng)
     if cfg.target_from_model:
         ref = pair.eye(cfg.ecvd.reference_eye)

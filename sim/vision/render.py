@@ -21,7 +21,7 @@ client.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pybullet as pb
@@ -37,27 +37,28 @@ PIXEL_SAMPLE: tuple[float, float] = (0.0, 1.0)
 
 @dataclass(frozen=True)
 class RenderConfig:
-    """Image size (px), focal length (px), clipping planes (m) and the renderer's light.
+    """Clipping planes (m) and the renderer's light; the image size (px) and focal length (px)
+    of the camera being rendered.
 
-    Defaults: the iCub's 320 x 240 eye cameras of :class:`sim.robot.camera.CameraConfig`.
     ``light_direction`` (world) points towards the light; no shadows (cheaper; cast shadows
-    would add edges that belong to no object).
+    would add edges that belong to no object). The intrinsics are not params of their own: they
+    are the eye cameras' (:class:`sim.robot.camera.CameraConfig` of the World), bound at run
+    time with :meth:`with_camera` (``0`` until then, which :func:`render_view` refuses).
     """
 
-    width: int = CameraConfig.width
-    height: int = CameraConfig.height
-    focal_px: float = CameraConfig.focal_px
-    near: float = 0.04
-    far: float = 3.0
-    light_direction: tuple[float, float, float] = (0.4, -0.3, 1.0)
-    ambient: float = 0.55
-    diffuse: float = 0.45
-    specular: float = 0.0
+    near: float
+    far: float
+    light_direction: tuple[float, float, float]
+    ambient: float
+    diffuse: float
+    specular: float
+    width: int = field(default=0, metadata={"param": False})
+    height: int = field(default=0, metadata={"param": False})
+    focal_px: float = field(default=0.0, metadata={"param": False})
 
-    @classmethod
-    def from_camera(cls, camera: CameraConfig, **kwargs) -> RenderConfig:
-        """The intrinsics of a :class:`~sim.robot.camera.CameraConfig`."""
-        return cls(width=camera.width, height=camera.height, focal_px=camera.focal_px, **kwargs)
+    def with_camera(self, camera: CameraConfig) -> RenderConfig:
+        """The same rendering with the intrinsics of a :class:`~sim.robot.camera.CameraConfig`."""
+        return replace(self, width=camera.width, height=camera.height, focal_px=camera.focal_px)
 
 
 @dataclass(frozen=True)
@@ -182,6 +183,11 @@ def render_view(
 ) -> View:
     """Render RGB, depth and segmentation from one camera pose with ``ER_TINY_RENDERER``."""
     c = config
+    if c.width <= 0 or c.height <= 0 or c.focal_px <= 0.0:
+        raise ValueError(
+            "RenderConfig has no camera intrinsics: bind them with "
+            "config.with_camera(world.config.camera)"
+        )
     pos = np.asarray(position, dtype=float)
     rot = np.asarray(rotation, dtype=float)
     _, _, rgba, depth, seg = pb.getCameraImage(
@@ -226,11 +232,10 @@ def look_at_rig(
 def render_stereo_poses(
     client: int,
     poses: tuple[tuple[ArrayLike, ArrayLike], tuple[ArrayLike, ArrayLike]],
-    config: RenderConfig | None = None,
+    config: RenderConfig,
 ) -> StereoPair:
     """Render a stereo pair at given ((position, rotation) left, right) camera poses."""
-    cfg = config or RenderConfig()
-    return StereoPair(*(render_view(client, p, r, cfg) for p, r in poses))
+    return StereoPair(*(render_view(client, p, r, config) for p, r in poses))
 
 
 def link_pose(client: int, body: int, link: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -244,7 +249,7 @@ def render_stereo(
     body: int,
     left_link: int,
     right_link: int,
-    config: RenderConfig | None = None,
+    config: RenderConfig,
 ) -> StereoPair:
     """Render both eyes of ``body`` (the eye links' frames are the cameras)."""
     poses = (link_pose(client, body, left_link), link_pose(client, body, right_link))
@@ -256,10 +261,10 @@ def eye_poses(world) -> tuple[tuple[NDArray, NDArray], tuple[NDArray, NDArray]]:
     return tuple(link_pose(world.client, world.robot, world.links[n]) for n in EYE_LINKS)
 
 
-def render_world_stereo(world, config: RenderConfig | None = None) -> StereoPair:
+def render_world_stereo(world, config: RenderConfig) -> StereoPair:
     """Render the two eyes (``l_eye``, ``r_eye``) of a :class:`sim.robot.world.World` (robot
-    included), with the world camera's intrinsics unless ``config`` is given."""
-    cfg = config or RenderConfig.from_camera(world.config.camera)
+    included) with the world camera's intrinsics."""
+    cfg = config.with_camera(world.config.camera)
     return render_stereo_poses(world.client, eye_poses(world), cfg)
 
 
