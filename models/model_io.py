@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from models.cds import CDS, CDSConfig
+from models.dmp import DMP, GraspPrimitives
+from models.dmp.dmp import Primitive
 from models.gmr import GMR
 from models.rest_posture import RestPostureModel
 from models.seds import SEDS
@@ -175,7 +177,84 @@ def _cds_load(head: dict, arrays: dict) -> CDS:
     return m
 
 
+_DMP_HYPER = (
+    "n_weights_per_dim",
+    "alpha_z",
+    "beta_z",
+    "alpha_x",
+    "overlap",
+    "eta",
+    "regression",
+    "regularization",
+    "min_amplitude",
+)
+_DMP_ARRAYS = ("weights_", "centres_", "widths_", "y0_", "g_", "amplitude_T_", "unscaled_dims_")
+
+
+def _dmp_dump(m: DMP, prefix: str = "") -> tuple[dict, dict]:
+    arrays = {f"{prefix}{k.rstrip('_')}": np.asarray(getattr(m, k)) for k in _DMP_ARRAYS}
+    fitted = {
+        "n_dims": int(m.n_dims_),
+        "n_demos": int(getattr(m, "n_demos_", 1)),
+        "alpha_x": float(m.alpha_x_),
+        "beta_z": float(m.beta_z_),
+        "tau": float(m.tau_),
+    }
+    return {"hyper_parameters": {k: getattr(m, k) for k in _DMP_HYPER}, "fitted": fitted}, arrays
+
+
+def _dmp_load(head: dict, arrays: dict, prefix: str = "") -> DMP:
+    m = DMP(**head["hyper_parameters"])
+    for k in _DMP_ARRAYS:
+        setattr(m, k, np.array(arrays[f"{prefix}{k.rstrip('_')}"]))
+    m.unscaled_dims_ = m.unscaled_dims_.astype(bool)
+    f = head["fitted"]
+    m.n_dims_, m.n_demos_ = int(f["n_dims"]), int(f["n_demos"])
+    m.alpha_x_, m.beta_z_, m.tau_ = float(f["alpha_x"]), float(f["beta_z"]), float(f["tau"])
+    m.primitive_ = Primitive(
+        m.weights_, m.centres_, m.widths_, float(m.alpha_z), m.beta_z_, m.alpha_x_, m.tau_
+    )
+    return m
+
+
+_GRASP_HYPER = (
+    "n_weights_per_dim",
+    "alpha_z",
+    "alpha_x",
+    "eta",
+    "task_frame",
+    "n_fingers",
+    "regression",
+    "min_amplitude",
+)
+
+
+def _grasp_dump(m: GraspPrimitives) -> tuple[dict, dict]:
+    t_head, arrays = _dmp_dump(m.transport_, "transport.")
+    f_head, f_arrays = _dmp_dump(m.fingers_, "fingers.")
+    arrays.update(f_arrays)
+    fitted = {
+        "tau": float(m.tau_),
+        "alpha_x": float(m.alpha_x_),
+        "n_demos": int(m.n_demos_),
+        "transport": t_head,
+        "fingers": f_head,
+    }
+    return {"hyper_parameters": {k: getattr(m, k) for k in _GRASP_HYPER}, "fitted": fitted}, arrays
+
+
+def _grasp_load(head: dict, arrays: dict) -> GraspPrimitives:
+    m = GraspPrimitives(**head["hyper_parameters"])
+    f = head["fitted"]
+    m.transport_ = _dmp_load(f["transport"], arrays, "transport.")
+    m.fingers_ = _dmp_load(f["fingers"], arrays, "fingers.")
+    m.tau_, m.alpha_x_, m.n_demos_ = float(f["tau"]), float(f["alpha_x"]), int(f["n_demos"])
+    return m
+
+
 _REGISTRY: dict[str, tuple[type, Callable, Callable]] = {
+    "DMP": (DMP, _dmp_dump, _dmp_load),
+    "GraspPrimitives": (GraspPrimitives, _grasp_dump, _grasp_load),
     "GMR": (GMR, _gmr_dump, _gmr_load),
     "SEDS": (SEDS, _seds_dump, _seds_load),
     "RestPostureModel": (RestPostureModel, _rest_dump, _rest_load),
@@ -185,7 +264,8 @@ _REGISTRY: dict[str, tuple[type, Callable, Callable]] = {
 
 # ------------------------------------------------------------------------------- public API
 def save_model(path: str | Path, model, *, created_by: str = "models.model_io") -> Path:
-    """Write a fitted GMR, SEDS, RestPostureModel or CDS to ``path`` (.npz); returns the path."""
+    """Write a fitted GMR, SEDS, RestPostureModel, CDS, DMP or GraspPrimitives to ``path``
+    (.npz); returns the path."""
     name = type(model).__name__
     if name not in _REGISTRY or not isinstance(model, _REGISTRY[name][0]):
         raise TypeError(f"cannot save {name}; supported: {sorted(_REGISTRY)}")

@@ -108,3 +108,50 @@ def test_save_errors(tmp_path):
         save_model(tmp_path / "x.npz", SEDS())
     with pytest.raises(TypeError, match="cannot save"):
         save_model(tmp_path / "x.npz", object())
+
+
+def _grasp_demos():
+    T, H, F, A = [], [], [], []
+    for k, dur in enumerate((1.0, 1.3, 1.2)):
+        t = np.linspace(0.0, dur, 30 + k)
+        s = 10 * (t / dur) ** 3 - 15 * (t / dur) ** 4 + 6 * (t / dur) ** 5
+        h = np.stack([0.3 * s, 0.03 * np.sin(np.pi * s), 0.05 * s], axis=1)
+        T.append(t)
+        H.append(h)
+        F.append(0.8 + 0.1 * np.sin(np.pi * s) - 0.1 * s)
+        A.append(h[-1] - h[-5])
+    return T, H, F, A
+
+
+def test_dmp_round_trip_predicts_the_same(tmp_path):
+    from models.dmp import DMP
+
+    T, H, _, _ = _grasp_demos()
+    m = DMP(n_weights_per_dim=8, eta=0.25).fit(T, H)
+    back = load_model(save_model(tmp_path / "dmp.npz", m))
+    assert isinstance(back, DMP) and back.eta == 0.25 and back.n_demos_ == 3
+    t = np.linspace(0.0, 2.0, 50)
+    g = np.array([0.2, -0.1, 0.1])
+    np.testing.assert_array_equal(back.predict(t, None, g), m.predict(t, None, g))
+    np.testing.assert_array_equal(back.unscaled_dims_, m.unscaled_dims_)
+
+
+def test_grasp_primitives_round_trip_and_header(tmp_path):
+    from models.dmp import GraspPrimitives
+
+    T, H, F, A = _grasp_demos()
+    m = GraspPrimitives(n_weights_per_dim=8, eta=0.25, task_frame=True).fit(T, H, F, A)
+    path = save_model(tmp_path / "grasp.npz", m, created_by="test")
+    head = read_header(path)
+    assert head["class"] == "GraspPrimitives" and head["hyper_parameters"]["task_frame"] is True
+    assert {"transport.weights", "fingers.weights"} <= set(head["arrays"])
+    with np.load(path, allow_pickle=False) as npz:  # loads without pickle
+        assert "__header__" in npz.files
+    back = load_model(path)
+    t = np.linspace(0.0, 2.0, 60)
+    args = ([0.1, -0.3, 0.7], [0.35, -0.05, 0.72], [0.6, 0.8, 0.0])
+    np.testing.assert_array_equal(back.transport(t, *args)[0], m.transport(t, *args)[0])
+    np.testing.assert_array_equal(
+        back.fingers(t, [1.0, 1.0, 1.0], [0.6, 0.6, 0.7]),
+        m.fingers(t, [1.0, 1.0, 1.0], [0.6, 0.6, 0.7]),
+    )

@@ -37,18 +37,22 @@ from models.dmp.forcing_term import (
     least_squares_weights,
     lwr_weights,
 )
+from models.dmp.grasp import GraspPrimitives, demo_in_task_frame, final_direction
 from models.dmp.task_frame import SupervisedReach, TaskFrames, task_frame_rotation
 
 __all__ = [
     "DMP",
+    "GraspPrimitives",
     "SupervisedReach",
     "TaskFrames",
     "basis_activations",
     "basis_centres",
     "canonical_alpha",
+    "demo_in_task_frame",
     "design_matrix",
     "dmp_acceleration",
     "dmp_integrate",
+    "final_direction",
     "forcing_term",
     "kroemer_amplitude",
     "least_squares_weights",

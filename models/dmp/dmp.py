@@ -145,6 +145,31 @@ def dmp_integrate(
 _REGRESSIONS = {"lwr": lwr_weights, "least_squares": least_squares_weights}
 
 
+def _as_demo(T: ArrayLike, Y: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    T = np.asarray(T, dtype=float)
+    Y = np.asarray(Y, dtype=float)
+    if Y.ndim == 1:
+        Y = Y[:, None]
+    if T.ndim != 1 or Y.ndim != 2 or len(T) != len(Y):
+        raise ValueError(f"T must be (n_steps,), Y (n_steps, n_dims); got {T.shape}, {Y.shape}")
+    if len(T) < 3 or np.any(np.diff(T) <= 0.0):
+        raise ValueError("T must be strictly increasing with at least 3 samples")
+    return T, Y
+
+
+def _demonstrations(T, Y) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """One ``(T, Y)`` or lists of them as a list of validated demonstrations."""
+    several = isinstance(T, list | tuple) and len(T) > 0 and np.ndim(T[0]) == 1
+    if not several:
+        return [_as_demo(T, Y)]
+    if not isinstance(Y, list | tuple) or len(Y) != len(T):
+        raise ValueError(f"got {len(T)} time grids but {len(Y)} demonstrations")
+    demos = [_as_demo(Td, Yd) for Td, Yd in zip(T, Y, strict=True)]
+    if len({Yd.shape[1] for _, Yd in demos}) != 1:
+        raise ValueError("every demonstration must have the same number of dimensions")
+    return demos
+
+
 class DMP:
     """Discrete DMPs for ``n_dims`` dimensions sharing one canonical system (appendix eq. 1).
 
@@ -209,39 +234,55 @@ class DMP:
         return np.where(self.unscaled_dims_, 1.0, a)
 
     # -- estimator API ---------------------------------------------------------------------
-    def fit(self, T: ArrayLike, Y: ArrayLike) -> "DMP":
-        """Imitate one demonstration: ``T`` (n_steps,) in s, ``Y`` (n_steps, n_dims)."""
-        T = np.asarray(T, dtype=float)
-        Y = np.asarray(Y, dtype=float)
-        if Y.ndim == 1:
-            Y = Y[:, None]
-        if T.ndim != 1 or Y.ndim != 2 or len(T) != len(Y):
-            raise ValueError(f"T must be (n_steps,), Y (n_steps, n_dims); got {T.shape}, {Y.shape}")
-        if len(T) < 3 or np.any(np.diff(T) <= 0.0):
-            raise ValueError("T must be strictly increasing with at least 3 samples")
+    def fit(self, T, Y) -> "DMP":
+        """Imitate demonstrations: ``T`` (n_steps,) in s and ``Y`` (n_steps, n_dims), or lists
+        of them (several demonstrations, each with its own length and duration).
+
+        With several demonstrations the start ``y0_`` and goal ``g_`` are their means,
+        ``tau_`` the mean duration, each demonstration's phase runs on its own duration and its
+        forcing is scaled by its own amplitude (``a = g_d - y0_d``, or the supervisory amplitude
+        against the mean start and goal); the weights pool every sample (``lwr``:
+        :func:`~models.dmp.forcing_term.lwr_weights` with ``amplitude``; ``least_squares``:
+        the amplitude-scaled design per dimension).
+        """
+        demos = _demonstrations(T, Y)
         if self.regression not in _REGRESSIONS:
             raise ValueError(f"regression must be one of {sorted(_REGRESSIONS)}")
         if self.eta is not None and not 0.0 <= self.eta <= 1.0:
             raise ValueError(f"eta must lie in [0, 1], got {self.eta}")
         self.alpha_x_ = canonical_alpha(0.01) if self.alpha_x is None else float(self.alpha_x)
         self.beta_z_ = self.alpha_z / 4.0 if self.beta_z is None else float(self.beta_z)
-        self.tau_ = float(T[-1] - T[0])
-        self.n_dims_ = Y.shape[1]
-        self.y0_, self.g_ = Y[0].copy(), Y[-1].copy()
+        self.tau_ = float(np.mean([Td[-1] - Td[0] for Td, _ in demos]))
+        self.n_dims_ = demos[0][1].shape[1]
+        self.n_demos_ = len(demos)
+        self.y0_ = np.mean([Yd[0] for _, Yd in demos], axis=0)
+        self.g_ = np.mean([Yd[-1] for _, Yd in demos], axis=0)
         self.centres_, self.widths_ = basis_centres(
             self.n_weights_per_dim, self.alpha_x_, self.overlap
         )
         a_T = self._raw_amplitude(self.g_, self.y0_)
         self.unscaled_dims_ = np.abs(a_T) < self.min_amplitude
         self.amplitude_T_ = np.where(self.unscaled_dims_, 1.0, a_T)
-        f_target = target_forcing(T, Y, self.tau_, self.alpha_z, self.beta_z_, self.amplitude_T_)
-        x = phase(T - T[0], self.alpha_x_, self.tau_)
+        xs, forces, amps = [], [], []
+        for Td, Yd in demos:
+            tau_d = float(Td[-1] - Td[0])
+            a_d = np.where(self.unscaled_dims_, 1.0, self._raw_amplitude(Yd[-1], Yd[0]))
+            forces.append(target_forcing(Td, Yd, tau_d, self.alpha_z, self.beta_z_, 1.0))
+            amps.append(np.broadcast_to(a_d, Yd.shape))
+            xs.append(phase(Td - Td[0], self.alpha_x_, tau_d))
+        x, F, A = np.concatenate(xs), np.vstack(forces), np.vstack(amps)
         if self.regression == "lwr":
-            self.weights_ = lwr_weights(x, f_target, self.centres_, self.widths_)
+            self.weights_ = lwr_weights(x, F, self.centres_, self.widths_, A)
         else:
-            self.weights_ = least_squares_weights(
-                x, f_target, self.centres_, self.widths_, self.regularization
-            )
+            self.weights_ = np.vstack(
+                [
+                    least_squares_weights(
+                        x, F[:, k : k + 1] / A[:, k : k + 1], self.centres_, self.widths_,
+                        self.regularization, A[:, k],
+                    )
+                    for k in range(self.n_dims_)
+                ]
+            )  # fmt: skip
         self.primitive_ = Primitive(
             self.weights_,
             self.centres_,

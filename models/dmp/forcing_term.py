@@ -41,6 +41,7 @@ def lwr_weights(
     f_target: NDArray[np.float64],
     centres: NDArray[np.float64],
     widths: NDArray[np.float64],
+    amplitude: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     """Locally weighted regression of the forcing weights (Ijspeert et al. 2002).
 
@@ -48,16 +49,24 @@ def lwr_weights(
     ``w_j = sum_t psi_j(x_t) x_t f_t / sum_t psi_j(x_t) x_t^2``
     (unnormalised ``psi`` as the locality weights). ``x`` (n_steps,), ``f_target``
     (n_steps, n_dims); returns (n_dims, n_basis).
+
+    With ``amplitude`` (n_steps, n_dims) the targets are raw forcings ``F_t = a_t f(x_t)`` of
+    demonstrations with different amplitudes ``a_t``, pooled, and each weight minimises
+    ``sum_t psi_j (F_t - a_t w_j x_t)^2``:
+    ``w_j = sum_t psi_j a_t x_t F_t / sum_t psi_j a_t^2 x_t^2`` (for one demonstration this is
+    the formula above with ``f = F / a``, but a demonstration of small amplitude is not blown up
+    by the division).
     """
     psi = basis_activations(x, centres, widths, normalise=False)  # (n_steps, n_basis)
-    num = (psi * x[:, None]).T @ f_target  # (n_basis, n_dims)
-    den = psi.T @ (x**2)  # (n_basis,)
+    a = np.ones_like(f_target) if amplitude is None else np.asarray(amplitude, dtype=float)
+    num = (psi * x[:, None]).T @ (a * f_target)  # (n_basis, n_dims)
+    den = (psi * x[:, None] ** 2).T @ (a * a)  # (n_basis, n_dims)
     if np.any(den <= 0.0):
         raise ValueError(
             "a basis function has no support on the demonstration's phase; "
             "use fewer basis functions or a longer demonstration"
         )
-    return (num / den[:, None]).T
+    return (num / den).T
 
 
 def least_squares_weights(
@@ -66,15 +75,21 @@ def least_squares_weights(
     centres: NDArray[np.float64],
     widths: NDArray[np.float64],
     regularization: float = 0.0,
+    amplitude: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64]:
     """Global (ridge) least squares of the same normalised-basis model, returns (n_dims, n_basis).
 
     Solved with ``numpy.linalg.lstsq`` on the stacked system
-    ``[X; sqrt(lambda) I] w = [f; 0]`` (no normal equations, no silent jitter).
+    ``[X; sqrt(lambda) I] w = [f; 0]`` (no normal equations, no silent jitter). With
+    ``amplitude`` (n_steps,) every row is weighted by its demonstration's amplitude (the fit of
+    the raw forcing ``a f`` of pooled demonstrations; one dimension at a time).
     """
     if regularization < 0.0:
         raise ValueError(f"regularization must be >= 0, got {regularization}")
     X = design_matrix(x, centres, widths)
+    if amplitude is not None:
+        a = np.asarray(amplitude, dtype=float)[:, None]
+        X, f_target = a * X, a * f_target
     n_basis = X.shape[1]
     if regularization > 0.0:
         X = np.vstack([X, np.sqrt(regularization) * np.eye(n_basis)])
