@@ -17,8 +17,12 @@ the first obstacle on a side at a seeded ``s`` in ``along_range`` and each next 
 ``along_gap`` behind its neighbour. So a hand that keeps to the approach direction passes; one
 that sweeps in from elsewhere meets them.
 Obstacles never overlap the target, the stand or each other (footprint gap >= ``min_gap``),
-stand on the table (``table_margin`` from its edge) and keep out of the arm's start posture
-(``start_keepout``, a capsule seen from above); placement is by seeded rejection.
+stand on the table (``table_margin`` from its edge) and keep out of the arm: out of its start
+posture (``start_keepout``, a capsule seen from above) and out of the band its forearm sweeps
+during the approach (``forearm_keepout``: with the side grasp's fingers on the ``-lateral``
+side, the wrist and forearm lie on the ``+lateral`` side, behind the hand; the segment from
+wrist to elbow, given in the grasp's frame, swept along the corridor, and
+``forearm_keepout_radius`` around it). Placement is by seeded rejection.
 
 Frames and units: world frame of :mod:`sim.robot.world` (m, rad, z up). Scene ``i`` of seed
 ``seed`` draws from its own generator (``SeedSequence(seed).spawn``), so it is the same whatever
@@ -111,6 +115,11 @@ class ClutterConfig:
     #: may enter
     start_keepout: tuple[float, float, float, float]
     start_keepout_radius: float
+    #: the forearm at the grasp, wrist to elbow, as (back along the approach, to the +lateral
+    #: side) pairs in m: (wrist back, wrist lateral, elbow back, elbow lateral); swept back
+    #: along the corridor, it is the band the forearm passes through on the approach
+    forearm_keepout: tuple[float, float, float, float]
+    forearm_keepout_radius: float
     max_tries: int
 
     def __post_init__(self) -> None:
@@ -278,6 +287,35 @@ def keepout_distance(xy: NDArray, config: ClutterConfig) -> NDArray[np.float64]:
     return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
 
 
+def forearm_keepout_distance(
+    xy: NDArray, grasp: GraspSpec, config: ClutterConfig
+) -> NDArray[np.float64]:
+    """Horizontal distance (m) of points ``xy`` (..., 2) from the band the forearm sweeps on
+    the approach (module docstring; 0 inside it): the parallelogram of the wrist-elbow segment
+    at the grasp and the same segment ``corridor_length`` further back along the corridor."""
+    wb, wl, eb, el = config.forearm_keepout
+    g = np.asarray(grasp.point, dtype=float)[:2]
+    n, lat = grasp.approach[:2], grasp.lateral[:2]
+    w, e = g - wb * n + wl * lat, g - eb * n + el * lat
+    back = -config.corridor_length * n
+    corners = np.stack([w, e, e + back, w + back])
+    p = np.asarray(xy, dtype=float)
+    edges = [(corners[k], corners[(k + 1) % 4]) for k in range(4)]
+    d = np.min([_segment_distance(p, a, b) for a, b in edges], axis=0)
+    # inside: the same side of every edge (the parallelogram is convex)
+    cross = [
+        (b[0] - a[0]) * (p[..., 1] - a[1]) - (b[1] - a[1]) * (p[..., 0] - a[0]) for a, b in edges
+    ]
+    inside = np.all(np.stack(cross) >= 0.0, axis=0) | np.all(np.stack(cross) <= 0.0, axis=0)
+    return np.where(inside, 0.0, d)
+
+
+def _segment_distance(p: NDArray, a: NDArray, b: NDArray) -> NDArray[np.float64]:
+    ab = b - a
+    t = np.clip(np.sum((p - a) * ab, axis=-1) / (ab @ ab), 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
+
+
 def _on_table(body: Body, table: Body, margin: float) -> bool:
     t = table.parts[0]
     half = 0.5 * np.asarray(t.size[:2]) - margin - body.footprint_radius
@@ -306,7 +344,7 @@ def draw_obstacles(
     and each next one a seeded ``along_gap`` further back than footprint contact. A try whose
     obstacles leave ``[-corridor_extension, corridor_length]`` or the table, enter the start
     keep-out, or touch the target or stand is redrawn as a whole (at most ``max_tries``), so
-    no early obstacle blocks the rest.
+    no early obstacle blocks the rest; so does one that enters the forearm's band.
     """
     cfg = config
     n = int(rng.integers(cfg.n_obstacles[0], cfg.n_obstacles[1] + 1))
@@ -357,6 +395,7 @@ def draw_obstacles(
         )
         others = (*fixed, *bodies)
         out = keepout_distance(xy, cfg) - r_fp >= cfg.start_keepout_radius
+        out &= forearm_keepout_distance(xy, grasp, cfg) - r_fp >= cfg.forearm_keepout_radius
         ok = bool(np.all(out)) and all(_on_table(b, table, cfg.table_margin) for b in bodies)
         ok = ok and all(
             horizontal_gap(b, o) >= cfg.min_gap for b in bodies for o in others if o is not b
