@@ -12,20 +12,6 @@ stages:
     outs:
       - data/raw
       - out/rerun/record.rrd
-  dmp:
-    cmd: pipeline dmp --params params.yaml --out out/rerun/dmp.rrd --metrics out/metrics/dmp.json
-    deps:
-      - stages/dmp.py
-      - views/dmp.py
-      - models/dmp
-      - models/ecvd
-    params:
-      - dmp
-    outs:
-      - out/rerun/dmp.rrd
-    metrics:
-      - out/metrics/dmp.json:
-          cache: false
   preprocess:
     cmd: pipeline preprocess --params params.yaml --raw data/raw --out data/clean --metrics out/metrics/preprocess.json --rerun out/rerun/preprocess.rrd
     deps:
@@ -103,7 +89,14 @@ stages:
       - analysis.lag
       - analysis.convergence
     outs:
-      - out/models
+      - out/models/cds.npz
+      - out/models/eye.npz
+      - out/models/arm.npz
+      - out/models/hand.npz
+      - out/models/coupling_ea.npz
+      - out/models/coupling_ah.npz
+      - out/models/rest_posture.npz
+      - out/models/selection.json
       - out/rerun/train.rrd
     metrics:
       - out/metrics/train.json:
@@ -111,7 +104,8 @@ stages:
   validate:
     cmd: pipeline validate --params params.yaml --models out/models --d-safety out/report/d_safety.json --out out/trials --metrics out/metrics/validate_cds.json --rerun out/rerun/validate_cds.rrd --experiment cds
     deps:
-      - out/models
+      - out/models/cds.npz
+      - out/models/rest_posture.npz
       - out/report/d_safety.json
       - sim/robot
       - stages/validate.py
@@ -131,4 +125,47 @@ stages:
       - out/rerun/validate_cds.rrd
     metrics:
       - out/metrics/validate_cds.json:
+          cache: false
+  train_dmp:
+    cmd: pipeline train_dmp --params params.yaml --clean data/clean --models out/models --metrics out/metrics/train_dmp.json
+    deps:
+      - data/clean/trials.parquet
+      - data/clean/samples.parquet
+      - stages/train_dmp.py
+      - learning/dmp_demos.py
+      - models/dmp
+      - models/model_io.py
+      - preprocessing/cohort.py
+      - sim/robot/hand.py
+    params:
+      - train_dmp
+    outs:
+      - out/models/dmp_standard.npz
+      - out/models/dmp_ecvd.npz
+    metrics:
+      - out/metrics/train_dmp.json:
+          cache: false
+  validate_dmp:
+    cmd: pipeline validate_dmp --params params.yaml --models out/models --out out/trials --metrics out/metrics/validate_dmp.json --rerun out/rerun/validate_dmp.rrd
+    deps:
+      - out/models/dmp_standard.npz
+      - out/models/dmp_ecvd.npz
+      - stages/validate_dmp.py
+      - sim/robot
+      - sim/vision
+      - sim/shapes.py
+      - models/dmp
+      - models/ecvd
+      - models/model_io.py
+      - analysis/clutter_trials.py
+      - analysis/paper_values.py
+      - views/validate_dmp.py
+    params:
+      - validate_dmp
+      - validate.trial.world
+    outs:
+      - out/trials/dmp.parquet
+      - out/rerun/validate_dmp.rrd
+    metrics:
+      - out/metrics/validate_dmp.json:
           cache: false

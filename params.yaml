@@ -111,10 +111,6 @@ record:
     drop_fraction: 0.01
     duplicate_fraction: 0.005
 
-# DMP + ECVD detractor-field demonstration scene (stage `dmp`, Kroemer et al.)
-dmp:
-  seed: 0
-
 # Eye-arm lag, ANOVA, joint effort, safety distance (stage `analyze`); the lag definitions are
 # also those the train and validate stages measure models and the robot by
 analysis:
@@ -250,8 +246,8 @@ validate:
       hand_open: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.4]       # closures of the 9 motors
       hand_contact: [0.0, 0.0, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.0]
       hand_obstacle: [0.0, 0.0, 0.0, 0.75, 0.75, 0.75, 0.75, 0.75, 0.0]
-      hand_fingers: [0.0, 0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
-      hand_grasp: [0.9, 0.6, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
+      hand_fingers: [0.0, 0.0, 0.0, 0.6, 0.6, 0.6, 0.6, 0.6, 0.0]
+      hand_grasp: [0.8, 0.4, 0.5, 0.6, 0.6, 0.6, 0.6, 0.6, 0.0]   # soft: deep squeezes penetrate
       max_opening: 1.5
       obstacle_max_opening: 0.0
       grasp_tol: 0.015          # m, end of Algorithm 1
@@ -289,14 +285,37 @@ validate:
       closed_closure: 0.5
       contact_memory: 0.1
 
-# Grasping in clutter with DMPs and ECVD detractor fields (Kroemer et al. section 3; stages
-# `train_dmp` and `validate_dmp`). World frame of `validate.trial.world` (m, rad, z up).
+# The DMPs of Kroemer et al. from the clean cohort (stage `train_dmp`): hand transport and
+# finger opening on one canonical system, imitated by locally weighted regression
+train_dmp:
+  demos:
+    conditions: [free]          # demonstrations without an obstacle (the paper's were free)
+    approach_fraction: 0.25     # the approach direction: the last 25 % of the hand's path
+    finger_motors: [3, 4, 5, 6, 7]   # index, middle, ring-little: their mean closure
+  primitives:
+    n_weights_per_dim: 30
+    alpha_z: 25.0               # beta_z = alpha_z / 4 (critically damped)
+    phase_end: 0.01             # x(tau)
+    regression: lwr
+    min_amplitude: 0.001        # m (or opening): smaller training amplitudes are not scaled
+    n_fingers: 3
+    eta: 0.25                   # the ECVD-DMP's supervisory amplitude (paper Figs. 4, 5)
+
+# Grasping in clutter with via points, standard DMPs and ECVD-DMPs (Kroemer et al. section 3,
+# Fig. 6; stage `validate_dmp`). The robot is validate.trial.world; world frame (m, rad, z up).
 validate_dmp:
+  seed: 0                       # the 45 scenes of the experiment
+  check_seed: 7                 # 45 more that the tests never use
+  methods: [via_points, dmp, ecvd_dmp]
+  check_methods: [via_points, dmp, ecvd_dmp]
+  ablations: [ecvd_dmp_no_supervisor, ecvd_dmp_no_fields, ecvd_dmp_oracle]
+  ablation_scenes: 45           # the first scenes of `seed` that also run the ablations
+  rerun_scenes: [12, 30]        # scenes of `seed` in out/rerun/validate_dmp.rrd
   scenes:                       # the 45 grasps and their clutter (sim.robot.clutter_scene)
     n_scenes: 45
     n_approach_yaws: 9
     n_heights: 5
-    approach_yaw_range: [0.0, 1.5707963267948966]  # rad: 0 from the robot's side, pi/2 its right
+    approach_yaw_range: [0.6, 1.6]  # rad: 0 from the robot's side, pi/2 its right
     approach_yaw_jitter: 0.05   # rad
     height_range: [-0.02, 0.05] # palm centre above the target centre (m)
     height_jitter: 0.005
@@ -304,7 +323,7 @@ validate_dmp:
     target_xy_jitter: 0.02
     stand_size: [0.07, 0.07, 0.05]
     stand_rgba: [0.35, 0.35, 0.38, 1.0]
-    n_obstacles: [2, 4]
+    n_obstacles: [2, 3]
     obstacle_kinds: [glass, box, bottle]
     sizes:                      # uniform ranges (m), masses (kg)
       glass_radius: [0.025, 0.040]
@@ -328,6 +347,8 @@ validate_dmp:
     table_margin: 0.02
     start_keepout: [0.07, -0.24, 0.27, -0.27]   # the arm's start posture from above (x0 y0 x1 y1)
     start_keepout_radius: 0.06
+    forearm_keepout: [0.03, 0.07, 0.17, 0.15]   # wrist (back, lateral), elbow (back, lateral)
+    forearm_keepout_radius: 0.04
     max_tries: 2000
   vision:                       # stereo ECVDs of each scene at the start (sim.vision)
     render:                     # intrinsics: the eye camera of validate.trial.world.camera
@@ -361,3 +382,55 @@ validate_dmp:
     fixate_target: true
     include_robot: false
     target_from_model: true
+  trial:                        # one grasp: approach (per method), then the same grasp for all
+    approach:
+      duration_s: 1.6           # tau of the DMPs and of the via-point path
+      run_s: 2.2                # the DMPs are integrated this long (they converge after tau)
+      orient_s: 1.0             # the palm turns to the grasp orientation over this time
+      n_substeps: 2             # RK4 steps per control step
+      pregrasp_m: 0.10          # via points: start -> 10 cm behind the grasp point -> grasp point
+      hand_open: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # fully extended, thumb unopposed
+      hand_field:               # ECVD hand detractor (section 2.2)
+        rho: 3.0                # m^2
+        sigma_d: 0.04           # m
+        length: 0.05            # m, Nadaraya-Watson weights h = 1 / length^2
+        component: all          # Y: the paper's [.]_Y in the task frame; all: the full radial push
+        strength: {start: 0.0, end: 0.7, peak: 1.0, n_basis: 20, overlap: 0.5}  # first 70 %
+        include_target: true
+      finger_field:             # ECVD finger detractor (section 2.2)
+        rho: 1.0
+        sigma_c: 0.1            # m
+        h_lengths: [0.03, 0.03, 0.03]   # m, finger frame (x along the finger, y palm normal, z)
+        strength: {start: 0.7, end: 1.0, peak: 1.0, n_basis: 20, overlap: 0.5}  # last 30 %
+      finger_goal:              # contact-plane finger goal (section 2.1)
+        sigma: [0.05, 0.05, 0.05]   # m, descriptor weights in the finger frame
+        min_in_plane: 0.5       # edges along the flexion axis do not inform the plane's gradient
+        margin: 0.05            # closure short of the contact
+        min_closure: 0.0
+        max_closure: 0.6
+    grasp:
+      settle_tol: 0.005         # m: the palm this close to the grasp point ends the settle
+      settle_s: 0.5
+      close_fingers_s: 0.5
+      close_thumb_s: 0.6
+      hand_fingers: [0.0, 0.0, 0.0, 0.6, 0.6, 0.6, 0.6, 0.6, 0.0]
+      hand_grasp: [0.8, 0.4, 0.5, 0.6, 0.6, 0.6, 0.6, 0.6, 0.0]   # soft: deep squeezes penetrate
+      lift_m: 0.22
+      lift_speed: 0.25
+      hold_s: 0.5
+      rest_q: [0.069, 0.027, 1.007, -0.049]   # IK null space: the home posture's rest joints
+    criteria:                   # success: lifted 15 cm clear of the stand, held by friction
+      lift_height: 0.15
+      hold_time: 0.3
+      lift_detect: 0.02
+      knock_distance: 0.05
+      knock_tilt: 0.5
+      closed_closure: 0.5
+      contact_memory: 0.1
+    push_m: 0.01                # the approach moved the target this far: an object collision
+    push_tilt: 0.1              # rad
+    max_penetration_m: 0.005    # deepest hand-target penetration while held ...
+    penetration_window_s: 0.05  # ... sustained this long (one-step solver spikes do not count)
+    timeout_s: 8.0
+    hand_grid: 21               # fingertip table resolution (closures)
+    oracle_spacing: 0.01        # m between the oracle's descriptors (ablation)

@@ -70,3 +70,39 @@ EFFORT_JOINTS: tuple[str, ...] = (
 """Section III.C / IV.B.3: the trunk and shoulder joints whose effort differs with the obstacle
 (torso pitch and yaw, shoulder abduction-adduction and flexion-extension), which define the rest
 posture (:data:`recording.vocabulary.REST_JOINTS` names the same joints)."""
+
+
+# Kroemer et al., "Grasping with vision descriptors and motor primitives"
+# (`papers/kroemer-ecvd-dmp-grasping.md`), section 3.2 and Fig. 6: 45 grasps in clutter per
+# method, successes and failures by first collision, as a share of the trials. The text gives
+# these numbers; the rest of Fig. 6 (the standard DMP's split of its failures) is only said to be
+# "a majority" of object collisions, so it is not spelled here.
+KROEMER_N_TRIALS = 45
+KROEMER_SUCCESS = {
+    "via_points": PaperValue(27.0, None, "% of trials", "section 3.2, Fig. 6: via points"),
+    "dmp": PaperValue(7.0, None, "% of trials", "section 3.2, Fig. 6: standard DMP"),
+    "ecvd_dmp": PaperValue(93.0, None, "% of trials", "section 3.2, Fig. 6: ECVD-DMP"),
+}
+KROEMER_FAILURES = {
+    "via_points": {
+        "obstacle_collision": PaperValue(
+            73.0, None, "% of trials", "section 3.2: obstacle collisions in 73 % of the trials"
+        ),
+        "object_collision": PaperValue(
+            0.0, None, "% of trials", "section 3.2: 'no collisions with the object'"
+        ),
+    },
+    "ecvd_dmp": {
+        "obstacle_collision": PaperValue(
+            0.0, None, "% of trials", "section 3.2: 'no occurrences of collisions with obstacles'"
+        ),
+        "fell_while_closing": PaperValue(
+            7.0,
+            None,
+            "% of trials",
+            "section 3.2: the failures were the object falling down while the fingers were closing",
+        ),
+    },
+}
+KROEMER_DMP_MOSTLY = "object_collision"
+"""Section 3.2: the standard DMP's failures were "a majority" collisions with the object."""

@@ -22,9 +22,18 @@ from types import ModuleType
 from typing import Any
 
 from pipeline.config import DEFAULT_PARAMS, ConfigError, Params, load_params
-from pipeline.executors import make_executor
+from pipeline.executors import ItemsFailed, make_executor, stage_map
 
-STAGES: tuple[str, ...] = ("record", "preprocess", "analyze", "report", "train", "validate", "dmp")
+STAGES: tuple[str, ...] = (
+    "record",
+    "preprocess",
+    "analyze",
+    "report",
+    "train",
+    "validate",
+    "train_dmp",
+    "validate_dmp",
+)
 """The stage modules (``stages.<name>``), in pipeline order; ``dvc.yaml`` has a stage of each."""
 
 OUTPUTS = {
@@ -32,13 +41,15 @@ OUTPUTS = {
     "record view": "out/rerun/record.rrd",
     "clean trials": "data/clean/trials.parquet, data/clean/samples.parquet",
     "preprocess quality": "out/metrics/preprocess.json, out/rerun/preprocess.rrd",
-    "DMP + ECVD scene": "out/rerun/dmp.rrd",
     "trained models": "out/models/ (selection.json, *.npz), out/metrics/train.json",
     "train view": "out/rerun/train.rrd",
     "analysis": "out/report/analysis.json, out/report/d_safety.json",
     "report": "out/report/report.html (and report.md)",
     "robot trials": "out/trials/cds.parquet, out/metrics/validate_cds.json",
     "robot view": "out/rerun/validate_cds.rrd",
+    "grasping DMPs": "out/models/dmp_standard.npz, out/models/dmp_ecvd.npz",
+    "grasping in clutter": "out/trials/dmp.parquet, out/metrics/validate_dmp.json",
+    "clutter view": "out/rerun/validate_dmp.rrd",
 }
 
 
@@ -60,11 +71,17 @@ def stage_configs(
     return out
 
 
-def _map_fn(args: argparse.Namespace, desc: str) -> Callable[[Callable, Sequence], list]:
+def _serial_map(f: Callable, xs: Sequence, **_: Any) -> list:
+    return [f(x) for x in xs]
+
+
+def _map_fn(args: argparse.Namespace, desc: str) -> Callable[..., list]:
+    """``map_fn(fn, items, *, keys=None, on_failure=None)`` of the stage: in process for a
+    stage without executor options, else :func:`pipeline.executors.stage_map` (failures become
+    the stage's rows through ``on_failure``, or raise after every item ran)."""
     if getattr(args, "executor", None) is None:
-        return lambda f, xs: [f(x) for x in xs]
-    ex = make_executor(args.executor, args.workers, args.scheduler)
-    return lambda f, xs: ex.map(f, xs, desc=desc)
+        return _serial_map
+    return stage_map(make_executor(args.executor, args.workers, args.scheduler), desc)
 
 
 def run_stage(name: str, args: argparse.Namespace) -> int:
@@ -184,6 +201,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, StageError, FileNotFoundError) as exc:
         print(f"pipeline {args.command}: {exc}", file=sys.stderr)
         return 2
+    except ItemsFailed as exc:
+        print(f"pipeline {args.command}: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("pipeline: interrupted", file=sys.stderr)
         return 130
