@@ -246,8 +246,8 @@ validate:
       hand_open: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.4]       # closures of the 9 motors
       hand_contact: [0.0, 0.0, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.0]
       hand_obstacle: [0.0, 0.0, 0.0, 0.75, 0.75, 0.75, 0.75, 0.75, 0.0]
-      hand_fingers: [0.0, 0.0, 0.0, 0.6, 0.6, 0.6, 0.6, 0.6, 0.0]
-      hand_grasp: [0.8, 0.4, 0.5, 0.6, 0.6, 0.6, 0.6, 0.6, 0.0]   # soft: deep squeezes penetrate
+      hand_fingers: [0.0, 0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
+      hand_grasp: [0.9, 0.6, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
       max_opening: 1.5
       obstacle_max_opening: 0.0
       grasp_tol: 0.015          # m, end of Algorithm 1
@@ -319,7 +319,7 @@ validate_dmp:
     approach_yaw_jitter: 0.05   # rad
     height_range: [-0.02, 0.05] # palm centre above the target centre (m)
     height_jitter: 0.005
-    target_xy: [0.35, -0.04]
+    target_xy: [0.34, -0.04]
     target_xy_jitter: 0.02
     stand_size: [0.07, 0.07, 0.05]
     stand_rgba: [0.35, 0.35, 0.38, 1.0]
@@ -339,7 +339,7 @@ validate_dmp:
       box_mass: 0.20
     corridor_length: 0.25       # the approach corridor back from the grasp point (m)
     corridor_extension: 0.06    # ... and past it (the fingers around the target)
-    corridor_half_width: 0.055  # the open hand
+    corridor_half_width: 0.065  # the iCub's preshaped hand (fingertips 5-6.5 cm beside the palm)
     clearance_range: [0.01, 0.05]   # obstacle footprint outside the corridor (m)
     along_range: [-0.06, 0.06]  # first obstacle on a side, along the corridor (m)
     along_gap: [0.0, 0.04]
@@ -411,10 +411,11 @@ validate_dmp:
     grasp:
       settle_tol: 0.005         # m: the palm this close to the grasp point ends the settle
       settle_s: 0.5
+      squeeze: 0.06             # closure a motor's command may lead its measured one (a gentle grip)
       close_fingers_s: 0.5
       close_thumb_s: 0.6
-      hand_fingers: [0.0, 0.0, 0.0, 0.6, 0.6, 0.6, 0.6, 0.6, 0.0]
-      hand_grasp: [0.8, 0.4, 0.5, 0.6, 0.6, 0.6, 0.6, 0.6, 0.0]   # soft: deep squeezes penetrate
+      hand_fingers: [0.0, 0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
+      hand_grasp: [0.9, 0.6, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
       lift_m: 0.22
       lift_speed: 0.25
       hold_s: 0.5

@@ -17,6 +17,7 @@ from sim.robot.clutter_scene import (
     corridor_distance,
     draw_scene,
     draw_scenes,
+    forearm_keepout_distance,
     keepout_distance,
 )
 from sim.shapes import Body, Part, horizontal_gap
@@ -27,10 +28,11 @@ def scenes():
     return clutter_scenes(0)
 
 
-def test_45_scenes_with_two_to_four_obstacles_of_the_three_kinds(scenes):
+def test_45_scenes_with_the_configured_obstacle_counts_of_the_three_kinds(scenes):
     assert len(scenes) == 45
+    lo, hi = clutter_config().n_obstacles
     counts = {len(s.obstacles) for s in scenes}
-    assert counts <= {2, 3, 4} and len(counts) == 3
+    assert counts == set(range(lo, hi + 1))
     kinds = {o.kind for s in scenes for o in s.obstacles}
     assert kinds == set(OBSTACLE_KINDS)
     for s in scenes:
@@ -168,6 +170,35 @@ def test_obstacles_keep_out_of_the_arms_start_posture(scenes):
         keepout_distance(o.position[:2], cfg) - o.footprint_radius < cfg.start_keepout_radius
         for i in range(45)
         for o in draw_scene(0, i, free, world_config()).obstacles
+    ]
+    assert any(inside)
+
+
+def test_obstacles_keep_out_of_the_forearms_band(scenes):
+    cfg = clutter_config()
+    for s in scenes:
+        for o in s.obstacles:
+            d = forearm_keepout_distance(o.position[:2], s.grasp, cfg) - o.footprint_radius
+            assert d >= cfg.forearm_keepout_radius - 1e-9
+    # the band lies on the +lateral side (the wrist's), behind the grasp point ...
+    g = scenes[0].grasp
+    wb, wl, eb, el = cfg.forearm_keepout
+    mid = (
+        np.asarray(g.point)[:2] - 0.5 * (wb + eb) * g.approach[:2] + 0.5 * (wl + el) * g.lateral[:2]
+    )
+    assert forearm_keepout_distance(mid, g, cfg) == 0.0
+    mirror = (
+        np.asarray(g.point)[:2] - 0.5 * (wb + eb) * g.approach[:2] - 0.5 * (wl + el) * g.lateral[:2]
+    )
+    assert forearm_keepout_distance(mirror, g, cfg) > 0.1
+    # ... and it is active: without it obstacles would stand in it
+    free = replace(cfg, forearm_keepout_radius=0.0)
+    inside = [
+        forearm_keepout_distance(o.position[:2], sc.grasp, cfg) - o.footprint_radius
+        < cfg.forearm_keepout_radius
+        for i in range(20)
+        for sc in [draw_scene(0, i, free, world_config())]
+        for o in sc.obstacles
     ]
     assert any(inside)
 

@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 
 from models.ecvd import ECVDs
 from sim.robot.clutter_check import (
+    CLOSED,
     PHASES,
     ContactLog,
     Outcome,
@@ -50,6 +51,7 @@ from sim.robot.clutter_controllers import (
     ApproachPlan,
     dmp_plan,
     ecvd_dmp_plan,
+    min_jerk,
     orientation_schedule,
     via_point_plan,
 )
@@ -76,13 +78,17 @@ class GraspPhaseConfig:
 
     ``settle_tol``: the palm within this of the grasp point ends the settle, at most
     ``settle_s``; the fingers close to ``hand_fingers`` over ``close_fingers_s``, then the
-    thumb to ``hand_grasp`` over ``close_thumb_s`` (contacts stop them); the palm rises
-    ``lift_m`` at ``lift_speed`` and holds for ``hold_s``. ``rest_q``: the IK's null-space
-    posture of (torso pitch, torso yaw, shoulder roll, shoulder pitch), rad.
+    thumb to ``hand_grasp`` over ``close_thumb_s``; a motor's command never leads its measured
+    closure by more than ``squeeze``, so a finger that the target stops presses on it with the
+    force of that lead instead of the motor's full force (and keeps it through the lift); the
+    palm rises ``lift_m`` in ``lift_m / lift_speed`` (minimum jerk) and holds for ``hold_s``.
+    ``rest_q``: the IK's null-space posture of (torso pitch, torso yaw, shoulder roll, shoulder
+    pitch), rad.
     """
 
     settle_tol: float
     settle_s: float
+    squeeze: float
     close_fingers_s: float
     close_thumb_s: float
     hand_fingers: tuple[float, ...]
@@ -255,8 +261,8 @@ def _references(plan: ApproachPlan, cfg: GraspPhaseConfig, dt: float, settle_tic
     for _ in range(n["close_thumb"]):
         yield "close_thumb", g, r, grasp
     up = np.array([0.0, 0.0, cfg.lift_m])
-    for k in range(1, n["lift"] + 1):
-        yield "lift", g + up * (k / n["lift"]), r, grasp
+    for k in range(1, n["lift"] + 1):  # minimum jerk: no jolt on the fresh grasp
+        yield "lift", g + up * float(min_jerk(k / n["lift"])), r, grasp
     for _ in range(n["hold"]):
         yield "hold", g + up, r, grasp
 
@@ -353,6 +359,7 @@ def _execute(world, plan, monitor, log, obstacles, n_sub, dt, cfg, rec, keep_arm
     close_palm_error = math.nan
     close_hand_error = math.nan
     g = plan.palm[-1]
+    grip = None
     rest0 = world.object_position("target")
     pushed = False
     k = 0
@@ -366,6 +373,10 @@ def _execute(world, plan, monitor, log, obstacles, n_sub, dt, cfg, rec, keep_arm
             close_start = world.time
             close_palm_error = float(np.linalg.norm(world.palm_position() - g))
             close_hand_error = float(np.linalg.norm(world.hand_closure() - world.q9))
+        if phase in CLOSED:
+            lead = np.minimum(q9, world.hand_closure() + gcfg.squeeze)
+            grip = np.maximum(grip, lead) if grip is not None else np.maximum(world.q9, lead)
+            q9 = grip
         c0 = time.perf_counter()
         world.set_palm_target(ref, rest, rot)
         world.set_hand(q9)
