@@ -119,10 +119,6 @@ record:
     drop_fraction: 0.01
     duplicate_fraction: 0.005
 
-# DMP + ECVD detractor-field demonstration scene (stage `dmp`, Kroemer et al.)
-dmp:
-  seed: 0
-
 # Eye-arm lag, ANOVA, joint effort, safety distance (stage `analyze`); the lag definitions are
 # also those the train and validate stages measure models and the robot by
 analysis:
@@ -308,3 +304,154 @@ validate:
       closed_closure: 0.5
       contact_memory: 0.1
       max_penetration: 0.005    # m, deeper hand-target penetration is the penetration failure
+
+# The DMPs of Kroemer et al. from the clean cohort (stage `train_dmp`): hand transport and
+# finger opening on one canonical system, imitated by locally weighted regression
+train_dmp:
+  demos:
+    conditions: [free]          # demonstrations without an obstacle (the paper's were free)
+    approach_fraction: 0.25     # the approach direction: the last 25 % of the hand's path
+    finger_motors: [3, 4, 5, 6, 7]   # index, middle, ring-little: their mean closure
+  primitives:
+    n_weights_per_dim: 30
+    alpha_z: 25.0               # beta_z = alpha_z / 4 (critically damped)
+    phase_end: 0.01             # x(tau)
+    regression: lwr
+    min_amplitude: 0.001        # m (or opening): smaller training amplitudes are not scaled
+    n_fingers: 3
+    eta: 0.25                   # the ECVD-DMP's supervisory amplitude (paper Figs. 4, 5)
+
+# Grasping in clutter with via points, standard DMPs and ECVD-DMPs (Kroemer et al. section 3,
+# Fig. 6; stage `validate_dmp`). The robot is validate.trial.world; world frame (m, rad, z up).
+validate_dmp:
+  seed: 0                       # the 45 scenes of the experiment
+  check_seed: 7                 # 45 more that the tests never use
+  methods: [via_points, dmp, ecvd_dmp]
+  check_methods: [via_points, dmp, ecvd_dmp]
+  ablations: [ecvd_dmp_no_supervisor, ecvd_dmp_no_fields, ecvd_dmp_oracle]
+  ablation_scenes: 45           # the first scenes of `seed` that also run the ablations
+  rerun_scenes: [12, 30]        # scenes of `seed` in out/rerun/validate_dmp.rrd
+  scenes:                       # the 45 grasps and their clutter (sim.robot.clutter_scene)
+    n_scenes: 45
+    n_approach_yaws: 9
+    n_heights: 5
+    approach_yaw_range: [0.6, 1.6]  # rad: 0 from the robot's side, pi/2 its right
+    approach_yaw_jitter: 0.05   # rad
+    height_range: [-0.02, 0.05] # palm centre above the target centre (m)
+    height_jitter: 0.005
+    target_xy: [0.34, -0.04]
+    target_xy_jitter: 0.02
+    stand_size: [0.07, 0.07, 0.05]
+    stand_rgba: [0.35, 0.35, 0.38, 1.0]
+    n_obstacles: [2, 3]
+    obstacle_kinds: [glass, box, bottle]
+    sizes:                      # uniform ranges (m), masses (kg)
+      glass_radius: [0.025, 0.040]
+      glass_height: [0.08, 0.14]
+      bottle_radius: [0.028, 0.040]
+      bottle_height: [0.18, 0.26]
+      bottle_body_fraction: 0.62
+      bottle_neck_fraction: 0.40
+      box_side: [0.04, 0.07]
+      box_height: [0.08, 0.20]
+      glass_mass: 0.15
+      bottle_mass: 0.30
+      box_mass: 0.20
+    corridor_length: 0.25       # the approach corridor back from the grasp point (m)
+    corridor_extension: 0.06    # ... and past it (the fingers around the target)
+    corridor_half_width: 0.065  # the iCub's preshaped hand (fingertips 5-6.5 cm beside the palm)
+    clearance_range: [0.01, 0.05]   # obstacle footprint outside the corridor (m)
+    along_range: [-0.06, 0.06]  # first obstacle on a side, along the corridor (m)
+    along_gap: [0.0, 0.04]
+    min_gap: 0.01
+    table_margin: 0.02
+    start_keepout: [0.07, -0.24, 0.27, -0.27]   # the arm's start posture from above (x0 y0 x1 y1)
+    start_keepout_radius: 0.06
+    forearm_keepout: [0.03, 0.07, 0.17, 0.15]   # wrist (back, lateral), elbow (back, lateral)
+    forearm_keepout_radius: 0.04
+    max_tries: 2000
+  vision:                       # stereo ECVDs of each scene at the start (sim.vision)
+    render:                     # intrinsics: the eye camera of validate.trial.world.camera
+      near: 0.04
+      far: 3.0
+      light_direction: [0.4, -0.3, 1.0]
+      ambient: 0.55
+      diffuse: 0.45
+      specular: 0.0
+    ecvd:
+      edges: {sigma: 1.0, low: 0.02, high: 0.05}
+      reference_eye: left
+      max_depth: 1.5
+      foreground_tolerance: 0.02
+      stereo_tolerance_px: 1.5
+      stereo_depth_tolerance: 0.01
+      min_epipolar_sine: 0.7
+      triangulation_tolerance: 0.03
+      cell_px: 8
+      n_orientation_bins: 8
+      min_points: 4
+      direction_support: 1
+      max_thickness: 0.003
+      pixel_noise_px: 0.5
+      disparity_noise_px: 0.3
+      direction_noise: 0.08726646259971647   # rad (5 deg)
+      dropout: 0.2
+      model_spacing: 0.01       # the target's ECVD model (section 3.1)
+      pose_position_noise: 0.003
+      pose_yaw_noise: 0.05235987755982988    # rad (3 deg)
+    fixate_target: true
+    include_robot: false
+    target_from_model: true
+  trial:                        # one grasp: approach (per method), then the same grasp for all
+    approach:
+      duration_s: 1.6           # tau of the DMPs and of the via-point path
+      run_s: 2.2                # the DMPs are integrated this long (they converge after tau)
+      orient_s: 1.0             # the palm turns to the grasp orientation over this time
+      n_substeps: 2             # RK4 steps per control step
+      pregrasp_m: 0.10          # via points: start -> 10 cm behind the grasp point -> grasp point
+      hand_open: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # fully extended, thumb unopposed
+      hand_field:               # ECVD hand detractor (section 2.2)
+        rho: 3.0                # m^2
+        sigma_d: 0.04           # m
+        length: 0.05            # m, Nadaraya-Watson weights h = 1 / length^2
+        component: all          # Y: the paper's [.]_Y in the task frame; all: the full radial push
+        strength: {start: 0.0, end: 0.7, peak: 1.0, n_basis: 20, overlap: 0.5}  # first 70 %
+        include_target: true
+      finger_field:             # ECVD finger detractor (section 2.2)
+        rho: 1.0
+        sigma_c: 0.1            # m
+        h_lengths: [0.03, 0.03, 0.03]   # m, finger frame (x along the finger, y palm normal, z)
+        strength: {start: 0.7, end: 1.0, peak: 1.0, n_basis: 20, overlap: 0.5}  # last 30 %
+      finger_goal:              # contact-plane finger goal (section 2.1)
+        sigma: [0.05, 0.05, 0.05]   # m, descriptor weights in the finger frame
+        min_in_plane: 0.5       # edges along the flexion axis do not inform the plane's gradient
+        margin: 0.05            # closure short of the contact
+        min_closure: 0.0
+        max_closure: 0.6
+    grasp:
+      settle_tol: 0.005         # m: the palm this close to the grasp point ends the settle
+      settle_s: 0.5
+      squeeze: 0.06             # closure a motor's command may lead its measured one (a gentle grip)
+      close_fingers_s: 0.5
+      close_thumb_s: 0.6
+      hand_fingers: [0.0, 0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
+      hand_grasp: [0.9, 0.6, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
+      lift_m: 0.22
+      lift_speed: 0.25
+      hold_s: 0.5
+      rest_q: [0.069, 0.027, 1.007, -0.049]   # IK null space: the home posture's rest joints
+    criteria:                   # success: lifted 15 cm clear of the stand, held by friction
+      lift_height: 0.15
+      hold_time: 0.3
+      lift_detect: 0.02
+      knock_distance: 0.05
+      knock_tilt: 0.5
+      closed_closure: 0.5
+      contact_memory: 0.1
+      max_penetration: 0.005    # m, deepest hand-target penetration while held ...
+    push_m: 0.01                # the approach moved the target this far: an object collision
+    push_tilt: 0.1              # rad
+    penetration_window_s: 0.05  # ... sustained this long (one-step solver spikes do not count)
+    timeout_s: 8.0
+    hand_grid: 21               # fingertip table resolution (closures)
+    oracle_spacing: 0.01        # m between the oracle's descriptors (ablation)

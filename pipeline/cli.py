@@ -37,7 +37,16 @@ CHECKPOINTS = Path(".cache/pipeline")
 SOURCES = ("pipeline", "stages", "analysis", "models", "sim", "recording", "preprocessing",
            "learning", "artifacts", "views")  # fmt: skip
 
-STAGES: tuple[str, ...] = ("record", "preprocess", "analyze", "report", "train", "validate", "dmp")
+STAGES: tuple[str, ...] = (
+    "record",
+    "preprocess",
+    "analyze",
+    "report",
+    "train",
+    "validate",
+    "train_dmp",
+    "validate_dmp",
+)
 """The stage modules (``stages.<name>``), in pipeline order; ``dvc.yaml`` has a stage of each."""
 
 OUTPUTS = {
@@ -45,13 +54,15 @@ OUTPUTS = {
     "record view": "out/rerun/record.rrd",
     "clean trials": "data/clean/trials.parquet, data/clean/samples.parquet",
     "preprocess quality": "out/metrics/preprocess.json, out/rerun/preprocess.rrd",
-    "DMP + ECVD scene": "out/rerun/dmp.rrd",
     "trained models": "out/models/ (selection.json, *.npz), out/metrics/train.json",
     "train view": "out/rerun/train.rrd",
     "analysis": "out/report/analysis.json, out/report/d_safety.json",
     "report": "out/report/report.html (and report.md)",
     "robot trials": "out/trials/cds.parquet, out/metrics/validate_cds.json",
     "robot view": "out/rerun/validate_cds.rrd",
+    "grasping DMPs": "out/models/dmp_standard.npz, out/models/dmp_ecvd.npz",
+    "grasping in clutter": "out/trials/dmp.parquet, out/metrics/validate_dmp.json",
+    "clutter view": "out/rerun/validate_dmp.rrd",
 }
 
 
