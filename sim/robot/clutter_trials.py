@@ -103,10 +103,12 @@ class GraspPhaseConfig:
 class ClutterTrialConfig:
     """One trial: approach, grasp, success criteria (15 cm lift, hold, contacts), what counts
     as pushing the target before the grasp (``push_m`` horizontal shift, ``push_tilt`` rad),
-    the deepest allowed hand-target penetration (``criteria.max_penetration``, m) sustained over
-    ``penetration_window_s`` (a held grasp is judged over that window, not at single physics
-    steps as :class:`GraspMonitor` does, so one-step solver spikes do not count), the time limit (s), the fingertip table's resolution, and the spacing (m) of the oracle's
-    descriptors."""
+    the time limit (s), the fingertip table's resolution, and the spacing (m) of the oracle's
+    descriptors.
+
+    Penetration is judged over ``penetration_window_s``: the deepest hand-target penetration
+    sustained that long must stay under ``criteria.max_penetration`` (m). One-step solver
+    spikes do not count, unlike the per-step check of :class:`GraspMonitor`."""
 
     approach: ApproachConfig
     grasp: GraspPhaseConfig
