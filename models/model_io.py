@@ -352,9 +352,9 @@ def _check_arrays(path: Path, header: dict, arrays: dict) -> None:
             raise ModelFileError(
                 f"{path}: array {name!r} has dtype {arr.dtype}, the header says {spec['dtype']}"
             )
-        if arr.dtype.kind not in "fiu":
+        if arr.dtype.kind not in "biuf":
             raise ModelFileError(
-                f"{path}: array {name!r} has dtype {arr.dtype}; model arrays hold numbers"
+                f"{path}: array {name!r} has dtype {arr.dtype}; model arrays hold numbers or flags"
             )
         if arr.dtype.kind == "f" and not np.isfinite(arr).all():
             raise ModelFileError(f"{path}: array {name!r} holds NaN or infinite values")

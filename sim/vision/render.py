@@ -275,7 +275,10 @@ def fixate(world, point: ArrayLike, iterations: int = 30, tolerance_px: float = 
     p = np.asarray(point, dtype=float)
     cam = world.camera
     c = world.client
-    names = (*GAZE_JOINTS, "l_eye_pan_joint")  # the left eye pans with the right (version)
+    # the left eye pans with the right (version) where the model has the joint; the reduced
+    # model of sim.robot.icub_model freezes it, and eye_poses reads the links as they are
+    version = "l_eye_pan_joint" in world.joints
+    names = (*GAZE_JOINTS, "l_eye_pan_joint")[: len(GAZE_JOINTS) + version]
     err = float("inf")
     for _ in range(iterations):
         xi = cam.retinal_error(p)
@@ -284,6 +287,6 @@ def fixate(world, point: ArrayLike, iterations: int = 30, tolerance_px: float = 
             break
         q = np.clip(world.q_gaze + cam.gaze_velocity(p, -xi), cam.lower, cam.upper)
         world.q_gaze = q
-        for n, v in zip(names, (*q, q[1]), strict=True):
+        for n, v in zip(names, (*q, q[1])[: len(names)], strict=True):
             pb.resetJointState(world.robot, world.joints[n].index, float(v), 0.0, physicsClientId=c)
     return err
