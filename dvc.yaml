@@ -56,6 +56,8 @@ stages:
       - analysis/cohort_analysis.py
       - analysis/lag.py
       - analysis/anova.py
+      - analysis/mixed_model.py
+      - analysis/bootstrap.py
       - analysis/effort.py
       - analysis/safety.py
       - analysis/truth.py

@@ -139,6 +139,9 @@ analysis:
   stats:
     alpha: 0.05                 # ANOVA decisions, Holm-corrected effort tests, Tukey
     effort_test: welch          # welch | mannwhitney | anova (subject-blocked)
+    ci_level: 0.95              # mixed-model Wald and cluster-bootstrap intervals
+    n_boot: 2000                # cluster-bootstrap replicates (subjects, then their trials)
+    bootstrap_seed: 0           # seed of the bootstrap's numpy Generator
 
 # The statistical report (stage `report`)
 report:

@@ -15,8 +15,10 @@ from typing import Any, Literal
 import pandas as pd
 
 from analysis.anova import two_way_anova
+from analysis.bootstrap import cluster_bootstrap
 from analysis.effort import effort_table
 from analysis.lag import LagParams, summarise_lags, trial_lags
+from analysis.mixed_model import mixed_model
 from analysis.safety import min_obstacle_distance, safety_summary
 from analysis.truth import compare_with_truth, truth_table
 from recording.vocabulary import IMU_JOINTS
@@ -25,14 +27,26 @@ from recording.vocabulary import IMU_JOINTS
 @dataclass(frozen=True)
 class StatsConfig:
     """``params.yaml`` ``analysis.stats``: ``alpha`` (significance level of the ANOVA decisions,
-    the effort tests after Holm correction and Tukey HSD), ``effort_test`` (joint-effort test)."""
+    the effort tests after Holm correction and Tukey HSD), ``effort_test`` (joint-effort test),
+    ``ci_level`` (confidence level of the mixed model's Wald intervals and of the bootstrap
+    intervals), ``n_boot`` and ``bootstrap_seed`` (cluster-bootstrap replicates and their seed).
+    """
 
     alpha: float
     effort_test: Literal["welch", "mannwhitney", "anova"]
+    ci_level: float
+    n_boot: int
+    bootstrap_seed: int
 
     def __post_init__(self) -> None:
         if not 0 < self.alpha < 0.5:
             raise ValueError(f"alpha: must be in (0, 0.5), got {self.alpha}")
+        if not 0.5 <= self.ci_level < 1:
+            raise ValueError(f"ci_level: must be in [0.5, 1), got {self.ci_level}")
+        if not 100 <= self.n_boot <= 1_000_000:
+            raise ValueError(f"n_boot: must be in [100, 1000000], got {self.n_boot}")
+        if self.bootstrap_seed < 0:
+            raise ValueError(f"bootstrap_seed: must be >= 0, got {self.bootstrap_seed}")
 
 
 def _anova_section(res: Mapping[str, Any], alpha: float) -> dict[str, Any]:
@@ -51,6 +65,23 @@ def _anova_section(res: Mapping[str, Any], alpha: float) -> dict[str, Any]:
         f"{p['group1']}-{p['group2']}": {k: p[k] for k in p if k not in ("group1", "group2")}
         for p in res["tukey"]
     }
+    return out
+
+
+def _random_subject_sections(with_lag: pd.DataFrame, stats: StatsConfig) -> dict[str, Any]:
+    """The mixed model and the cluster bootstrap of the target lag (either may be unavailable,
+    with the reason, when the design cannot support it)."""
+    out: dict[str, Any] = {}
+    try:
+        out["mixed_model"] = mixed_model(with_lag, "lag_target", "free", stats.ci_level)
+    except ValueError as exc:
+        out["mixed_model"] = {"available": False, "reason": str(exc)}
+    try:
+        out["bootstrap"] = cluster_bootstrap(
+            with_lag, stats.n_boot, stats.bootstrap_seed, stats.ci_level, "lag_target", "free"
+        )
+    except ValueError as exc:
+        out["bootstrap"] = {"available": False, "reason": str(exc)}
     return out
 
 
@@ -87,6 +118,7 @@ def analyze(
     }
     with_lag = lags.dropna(subset=["lag_target"]).assign(obstacle=lambda d: d["condition"])
     result["anova"] = _anova_section(two_way_anova(with_lag, value="lag_target"), stats.alpha)
+    result.update(_random_subject_sections(with_lag, stats))
     joints = [j for j in IMU_JOINTS if j in samples.columns]
     result["effort"] = effort_table(kept_samples, joints, test=stats.effort_test, alpha=stats.alpha)
     result["d_safety"] = safety_summary(safety[safety["trial_id"].isin(lags["trial_id"])])
@@ -94,11 +126,11 @@ def analyze(
         tt = truth_table(truths)
         comp = compare_with_truth(lags, tt, safety)
         if comp.get("available"):
-            result["truth"] = comp
+            gens = sorted({str(t.get("generator", "unknown")) for t in truths.values() if t})
+            result["truth"] = {"generator": ", ".join(gens), **comp}
             lags = lags.merge(tt, on="trial_id", how="left")
     result["params"] = {
         **dataclasses.asdict(lag),
-        "alpha": stats.alpha,
-        "effort_test": stats.effort_test,
+        **dataclasses.asdict(stats),
     }
     return result, lags
