@@ -80,17 +80,42 @@ stages:
           template: scatter
           title: Gaze-to-target lag per trial (% of the arm's movement time)
   report:
-    cmd: pipeline report --params params.yaml --analysis out/report/analysis.json --clean data/clean --out out/report
+    cmd: >-
+      pipeline report --params params.yaml --analysis out/report/analysis.json --clean data/clean
+      --preprocess-metrics out/metrics/preprocess.json --models out/models --trials out/trials
+      --out out/report
     deps:
       - out/report/analysis.json
       - out/report/lags.parquet
+      - data/clean/trials.parquet
       - data/clean/samples.parquet
+      - out/metrics/preprocess.json
+      - out/models/selection.json
+      - out/models/evaluation.json
+      - out/models/eye.npz
+      - out/models/arm.npz
+      - out/models/hand.npz
+      - out/models/cds.npz
+      - out/trials
       - stages/report.py
       - analysis/report.py
+      - analysis/report_inputs.py
+      - analysis/report_sections
       - analysis/figures.py
+      - analysis/figures_models.py
+      - analysis/figures_robot.py
+      - analysis/figures_stats.py
       - analysis/paper_values.py
+      - learning/demos.py
+      - models/model_io.py
+      - models/seds.py
+      - models/cds.py
+      - models/gmr.py
+      - models/selection.py
     params:
       - report
+      - source
+      - record
     outs:
       - out/report/report.html
       - out/report/report.md

@@ -146,6 +146,11 @@ analysis:
 # The statistical report (stage `report`)
 report:
   profile_points: 101           # s grid of the Fig. 2 profiles
+  field_grid_points: 30         # per axis, the grid of the learned-field streamlines
+  rollout_demos: 3              # demos per group (held out, training) whose CDS rollout is drawn
+  rollout_duration_factor: 1.5  # rollouts run for this many times the demo's duration
+  success_ci_level: 0.95        # Wilson intervals of the robot success rates
+  max_listed_failures: 20       # failed robot trials listed per experiment
 
 # Cleaning, synchronisation, segmentation and resampling (stage `preprocess`)
 preprocess:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import io
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from functools import partial
 from typing import Any
 
@@ -181,14 +181,22 @@ def plot_effort(ax, effort: Mapping[str, Any]) -> None:
 
 def figure_png(draw, size: tuple[float, float] = (6.0, 4.0), dpi: int = 110) -> bytes:
     """Render ``draw(ax)`` on a fresh Agg figure and return the PNG bytes."""
+    return panels_png([draw], size, dpi)
+
+
+def panels_png(
+    draws: Sequence[Callable[[Any], None]], size: tuple[float, float], dpi: int = 110
+) -> bytes:
+    """Render each ``draw(ax)`` on its own axis of one row of panels; the PNG bytes."""
     import matplotlib
 
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=size, dpi=dpi)
+    fig, axes = plt.subplots(1, len(draws), figsize=size, dpi=dpi, squeeze=False)
     try:
-        draw(ax)
+        for draw, ax in zip(draws, axes[0], strict=True):
+            draw(ax)
         fig.tight_layout()
         buf = io.BytesIO()
         fig.savefig(buf, format="png", metadata={"Software": None})

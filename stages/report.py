@@ -1,73 +1,131 @@
-"""Stage ``report``: ``analysis.json`` + clean samples -> ``report.html`` and ``report.md``.
+"""Stage ``report``: every output of the pipeline -> ``report.html`` and ``report.md``.
 
-The figures (:func:`analysis.figures.report_figures`: Fig. 2 a-c profiles, lags per subject,
-joint effort, estimated vs true lags) are PNGs embedded in one self-contained page
-(:mod:`analysis.report`) that loads nothing from the network; a Markdown twin goes beside it.
+Reads whatever exists of: ``analysis.json`` and ``lags.parquet`` (analyze), the clean tables and
+``out/metrics/preprocess.json`` (preprocess), ``selection.json``, ``evaluation.json`` and the eye,
+arm, hand and CDS model files (train), every ``<experiment>.parquet`` and its summary in the
+robot-trials folder (validate, the DMP experiment) and, with ``--bench``, the benchmark results
+(:func:`analysis.report_inputs.read_inputs`); the demonstrations for the model figures come from
+:func:`learning.demos.build_demos`. The sections (:mod:`analysis.report_sections`) become one
+self-contained page (:mod:`analysis.report`: base64 PNG figures, inline style, nothing remote,
+every data string escaped) and its Markdown twin. A missing input leaves a note in its section.
+The banner's cohort facts come from ``params.yaml`` ``source`` and ``record``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-import pandas as pd
-
-from analysis.figures import report_figures
 from analysis.report import render_html, render_markdown
+from analysis.report_inputs import ReportInputs, ReportPaths, read_inputs
+from analysis.report_sections import ReportConfig, build_report
 from artifacts import write_text
-from stages import StageError
+from sim.human import CohortConfig
 
 
 @dataclass(frozen=True)
-class ReportConfig:
-    """``profile_points``: samples of the s grid of the Fig. 2 profiles."""
+class SourceConfig:
+    """``params.yaml`` ``source``: the raw recordings folder and the synthetic cohorts that the
+    record stage generates into it (cohort name -> params section)."""
 
-    profile_points: int
-
-    def __post_init__(self) -> None:
-        if not 11 <= self.profile_points <= 2001:
-            raise ValueError(f"profile_points: must be in [11, 2001], got {self.profile_points}")
+    raw: str
+    generate: dict[str, str]
 
 
-HELP = "the statistical report (HTML + Markdown)"
-PARAMS = {"cfg": ("report", ReportConfig)}
+HELP = "the report of everything (HTML + Markdown)"
+PARAMS = {
+    "cfg": ("report", ReportConfig),
+    "source": ("source", SourceConfig),
+    "cohort": ("record", CohortConfig),
+}
 USES_EXECUTOR = False
 
 
-def run(
-    analysis_path: Path | str, clean_dir: Path | str, out_dir: Path | str, cfg: ReportConfig
-) -> tuple[Path, Path]:
-    """Write ``report.html`` and ``report.md`` into ``out_dir``; returns their paths.
+def with_demos(inp: ReportInputs) -> ReportInputs:
+    """The inputs with the demonstrations of the clean tables (for the model figures)."""
+    from learning.demos import build_demos
 
-    ``lags.parquet`` is read from beside ``analysis.json`` when present (per-trial figures).
-    """
-    analysis_path, samples_path = Path(analysis_path), Path(clean_dir) / "samples.parquet"
-    for path, stage in ((analysis_path, "analyze"), (samples_path, "preprocess")):
-        if not path.is_file():
-            raise StageError(f"{path}: missing (run the {stage} stage)")
-    analysis = json.loads(analysis_path.read_text())
-    samples = pd.read_parquet(samples_path)
-    lags_path = analysis_path.with_name("lags.parquet")
-    lags = pd.read_parquet(lags_path) if lags_path.is_file() else None
-    figs = report_figures(analysis, samples, lags, cfg.profile_points)
+    if inp.samples is None or inp.trials is None:
+        return inp
+    try:
+        demos = build_demos(inp.samples, inp.trials)
+    except (KeyError, ValueError) as exc:  # clean tables without the state columns
+        problems = {**inp.problems, "demonstrations": f"{type(exc).__name__}: {exc}"}
+        return dataclasses.replace(inp, problems=problems)
+    return dataclasses.replace(inp, demos=demos)
+
+
+def _subtitle(inp: ReportInputs) -> str:
+    n = (inp.analysis or {}).get("n_trials", {}) or {}
+    parts = [f"{n['analysed']} human trials analysed"] if "analysed" in n else []
+    parts += [f"robot experiments: {', '.join(inp.experiments)}"] if inp.experiments else []
+    missing = [k for k, (p, _) in inp.paths.files().items() if not p.is_file()]
+    parts += [f"missing inputs: {', '.join(missing)}"] if missing else []
+    return "; ".join(parts)
+
+
+def run(
+    paths: ReportPaths, out_dir: Path | str, cfg: ReportConfig, cohort: dict[str, Any] | None
+) -> tuple[Path, Path, ReportInputs]:
+    """Read the inputs, build the sections, write ``report.html`` and ``report.md``."""
+    inp = with_demos(read_inputs(paths, cohort))
+    banner, sections = build_report(inp, cfg)
+    sub = _subtitle(inp)
     out_dir = Path(out_dir)
-    html_path = write_text(out_dir / "report.html", render_html(analysis, figs))
-    md_path = write_text(
-        out_dir / "report.md", render_markdown(analysis, [c for _, c in figs.values()])
+    html_path = write_text(
+        out_dir / "report.html", render_html(sections, subtitle=sub, banner=banner)
     )
-    return html_path, md_path
+    md_path = write_text(
+        out_dir / "report.md", render_markdown(sections, subtitle=sub, banner=banner)
+    )
+    return html_path, md_path, inp
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--analysis", type=Path, default=Path("out/report/analysis.json"))
-    p.add_argument("--clean", type=Path, default=Path("data/clean"))
-    p.add_argument("--out", type=Path, default=Path("out/report"))
+    p.add_argument(
+        "--analysis",
+        type=Path,
+        default=Path("out/report/analysis.json"),
+        help="analysis.json (lags.parquet beside it)",
+    )
+    p.add_argument("--clean", type=Path, default=Path("data/clean"), help="clean tables folder")
+    p.add_argument("--preprocess-metrics", type=Path, default=Path("out/metrics/preprocess.json"))
+    p.add_argument("--models", type=Path, default=Path("out/models"), help="model files folder")
+    p.add_argument("--trials", type=Path, default=Path("out/trials"), help="robot trials folder")
+    p.add_argument(
+        "--bench",
+        type=Path,
+        default=None,
+        help="benchmark results folder (out/bench; not a DVC input: machine timings)",
+    )
+    p.add_argument("--out", type=Path, default=Path("out/report"), help="output folder")
 
 
-def main(args: argparse.Namespace, map_fn: Callable[[Callable, Sequence], list], cfg) -> int:
-    html_path, md_path = run(args.analysis, args.clean, args.out, cfg)
+def main(
+    args: argparse.Namespace,
+    map_fn: Callable[[Callable, Sequence], list],
+    cfg: ReportConfig,
+    source: SourceConfig,
+    cohort: CohortConfig,
+) -> int:
+    paths = ReportPaths(
+        analysis=args.analysis,
+        clean=args.clean,
+        preprocess_metrics=args.preprocess_metrics,
+        models=args.models,
+        trials=args.trials,
+        bench=args.bench,
+    )
+    facts = {"source": dataclasses.asdict(source), "record": dataclasses.asdict(cohort)}
+    html_path, md_path, inp = run(paths, args.out, cfg, facts)
+    for label, (path, stage) in paths.files().items():
+        if not path.is_file():
+            print(f"report: no {label} ({path}; run the {stage} stage): its section says so")
+    for path, why in inp.problems.items():
+        print(f"report: could not read {path}: {why}")
     print(f"report: wrote {html_path} and {md_path}")
     return 0
