@@ -1,15 +1,12 @@
 """The HTML report rendered in headless Chromium: figures and tables are there, nothing remote."""
 
-import re
 import shutil
 import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
-from analysis_fixture import FixtureCohort, make_clean_tables
-
-from pipeline.cli import main as cli
+from report_fixture import HOSTILE, built, elements, remote_references
 
 CHROMIUM = next(
     (
@@ -56,43 +53,66 @@ def _chromium(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
 
 
 @pytest.fixture(scope="module")
-def report_html(tmp_path_factory) -> Path:
-    d = tmp_path_factory.mktemp("browser")
-    trials, samples, _ = make_clean_tables(FixtureCohort(seed=5, n_trials=6))
-    (d / "clean").mkdir()
-    trials.to_parquet(d / "clean" / "trials.parquet")
-    samples.to_parquet(d / "clean" / "samples.parquet")
-    assert cli(["analyze", "--clean", str(d / "clean"), "--out", str(d / "out")]) == 0
-    argv = ["report", "--analysis", str(d / "out" / "analysis.json"), "--clean", str(d / "clean")]
-    assert cli([*argv, "--out", str(d / "out")]) == 0
-    return d / "out" / "report.html"
+def report_html() -> Path:
+    """The report over every input (clean tables, analysis, models, two robot experiments,
+    benchmarks), with a hostile string in every data string it shows."""
+    _, out = built(HOSTILE)
+    return out / "report.html"
 
 
 def test_screenshot_shows_the_page(report_html, tmp_path):
     shot = tmp_path / "report.png"
-    r = _chromium(tmp_path, f"--screenshot={shot}", "--window-size=1280,4000", report_html.as_uri())
+    r = _chromium(tmp_path, f"--screenshot={shot}", "--window-size=1280,6000", report_html.as_uri())
     assert shot.is_file(), r.stderr[-2000:]
     from PIL import Image
 
     img = Image.open(shot).convert("RGB")
-    assert img.size == (1280, 4000)
+    assert img.size == (1280, 6000)
     px = np.asarray(img)
 
     def n_colours(a: np.ndarray) -> int:
         return len(np.unique(a.reshape(-1, 3), axis=0))
 
     assert n_colours(px) > 500  # figures drawn (anti-aliased curves, bands), not a blank page
-    assert n_colours(px[:1400]) > 200  # the summary table and Fig. 2 at the top
+    assert n_colours(px[:1400]) > 50  # banner, contents and the first tables at the top
+    banner = px[60:400]  # the red-bordered banner box near the top
+    assert ((banner[..., 0] > 150) & (banner[..., 1] < 90) & (banner[..., 2] < 90)).sum() > 500
     assert (px < 128).any(axis=2).mean() > 0.005  # dark text and lines
 
 
-def test_dom_has_figures_and_tables_and_no_remote_url(report_html, tmp_path):
+def test_dom_has_every_section_figure_and_table_and_nothing_remote(report_html, tmp_path):
     r = _chromium(tmp_path, "--dump-dom", report_html.as_uri())
     dom = r.stdout
     assert "</html>" in dom, r.stderr[-2000:]
-    imgs = re.findall(r'<img[^>]+src="data:image/png;base64,([A-Za-z0-9+/=]+)"', dom)
-    assert len(imgs) >= 5 and all(len(b) > 5000 for b in imgs)
-    assert dom.count("<table") >= 5
+    found = elements(dom)
+    imgs = [a.get("src", "") for t, a in found if t == "img"]
+    # every image is an inline PNG: the hostile <img src=//...> stayed text
+    assert len(imgs) >= 13 and all(s.startswith("data:image/png;base64,") for s in imgs)
+    assert all(len(s) > 5000 for s in imgs)
+    assert remote_references(dom) == []
+    assert not {t for t, _ in found} & {"script", "iframe", "link", "object"}
+    ids = {a.get("id") for _, a in found}
+    for sid in (
+        "banner",
+        "provenance",
+        "cohort",
+        "human",
+        "stats",
+        "models",
+        "robot",
+        "bench",
+        "inputs",
+        "fig-fields",
+        "fig-rollouts",
+        "fig-cv-curves",
+        "fig-lag-intervals",
+        "fig-robot-cds",
+        "fig-bench",
+        "fig-durations",
+    ):
+        assert sid in ids, sid
+    assert any(i and i.startswith("fig-robot-dmp") for i in ids)
+    assert dom.count("<table") >= 25
     for heading in (
         "Two-way ANOVA",
         "Tukey HSD",
@@ -101,6 +121,16 @@ def test_dom_has_figures_and_tables_and_no_remote_url(report_html, tmp_path):
         "Fig. 2a",
         "Fig. 2b",
         "Fig. 2c",
+        "Linear mixed model",
+        "Cluster bootstrap",
+        "Model selection",
+        "Cross-validation table",
+        "Learned fields",
+        "CDS rollouts",
+        "Experiment cds",
+        "Benchmarks",
+        "Rejected and flagged recordings",
+        "SYNTHETIC DATA",
     ):
-        assert heading in dom
-    assert not re.search(r'(?:src|href|url\()\s*=?\s*["\']?(?:https?:)?//', dom)
+        assert heading in dom, heading
+    assert "&lt;img src=//evil.invalid/x onerror=alert(1)&gt;" in dom
