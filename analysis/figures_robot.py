@@ -6,6 +6,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 
 import numpy as np
+from matplotlib.ticker import FuncFormatter, NullFormatter
 
 SUCCESS_COLOUR = "#1b9e77"
 FAILURE_COLOURS = ("#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02", "#a6761d", "#666666")
@@ -67,6 +68,8 @@ def plot_ratios(ax, labels: Sequence[str], ratios: Sequence[float], title: str) 
     ax.barh(y, r, color=np.where(r <= 1, "#1b9e77", "#d95f02"))
     ax.axvline(1.0, color="0.3", lw=1)
     ax.set_xscale("log")
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x:g}"))
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_yticks(y, labels, fontsize=7)
     ax.set_xlabel("ratio ours / peer (log)")
     ax.set_title(title, fontsize=10)

@@ -429,3 +429,15 @@ def test_report_config_is_read_from_params():
 
     cfg = config("report", ReportConfig)
     assert dataclasses.asdict(cfg) == raw("report")
+
+
+def test_figures_are_byte_identical_for_identical_inputs():
+    from analysis.report_inputs import Experiment
+
+    def pngs():
+        exp = Experiment("x", _robot_table(), {"d_safety_m": 0.07}, "x.parquet")
+        s = robot_section({"x": exp}, "trials", 0.95, 5)
+        return [b.png for b in s.blocks if isinstance(b, Figure)]
+
+    first = pngs()
+    assert len(first) == 1 and first == pngs()  # DVC: the same inputs give the same bytes

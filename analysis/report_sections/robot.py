@@ -84,12 +84,17 @@ def outcome_rows(t: pd.DataFrame, level: float) -> list[list[str]]:
     return rows
 
 
+def _short(label: str, n: int = 32) -> str:
+    """A figure label of at most ``n`` characters (the tables carry the full names)."""
+    return label if len(label) <= n else label[: n - 1] + "…"
+
+
 def _figure(exp: Experiment) -> Figure | None:
     t = exp.table
     groups = _groups(t)
     if not groups:
         return None
-    labels = [f"{m} / {s}" for m, s, _ in groups]
+    labels = [_short(f"{m} / {s}") for m, s, _ in groups]
     classes = sorted({c for _, _, g in groups for c in _failures(g).unique()})
     draws = [
         partial(
@@ -155,13 +160,20 @@ def _failed_rows(t: pd.DataFrame, limit: int) -> list[list[str]]:
 
 def _lag_rows(summary: Mapping[str, Any] | None) -> list[list[str]]:
     lag = get(summary, "gaze_arm_lag_pct") or {}
-    if not lag:
+    if lag.get("robot_all_mean") is None:
         return []
     return [
         ["robot, free scenario", pm(lag.get("robot_free_mean"), lag.get("robot_free_sd"), ".1f")],
         ["robot, every scenario", num(lag.get("robot_all_mean"), ".1f")],
         ["paper, human free (analysis definition)", num(lag.get("paper_human_free"), ".2f")],
     ]
+
+
+def _d_safety_text(summary: Mapping[str, Any] | None) -> str:
+    d, src = get(summary, "d_safety_m"), get(summary, "d_safety_source")
+    if d is None:
+        return ""
+    return f" Via-point distance d_safety = {num(d, '.3f')} m" + (f" ({src})." if src else ".")
 
 
 def experiment_blocks(exp: Experiment, level: float, max_failures: int) -> list:
@@ -172,13 +184,7 @@ def experiment_blocks(exp: Experiment, level: float, max_failures: int) -> list:
         Heading(f"Experiment {exp.name}"),
         Text(
             f"{len(t)} trials from {exp.path}: methods {', '.join(methods) or '?'}; scenarios "
-            f"{', '.join(scenarios) or '?'}."
-            + (
-                f" Via-point distance d_safety = {num(get(exp.summary, 'd_safety_m'), '.3f')} m "
-                f"({get(exp.summary, 'd_safety_source', '')})."
-                if get(exp.summary, "d_safety_m") is not None
-                else ""
-            )
+            f"{', '.join(scenarios) or '?'}." + _d_safety_text(exp.summary)
         ),
     ]
     if not len(t):
@@ -204,8 +210,9 @@ def experiment_blocks(exp: Experiment, level: float, max_failures: int) -> list:
     if fig is not None:
         blocks.append(fig)
     done = get(exp.summary, "done") or {}
-    if done:
-        blocks.append(table(["criterion", "met"], [[k, num(bool(v))] for k, v in done.items()]))
+    if done and "cds" in methods:  # the summary's criteria are those of the CDS validation
+        rows = [[k.replace("_", " "), num(bool(v))] for k, v in done.items()]
+        blocks.append(table(["done criterion of the CDS validation (method cds)", "met"], rows))
     lag = _lag_rows(exp.summary)
     if lag:
         blocks.append(table(["gaze-arm lag (convergence definition)", "%"], lag))
