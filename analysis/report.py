@@ -90,8 +90,9 @@ table{border-collapse:collapse;margin:8px 0 16px 0;font-size:0.92em}
 caption{caption-side:top;text-align:left;color:#555;font-size:0.9em;padding-bottom:2px}
 th,td{border:1px solid #ccc;padding:3px 8px;text-align:right;vertical-align:top}
 th{background:#f2f2f2}td.l,th.l{text-align:left}
-.figs{display:flex;flex-wrap:wrap;gap:12px;margin:8px 0}.figs figure{margin:0;flex:0 1 auto;
-max-width:100%}.figs img{max-width:100%;height:auto;border:1px solid #eee;display:block}
+.figs{display:flex;flex-wrap:wrap;gap:12px;margin:8px 0}.figs figure{margin:0;flex:1 1 340px;
+min-width:0}.figs figure.wide{flex-basis:100%}
+.figs img{width:100%;height:auto;border:1px solid #eee;display:block}
 figcaption{font-size:0.85em;color:#555}.note{color:#555;font-size:0.9em}
 .missing{color:#8a5a00;background:#fff7e6;border-left:4px solid #e0a030;padding:4px 8px}
 .banner{background:#fdecea;border:2px solid #c0392b;color:#5b1a13;padding:10px 14px;
@@ -118,10 +119,20 @@ def _html_table(t: Table) -> str:
     )
 
 
+def png_width(png: bytes) -> int | None:
+    """Pixel width from a PNG's IHDR chunk (None if the bytes are not a PNG)."""
+    if len(png) < 24 or png[:8] != b"\x89PNG\r\n\x1a\n" or png[12:16] != b"IHDR":
+        return None
+    return int.from_bytes(png[16:20], "big")
+
+
 def _html_figure(f: Figure) -> str:
+    """A figure at most its natural width; one wider than two columns gets a row of its own."""
     b64 = base64.b64encode(f.png).decode("ascii")
+    w = png_width(f.png)
+    attrs = "" if w is None else f' style="max-width:{w}px"' + (' class="wide"' if w > 800 else "")
     return (
-        f'<figure id="fig-{_e(f.name)}"><img alt="{_e(f.caption)}" '
+        f'<figure id="fig-{_e(f.name)}"{attrs}><img alt="{_e(f.caption)}" '
         f'src="data:image/png;base64,{b64}"><figcaption>{_e(f.caption)}</figcaption></figure>'
     )
 

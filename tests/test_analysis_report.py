@@ -300,3 +300,16 @@ def test_nan_becomes_null():
         "a": None,
         "b": [3, None],
     }
+
+
+def test_figures_are_shown_at_most_at_their_natural_width():
+    from analysis.figures import panels_png
+    from analysis.report import png_width
+
+    narrow = panels_png([lambda ax: ax.plot([0, 1])], size=(4.0, 3.0), dpi=100)
+    wide = panels_png([lambda ax: ax.plot([0, 1])] * 3, size=(12.0, 3.0), dpi=100)
+    assert (png_width(narrow), png_width(wide), png_width(b"not a png")) == (400, 1200, None)
+    page = render_html([Section("s", "s", (Figure("a", narrow, "a"), Figure("b", wide, "b")))])
+    figs = {a["id"]: a for t, a in elements(page) if t == "figure"}
+    assert figs["fig-a"]["style"] == "max-width:400px" and "class" not in figs["fig-a"]
+    assert figs["fig-b"]["class"] == "wide"  # a row of its own
