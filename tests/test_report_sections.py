@@ -244,8 +244,8 @@ def test_selection_tables_mark_the_chosen_point_in_display_units():
     assert chosen["arm"] == ["arm", "4", "mse", "300", "20 ± 2 mm", "0.150", "yes"]
     assert chosen["eye"][4] == "29.8 ± 19.6 px" and chosen["eye"][6] == "no"
     rows = cv_rows(SELECTION)
-    assert [r[-1] for r in rows] == ["", "chosen", "chosen"]
-    assert rows[0][4] == "30 ± 4 mm"
+    assert [(r[0], r[-1]) for r in rows] == [("eye", "chosen"), ("arm", ""), ("arm", "chosen")]
+    assert rows[1][4] == "30 ± 4 mm"
 
 
 def test_rollout_summary_and_lag_rows():

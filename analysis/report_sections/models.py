@@ -30,10 +30,17 @@ def _rmse(r: Mapping[str, Any], f: float, unit: str) -> str:
     return f"{pm(scale(r.get('mean_rmse'), f), scale(r.get('std_rmse'), f), '.3g')} {unit}"
 
 
+def _parts(sel: Mapping[str, Any]) -> list[tuple[str, Mapping[str, Any]]]:
+    """The DS of a selection in the order eye, arm, hand (then any other)."""
+    given = sel.get("parts") or {}
+    order = [p for p in MODEL_PARTS if p in given] + [p for p in given if p not in MODEL_PARTS]
+    return [(p, given[p]) for p in order]
+
+
 def chosen_rows(sel: Mapping[str, Any]) -> list[list[str]]:
     """Per DS: the chosen grid point and its held-out scores."""
     rows = []
-    for part, s in (sel.get("parts") or {}).items():
+    for part, s in _parts(sel):
         unit, f = UNITS.get(part, ("", 1.0))
         best = s.get("best_params", {}) or {}
         r = next((r for r in s.get("results", []) if _is_best(r, best)), {})
@@ -54,7 +61,7 @@ def chosen_rows(sel: Mapping[str, Any]) -> list[list[str]]:
 def cv_rows(sel: Mapping[str, Any]) -> list[list[str]]:
     """Every grid point of every DS (the cross-validation table)."""
     rows = []
-    for part, s in (sel.get("parts") or {}).items():
+    for part, s in _parts(sel):
         unit, f = UNITS.get(part, ("", 1.0))
         best = s.get("best_params", {}) or {}
         for r in s.get("results", []):
@@ -171,9 +178,7 @@ def lag_rows(ev: Mapping[str, Any], analysis: Mapping[str, Any] | None) -> list[
 
 
 def _cv_figure(sel: Mapping[str, Any]) -> Figure | None:
-    given = sel.get("parts") or {}
-    order = [p for p in MODEL_PARTS if p in given] + [p for p in given if p not in MODEL_PARTS]
-    parts = {k: given[k] for k in order if given[k].get("results")}
+    parts = {k: s for k, s in _parts(sel) if s.get("results")}
     if not parts:
         return None
     draws = [
@@ -241,7 +246,10 @@ def _evaluation_blocks(ev: Mapping[str, Any] | None, analysis, path: object) -> 
             f"{', '.join(ev.get('cds_conditions', []) or [])}); rest posture on "
             f"{n.get('rest_posture', '?')}. Velocity RMSE in the state's unit per s; direction "
             "error = mean |1 − cos| between predicted and demonstrated velocities; stable: "
-            "largest eigenvalue of the symmetric part of every A_k (negative = stable).",
+            "largest eigenvalue of the symmetric part of every A_k (negative = stable). The two "
+            "trajectory RMSEs measure different rollouts (evaluation.json models.<ds>.train and "
+            ".held_out): the coupled CDS from the training demos' starts, and each DS alone, "
+            "rolled out by the model selection from the held-out demos' starts.",
             "note",
         ),
         table(
@@ -253,8 +261,8 @@ def _evaluation_blocks(ev: Mapping[str, Any] | None, analysis, path: object) -> 
                 "train velocity RMSE",
                 "held-out velocity RMSE",
                 "held-out direction error",
-                "train trajectory RMSE",
-                "held-out trajectory RMSE",
+                "trajectory RMSE, final CDS on its training demos",
+                "trajectory RMSE, SEDS alone on held-out demos (CV)",
             ],
             evaluation_rows(ev),
         ),
