@@ -135,10 +135,18 @@ analysis:
   stats:
     alpha: 0.05                 # ANOVA decisions, Holm-corrected effort tests, Tukey
     effort_test: welch          # welch | mannwhitney | anova (subject-blocked)
+    ci_level: 0.95              # mixed-model Wald and cluster-bootstrap intervals
+    n_boot: 2000                # cluster-bootstrap replicates (subjects, then their trials)
+    bootstrap_seed: 0           # seed of the bootstrap's numpy Generator
 
 # The statistical report (stage `report`)
 report:
   profile_points: 101           # s grid of the Fig. 2 profiles
+  field_grid_points: 30         # per axis, the grid of the learned-field streamlines
+  rollout_demos: 3              # demos per group (held out, training) whose CDS rollout is drawn
+  rollout_duration_factor: 1.5  # rollouts run for this many times the demo's duration
+  success_ci_level: 0.95        # Wilson intervals of the robot success rates
+  max_listed_failures: 20       # failed robot trials listed per experiment
 
 # Cleaning, synchronisation, segmentation and resampling (stage `preprocess`)
 preprocess:
