@@ -69,7 +69,7 @@ stages:
     cmd: >-
       pipeline report --params params.yaml --analysis out/report/analysis.json --clean data/clean
       --preprocess-metrics out/metrics/preprocess.json --models out/models --trials out/trials
-      --out out/report
+      --timing out/timing --out out/report
     deps:
       - out/report/analysis.json
       - out/report/lags.parquet
@@ -83,6 +83,7 @@ stages:
       - out/models/hand.npz
       - out/models/cds.npz
       - out/trials
+      - out/timing
       - stages/report.py
       - analysis/report.py
       - analysis/report_inputs.py
@@ -106,7 +107,7 @@ stages:
       - out/report/report.html
       - out/report/report.md
   train:
-    cmd: pipeline train --params params.yaml --clean data/clean --models out/models --metrics out/metrics/train.json --rerun out/rerun/train.rrd --plots out/plots
+    cmd: pipeline train --params params.yaml --clean data/clean --models out/models --metrics out/metrics/train.json --rerun out/rerun/train.rrd --plots out/plots --timing out/timing
     deps:
       - data/clean/trials.parquet
       - data/clean/samples.parquet
@@ -134,7 +135,10 @@ stages:
       - out/models/coupling_ah.npz
       - out/models/rest_posture.npz
       - out/models/selection.json
+      - out/models/evaluation.json
       - out/rerun/train.rrd
+      - out/timing/train.json:
+          cache: false
     metrics:
       - out/metrics/train.json:
           cache: false
@@ -146,7 +150,7 @@ stages:
           template: linear
           title: Held-out trajectory RMSE over the number of Gaussians, per DS and option
   validate:
-    cmd: pipeline validate --params params.yaml --models out/models --d-safety out/report/d_safety.json --out out/trials --metrics out/metrics/validate_cds.json --rerun out/rerun/validate_cds.rrd --experiment cds --plots out/plots
+    cmd: pipeline validate --params params.yaml --models out/models --d-safety out/report/d_safety.json --out out/trials --metrics out/metrics/validate_cds.json --rerun out/rerun/validate_cds.rrd --experiment cds --plots out/plots --timing out/timing
     deps:
       - out/models/cds.npz
       - out/models/rest_posture.npz
@@ -166,8 +170,11 @@ stages:
       - analysis.convergence
     outs:
       - out/trials/cds.parquet
-      - out/trials/cds_timing.parquet
       - out/trials/cds_summary.json
+      - out/timing/cds.parquet:
+          cache: false
+      - out/timing/cds_summary.json:
+          cache: false
       - out/rerun/validate_cds.rrd
     metrics:
       - out/metrics/validate_cds.json:
@@ -199,7 +206,7 @@ stages:
       - out/metrics/train_dmp.json:
           cache: false
   validate_dmp:
-    cmd: pipeline validate_dmp --params params.yaml --models out/models --out out/trials --metrics out/metrics/validate_dmp.json --rerun out/rerun/validate_dmp.rrd
+    cmd: pipeline validate_dmp --params params.yaml --models out/models --out out/trials --metrics out/metrics/validate_dmp.json --rerun out/rerun/validate_dmp.rrd --timing out/timing
     deps:
       - out/models/dmp_standard.npz
       - out/models/dmp_ecvd.npz
@@ -218,6 +225,11 @@ stages:
       - validate.trial.world
     outs:
       - out/trials/dmp.parquet
+      - out/trials/dmp_summary.json
+      - out/timing/dmp.parquet:
+          cache: false
+      - out/timing/dmp_summary.json:
+          cache: false
       - out/rerun/validate_dmp.rrd
     metrics:
       - out/metrics/validate_dmp.json:

@@ -8,21 +8,13 @@ least the paper's share of the trials, with no obstacle collision, on every seed
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Any
 
 import pandas as pd
 
 from analysis import paper_values as pv
-
-
-def _f(x: Any) -> float | None:
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        return None
-    return v if math.isfinite(v) else None
+from artifacts import finite_or_none as _f
 
 
 def method_summary(g: pd.DataFrame, failures: Sequence[str]) -> dict[str, Any]:

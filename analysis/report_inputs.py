@@ -23,8 +23,9 @@ class ReportPaths:
     """Where the inputs are: ``analysis`` (``analysis.json``; ``lags.parquet`` beside it),
     ``clean`` (``trials.parquet``, ``samples.parquet``), ``preprocess_metrics``, ``models``
     (``selection.json``, ``evaluation.json``, ``eye|arm|hand|cds.npz``), ``trials``
-    (``<experiment>.parquet`` and ``<experiment>_summary.json``) and ``bench``
-    (``*.json``; None: benchmarks not requested)."""
+    (``<experiment>.parquet`` and ``<experiment>_summary.json``), ``bench``
+    (``*.json``; None: benchmarks not requested) and ``timing`` (the trials' wall-clock columns
+    and figures under the same names, :mod:`artifacts.timing`; None: not shown)."""
 
     analysis: Path
     clean: Path
@@ -32,6 +33,7 @@ class ReportPaths:
     models: Path
     trials: Path
     bench: Path | None
+    timing: Path | None = None
 
     def files(self) -> dict[str, tuple[Path, str]]:
         """label -> (path, the stage that writes it), for the inputs table."""
@@ -105,13 +107,25 @@ def _read(path: Path, problems: dict[str, str]) -> Any:
         return None
 
 
-def _experiments(trials_dir: Path, problems: dict[str, str]) -> dict[str, Experiment]:
+def _experiments(
+    trials_dir: Path, timing_dir: Path | None, problems: dict[str, str]
+) -> dict[str, Experiment]:
+    from artifacts.timing import merge_timing
+
     out = {}
     for path in sorted(trials_dir.glob("*.parquet")) if trials_dir.is_dir() else []:
         table = _read(path, problems)
         if table is None:
             continue
         summary = _read(path.with_name(f"{path.stem}_summary.json"), problems)
+        if timing_dir is not None:
+            timed = _read(timing_dir / path.name, problems)
+            if timed is not None and len(timed) == len(table):
+                new = [c for c in timed.columns if c not in table.columns]
+                table = pd.concat([table, timed[new].set_index(table.index)], axis=1)
+            timed_summary = _read(timing_dir / f"{path.stem}_summary.json", problems)
+            if summary is not None and timed_summary is not None:
+                summary = merge_timing(summary, timed_summary)
         out[path.stem] = Experiment(path.stem, table, summary, path)
     return out
 
@@ -144,7 +158,7 @@ def read_inputs(paths: ReportPaths, cohort: Mapping[str, Any] | None = None) -> 
         evaluation=got["evaluation"],
         fields={p: got[p] for p in MODEL_PARTS if got[p] is not None},
         cds=got["cds"],
-        experiments=_experiments(paths.trials, problems),
+        experiments=_experiments(paths.trials, paths.timing, problems),
         bench=_bench(paths.bench, problems),
         cohort=cohort,
         problems=problems,

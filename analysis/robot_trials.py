@@ -11,15 +11,7 @@ import numpy as np
 import pandas as pd
 
 from analysis import paper_values as pv
-
-
-def _f(x: Any) -> float | None:
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        return None
-    return v if math.isfinite(v) else None
-
+from artifacts import finite_or_none as _f
 
 PERTURBED: tuple[str, ...] = ("target_perturbed", "obstacle_perturbed")
 

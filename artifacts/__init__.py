@@ -8,6 +8,7 @@ project may use it, and it imports none of them.
 
 from artifacts.atomic import (
     atomic_path,
+    finite_or_none,
     headline,
     json_ready,
     rerun_file,
@@ -19,6 +20,7 @@ from artifacts.atomic import (
 
 __all__ = [
     "atomic_path",
+    "finite_or_none",
     "headline",
     "json_ready",
     "rerun_file",

@@ -50,6 +50,16 @@ def json_ready(x: Any) -> Any:
     return x
 
 
+def finite_or_none(x: Any) -> float | None:
+    """``x`` as a float, or None where it is no finite number (the JSON form of a missing
+    figure)."""
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return None
+    return v if math.isfinite(v) else None
+
+
 def write_json(path: Path | str, data: Any, sort_keys: bool = True) -> Path:
     """Write ``data`` (made :func:`json_ready`) as indented JSON, atomically."""
     with atomic_path(path) as tmp:

@@ -9,7 +9,7 @@ One demonstration per kept trial (``data/clean/samples.parquet``, 25 Hz, motion 
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -33,19 +33,30 @@ def velocity_columns(part: str) -> tuple[str, ...]:
     return tuple(c.replace(state, state + "_dot", 1) for c in cols)
 
 
+def kept_trials(
+    samples: pd.DataFrame, trials: pd.DataFrame, conditions: Sequence[str] | None = None
+) -> Iterator[tuple[str, pd.DataFrame, np.ndarray]]:
+    """(trial_id, samples sorted by time, t (s)) of each kept trial (of ``conditions``, or all)
+    with at least 4 samples, in trial_id order."""
+    kept = trials.loc[~trials["rejected"].astype(bool)]
+    if conditions is not None:
+        kept = kept.loc[kept["condition"].isin(conditions)]
+    ids = set(kept["trial_id"].astype(str))
+    for tid, g in samples.groupby("trial_id", sort=True):
+        if str(tid) not in ids or len(g) < 4:
+            continue
+        g = g.sort_values("t")
+        yield str(tid), g, g["t"].to_numpy(float)
+
+
 def build_demos(samples: pd.DataFrame, trials: pd.DataFrame) -> list[Demo]:
     """One demo per kept trial with complete, finite states, in trial_id order.
 
     Each demo: trial_id, subject, condition, dt (s), t (T,), xi_e/xi_a/xi_h (T, d) and their
     ``_dot`` velocities, q (T, 4) rest joints (rad), hand (T, 3) and target (T, 3) (m).
     """
-    kept = set(trials.loc[~trials["rejected"].astype(bool), "trial_id"].astype(str))
     demos = []
-    for tid, g in samples.groupby("trial_id", sort=True):
-        if str(tid) not in kept or len(g) < 4:
-            continue
-        g = g.sort_values("t")
-        t = g["t"].to_numpy(float)
+    for tid, g, t in kept_trials(samples, trials):
         demo: Demo = {
             "trial_id": str(tid),
             "subject": str(g["subject"].iloc[0]),

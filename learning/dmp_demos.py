@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from learning.demos import kept_trials
 from models.dmp import GraspPrimitives, canonical_alpha, final_direction
 
 #: rows are the robot's world axes in table coordinates: x_w = y_t, y_w = -x_t, z_w = z_t
@@ -68,15 +69,9 @@ def grasp_demos(
 ) -> list[dict[str, Any]]:
     """The demonstrations (module docstring) of the kept trials of ``config.conditions``, in
     trial_id order; trials with non-finite samples or a hand that does not move are skipped."""
-    kept = trials.loc[~trials["rejected"].astype(bool)]
-    kept = set(kept.loc[kept["condition"].isin(config.conditions), "trial_id"].astype(str))
     q_cols = [f"q_h_{k}" for k in range(N_HAND_DOF)]
     demos = []
-    for tid, g in samples.groupby("trial_id", sort=True):
-        if str(tid) not in kept or len(g) < 4:
-            continue
-        g = g.sort_values("t")
-        t = g["t"].to_numpy(float)
+    for tid, g, t in kept_trials(samples, trials, config.conditions):
         hand_t = g[list(HAND_COLUMNS)].to_numpy(float)
         q_h = g[q_cols].to_numpy(float)
         if not (np.isfinite(t).all() and np.isfinite(hand_t).all() and np.isfinite(q_h).all()):

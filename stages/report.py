@@ -102,6 +102,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="benchmark results folder (out/bench; not a DVC input: machine timings)",
     )
+    p.add_argument(
+        "--timing",
+        type=Path,
+        default=None,
+        help="the trials' wall-clock timings folder (out/timing; default: not shown)",
+    )
     p.add_argument("--out", type=Path, default=Path("out/report"), help="output folder")
 
 
@@ -119,6 +125,7 @@ def main(
         models=args.models,
         trials=args.trials,
         bench=args.bench,
+        timing=args.timing,
     )
     facts = {"source": dataclasses.asdict(source), "record": dataclasses.asdict(cohort)}
     html_path, md_path, inp = run(paths, args.out, cfg, facts)

@@ -5,7 +5,9 @@ Reads ``trials.parquet`` and ``samples.parquet``, runs the learning procedure
 Algorithm 1, the rest posture ``P(q | x)``, their evaluation with the lag definition of
 ``analysis.lag``) and writes into ``--models``: ``cds.npz``, ``eye.npz``, ``arm.npz``,
 ``hand.npz``, ``coupling_ea.npz``, ``coupling_ah.npz``, ``rest_posture.npz`` (versioned npz,
-:mod:`models.model_io`, no pickle) and ``selection.json``; the metrics JSON; and the Rerun view.
+:mod:`models.model_io`, no pickle), ``selection.json`` and ``evaluation.json`` (their wall-clock
+fit times in ``--timing``/``train.json``, :mod:`artifacts.timing`); the metrics JSON; and the
+Rerun view.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import pandas as pd
 
 from analysis.lag import ConvergenceLag, LagParams
 from artifacts import headline, write_csv, write_json
+from artifacts.timing import split_timing
 from learning.config import TrainConfig
 from learning.evaluation import LagDefinitions
 from learning.procedure import LearnedModels, learn
@@ -67,7 +70,7 @@ def save_models(learned: LearnedModels, models_dir: Path | str) -> dict[str, Pat
         "rest_posture": learned.rest,
     }
     files = {k: save_model(d / f"{k}.npz", m, created_by=CREATED_BY) for k, m in parts.items()}
-    files["selection"] = write_json(d / "selection.json", learned.selection)
+    files["selection"] = write_json(d / "selection.json", split_timing(learned.selection)[0])
     return files
 
 
@@ -80,10 +83,11 @@ def run(
     lag: LagDefinitions,
     map_fn: MapFn | None = None,
     plots_dir: Path | str | None = None,
+    timing_dir: Path | str | None = None,
 ) -> dict[str, Any]:
     """Read the clean tables, learn, write the models and their full evaluation
     (``evaluation.json``), the headline metrics, the CV curves and the view; returns the
-    evaluation."""
+    evaluation. Wall-clock times go to ``timing_dir`` (default: ``<models_dir>/timing``)."""
     trials, samples = read_tables(clean_dir)
     try:
         learned = learn(samples, trials, cfg, lag, map_fn)
@@ -95,7 +99,11 @@ def run(
         "files": {k: str(v) for k, v in files.items()},
         "config": {"train": dataclasses.asdict(cfg), "lag": dataclasses.asdict(lag)},
     }
-    write_json(Path(models_dir) / "evaluation.json", metrics)
+    kept, timed = split_timing(metrics)
+    write_json(Path(models_dir) / "evaluation.json", kept)
+    timing_dir = Path(models_dir) / "timing" if timing_dir is None else Path(timing_dir)
+    timing = {"evaluation": timed, "selection": split_timing(learned.selection)[1]}
+    write_json(timing_dir / "train.json", timing)
     write_json(metrics_path, headline(metrics, HEADLINE), sort_keys=False)
     if plots_dir is not None:
         write_csv(cv_curves(learned.selection), Path(plots_dir) / "cv_curves.csv")
@@ -125,6 +133,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--metrics", type=Path, default=Path("out/metrics/train.json"))
     p.add_argument("--rerun", type=Path, default=None, help="write the models' .rrd view here")
     p.add_argument("--plots", type=Path, default=None, help="folder of the plot tables")
+    p.add_argument(
+        "--timing", type=Path, default=Path("out/timing"), help="folder of the wall-clock timings"
+    )
 
 
 def main(
@@ -135,7 +146,10 @@ def main(
     convergence: ConvergenceLag,
 ) -> int:
     lags = LagDefinitions(lag, convergence)
-    m = run(args.clean, args.models, args.metrics, args.rerun, cfg, lags, map_fn, args.plots)
+    m = run(
+        args.clean, args.models, args.metrics, args.rerun, cfg, lags, map_fn, args.plots,
+        args.timing,
+    )  # fmt: skip
     lag_m = m["cds"]["lag"]
     print(
         f"train: models in {args.models}/; held-out CDS rollouts reach all attractors: "

@@ -5,8 +5,10 @@ seeded trials per method and scenario (``free``, ``obstacle``, ``target_perturbe
 ``obstacle_perturbed``; :mod:`sim.robot.trials`) through ``map_fn`` and writes
 
 * ``<out>/<experiment>.parquet``: one row per trial (:data:`sim.robot.trials.ROW_COLUMNS`
-  but the wall-clock timings, which go to ``<out>/<experiment>_timing.parquet``);
-* the metrics JSON (:func:`analysis.robot_trials.summarise`);
+  but the wall-clock timings, which go to ``<timing>/<experiment>.parquet``);
+* ``<out>/<experiment>_summary.json`` (:func:`analysis.robot_trials.summarise`; its wall-clock
+  figures in ``<timing>/<experiment>_summary.json``, :mod:`artifacts.timing`) and the headline
+  metrics JSON;
 * a Rerun recording of ``rerun_trials`` representative trials per scenario.
 
 The via-point distance ``d_safety`` is the human one of the analyze stage's ``d_safety.json``
@@ -28,6 +30,7 @@ import pandas as pd
 from analysis.lag import ConvergenceLag
 from analysis.robot_trials import summarise
 from artifacts import headline, write_csv, write_json, write_parquet
+from artifacts.timing import split_timing, split_timing_columns
 from sim.robot.campaign import SWEEP_FAILURES, run_campaign, trial_specs
 from sim.robot.grasp_check import FAILURE_CLASSES
 from sim.robot.planning import robot_d_safety
@@ -97,10 +100,12 @@ def run(
     d_safety_path: Path | str | None = None,
     map_fn: MapFn | None = None,
     plots_dir: Path | str | None = None,
+    timing_dir: Path | str | None = None,
 ) -> dict[str, Any]:
     """The whole stage; returns the full summary (``<out>/<experiment>_summary.json``), of
     which the headline figures go to ``metrics_path`` and the success per scenario to
-    ``plots_dir`` (trials in spec order, whatever ``map_fn``)."""
+    ``plots_dir`` (trials in spec order, whatever ``map_fn``). Wall-clock timings go to
+    ``timing_dir`` (default: ``<out_dir>/timing``)."""
     human = None
     if d_safety_path is not None:
         if not Path(d_safety_path).is_file():
@@ -114,17 +119,19 @@ def run(
     table = pd.DataFrame([r for r, _ in results], columns=list(ROW_COLUMNS))
     table["success"] = table["success"].astype(bool)
     table["seed"] = table["seed"].astype("int64")
-    timing = [c for c in table.columns if _is_timing(c)]
-    ids = ["experiment", "method", "scenario", "seed"]
-    write_parquet(table.drop(columns=timing), Path(out_dir) / f"{experiment}.parquet")
-    write_parquet(table[ids + timing], Path(out_dir) / f"{experiment}_timing.parquet")
+    timing_dir = Path(out_dir) / "timing" if timing_dir is None else Path(timing_dir)
+    trials, timing = split_timing_columns(table, ["experiment", "method", "scenario", "seed"])
+    write_parquet(trials, Path(out_dir) / f"{experiment}.parquet")
+    write_parquet(timing, timing_dir / f"{experiment}.parquet")
     wc = tcfg.world
     metrics = summarise(
         table, FAILURE_CLASSES + SWEEP_FAILURES, wc.control_substeps / wc.physics_hz
     )
     metrics["d_safety_m"] = tcfg.controller.planning.d_safety
     metrics["d_safety_source"] = "params validate.d_safety" if human is None else str(d_safety_path)
-    write_json(Path(out_dir) / f"{experiment}_summary.json", metrics)
+    kept, timed = split_timing(metrics)
+    write_json(Path(out_dir) / f"{experiment}_summary.json", kept)
+    write_json(timing_dir / f"{experiment}_summary.json", timed)
     write_json(metrics_path, headline(metrics, headline_keys(metrics)), sort_keys=False)
     if plots_dir is not None:
         write_csv(success_table(metrics), Path(plots_dir) / f"validate_{experiment}.csv")
@@ -140,12 +147,6 @@ def run(
         logs = [({**row, **sizes}, log) for row, log in results if log is not None]
         write_validate_view(logs, rerun_path, cfg.rerun_every, robot_visuals(world))
     return metrics
-
-
-def _is_timing(column: str) -> bool:
-    """Wall-clock measurements (they differ between identical runs): kept out of the trials
-    table, whose bytes are a function of the inputs alone, in a table of their own."""
-    return column.startswith(("wall_", "cpu_")) or "_ms" in column
 
 
 def headline_keys(metrics: dict[str, Any]) -> list[str]:
@@ -199,12 +200,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--d-safety", type=Path, default=None, help="the analyze stage's d_safety.json")
     p.add_argument("--trials", type=int, default=None, help="trials per scenario")
     p.add_argument("--plots", type=Path, default=None, help="folder of the plot tables")
+    p.add_argument(
+        "--timing", type=Path, default=Path("out/timing"), help="folder of the wall-clock timings"
+    )
 
 
 def main(args: argparse.Namespace, map_fn: MapFn, cfg: ValidateConfig, lag: ConvergenceLag) -> int:
     m = run(
         args.models, args.out, args.metrics, args.rerun, cfg, lag, args.experiment,
-        args.d_safety, map_fn, args.plots,
+        args.d_safety, map_fn, args.plots, args.timing,
     )  # fmt: skip
     for line in summary_lines(m):
         print(f"validate: {line}")

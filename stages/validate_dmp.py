@@ -8,8 +8,11 @@ stage (``--models``: ``dmp_standard.npz``, ``dmp_ecvd.npz``). One work item per 
 through ``map_fn`` (:func:`sim.robot.clutter_trials.run_scene`); an item that fails as a whole
 becomes ``other`` rows. Writes
 
-* ``<out>/dmp.parquet``: one row per trial (:data:`sim.robot.trials.ROW_COLUMNS`);
-* the metrics JSON (:func:`analysis.clutter_trials.summarise`, beside the paper's Fig. 6);
+* ``<out>/dmp.parquet``: one row per trial (:data:`sim.robot.trials.ROW_COLUMNS`, but the
+  wall-clock timings, which go to ``<timing>/dmp.parquet``);
+* the metrics JSON (:func:`analysis.clutter_trials.summarise`, beside the paper's Fig. 6), also
+  as ``<out>/dmp_summary.json`` without its wall-clock figures (in
+  ``<timing>/dmp_summary.json``);
 * a Rerun recording of the ``rerun_scenes`` of ``seed`` (:mod:`views.validate_dmp`).
 """
 
@@ -26,6 +29,7 @@ import pandas as pd
 
 from analysis.clutter_trials import summarise
 from artifacts import write_json, write_parquet
+from artifacts.timing import split_timing, split_timing_columns
 from sim.robot.clutter_check import FAILURES
 from sim.robot.clutter_controllers import Method
 from sim.robot.clutter_scene import ClutterConfig, draw_scenes
@@ -112,8 +116,10 @@ def run(
     cfg: ValidateDmpConfig,
     world: WorldConfig,
     map_fn: MapFn | None = None,
+    timing_dir: Path | str | None = None,
 ) -> dict[str, Any]:
-    """The whole stage; returns the metrics (rows in item order, whatever ``map_fn``)."""
+    """The whole stage; returns the metrics (rows in item order, whatever ``map_fn``).
+    Wall-clock timings go to ``timing_dir`` (default: ``<out_dir>/timing``)."""
     missing = [f for f in MODEL_FILES.values() if not (Path(models_dir) / f).is_file()]
     if missing:
         raise StageError(f"{models_dir}: no {', '.join(missing)}; run the train_dmp stage first")
@@ -130,10 +136,16 @@ def run(
     table = pd.DataFrame(rows, columns=list(ROW_COLUMNS))
     table["success"] = table["success"].astype(bool)
     table["seed"] = table["seed"].astype("int64")
-    write_parquet(table, Path(out_dir) / "dmp.parquet")
+    timing_dir = Path(out_dir) / "timing" if timing_dir is None else Path(timing_dir)
+    trials, timing = split_timing_columns(table, ["experiment", "method", "scenario", "seed"])
+    write_parquet(trials, Path(out_dir) / "dmp.parquet")
+    write_parquet(timing, timing_dir / "dmp.parquet")
     metrics = summarise(table, FAILURES, cfg.methods, cfg.ablations)
     metrics["vision"] = _vision(results)
     metrics["seed"], metrics["check_seed"] = cfg.seed, cfg.check_seed
+    kept, timed = split_timing(metrics)
+    write_json(Path(out_dir) / "dmp_summary.json", kept)
+    write_json(timing_dir / "dmp_summary.json", timed)
     write_json(metrics_path, metrics)
     if rerun_path is not None:
         from views.validate_dmp import write_validate_dmp_view
@@ -183,12 +195,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--metrics", type=Path, default=Path("out/metrics/validate_dmp.json"))
     p.add_argument("--rerun", type=Path, default=None)
     p.add_argument("--seed", type=int, default=None, help="the scenes' seed")
+    p.add_argument(
+        "--timing", type=Path, default=Path("out/timing"), help="folder of the wall-clock timings"
+    )
 
 
 def main(
     args: argparse.Namespace, map_fn: MapFn, cfg: ValidateDmpConfig, world: WorldConfig
 ) -> int:
-    m = run(args.models, args.out, args.metrics, args.rerun, cfg, world, map_fn)
+    m = run(args.models, args.out, args.metrics, args.rerun, cfg, world, map_fn, args.timing)
     for line in summary_lines(m):
         print(f"validate_dmp: {line}")
     print(f"validate_dmp: wrote {Path(args.out) / 'dmp.parquet'} and {args.metrics}")

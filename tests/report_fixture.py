@@ -104,6 +104,20 @@ def _clean(d: Path, hostile: str) -> pd.DataFrame:
     return truth[truth["trial_id"] != "S02_T04_obstacle"]
 
 
+def truths_of(truth: pd.DataFrame) -> dict[str, dict]:
+    """The rig's truth dict per trial_id, as the analyze stage reads it from the recordings."""
+    return {
+        r.trial_id: {
+            "generator": "sim.human",
+            "gaze_lag_target": r.gaze_lag_target,
+            "gaze_lag_obstacle": r.gaze_lag_obstacle,
+            "movement_time": r.movement_time,
+            "d_safety": r.d_safety,
+        }
+        for r in truth.itertuples()
+    }
+
+
 def _analysis(f: ReportFiles, truth: pd.DataFrame) -> None:
     """``analysis.json`` and ``lags.parquet`` as the analyze stage writes them, with the
     generator's truth of a synthetic cohort (the fixture's known latent values)."""
@@ -116,17 +130,7 @@ def _analysis(f: ReportFiles, truth: pd.DataFrame) -> None:
     params = load_params(f.params)
     lag = params.section("analysis.lag", LagParams, stage="test")
     stats = params.section("analysis.stats", StatsConfig, stage="test")
-    truths = {
-        r.trial_id: {
-            "generator": "sim.human",
-            "gaze_lag_target": r.gaze_lag_target,
-            "gaze_lag_obstacle": r.gaze_lag_obstacle,
-            "movement_time": r.movement_time,
-            "d_safety": r.d_safety,
-        }
-        for r in truth.itertuples()
-    }
-    result, lags = analyze(*read_tables(f.clean), lag, stats, truths)
+    result, lags = analyze(*read_tables(f.clean), lag, stats, truths_of(truth))
     write_json(f.analysis, json_ready(result), sort_keys=False)
     write_parquet(lags, f.analysis.with_name("lags.parquet"))
 
@@ -189,7 +193,7 @@ def _trials(d: Path, hostile: str) -> None:
     for name, outcomes in (("cds", CDS_OUTCOMES), (f"dmp{in_name}", DMP_OUTCOMES)):
         table = _trial_rows("cds" if name == "cds" else "dmp", outcomes, hostile)
         write_parquet(table, d / f"{name}.parquet")
-        summary = summarise(table, FAILURE_CLASSES)
+        summary = summarise(table, FAILURE_CLASSES, control_period_s=4 / 240)
         summary["d_safety_m"] = 0.07
         write_json(d / f"{name}_summary.json", summary)
 

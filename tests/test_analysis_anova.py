@@ -59,7 +59,19 @@ def test_assumption_checks_and_tukey():
     _, df = _balanced(np.random.default_rng(5), eff_a=(0.0, 0.0, 15.0))
     res = two_way_anova(df)
     assert res["shapiro"]["p"] > 0.01  # Gaussian residuals
-    assert 0 <= res["levene"]["p"] <= 1
+    # Brown-Forsythe-Levene by definition: a one-way ANOVA of the absolute deviations from
+    # each cell's median, over the 6 subject x obstacle cells
+    z = [
+        np.abs(c - np.median(c))
+        for c in (g.lag.to_numpy() for _, g in df.groupby(["subject", "obstacle"]))
+    ]
+    k, n = len(z), sum(len(c) for c in z)
+    zbar = np.concatenate(z).mean()
+    between = sum(len(c) * (c.mean() - zbar) ** 2 for c in z) / (k - 1)
+    within = sum(((c - c.mean()) ** 2).sum() for c in z) / (n - k)
+    assert res["levene"]["W"] == pytest.approx(between / within, rel=1e-9)
+    assert res["levene"]["p"] == pytest.approx(stats.f.sf(between / within, k - 1, n - k))
+    assert res["levene"]["p"] > 0.05  # equal variances planted
     pairs = {(p["group1"], p["group2"]): p for p in res["tukey"]}
     assert set(pairs) == {("S01", "S02"), ("S01", "S03"), ("S02", "S03")}
     assert not pairs[("S01", "S02")]["reject"]

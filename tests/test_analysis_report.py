@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from _params import config
 from analysis_fixture import FixtureCohort, make_clean_tables
-from report_fixture import HOSTILE, built, elements, remote_references, report_argv
+from report_fixture import HOSTILE, built, elements, remote_references, report_argv, truths_of
 
 from analysis.cohort_analysis import StatsConfig, analyze
 from analysis.lag import LagParams
@@ -54,19 +54,6 @@ def page():
     return files, out, (out / "report.html").read_text(), (out / "report.md").read_text()
 
 
-def _truths(truth):
-    return {
-        r.trial_id: {
-            "generator": "sim.human",
-            "gaze_lag_target": r.gaze_lag_target,
-            "gaze_lag_obstacle": r.gaze_lag_obstacle,
-            "movement_time": r.movement_time,
-            "d_safety": r.d_safety,
-        }
-        for r in truth.itertuples()
-    }
-
-
 def _dotted(d, key):
     for k in key.split("."):
         d = d[k]
@@ -75,7 +62,7 @@ def _dotted(d, key):
 
 def test_analysis_keys_and_values(clean):
     _, trials, samples, truth = clean
-    res, lags = analyze(trials, samples, LAG, STATS, _truths(truth))
+    res, lags = analyze(trials, samples, LAG, STATS, truths_of(truth))
     res = json_ready(res)
     for key in (
         "lag.free.mean",

@@ -109,7 +109,9 @@ def test_a_failed_item_becomes_failed_rows(tmp_path):
     )  # fmt: skip
     assert seen["keys"] == ["seed0/scene_00", "seed0/scene_01"]
     table = pd.read_parquet(tmp_path / "dmp.parquet")
-    assert list(table.columns) == list(ROW_COLUMNS) and len(table) == 4
+    timing = pd.read_parquet(tmp_path / "timing" / "dmp.parquet")
+    assert set(table.columns) | set(timing.columns) == set(ROW_COLUMNS) and len(table) == 4
+    assert "wall_time_s" in timing.columns and "wall_time_s" not in table.columns
     assert (table["failure"] == "other").all() and table["cause"].str.contains("timeout").all()
     assert m["seeds"]["0"]["dmp"]["failures"]["other"] == 2
 
@@ -122,7 +124,7 @@ def test_validate_dmp_writes_rows_metrics_and_view(tmp_path):
         models, tmp_path / "trials", tmp_path / "m.json", tmp_path / "v.rrd", cfg, world_config()
     )
     table = pd.read_parquet(tmp_path / "trials" / "dmp.parquet")
-    assert list(table.columns) == list(ROW_COLUMNS) and len(table) == 2
+    assert set(table.columns) < set(ROW_COLUMNS) and len(table) == 2
     assert set(table["method"]) == {"via_points", "ecvd_dmp"}
     assert (table["experiment"] == "dmp").all() and (table["scenario"] == "scene_00").all()
     assert set(m["seeds"]["0"]) == {"via_points", "ecvd_dmp"}

@@ -49,7 +49,7 @@ def test_closure_motor_round_trip_and_ranges():
 
 def test_abduction_spreads_index_against_ring_and_little():
     motor = np.zeros(hand.N_MOTORS)
-    motor[hand.HAND_MOTORS.index("finger_abduction")] = 0.9
+    motor[hand.HAND_MOTORS.index("finger_adduction")] = 0.9
     q = hand.motor_to_joints(motor)
     assert q[_J["r_hand_index_0_joint"]] < 0 < q[_J["r_hand_ring_0_joint"]]
     assert q[_J["r_hand_middle_0_joint"]] == 0

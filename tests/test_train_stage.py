@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 from _params import config
 
-from analysis.lag import ConvergenceLag, LagParams
+from analysis.lag import ConvergenceLag, LagParams, trial_lags
 from learning.config import TrainConfig
 from learning.demos import PARTS, build_demos
 from learning.evaluation import LagDefinitions
@@ -94,10 +94,17 @@ def test_folds_split_trials_without_overlap():
     assert len(kfold(4, 10, 0)) == 4  # leave-one-trial-out with few trials
 
 
-def test_metrics_keys_and_lag_reported(trained):
+def test_metrics_keys_and_lag_reported(trained, clean_dir):
     out, m = trained
     on_disk = json.loads((out / "models" / "evaluation.json").read_text())
     assert on_disk["models"].keys() == m["models"].keys()
+    # wall-clock times apart from the results (out/models is a function of the inputs alone)
+    timing = json.loads((out / "models" / "timing" / "train.json").read_text())
+    assert "fit_time_s" not in on_disk["models"]["arm"] and "timing_s" not in on_disk
+    assert timing["evaluation"]["models"]["arm"]["fit_time_s"] == m["models"]["arm"]["fit_time_s"]
+    selection = json.loads((out / "models" / "selection.json").read_text())
+    assert "mean_fit_time_s" not in json.dumps(selection)
+    assert "mean_fit_time_s" in json.dumps(timing["selection"])
     headline = json.loads((out / "metrics" / "train.json").read_text())  # the DVC metrics
     assert headline["models"]["arm"]["K"] == m["models"]["arm"]["K"]
     assert headline["cds"]["lag"]["human_conv_pct"] == pytest.approx(
@@ -112,14 +119,20 @@ def test_metrics_keys_and_lag_reported(trained):
         assert pm["fit_time_s"] > 0
         for split in ("train", "held_out"):
             assert np.isfinite(pm[split]["velocity_rmse"]) and pm[split]["velocity_rmse"] > 0
-            assert 0 <= pm[split]["direction_error"] <= 2
+        # mean |1 - cos| is 1 for directions at random: every model does better on its own
+        # demonstrations, and the arm (smooth, no fixations) much better on held-out ones too
+        assert pm["train"]["direction_error"] < 1.0, part
+    assert max(m["models"]["arm"][s]["direction_error"] for s in ("train", "held_out")) < 0.4
     assert m["n_trials"] == {"cds": 4, "rest_posture": 8, "all": 8}
     rp = m["models"]["rest_posture"]
     assert rp["frame"] == "target" and len(rp["held_out"]["rmse_per_joint_rad"]) == 4
     assert 0 < rp["train"]["rmse_rad"] < 0.2
     lag = m["cds"]["lag"]
-    for key in ("human_conv_pct", "human_analysis_pct"):  # the gaze leads the arm in humans
-        assert 0 < lag[key] < 100, key
+    # the human lag of train is the analyze stage's, on the same free trials
+    trials = pd.read_parquet(clean_dir / "trials.parquet")
+    lags = trial_lags(pd.read_parquet(clean_dir / "samples.parquet"), trials, LAGS.analysis)
+    free = lags.loc[lags.condition == "free", "lag_target"]
+    assert lag["human_analysis_pct"] == pytest.approx(free.mean(), abs=1.0)
     assert np.isfinite(lag["rollout_held_out_conv_pct"]) and lag["rollout_held_out_conv_pct"] > 0
     print(
         f"\n[train] lag: rollout {lag['rollout_held_out_conv_pct']:.1f} %, "

@@ -13,6 +13,7 @@ from _params import config
 
 from analysis.lag import ConvergenceLag
 from analysis.robot_trials import summarise
+from artifacts.timing import is_timing, merge_timing
 from models.cds import CDS, CDSConfig
 from models.model_io import save_model
 from pipeline.config import ConfigError
@@ -205,7 +206,7 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
     )
     assert calls == [4]
     table = pd.read_parquet(tmp_path / "trials" / "cds.parquet")
-    timing = pd.read_parquet(tmp_path / "trials" / "cds_timing.parquet")
+    timing = pd.read_parquet(tmp_path / "trials" / "timing" / "cds.parquet")
     assert set(table.columns) | set(timing.columns) == set(ROW_COLUMNS)
     assert "wall_time_s" in timing.columns and "wall_time_s" not in table.columns
     assert table["success"].dtype == bool
@@ -224,12 +225,17 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
     assert by.loc["obstacle_perturbed", "via_side"] is not None
     assert math.isnan(by.loc["free", "replan_latency_steps"])
     metrics = json.loads((tmp_path / "trials" / "cds_summary.json").read_text())
-    assert metrics == m
+    timed = json.loads((tmp_path / "trials" / "timing" / "cds_summary.json").read_text())
+    assert "realtime_factor" not in metrics and "realtime_factor" in timed
+    assert "wall_time_s_mean" in timed["scenarios"]["free"]
+    assert not any(is_timing(k) for k in metrics["scenarios"]["free"])
+    assert merge_timing(metrics, timed) == m
     head = json.loads((tmp_path / "metrics" / "validate_cds.json").read_text())
     assert head["scenarios"]["free"]["success_rate"] == 1.0 and head["done"] == m["done"]
     assert metrics["d_safety_m"] == pytest.approx(0.071)
     timings = ("realtime_factor_median_ge_3", "plan_compute_within_control_period")
-    done = {k: v for k, v in metrics["done"].items() if k not in timings}
+    done = {k: v for k, v in m["done"].items() if k not in timings}
+    assert set(timings) <= set(timed["done"])
     assert done == {  # (the timing checks are for the benchmarks, not the tests)
         "success_ge_90pct_every_scenario": True,
         "zero_obstacle_collisions": True,

@@ -118,6 +118,15 @@ class SupervisedReach:
         self.eta = eta
         self.regression = regression
 
+    def _dmp(self) -> DMP:
+        return DMP(
+            n_weights_per_dim=self.n_weights_per_dim,
+            alpha_z=self.alpha_z,
+            alpha_x=self.alpha_x,
+            eta=self.eta,
+            regression=self.regression,
+        )
+
     def fit(self, T: ArrayLike, Y: ArrayLike, approach: ArrayLike) -> "SupervisedReach":
         """Imitate a world-frame demonstration ``Y`` (n_steps, 3) with approach direction (3,)."""
         Y = np.asarray(Y, dtype=float)
@@ -125,26 +134,14 @@ class SupervisedReach:
             raise ValueError(f"Y must be (n_steps, 3) world positions, got {Y.shape}")
         self.frame_ = TaskFrames.from_motion(Y[0], Y[-1], approach)
         Y_task = self.frame_.to_task(Y[None])[0]
-        self.dmp_ = DMP(
-            n_weights_per_dim=self.n_weights_per_dim,
-            alpha_z=self.alpha_z,
-            alpha_x=self.alpha_x,
-            eta=self.eta,
-            regression=self.regression,
-        ).fit(T, Y_task)
+        self.dmp_ = self._dmp().fit(T, Y_task)
         return self
 
     def fit_task(self, T: ArrayLike, Y_task: ArrayLike) -> "SupervisedReach":
         """Imitate a demonstration already expressed in task coordinates (n_steps, 3)."""
         Y_task = np.asarray(Y_task, dtype=float)
         self.frame_ = TaskFrames(np.eye(3)[None], Y_task[:1].copy())
-        self.dmp_ = DMP(
-            n_weights_per_dim=self.n_weights_per_dim,
-            alpha_z=self.alpha_z,
-            alpha_x=self.alpha_x,
-            eta=self.eta,
-            regression=self.regression,
-        ).fit(T, Y_task)
+        self.dmp_ = self._dmp().fit(T, Y_task)
         return self
 
     def rollout(

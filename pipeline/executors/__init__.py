@@ -53,21 +53,9 @@ __all__ = [
 ]
 
 
-class Executor(Protocol):
-    """Anything that maps a picklable function over items, outcomes in input order."""
-
-    def map(
-        self,
-        fn: Callable[[Any], Any],
-        items: Sequence[Any],
-        desc: str = "",
-        *,
-        keys: Keys = None,
-        policy: FaultPolicy | None = None,
-        checkpoint: CheckpointStore | None = None,
-    ) -> list[Any]: ...
-
-    def close(self) -> None: ...
+Executor = BaseExecutor
+"""Anything that maps a picklable function over items, outcomes in input order (every executor
+here is a :class:`BaseExecutor`)."""
 
 
 class MapFn(Protocol):

@@ -16,10 +16,10 @@ phalanges and the ring-little motor drives all six phalanges of the two fingers)
   5   middle_proximal   0..90                      middle_1
   6   middle_distal     0..180                     middle_2, middle_3 (1/2 each)
   7   ring_little       0..250                     ring_1..3, little_1..3 (1/3 each)
-  8   finger_abduction  0..60                      index_0 (-), ring_0, little_0 (spread)
+  8   finger_adduction  0..60                      index_0 (-), ring_0, little_0 (spread)
 ====  ================  =========================  =====================================
 
-``finger_abduction`` closure 0 means the fingers are together and 1 spread (it is the only motor
+``finger_adduction`` closure 0 means the fingers are together and 1 spread (it is the only motor
 whose "1" is not a flexion). Every URDF joint target is clipped to the URDF joint limits.
 The hand state of the CDS is ``xi_h = q9 - q9_grasp`` (DESIGN.md, state spaces).
 """
@@ -29,19 +29,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from recording.vocabulary import HAND_DOF
 from sim.robot.icub_model import HAND_JOINTS
 
-HAND_MOTORS: tuple[str, ...] = (
-    "thumb_oppose",
-    "thumb_proximal",
-    "thumb_distal",
-    "index_proximal",
-    "index_distal",
-    "middle_proximal",
-    "middle_distal",
-    "ring_little",
-    "finger_abduction",
-)
+#: the 9 motors, in the order and with the names of the recording format's hand DoF
+HAND_MOTORS: tuple[str, ...] = HAND_DOF
 N_MOTORS = len(HAND_MOTORS)
 
 #: Motor ranges (rad), rows = motors, columns = (closure 0, closure 1), from the real iCub.
@@ -70,9 +62,9 @@ for _f in ("ring", "little"):
     for _k in (1, 2, 3):
         _set(f"{_f}_{_k}", "ring_little", 1.0 / 3.0)
 # abduction spreads index one way and ring / little the other; middle_0 stays at 0
-_set("index_0", "finger_abduction", -1.0 / 3.0)
-_set("ring_0", "finger_abduction", 1.0 / 3.0)
-_set("little_0", "finger_abduction", 1.0 / 3.0)
+_set("index_0", "finger_adduction", -1.0 / 3.0)
+_set("ring_0", "finger_adduction", 1.0 / 3.0)
+_set("little_0", "finger_adduction", 1.0 / 3.0)
 COUPLING: NDArray[np.float64] = _COUPLING
 _COUPLING_PINV_T: NDArray[np.float64] = np.linalg.pinv(COUPLING).T
 
