@@ -9,6 +9,8 @@ from _params import config
 from analysis.cohort_analysis import StatsConfig, analyze
 from analysis.lag import LagParams
 from analysis.report import render_html, render_markdown
+from analysis.report_inputs import ReportInputs, ReportPaths
+from analysis.report_sections import ReportConfig, build_report
 from analysis.truth import read_truths
 from artifacts import json_ready
 from preprocessing import PreprocessConfig
@@ -51,5 +53,13 @@ def test_preprocessing_and_analysis_run_without_truth(raw):
         read_truths(trials, raw) or None,
     )
     assert len(lags) == 8 and lags["lag_target"].notna().all()
-    page = render_html(json_ready(result), {})
-    assert "<table" in page and render_markdown(json_ready(result))
+    # the report of these: the human sections drawn, the truth comparison absent, not failed
+    paths = ReportPaths(raw, raw, raw / "none.json", raw, raw, None)
+    inp = ReportInputs(
+        paths, analysis=json_ready(result), lags=lags, trials=trials, samples=samples
+    )
+    _banner, sections = build_report(inp, config("report", ReportConfig))
+    page = render_html(sections)
+    assert "<table" in page and "ANOVA" in page
+    assert "truth" not in (json_ready(result) or {})
+    assert render_markdown(sections).count("|") > 10

@@ -114,7 +114,7 @@ def test_reduced_urdf_is_deterministic(tmp_path):
 
 def test_world_has_the_task_dof_only(world):
     assert set(world.joints) == set(ACTIVE_JOINTS)
-    assert len(world.joints) == 35
+    assert len(world.joints) == 34
     assert world.n_constraints() == 0
 
 

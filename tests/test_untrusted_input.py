@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from analysis.report import render_html, render_markdown
+from analysis.report import Section, Text, render_html, render_markdown, table
 from models.gmr import GMR
 from models.model_io import ModelFileError, load_model, save_model
 from models.seds import SEDS
@@ -65,52 +65,43 @@ def test_valid_ids_name_a_file_inside_the_folder(tmp_path):
 _EVIL = "<script>alert(1)</script><img src=x onerror=alert(1)>|a\nb"
 
 
-def _analysis(name: str) -> dict:
-    return {
-        "truth": {
-            "available": True,
-            "subjects": {name: {"estimated": 1.0, "true": 2.0, "error_pp": -1.0, "n": 3}},
-        },
-        "anova": {
-            "tukey": {
-                f"{name}-S02": {
-                    "meandiff": 1.0, "lower": 0.0, "upper": 2.0, "p_adj": 0.1, "reject": True
-                }
-            }
-        },
-    }  # fmt: skip
+def _sections(name: str) -> list[Section]:
+    """A section as the report builds them, with ``name`` where a subject id would stand."""
+    rows = [[name, "1.0", "2.0"], ["S02", "1.5", "1.5"]]
+    return [
+        Section("truth", "Estimated against true", (
+            Text(f"subject {name}"),
+            table(["subject", "estimated", "true"], rows, caption=name),
+        )),
+        Section("tukey", "Tukey HSD", (table(["pair", "p"], [[f"{name}-S02", "0.1"]]),)),
+    ]  # fmt: skip
 
 
 def test_ids_are_escaped_in_the_html_report():
-    page = render_html(_analysis(_EVIL), {})
+    page = render_html(_sections(_EVIL))
     assert "<script" not in page and "<img" not in page
     assert "&lt;script&gt;alert(1)&lt;/script&gt;" in page
 
 
 def test_ids_are_escaped_in_the_markdown_report():
-    md = render_markdown(_analysis(_EVIL))
+    md = render_markdown(_sections(_EVIL))
     assert "<script" not in md and "<img" not in md
-    assert sum("alert(1)" in line for line in md.splitlines()) == 2  # one row per table
+    assert sum("alert(1)" in line for line in md.splitlines()) == 4  # text, caption, 2 cells
     tables: list[list[str]] = [[]]
     for line in md.splitlines():
         if line.startswith("|"):
             tables[-1].append(line)
         elif tables[-1]:
             tables.append([])
-    for table in filter(None, tables):  # a '|' or newline in an id adds no column, breaks no row
-        cells = {len(re.findall(r"(?<!\\)\|", row)) for row in table}
-        assert len(cells) == 1, table
+    for table_lines in filter(None, tables):  # a '|' or newline in an id adds no column
+        cells = {len(re.findall(r"(?<!\\)\|", row)) for row in table_lines}
+        assert len(cells) == 1, table_lines
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="analysis/report.py _md_table escapes HTML, '|' and newlines but not Markdown link "
-    "syntax; fix: also escape '[', ']', '(', ')', '`', '*', '_' with a backslash (ids from the "
-    "recordings cannot hold them any more: the reader checks their pattern)",
-)
 def test_markdown_link_syntax_in_a_name_is_escaped():
-    md = render_markdown(_analysis("[click](javascript:alert(1))"))
-    assert "](javascript:" not in md
+    md = render_markdown(_sections("[click](javascript:alert(1))"))
+    assert "javascript:" in md
+    assert re.search(r"(?<!\\)\]\(", md) is None  # every ']' before '(' is escaped
 
 
 # ----------------------------------------------------------------------------- YAML

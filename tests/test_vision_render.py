@@ -125,3 +125,29 @@ def test_the_iCubs_two_eyes_see_the_fixated_target():
             assert view.segmentation[120, 160] == ids["target"] or view is pair.left
     finally:
         world.close()
+
+
+def test_the_frozen_left_eye_sits_where_the_full_model_puts_it():
+    """The reduced model merges the left eye into the tilt frame; its pose from the URDF joint
+    origin equals the l_eye link's own pose in the shipped model, at any tilt and neck pose."""
+    from types import SimpleNamespace
+
+    from sim.robot.icub_model import icub_dir, joint_table, link_table
+    from sim.vision.render import eye_poses
+
+    c = pb.connect(pb.DIRECT)
+    try:
+        body = pb.loadURDF(str(icub_dir() / "full.urdf"), useFixedBase=True, physicsClientId=c)
+        joints, links = joint_table(body, c), link_table(body, c)
+        for name, q in (("eyes_tilt", 0.3), ("neck_yaw", -0.4), ("neck_pitch", 0.2)):
+            pb.resetJointState(body, joints[name].index, q, physicsClientId=c)
+        full = SimpleNamespace(client=c, robot=body, links=links)
+        reduced = SimpleNamespace(
+            client=c, robot=body, links={k: v for k, v in links.items() if k != "l_eye"}
+        )
+        (p_full, r_full), _ = eye_poses(full)
+        (p_red, r_red), _ = eye_poses(reduced)
+        np.testing.assert_allclose(p_red, p_full, atol=1e-9)
+        np.testing.assert_allclose(r_red, r_full, atol=1e-6)  # PyBullet quaternions: float32
+    finally:
+        pb.disconnect(c)

@@ -14,11 +14,11 @@ uses the visual meshes as collision meshes; :func:`reduced_urdf` rewrites it so 
 * the visual meshes are dropped unless asked for (``visuals=True``): nothing in a trial renders
   an image, and parsing them is most of the cost of loading the robot,
 * ``package://iCub/`` mesh paths become absolute, so the file loads from any directory,
-* the legs, the left arm and the left hand become ``fixed`` joints, and so does the joint that
-  no controller here moves (:data:`FROZEN_JOINTS`: the neck roll; every articulated joint costs
-  physics time, mostly in the motor constraints of the solver),
+* the legs, the left arm and the left hand become ``fixed`` joints, and so do the two joints
+  that no controller here moves (:data:`FROZEN_JOINTS`: the neck roll and the left eye's pan;
+  every articulated joint costs physics time, mostly in the motor constraints of the solver),
 
-leaving 35 revolute joints: torso (3), right arm (7), right hand (20), neck (2), eyes (3).
+leaving 34 revolute joints: torso (3), right arm (7), right hand (20), neck (2), eyes (2).
 The rewritten file is written once to a cache directory under a name that hashes its content,
 so the same installation gives the same bytes and the same path.
 
@@ -64,13 +64,12 @@ FINGERS: tuple[str, ...] = ("thumb", "index", "middle", "ring", "little")
 HAND_JOINTS: tuple[str, ...] = tuple(
     f"r_hand_{finger}_{k}_joint" for finger in FINGERS for k in range(4)
 )
-#: joints fixed at 0 in the reduced model: the controllers hold them at 0 (the neck roll). Not
-#: the left eye's pan: the controllers' camera is the right eye, but stereo vision
-#: (sim.vision.render) renders from both eye links and pans the left with the right. Not
-#: ``r_hand_middle_0_joint`` (no motor on the iCub either): merging its link into the palm
-#: shifts the palm's inertial frame, and PyBullet's Jacobian of the palm point is then off by
-#: 2 mm per rad.
-FROZEN_JOINTS: tuple[str, ...] = ("neck_roll",)
+#: joints fixed at 0 in the reduced model: the controllers hold them at 0 (the neck roll; the
+#: left eye's pan: only the right eye is a camera for the controllers, and stereo vision finds
+#: the left eye's frame with :func:`joint_origin`). Not ``r_hand_middle_0_joint`` (no motor on
+#: the iCub either): merging its link into the palm shifts the palm's inertial frame, and
+#: PyBullet's Jacobian of the palm point is then off by 2 mm per rad.
+FROZEN_JOINTS: tuple[str, ...] = ("neck_roll", "l_eye_pan_joint")
 #: the driven finger joints (HAND_JOINTS less any frozen one)
 HAND_DRIVEN_JOINTS: tuple[str, ...] = tuple(n for n in HAND_JOINTS if n not in FROZEN_JOINTS)
 #: Links that count as the hand for contacts (palm and finger segments).
@@ -215,6 +214,22 @@ class JointInfo:
     lower: float
     upper: float
     link: str
+
+
+def joint_origin(joint_name: str) -> tuple[str, tuple[float, ...], tuple[float, ...]]:
+    """(parent link, origin xyz (m), origin rpy (rad)) of a joint of the shipped URDF: where a
+    link merged away by :data:`FROZEN_JOINTS` sits in its parent's frame."""
+    text = (icub_dir() / "full.urdf").read_text()
+    m = re.search(rf'<joint name="{re.escape(joint_name)}".*?</joint>', text, flags=re.S)
+    if m is None:
+        raise KeyError(f"full.urdf has no joint {joint_name!r}")
+    block = m.group(0)
+    origin = re.search(r'<origin xyz="([^"]+)" rpy="([^"]+)"', block)
+    parent = re.search(r'<parent link="([^"]+)"', block)
+    if origin is None or parent is None:
+        raise KeyError(f"full.urdf: joint {joint_name!r} has no origin or parent")
+    xyz, rpy = (tuple(float(v) for v in origin.group(k).split()) for k in (1, 2))
+    return parent.group(1), xyz, rpy
 
 
 def joint_table(body: int, client: int) -> dict[str, JointInfo]:

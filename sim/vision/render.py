@@ -257,8 +257,23 @@ def render_stereo(
 
 
 def eye_poses(world) -> tuple[tuple[NDArray, NDArray], tuple[NDArray, NDArray]]:
-    """Camera poses (left, right) of the eye links of a :class:`sim.robot.world.World`."""
-    return tuple(link_pose(world.client, world.robot, world.links[n]) for n in EYE_LINKS)
+    """Camera poses (left, right) of the eye links of a :class:`sim.robot.world.World`.
+
+    The reduced model freezes the left eye's pan (:data:`sim.robot.icub_model.FROZEN_JOINTS`)
+    and merges its link into the eyes' tilt frame: its pose is then that frame's times the
+    joint's origin in the URDF (pan 0)."""
+    return tuple(_eye_pose(world, n) for n in EYE_LINKS)
+
+
+def _eye_pose(world, link: str) -> tuple[NDArray, NDArray]:
+    if link in world.links:
+        return link_pose(world.client, world.robot, world.links[link])
+    from sim.robot.icub_model import joint_origin
+
+    parent, xyz, rpy = joint_origin(f"{link}_pan_joint")
+    p, axes = link_pose(world.client, world.robot, world.links[parent])
+    r = np.array(pb.getMatrixFromQuaternion(pb.getQuaternionFromEuler(rpy))).reshape(3, 3)
+    return p + axes @ np.asarray(xyz), axes @ r
 
 
 def render_world_stereo(world, config: RenderConfig) -> StereoPair:
