@@ -49,29 +49,45 @@ def split_timing_columns(
 
 def split_timing(data: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
     """(``data`` without its timing keys, the timing keys with their paths), recursively
-    through nested mappings; a mapping left empty by the split is dropped from its side."""
+    through nested mappings and lists of mappings (a list's timing side keeps its length, one
+    mapping per item); a mapping left empty by the split is dropped from its side."""
     kept: dict[str, Any] = {}
     timing: dict[str, Any] = {}
     for key, value in data.items():
         if is_timing(key):
             timing[key] = value
-        elif isinstance(value, Mapping):
-            k, t = split_timing(value)
-            if k or not t:
-                kept[key] = k
-            if t:
-                timing[key] = t
-        else:
+            continue
+        k, t = _split_value(value)
+        if t is None:
             kept[key] = value
+            continue
+        if k or not t:
+            kept[key] = k
+        if t:
+            timing[key] = t
     return kept, timing
+
+
+def _split_value(value: Any) -> tuple[Any, Any]:
+    """(kept, timing) of a nested value; timing None where the value holds no mapping."""
+    if isinstance(value, Mapping):
+        return split_timing(value)
+    if isinstance(value, list) and value and all(isinstance(v, Mapping) for v in value):
+        pairs = [split_timing(v) for v in value]
+        timed = [t for _, t in pairs]
+        return [k for k, _ in pairs], (timed if any(timed) else [])
+    return value, None
 
 
 def merge_timing(kept: Mapping[str, Any], timing: Mapping[str, Any]) -> dict[str, Any]:
     """The inverse of :func:`split_timing`: ``timing``'s keys put back into ``kept``."""
     out = dict(kept)
     for key, value in timing.items():
-        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
-            out[key] = merge_timing(out[key], value)
+        old = out.get(key)
+        if isinstance(value, Mapping) and isinstance(old, Mapping):
+            out[key] = merge_timing(old, value)
+        elif isinstance(value, list) and isinstance(old, list) and len(old) == len(value):
+            out[key] = [merge_timing(k, t) for k, t in zip(old, value, strict=True)]
         else:
             out[key] = value
     return out

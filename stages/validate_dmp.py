@@ -10,9 +10,9 @@ becomes ``other`` rows. Writes
 
 * ``<out>/dmp.parquet``: one row per trial (:data:`sim.robot.trials.ROW_COLUMNS`, but the
   wall-clock timings, which go to ``<timing>/dmp.parquet``);
-* the metrics JSON (:func:`analysis.clutter_trials.summarise`, beside the paper's Fig. 6), also
-  as ``<out>/dmp_summary.json`` without its wall-clock figures (in
-  ``<timing>/dmp_summary.json``);
+* ``<out>/dmp_summary.json`` (:func:`analysis.clutter_trials.summarise`, beside the paper's
+  Fig. 6; its wall-clock figures in ``<timing>/dmp_summary.json``) and its headline figures as
+  the metrics JSON (:func:`headline_keys`);
 * a Rerun recording of the ``rerun_scenes`` of ``seed`` (:mod:`views.validate_dmp`).
 """
 
@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.clutter_trials import summarise
-from artifacts import write_json, write_parquet
+from artifacts import headline, write_json, write_parquet
 from artifacts.timing import split_timing, split_timing_columns
 from sim.robot.clutter_check import FAILURES
 from sim.robot.clutter_controllers import Method
@@ -146,13 +146,31 @@ def run(
     kept, timed = split_timing(metrics)
     write_json(Path(out_dir) / "dmp_summary.json", kept)
     write_json(timing_dir / "dmp_summary.json", timed)
-    write_json(metrics_path, metrics)
+    write_json(metrics_path, headline(metrics, headline_keys(metrics)), sort_keys=False)
     if rerun_path is not None:
         from views.validate_dmp import write_validate_dmp_view
 
         shown = [(res.observation, res.logs, res.rows) for res in results if res.observation]
         write_validate_dmp_view(shown, rerun_path)
     return metrics
+
+
+def headline_keys(metrics: dict[str, Any]) -> list[str]:
+    """The DVC metrics: success and obstacle collisions per seed and method, the ablations'
+    success, the done criteria, vision errors and the real-time factor."""
+    keys = [
+        f"seeds.{seed}.{m}.{k}"
+        for seed, methods in metrics["seeds"].items()
+        for m in methods
+        for k in ("success_rate", "failures.obstacle_collision")
+    ]
+    keys += [
+        f"ablations.{s}.{m}.success_rate" for s, ms in metrics["ablations"].items() for m in ms
+    ]
+    return [
+        *keys, "done.target_success_rate", "done.all_seeds_ok", "vision.p90_error_m_max",
+        "vision.median_error_m_mean", "timing.real_time_factor", "timing.n_trials",
+    ]  # fmt: skip
 
 
 def _vision(results: Sequence[SceneResult]) -> dict[str, Any]:

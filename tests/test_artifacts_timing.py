@@ -24,6 +24,9 @@ def test_split_and_merge_nested_summaries():
         "only_timing": {"ctrl_ms_max": 4.0},
         "empty": {},
         "done": {"ok": True, "realtime_factor_median_ge_3": False},
+        "results": [{"k": 2, "mean_fit_time_s": 0.1}, {"k": 3, "mean_fit_time_s": 0.2}],
+        "plain": [{"k": 1}],
+        "numbers": [1, 2],
     }
     kept, timed = split_timing(data)
     assert kept == {
@@ -31,12 +34,16 @@ def test_split_and_merge_nested_summaries():
         "scenarios": {"free": {"success_rate": 1.0}},
         "empty": {},
         "done": {"ok": True},
+        "results": [{"k": 2}, {"k": 3}],
+        "plain": [{"k": 1}],
+        "numbers": [1, 2],
     }
     assert timed == {
         "timing_s": {"total": 1.0, "fit": 0.5},
         "scenarios": {"free": {"wall_time_s_mean": 2.0}},
         "only_timing": {"ctrl_ms_max": 4.0},
         "done": {"realtime_factor_median_ge_3": False},
+        "results": [{"mean_fit_time_s": 0.1}, {"mean_fit_time_s": 0.2}],
     }
     assert merge_timing(kept, timed) == data
 

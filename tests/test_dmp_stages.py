@@ -131,6 +131,14 @@ def test_validate_dmp_writes_rows_metrics_and_view(tmp_path):
     assert m["paper"]["ecvd_dmp"]["success_rate"] == pytest.approx(0.93)
     assert m["vision"]["n_scenes"] == 1 and m["vision"]["p90_error_m_max"] < 0.01
     assert m["timing"]["n_trials"] == 2 and m["timing"]["real_time_factor"] > 0
+    head = json.loads((tmp_path / "m.json").read_text())  # the DVC metrics: headline figures
+    assert (
+        head["seeds"]["0"]["ecvd_dmp"]["success_rate"]
+        == m["seeds"]["0"]["ecvd_dmp"]["success_rate"]
+    )
+    assert "paper" not in head and len(json.dumps(head)) < len(json.dumps(m)) / 3
+    summary = json.loads((tmp_path / "trials" / "dmp_summary.json").read_text())
+    assert "timing" not in summary and summary["paper"] == m["paper"]
     ents = rrd_summary(tmp_path / "v.rrd")
     for e in (
         "/scene_00/camera_left/image",
