@@ -18,6 +18,14 @@ record:
     subject_speed_sd: 0.0
     grasp_delay_s: [0.06, 0.14]
     post_grasp_s: 0.5
+    grasp_event_drop_fraction: 0.0    # trials whose `grasped` event is lost
+  # hand transport speed profile: minimum_jerk | beta (skewed bell u^(a-1) (1-u)^(b-1)) |
+  # lognormal (sigma-lognormal cut at two distance quantiles; stops against the target)
+  reach:
+    profile: minimum_jerk
+    beta_shape: [2.0, 3.0]
+    lognormal_sigma: 0.4
+    lognormal_quantiles: [1.0e-4, 0.98]
   # table markers (m); safety distance 0.142 +- 0.01 m; head-camera pose for the gaze image
   scene:
     hand_start: [0.0, 0.0, 0.03]
@@ -49,6 +57,7 @@ record:
     lag_sd_to_obstacle: 0.13
     lag_correlation: 0.8
     lag_bounds: [0.12, 0.9]
+    obstacle_lag_bounds: [0.12, 0.9]  # a negative low end: gaze on the obstacle before onset
     fixation_radius_px: 25.0
     saccade_base_s: 0.025
     saccade_per_deg_s: 0.0022
@@ -92,6 +101,10 @@ record:
     sample_jitter_s: 0.0003
     sync_period_s: 1.0
     sync_jitter_s: 0.0001
+    late_pulse_fraction: 0.0          # per (pulse, device): stamped late by late_pulse_s
+    late_pulse_s: [0.01, 0.02]
+    missing_pulse_fraction: 0.0       # per (pulse, device): stamp lost
+    unsynced_fraction: 0.0            # per (trial, device): no pulses at all
   # nominal device rates (Hz)
   rates:
     gaze: 25.0

@@ -494,3 +494,103 @@ def test_different_seeds_differ(cfg):
     )
     other = generate_trial(cfg, trial_specs(cfg)[3])
     assert a.truth["movement_time"] != other.truth["movement_time"]
+
+
+# ------------------------------------------------------------- options: profiles and faults
+
+
+def _overrides(**kw):
+    return config("record", CohortConfig, n_subjects=1, n_trials=2, **kw)
+
+
+@pytest.mark.parametrize("profile", ["beta", "lognormal"])
+def test_speed_profiles_peak_early_and_reach_the_target_at_T(profile):
+    from sim.human.reach import profile_inverse, profile_progress
+
+    cfg = _overrides(**{"reach.profile": profile})
+    u = np.linspace(0, 1, 2001)
+    p = profile_progress(u, cfg.reach)
+    assert p[0] == 0.0 and p[-1] == pytest.approx(1.0) and np.all(np.diff(p) >= 0)
+    np.testing.assert_allclose(profile_inverse(p[1:-1], cfg.reach), u[1:-1], atol=1e-8)
+    for s in trial_specs(cfg):
+        tr = generate_trial(cfg, s)
+        t = tr.truth
+        sig = t["signals"]["/stereo/points"]
+        tm, hand = np.asarray(sig["t_master"]), np.asarray(sig["hand"])
+        speed = np.linalg.norm(np.gradient(hand, tm, axis=0), axis=1)
+        u_peak = (tm[np.argmax(speed)] - t["t_onset"]) / t["movement_time"]
+        assert 0.2 < u_peak < 0.42  # skewed: a long deceleration
+        assert t["reach_profile"]["profile"] == profile
+        after = tm >= t["t_arm_at_target"]
+        np.testing.assert_allclose(hand[after], np.tile(t["objects"]["target"], (after.sum(), 1)))
+        before = tm < t["t_onset"]
+        np.testing.assert_allclose(
+            hand[before], np.tile(t["objects"]["hand_start"], (before.sum(), 1))
+        )
+        if s.condition == "free":  # a straight reach covers the profile's fraction of its way
+            x0, xf = np.asarray(t["objects"]["hand_start"]), np.asarray(t["objects"]["target"])
+            frac = (hand - x0) @ (xf - x0) / np.sum((xf - x0) ** 2)
+            np.testing.assert_allclose(
+                frac, profile_progress((tm - t["t_onset"]) / t["movement_time"], cfg.reach),
+                atol=2e-5,  # the truth signals are rounded to 1 um
+            )  # fmt: skip
+        else:  # the via-point path keeps its shape: closest approach at the safety distance
+            d = np.linalg.norm(hand - t["objects"]["obstacle"], axis=1)
+            assert d.min() == pytest.approx(t["d_safety"], abs=5e-4)
+            assert abs(tm[np.argmin(d)] - t["t_closest_obstacle"]) < 0.011
+
+
+def test_lognormal_reach_stops_against_the_target_at_a_few_percent_of_its_peak_speed():
+    from sim.human.reach import profile_progress
+
+    cfg = _overrides(**{"reach.profile": "lognormal"})
+    u = np.linspace(0, 1, 100001)
+    v = np.gradient(profile_progress(u, cfg.reach), u)
+    assert 0.02 < v[-2] / v.max() < 0.08 and v[1] / v.max() < 0.01
+
+
+def test_sync_faults_change_only_the_sync_stream(cfg):
+    faulty = dataclasses.replace(
+        cfg,
+        clocks=dataclasses.replace(
+            cfg.clocks, late_pulse_fraction=0.3, missing_pulse_fraction=0.2, unsynced_fraction=0.2
+        ),
+        timing=dataclasses.replace(cfg.timing, grasp_event_drop_fraction=1.0),
+    )
+    n_late = n_missing = 0
+    for spec in trial_specs(cfg)[:8]:
+        a, b = generate_trial(cfg, spec), generate_trial(faulty, spec)
+        for topic in DEVICE_TOPIC.values():
+            for k in a.streams[topic]:
+                np.testing.assert_array_equal(a.streams[topic][k], b.streams[topic][k])
+        assert list(b.streams["/events"]["event"]) == ["start_cue"]
+        f = b.truth["faults"]
+        assert f["grasp_event_lost"] and "faults" not in a.truth
+        sa, sb = a.streams["/sync"], b.streams["/sync"]
+        key = {(int(p), str(d)): t for p, d, t in zip(sa["pulse"], sa["device"], sa["log_time_ns"])}
+        got = {(int(p), str(d)): t for p, d, t in zip(sb["pulse"], sb["device"], sb["log_time_ns"])}
+        missing = {(k, d) for k, d in f["missing_pulses"]}
+        assert set(key) - set(got) == missing
+        late = {(k, d): s for k, d, s in f["late_pulses"] if (k, d) not in missing}
+        for kd, t in got.items():
+            assert (t - key[kd]) * 1e-9 == pytest.approx(late.get(kd, 0.0), abs=1e-9)
+            if kd in late:
+                assert 0.01 <= late[kd] <= 0.02
+        n_late, n_missing = n_late + len(late), n_missing + len(missing)
+    assert n_late > 5 and n_missing > 5
+
+
+def test_obstacle_gaze_can_land_before_the_motion_onset():
+    cfg = config(
+        "record",
+        CohortConfig,
+        n_subjects=1,
+        n_trials=6,
+        **{"gaze.obstacle_lag_bounds": [-0.3, 0.9], "gaze.obstacle_fixation_lag_offset": -0.5},
+    )
+    lags = [
+        generate_trial(cfg, s).truth["gaze_lag_obstacle"]
+        for s in trial_specs(cfg)
+        if s.condition == "obstacle"
+    ]
+    assert min(lags) < 0 and min(lags) >= -0.3

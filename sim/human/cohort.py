@@ -5,7 +5,9 @@ motion onset (reaction time) -> hand at target (onset + movement time T) -> ``gr
 Every random draw of a trial comes from one generator seeded by (cfg.seed, subject, trial,
 condition) through ``numpy.random.SeedSequence``; subject-level parameters (mean lag, glove
 calibration, speed) come from generators seeded by (cfg.seed, subject) only, so each trial is
-generated independently of the others (parallel == serial).
+generated independently of the others (parallel == serial). The faults of the sync line and
+of the event log (``clocks.late_pulse_fraction``, ...) draw from a second generator of the
+trial, so switching them on leaves every other draw of the trial as it was.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from .config import CohortConfig
 
 _KEY_ORDER, _KEY_SUBJECT, _KEY_TRIAL = 0, 1, 2
 _SUB_LAG, _SUB_GLOVE, _SUB_SPEED = 0, 1, 2
+_TRIAL_FAULTS = 0
 
 
 @dataclass(frozen=True)
@@ -135,9 +138,15 @@ class _Timeline:
     t_grasp: float
     t_end: float
     pulses: np.ndarray
+    reach: Any
 
     def phase(self, t: np.ndarray) -> np.ndarray:
-        return (t - self.t_onset) / self.T
+        """The hand path's parameter at master times t (the speed profile's timing)."""
+        return reach.path_parameter((t - self.t_onset) / self.T, self.reach)
+
+    def path_time(self, s: float) -> float:
+        """Master time at which the hand path's parameter is s."""
+        return self.t_onset + reach.path_time(s, self.reach) * self.T
 
 
 def _timeline(
@@ -161,7 +170,7 @@ def _timeline(
         t_end = t0 + ck.sync_period_s * (len(pulses)) + 0.02
         pulses = clocks.sync_pulse_times(ck, t_end)
     return _Timeline(
-        dev_clocks, t0, t_cue, t_onset, T, T_mean, cv, t_arrive, t_grasp, t_end, pulses
+        dev_clocks, t0, t_cue, t_onset, T, T_mean, cv, t_arrive, t_grasp, t_end, pulses, cfg.reach
     )
 
 
@@ -203,7 +212,7 @@ def _scene(
             f"{d_intended:.3f} m before reaching the target (closest approach at s="
             f"{s_close:.2f}, {d_real:.3f} m); move record.scene.obstacle away from the target"
         )
-    return _Scene(x0, target, obstacle, d_intended, path, d_real, tl.t_onset + s_close * tl.T)
+    return _Scene(x0, target, obstacle, d_intended, path, d_real, tl.path_time(s_close))
 
 
 @dataclass(frozen=True)
@@ -226,7 +235,7 @@ def _obstacle_saccades(cfg, sub, tl, scene, cam_pts, t_land_t, z1, z2):
     """Saccades to the obstacle, then the target, keeping their order and a dwell between."""
     g, fx = cfg.gaze, cfg.scene.camera.fx
     p_hand0, p_target, p_obst = cam_pts
-    lo, R = g.lag_bounds[0], g.fixation_radius_px
+    lo, R = g.obstacle_lag_bounds[0], g.fixation_radius_px
 
     def dur(a, b):
         amp = float(np.linalg.norm(b - a))
@@ -236,7 +245,7 @@ def _obstacle_saccades(cfg, sub, tl, scene, cam_pts, t_land_t, z1, z2):
     lag_o = float(
         np.clip(
             sub["lag_mean"] + g.obstacle_fixation_lag_offset + g.lag_sd_to_obstacle * zo,
-            *g.lag_bounds,
+            *g.obstacle_lag_bounds,
         )
     )
     span = scene.t_close - tl.t_onset
@@ -380,6 +389,7 @@ class _Streams:
     dropped: dict[str, list] = field(default_factory=dict)
     duplicated: dict[str, list] = field(default_factory=dict)
     channels: dict[str, list[str]] = field(default_factory=dict)
+    faults: dict[str, Any] = field(default_factory=dict)
 
     def emit(
         self,
@@ -414,9 +424,12 @@ def _emit_streams(
     sig: _Signals,
     obstacle_trial: bool,
     rng: np.random.Generator,
+    faults: np.random.Generator,
 ) -> _Streams:
     """The four device streams through the sensor models, the sync pulses (one message per
-    pulse per device, pulse-major, with latency jitter) and the events."""
+    pulse per device, pulse-major, with latency jitter and the sync-line faults of
+    :func:`_sync_faults`) and the events (the ``grasped`` event lost with probability
+    ``timing.grasp_event_drop_fraction``)."""
     sn = cfg.sensors
     out = _Streams()
     n_gz, n_st = sig.t_gz.shape[0], sig.t_st.shape[0]
@@ -439,16 +452,49 @@ def _emit_streams(
     n_p = tl.pulses.shape[0]
     sync_t = np.stack([tl.dev_clocks[d].to_device(tl.pulses) for d in DEVICES], axis=1)
     sync_t = sync_t + rng.normal(0.0, cfg.clocks.sync_jitter_s, size=sync_t.shape)
+    late, kept = _sync_faults(cfg, sync_t.shape, faults)
+    sync_t = sync_t + late
+    pulse = np.repeat(np.arange(n_p, dtype=np.int64), len(DEVICES))
+    device = np.tile(np.array(DEVICES), n_p)
+    keep = kept.ravel()
     out.streams["/sync"] = {
-        "log_time_ns": clocks.to_ns(sync_t.ravel()),
-        "pulse": np.repeat(np.arange(n_p, dtype=np.int64), len(DEVICES)),
-        "device": np.tile(np.array(DEVICES), n_p),
+        "log_time_ns": clocks.to_ns(sync_t.ravel())[keep],
+        "pulse": pulse[keep],
+        "device": device[keep],
     }
+    events = (["start_cue", "grasped"], [tl.t_cue, tl.t_grasp])
+    grasp_lost = bool(faults.random() < cfg.timing.grasp_event_drop_fraction)
+    if grasp_lost:
+        events = (["start_cue"], [tl.t_cue])
     out.streams["/events"] = {
-        "log_time_ns": clocks.to_ns(np.array([tl.t_cue, tl.t_grasp])),
-        "event": np.array(["start_cue", "grasped"]),
+        "log_time_ns": clocks.to_ns(np.array(events[1])),
+        "event": np.array(events[0]),
     }
+    if (late > 0).any() or not kept.all() or grasp_lost:
+        out.faults = {
+            "late_pulses": [
+                [int(k), DEVICES[j], float(late[k, j])] for k, j in np.argwhere(late > 0)
+            ],
+            "missing_pulses": [[int(k), DEVICES[j]] for k, j in np.argwhere(~kept)],
+            "grasp_event_lost": grasp_lost,
+        }
     return out
+
+
+def _sync_faults(
+    cfg: CohortConfig, shape: tuple[int, int], faults: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """(lateness (s), kept) of each (pulse, device) stamp: late by uniform ``late_pulse_s``
+    with probability ``late_pulse_fraction``, lost with probability ``missing_pulse_fraction``,
+    and every stamp of a device lost with probability ``unsynced_fraction`` (per device). All
+    draws are made whatever the fractions, so one fault's setting leaves the others' draws."""
+    ck = cfg.clocks
+    u_late, u_miss = faults.random(shape), faults.random(shape)
+    amount = faults.uniform(*ck.late_pulse_s, size=shape)
+    u_dev = faults.random(shape[1])
+    late = np.where(u_late < ck.late_pulse_fraction, amount, 0.0)
+    kept = (u_miss >= ck.missing_pulse_fraction) & (u_dev >= ck.unsynced_fraction)[None, :]
+    return late, kept
 
 
 def _truth(
@@ -540,14 +586,33 @@ def _truth(
                 "d_safety": scene.d_real,
                 "d_safety_intended": scene.d_intended,
                 "via_point": _r(scene.path.via_point, 6),
-                "t_via": float(tl.t_onset + scene.path.s_v * T),
+                "t_via": float(tl.path_time(scene.path.s_v)),
                 "lag_adjusted": plan.lag_adjusted,
             }
         )
         truth["objects"].update(
             {"obstacle": _r(scene.obstacle, 6), "obstacle_px": _r(plan.p_obst, 4)}
         )
+    if cfg.reach.profile != "minimum_jerk":
+        truth["reach_profile"] = _profile_truth(cfg, sig)
+    if st.faults:
+        truth["faults"] = st.faults
     return truth
+
+
+def _profile_truth(cfg: CohortConfig, sig: _Signals) -> dict[str, Any]:
+    """The speed profile of a reach that is not minimum jerk, and the hand's peak speed (m/s, of
+    the noise-free stereo samples)."""
+    rc = cfg.reach
+    v = np.linalg.norm(np.gradient(sig.hand_st, sig.t_st, axis=0), axis=1)
+    out: dict[str, Any] = {"profile": rc.profile}
+    if rc.profile == "beta":
+        out["beta_shape"] = list(rc.beta_shape)
+    else:
+        out["lognormal_sigma"] = rc.lognormal_sigma
+        out["lognormal_quantiles"] = list(rc.lognormal_quantiles)
+    out["peak_speed_mps"] = float(v.max())
+    return out
 
 
 def generate_trial(cfg: CohortConfig, spec: TrialSpec) -> SyntheticTrial:
@@ -563,7 +628,8 @@ def generate_trial(cfg: CohortConfig, spec: TrialSpec) -> SyntheticTrial:
     scene = _scene(cfg, spec, tl, obstacle_trial, rng)
     plan = _gaze_plan(cfg, sub, tl, scene, obstacle_trial, rng)
     sig = _signals(cfg, tl, scene, plan, obstacle_trial, rng)
-    st = _emit_streams(cfg, sub, tl, scene, plan, sig, obstacle_trial, rng)
+    faults = np.random.default_rng(np.random.SeedSequence(spec.seed, spawn_key=(_TRIAL_FAULTS,)))
+    st = _emit_streams(cfg, sub, tl, scene, plan, sig, obstacle_trial, rng, faults)
     metadata = {
         "subject": spec.subject,
         "trial": spec.trial,

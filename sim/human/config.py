@@ -57,7 +57,8 @@ class TimingConfig:
     onset after the reaction time; the hand reaches the target after the movement time
     (lognormal, coefficient of variation per condition); ``grasped`` follows after
     ``grasp_delay_s``; recording ends ``post_grasp_s`` later (extended to the first sync pulse
-    after the grasp).
+    after the grasp). With probability ``grasp_event_drop_fraction`` a trial's ``grasped`` event
+    is lost (the preprocessing then finds the grasp from the hand and the glove).
     """
 
     pre_cue_s: tuple[float, float]
@@ -69,6 +70,7 @@ class TimingConfig:
     subject_speed_sd: float
     grasp_delay_s: tuple[float, float]
     post_grasp_s: float
+    grasp_event_drop_fraction: float
 
     def __post_init__(self) -> None:
         _interval(self.pre_cue_s, "pre_cue_s", lo=0.1)
@@ -80,6 +82,62 @@ class TimingConfig:
             _check(0.0 <= v < 0.5, name, "must be in [0, 0.5)", v)
         _interval(self.grasp_delay_s, "grasp_delay_s", lo=0.0)
         _check(self.post_grasp_s >= 0.1, "post_grasp_s", "must be >= 0.1 s", self.post_grasp_s)
+        _check(
+            0 <= self.grasp_event_drop_fraction <= 1,
+            "grasp_event_drop_fraction",
+            "must be in [0, 1]",
+            self.grasp_event_drop_fraction,
+        )
+
+
+REACH_PROFILES = ("minimum_jerk", "beta", "lognormal")
+
+
+@dataclass(frozen=True)
+class ReachConfig:
+    """Speed profile of the hand transport over the movement time T (``sim.human.reach``).
+
+    ``profile``: ``minimum_jerk`` (Flash & Hogan 1985, the default), ``beta`` (a skewed bell:
+    speed proportional to u^(a-1) (1-u)^(b-1) on u = (t - t_onset) / T, ``beta_shape`` = (a, b);
+    a < b peaks early and decelerates over a long tail, minimum jerk is (3, 3)) or ``lognormal``
+    (a sigma-lognormal speed, Plamondon 1995, of log-time sd ``lognormal_sigma``, cut at its
+    ``lognormal_quantiles`` (q0, q1) of distance: the hand starts at the q0 quantile and stops
+    against the target at the q1 quantile, i.e. at T, still at a few per cent of its peak
+    speed). The path's shape (straight, or through the via-point) is the same for all; only its
+    timing changes.
+    """
+
+    profile: Literal["minimum_jerk", "beta", "lognormal"]
+    beta_shape: tuple[float, float]
+    lognormal_sigma: float
+    lognormal_quantiles: tuple[float, float]
+
+    def __post_init__(self) -> None:
+        _check(
+            self.profile in REACH_PROFILES,
+            "profile",
+            f"must be one of {REACH_PROFILES}",
+            self.profile,
+        )
+        _check(
+            len(self.beta_shape) == 2 and all(1.0 <= v <= 8.0 for v in self.beta_shape),
+            "beta_shape",
+            "must be [a, b] with 1 <= a, b <= 8",
+            self.beta_shape,
+        )
+        _check(
+            0.1 <= self.lognormal_sigma <= 1.0,
+            "lognormal_sigma",
+            "must be in [0.1, 1]",
+            self.lognormal_sigma,
+        )
+        q0, q1 = self.lognormal_quantiles
+        _check(
+            0 < q0 < 0.05 and 0.9 <= q1 < 1,
+            "lognormal_quantiles",
+            "must be [q0, q1] with 0 < q0 < 0.05 and 0.9 <= q1 < 1",
+            self.lognormal_quantiles,
+        )
 
 
 @dataclass(frozen=True)
@@ -154,7 +212,8 @@ class GazeConfig:
     Subjects beyond ``subject_lag_means`` draw their mean from N(``lag_mean``,
     ``subject_lag_sd``). The obstacle lag (relative to the time of the hand's closest approach)
     is the subject mean + ``obstacle_fixation_lag_offset`` + ``lag_sd_to_obstacle`` * z', with
-    corr(z, z') = ``lag_correlation``.
+    corr(z, z') = ``lag_correlation``, clipped to ``obstacle_lag_bounds`` (a negative low end lets
+    the gaze reach the obstacle before the motion onset).
     """
 
     lag_mean: float
@@ -167,6 +226,7 @@ class GazeConfig:
     lag_sd_to_obstacle: float
     lag_correlation: float
     lag_bounds: tuple[float, float]
+    obstacle_lag_bounds: tuple[float, float]
     fixation_radius_px: float
     saccade_base_s: float
     saccade_per_deg_s: float
@@ -179,6 +239,13 @@ class GazeConfig:
     def __post_init__(self) -> None:
         _interval(self.lag_bounds, "lag_bounds", lo=0.02)
         _check(self.lag_bounds[1] < 1.0, "lag_bounds", "high end must be < 1", self.lag_bounds)
+        _interval(self.obstacle_lag_bounds, "obstacle_lag_bounds", lo=-0.5)
+        _check(
+            self.obstacle_lag_bounds[1] < 1.0,
+            "obstacle_lag_bounds",
+            "high end must be < 1",
+            self.obstacle_lag_bounds,
+        )
         for i, m in enumerate(self.subject_lag_means):
             _check(
                 self.lag_bounds[0] <= m <= self.lag_bounds[1],
@@ -366,7 +433,10 @@ class ClockConfig:
     """Device clocks: t_device = t_master * (1 + drift) + offset_s; device sampling and sync.
 
     Sync pulse k fires at master time ``master_t0_s + k * sync_period_s`` and is stamped by every
-    device on its own clock (plus N(0, ``sync_jitter_s``) latency).
+    device on its own clock (plus N(0, ``sync_jitter_s``) latency). Faults of the sync line, each
+    drawn per (pulse, device) stamp: late by uniform ``late_pulse_s`` with probability
+    ``late_pulse_fraction``, lost with probability ``missing_pulse_fraction``; and per (trial,
+    device): no pulses at all with probability ``unsynced_fraction``.
     """
 
     master_t0_s: float
@@ -375,6 +445,10 @@ class ClockConfig:
     sample_jitter_s: float
     sync_period_s: float
     sync_jitter_s: float
+    late_pulse_fraction: float
+    late_pulse_s: tuple[float, float]
+    missing_pulse_fraction: float
+    unsynced_fraction: float
 
     def __post_init__(self) -> None:
         _check(self.master_t0_s >= 0, "master_t0_s", "must be >= 0", self.master_t0_s)
@@ -404,6 +478,11 @@ class ClockConfig:
             "must be in [0, 2 ms)",
             self.sync_jitter_s,
         )
+        for name in ("late_pulse_fraction", "missing_pulse_fraction", "unsynced_fraction"):
+            v = getattr(self, name)
+            _check(0 <= v <= 1, name, "must be in [0, 1]", v)
+        _interval(self.late_pulse_s, "late_pulse_s", lo=0.0)
+        _check(self.late_pulse_s[1] <= 0.5, "late_pulse_s", "must be <= 0.5 s", self.late_pulse_s)
 
 
 @dataclass(frozen=True)
@@ -472,6 +551,7 @@ class CohortConfig:
     handedness: Literal["right"]  # only a right-handed reach is modelled
     randomise_order: bool
     timing: TimingConfig
+    reach: ReachConfig
     scene: SceneConfig
     gaze: GazeConfig
     arm: ArmConfig

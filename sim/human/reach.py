@@ -1,4 +1,5 @@
-"""Hand transport: minimum-jerk reach, optionally through a via-point (Flash & Hogan 1985).
+"""Hand transport: minimum-jerk reach, optionally through a via-point (Flash & Hogan 1985), and
+its timing by a speed profile (minimum jerk, a skewed beta bell, or a cut sigma-lognormal).
 
 Notation: normalised time s = (t - t_onset) / T in [0, 1]; positions in the table frame (m).
 
@@ -11,6 +12,10 @@ Notation: normalised time s = (t - t_onset) / T in [0, 1]; positions in the tabl
 
 :func:`plan_obstacle_reach` places the via-point beside the obstacle and adjusts its distance so
 that the realised minimum hand-obstacle distance equals the requested safety distance.
+
+Timing (:func:`path_parameter`): the path is built in minimum-jerk time s; a reach with another
+speed profile p(u) visits it at s(u) = h^-1(p(u)), h the minimum-jerk progress, so that a
+straight reach covers exactly the fraction p(u) of its way at u.
 """
 
 from __future__ import annotations
@@ -19,12 +24,82 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import minimize_scalar
+from scipy.special import betainc, betaincinv, ndtr, ndtri
+
+from .config import ReachConfig
 
 
 def min_jerk_phase(s: np.ndarray) -> np.ndarray:
     """Minimum-jerk progress h(s) = 10 s^3 - 15 s^4 + 6 s^5, s clipped to [0, 1]."""
     s = np.clip(s, 0.0, 1.0)
     return s**3 * (10.0 + s * (-15.0 + 6.0 * s))
+
+
+def min_jerk_inverse(h: np.ndarray) -> np.ndarray:
+    """The s in [0, 1] with ``min_jerk_phase(s) = h`` (h clipped to [0, 1]); Newton's method from
+    a dense table, to machine precision."""
+    h = np.clip(np.asarray(h, dtype=float), 0.0, 1.0)
+    grid = np.linspace(0.0, 1.0, 4001)
+    s = np.interp(h, min_jerk_phase(grid), grid)
+    for _ in range(4):
+        d = 30.0 * s**2 * (1.0 - s) ** 2
+        step = np.divide(min_jerk_phase(s) - h, d, out=np.zeros_like(s), where=d > 1e-12)
+        s = np.clip(s - step, 0.0, 1.0)
+    return s
+
+
+def profile_progress(u: np.ndarray, cfg: ReachConfig) -> np.ndarray:
+    """Fraction of the reach covered at normalised time u = (t - t_onset) / T (clipped to
+    [0, 1]) for the speed profile of ``cfg`` (:class:`sim.human.config.ReachConfig`)."""
+    u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
+    if cfg.profile == "minimum_jerk":
+        return min_jerk_phase(u)
+    if cfg.profile == "beta":
+        return betainc(*cfg.beta_shape, u)
+    q0, q1, z0, c = _lognormal_span(cfg)
+    z = np.log1p(u / c) / cfg.lognormal_sigma + z0
+    return np.clip((ndtr(z) - q0) / (q1 - q0), 0.0, 1.0)
+
+
+def _lognormal_span(cfg: ReachConfig) -> tuple[float, float, float, float]:
+    """(q0, q1, z0, c): the cut quantiles, the start's standard score and the lognormal's time
+    origin before the onset (units of T): t - t0 = T (c + u), so that the distance quantiles q0
+    and q1 fall at u = 0 and u = 1."""
+    q0, q1 = cfg.lognormal_quantiles
+    z0, z1 = float(ndtri(q0)), float(ndtri(q1))
+    c = 1.0 / np.expm1(cfg.lognormal_sigma * (z1 - z0))
+    return q0, q1, z0, float(c)
+
+
+def profile_inverse(p: np.ndarray, cfg: ReachConfig) -> np.ndarray:
+    """Normalised time u at which the reach has covered the fraction ``p`` (inverse of
+    :func:`profile_progress`)."""
+    p = np.clip(np.asarray(p, dtype=float), 0.0, 1.0)
+    if cfg.profile == "minimum_jerk":
+        return min_jerk_inverse(p)
+    if cfg.profile == "beta":
+        return betaincinv(*cfg.beta_shape, p)
+    q0, q1, z0, c = _lognormal_span(cfg)
+    z = ndtri(q0 + p * (q1 - q0))
+    return np.clip(c * np.expm1(cfg.lognormal_sigma * (z - z0)), 0.0, 1.0)
+
+
+def path_parameter(u: np.ndarray, cfg: ReachConfig) -> np.ndarray:
+    """The path parameter s of a :class:`ReachPath` (built in minimum-jerk time) at normalised
+    time u: ``min_jerk_phase(s) = profile_progress(u)``, so a straight path follows the profile
+    exactly and a via-point path keeps its shape with the profile's timing. Identity for the
+    minimum-jerk profile."""
+    if cfg.profile == "minimum_jerk":
+        return np.asarray(u, dtype=float)
+    return min_jerk_inverse(profile_progress(u, cfg))
+
+
+def path_time(s: float, cfg: ReachConfig) -> float:
+    """Normalised time u at which the path parameter is ``s`` (inverse of
+    :func:`path_parameter`)."""
+    if cfg.profile == "minimum_jerk":
+        return float(s)
+    return float(profile_inverse(min_jerk_phase(np.array([s])), cfg)[0])
 
 
 def _deriv_row(s: float, order: int) -> np.ndarray:
