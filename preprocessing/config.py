@@ -102,24 +102,44 @@ class ClockSyncConfig:
     """Clock fit from ``/sync`` pulses and the motion cross-correlation fallback.
 
     Pulse k fires at master time ``pulse_t0_s + k * pulse_period_s`` (the sync box settings).
-    A device needs ``min_pulses`` pulses for the robust (Theil-Sen) fit; pulses off the fit by
-    more than ``outlier_ms`` are discarded. Without pulses, a device is aligned to ``reference``
-    (or any pulse-synced device with motion) by cross-correlating motion signals on a
-    ``xcorr_rate_hz`` grid over lags up to ``xcorr_max_lag_s``.
+    A device needs ``min_pulses`` pulses that agree with one clock line (the consensus fit of
+    ``clocks.consensus_line``) within ``outlier_ms``; candidate lines through two pulses must
+    have a drift within ``max_drift_ppm``; pulses off the line (late) are left out and flagged.
+    Without pulses, a device is aligned to ``reference`` (or any pulse-synced device with
+    motion) by cross-correlating motion signals on a ``xcorr_rate_hz`` grid over lags up to
+    ``xcorr_max_lag_s`` (it must cover the largest clock offset), checked against the lag of
+    the motion onsets at ``xcorr_onset_fraction`` of the peak. A trial whose largest clock
+    residual exceeds ``max_residual_ms`` is rejected.
     """
 
     pulse_t0_s: float
     pulse_period_s: float
     min_pulses: int
     outlier_ms: float
+    max_drift_ppm: float
+    max_residual_ms: float
     reference: Device
     xcorr_rate_hz: float
     xcorr_max_lag_s: float
+    xcorr_onset_fraction: float
 
     def __post_init__(self) -> None:
         _check(self.pulse_period_s > 0, "pulse_period_s", "must be > 0", self.pulse_period_s)
-        _check(self.min_pulses >= 2, "min_pulses", "must be >= 2", self.min_pulses)
+        _check(self.min_pulses >= 1, "min_pulses", "must be >= 1", self.min_pulses)
         _check(self.outlier_ms > 0, "outlier_ms", "must be > 0", self.outlier_ms)
+        _check(self.max_drift_ppm > 0, "max_drift_ppm", "must be > 0", self.max_drift_ppm)
+        _check(
+            self.max_residual_ms >= self.outlier_ms,
+            "max_residual_ms",
+            "must be >= outlier_ms",
+            self.max_residual_ms,
+        )
+        _check(
+            0 < self.xcorr_onset_fraction < 1,
+            "xcorr_onset_fraction",
+            "must be in (0, 1)",
+            self.xcorr_onset_fraction,
+        )
         _check(
             self.xcorr_rate_hz >= 50,
             "xcorr_rate_hz",

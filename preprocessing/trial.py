@@ -235,17 +235,20 @@ def _motion_signal(spl: splines.ChannelSplines, t: np.ndarray, cols: slice) -> n
     return np.linalg.norm(v, axis=1)
 
 
-def _sync(rec: Recording, streams: dict[str, Stream], cfg: PreprocessConfig) -> list[str]:
-    """Clock fit of every device; returns the devices that had no usable pulses."""
+def _sync(
+    rec: Recording, streams: dict[str, Stream], cfg: PreprocessConfig, flags: list[str]
+) -> dict[str, str]:
+    """Clock fit of every device from its pulses; returns {device: why it has no pulse clock}
+    for the devices without one, and flags the pulses left out as late."""
     cc = cfg.clocks
     meta = rec.metadata
     t0 = float(meta.get("sync_t0_master_s", cc.pulse_t0_s))
     period = float(meta.get("sync_period_s", cc.pulse_period_s))
     sync = rec.frames.get("/sync")
-    missing = []
+    missing: dict[str, str] = {}
     for dev, st in streams.items():
         if sync is None:
-            missing.append(dev)
+            missing[dev] = "no /sync topic"
             continue
         sel = (sync["device"] == dev).to_numpy()
         try:
@@ -256,14 +259,24 @@ def _sync(rec: Recording, streams: dict[str, Stream], cfg: PreprocessConfig) -> 
                 period,
                 cc.outlier_ms,
                 cc.min_pulses,
+                cc.max_drift_ppm * 1e-6,
             )
-        except clk.ClockError:
-            missing.append(dev)
+        except clk.ClockError as exc:
+            missing[dev] = str(exc)
+            continue
+        c = st.clock
+        if c.n_dropped:
+            flags.append(
+                f"{dev}: {c.n_dropped} of {c.n_pulses + c.n_dropped} sync pulses off the clock "
+                f"line (up to {c.dropped_ms:.1f} ms) left out"
+            )
+        if c.n_pulses == 1:
+            flags.append(f"{dev}: clock from 1 sync pulse, drift taken as 0")
     return missing
 
 
 def _xcorr_sync(
-    streams: dict[str, Stream], missing: list[str], cfg: PreprocessConfig, pinv: np.ndarray
+    streams: dict[str, Stream], missing: dict[str, str], cfg: PreprocessConfig, pinv: np.ndarray
 ) -> None:
     """Clocks of devices without pulses from their motion against a synced device's motion."""
     cc = cfg.clocks
@@ -271,32 +284,45 @@ def _xcorr_sync(
     unsyncable = [d for d in missing if d not in motion_dev]
     if unsyncable:
         raise TrialRejected(
-            f"no sync pulses for {', '.join(unsyncable)} and no motion signal to align it by"
+            "; ".join(f"{d}: {missing[d]}" for d in unsyncable)
+            + ", and no motion signal to align it by"
         )
     ref_order = [cc.reference] + [d for d in motion_dev if d != cc.reference]
     refs = [d for d in ref_order if d not in missing and d in motion_dev]
     if not refs:
         raise TrialRejected(
-            f"no sync pulses for {', '.join(missing)}: no device to align the motion to"
+            "; ".join(f"{d}: {why}" for d, why in missing.items())
+            + ": no synced device to align the motion to"
         )
     ref = streams[refs[0]]
     ref.spline = _device_spline(ref, cfg, pinv)
     t_ref = np.arange(ref.t_master[0], ref.t_master[-1], 1.0 / cc.xcorr_rate_hz)
-    y_ref = _speed(ref, t_ref)
-    for dev in missing:
+    y_ref = _speed(ref, ref.spline, t_ref)
+    for dev, why in missing.items():
         st = streams[dev]
         # motion of the device on its own clock: spline in device time (identity clock)
         st.clock = clk.ClockFit(0.0, 0.0, 0.0, "identity")
         spl = _device_spline(st, cfg, pinv)
         t_dev = np.arange(st.t_dev[0], st.t_dev[-1], 1.0 / cc.xcorr_rate_hz)
-        y_dev = np.linalg.norm(spl(t_dev, der=1), axis=1)
-        st.clock = clk.fit_xcorr(t_ref, y_ref, t_dev, y_dev, cc.xcorr_rate_hz, cc.xcorr_max_lag_s)
+        try:
+            st.clock = clk.fit_xcorr(
+                t_ref,
+                y_ref,
+                t_dev,
+                _speed(st, spl, t_dev),
+                cc.xcorr_rate_hz,
+                cc.xcorr_max_lag_s,
+                cc.xcorr_onset_fraction,
+            )
+        except clk.ClockError as exc:
+            raise TrialRejected(f"{dev}: {why}; motion alignment to {ref.device}: {exc}") from None
 
 
-def _speed(st: Stream, t: np.ndarray) -> np.ndarray:
+def _speed(st: Stream, spl: splines.ChannelSplines, t: np.ndarray) -> np.ndarray:
+    """Speed of the device's motion (the hand's for the stereo tracker) at times t."""
     if st.device == "stereo":
-        return _motion_signal(st.spline, t, slice(0, 3))
-    return np.linalg.norm(st.spline(t, der=1), axis=1)
+        return _motion_signal(spl, t, slice(0, 3))
+    return np.linalg.norm(spl(t, der=1), axis=1)
 
 
 def _refine_onset(stereo: Stream, t_cue: float, t_onset: float, t_grasp: float, sc) -> float:
@@ -399,17 +425,32 @@ def _synchronise(
     row: dict[str, Any],
     flags: list[str],
 ) -> None:
-    """Fit every device's clock (pulses, else motion cross-correlation); fills ``row``."""
-    missing = _sync(rec, streams, cfg)
+    """Fit every device's clock (pulses, else motion cross-correlation); fills ``row``. Rejects
+    the trial when a clock's residual exceeds ``clocks.max_residual_ms``."""
+    missing = _sync(rec, streams, cfg, flags)
     if missing:
         _xcorr_sync(streams, missing, cfg, pinv)
-        flags.append(f"clock of {', '.join(missing)} from motion cross-correlation")
+        flags.append(
+            "; ".join(f"{d}: {why}" for d, why in missing.items())
+            + ": clock from motion cross-correlation"
+        )
     fits = {d: streams[d].clock for d in DEVICES}
     for d, f in fits.items():
         row[f"offset_ms_{d}"] = f.offset_s * 1e3
         row[f"drift_ppm_{d}"] = f.drift * 1e6
     row["sync_method"] = "xcorr" if missing else "pulses"
     row["sync_residual_ms"] = float(max(f.residual_ms for f in fits.values()))
+    worst = max(fits, key=lambda d: fits[d].residual_ms)
+    if fits[worst].residual_ms > cfg.clocks.max_residual_ms:
+        what = (
+            "cross-correlation and motion-onset lags disagree by"
+            if fits[worst].method == "xcorr"
+            else "a kept sync pulse is off the clock line by"
+        )
+        raise TrialRejected(
+            f"clock of {worst}: {what} {fits[worst].residual_ms:.1f} ms (max "
+            f"{cfg.clocks.max_residual_ms:g} ms)"
+        )
 
 
 def _segment(

@@ -56,6 +56,42 @@ def test_pulse_fit_recovers_offset_and_drift():
     assert fit.to_master(np.array([0.123]))[0] == pytest.approx(0.0, abs=5e-4)
 
 
+@pytest.mark.parametrize("n", [3, 4, 5, 8])
+def test_pulse_fit_survives_one_late_pulse(n):
+    # scipy's theilslopes intercept (the middle pulse's) failed 100/48/20/28 % of such trials
+    rng = np.random.default_rng(n)
+    for _ in range(100):
+        k = np.arange(n)
+        offset, drift = rng.uniform(0.02, 1.0), rng.normal(0, 3e-5)
+        t_dev = k * (1 + drift) + offset + rng.normal(0, 1e-4, n)
+        late = rng.integers(n)
+        t_dev[late] += rng.uniform(0.01, 0.02)
+        fit = clocks.fit_pulses(t_dev, k, 0.0, 1.0, 5.0, 1, 1e-3)
+        assert abs(fit.offset_s - offset) < 1e-3
+        assert fit.n_dropped == 1 and fit.n_pulses == n - 1 and fit.dropped_ms > 5.0
+        assert fit.residual_ms < 1.0
+
+
+def test_pulse_fit_with_one_pulse_or_an_undecidable_pair():
+    fit = clocks.fit_pulses(np.array([2.5]), np.array([2]), 0.0, 1.0, 5.0, 1, 1e-3)
+    assert fit.offset_s == pytest.approx(0.5) and fit.drift == 0.0 and fit.n_pulses == 1
+    with pytest.raises(clocks.ClockError, match="need 2"):
+        clocks.fit_pulses(np.array([2.5]), np.array([2]), 0.0, 1.0, 5.0, 2, 1e-3)
+    # two pulses 15 ms apart from any plausible line: which one is late cannot be known
+    with pytest.raises(clocks.ClockError, match="late pulse cannot be told"):
+        clocks.fit_pulses(np.array([0.3, 1.315]), np.array([0, 1]), 0.0, 1.0, 5.0, 1, 1e-3)
+
+
+def test_xcorr_peak_on_the_search_bound_is_an_error():
+    t = np.arange(0, 3, 0.01)
+    y = np.exp(-((t - 1.3) ** 2) / 0.05)
+    with pytest.raises(clocks.ClockError, match="search bound"):
+        clocks.xcorr_lag(t, y, t + 0.8, y, 500.0, 0.5)
+    with pytest.raises(clocks.ClockError, match="non-finite"):
+        clocks.xcorr_lag(t, np.where(t > 2, np.nan, y), t, y, 500.0, 0.5)
+    assert clocks.xcorr_lag(t, y, t + 0.8, y, 500.0, 1.5)[0] == pytest.approx(0.8, abs=2e-3)
+
+
 def test_xcorr_recovers_a_shift():
     t = np.arange(0, 3, 0.01)
     y = np.exp(-((t - 1.3) ** 2) / 0.05)

@@ -107,9 +107,43 @@ def test_missing_imu_pulses_uses_xcorr(tmp_path):
         for k in s:
             s[k] = s[k][keep]
 
+    # the motion alignment is tried; it is kept only when the cross-correlation agrees with the
+    # motion onsets within clocks.max_residual_ms, else the trial is rejected and says why
     r = _modified(tmp_path, drop_imu)
-    assert not r.row["rejected"] and r.row["sync_method"] == "xcorr"
+    assert r.row["sync_method"] == "xcorr"
     assert abs(r.truth["offset_error_ms_imu"]) < 40.0
+    assert r.row["rejected"] == (r.row["sync_residual_ms"] > CFG.clocks.max_residual_ms)
+    if r.row["rejected"]:
+        assert r.row["reason"].startswith("clock of imu: cross-correlation and motion-onset")
+
+
+def test_late_pulse_is_left_out_and_flagged(tmp_path):
+    def late(trial):
+        s = trial.streams["/sync"]
+        i = int(np.flatnonzero(s["device"] == "gaze")[1])  # the gaze's second pulse
+        s["log_time_ns"][i] += 15_000_000
+
+    r = _modified(tmp_path, late)
+    assert not r.row["rejected"]
+    assert "gaze: 1 of" in r.row["flags"] and "off the clock line" in r.row["flags"]
+    assert abs(r.truth["offset_error_ms_gaze"]) < 1.0
+    assert r.row["sync_residual_ms"] < 1.0
+
+
+def test_gaze_without_agreeing_pulses_names_the_reason(tmp_path):
+    def two_disagreeing(trial):
+        s = trial.streams["/sync"]
+        gaze = np.flatnonzero(s["device"] == "gaze")
+        keep = np.ones(s["device"].size, bool)
+        keep[gaze[2:]] = False
+        for k in s:
+            s[k] = s[k][keep]
+        s["log_time_ns"][gaze[1]] += 15_000_000
+
+    r = _modified(tmp_path, two_disagreeing)
+    assert r.row["rejected"]
+    assert "gaze: 2 sync pulses split into 2 equally large groups" in r.row["reason"]
+    assert "no motion signal to align it by" in r.row["reason"]
 
 
 def test_dead_glove_sensor_is_flagged(tmp_path):
