@@ -567,8 +567,13 @@ def test_sync_faults_change_only_the_sync_stream(cfg):
         f = b.truth["faults"]
         assert f["grasp_event_lost"] and "faults" not in a.truth
         sa, sb = a.streams["/sync"], b.streams["/sync"]
-        key = {(int(p), str(d)): t for p, d, t in zip(sa["pulse"], sa["device"], sa["log_time_ns"])}
-        got = {(int(p), str(d)): t for p, d, t in zip(sb["pulse"], sb["device"], sb["log_time_ns"])}
+        key, got = (
+            {
+                (int(p), str(d)): t
+                for p, d, t in zip(s["pulse"], s["device"], s["log_time_ns"], strict=True)
+            }
+            for s in (sa, sb)
+        )
         missing = {(k, d) for k, d in f["missing_pulses"]}
         assert set(key) - set(got) == missing
         late = {(k, d): s for k, d, s in f["late_pulses"] if (k, d) not in missing}
