@@ -8,8 +8,11 @@ Clock model (``recording.vocabulary``): ``t_device = t_master * (1 + drift) + of
   found by consensus (:func:`consensus_line`): every line through two pulses whose drift is
   plausible (``max_drift``) and every drift-free line through one pulse is a candidate, and
   the one that most pulses agree with (within ``outlier_ms``) wins; the line is then refitted by
-  least squares to the pulses that agree with it. A tie between different sets of pulses (two
-  pulses 15 ms apart: which one is late?) is an error that says so, never a guess. One pulse
+  least squares to the pulses that agree with it. A stamp is late, never early (a device
+  cannot see a pulse before it fires), so with ``late_only`` a line that has a pulse more than
+  ``outlier_ms`` below it is no candidate: two late pulses that agree cannot outvote one good
+  one. A tie between different sets of pulses (without ``late_only``, two pulses 15 ms apart:
+  which one is late?) is an error that says so, never a guess. One pulse
   alone gives the offset with the drift taken as 0 (the drift of a clock moves it by well under
   a millisecond over a trial).
 * Without pulses: the device's motion signal is aligned to a synced reference signal by
@@ -58,16 +61,17 @@ class ClockFit:
 
 
 def consensus_line(
-    t_master: np.ndarray, t_dev: np.ndarray, tol_s: float, max_drift: float
+    t_master: np.ndarray, t_dev: np.ndarray, tol_s: float, max_drift: float, late_only: bool
 ) -> tuple[float, float, np.ndarray]:
     """(slope, intercept, agreeing) of the clock line most pulses agree with.
 
     Candidates: the line through each pair of pulses whose slope is within ``max_drift`` of 1,
     and the slope-1 line through each pulse. A pulse agrees with a line when its residual is at
     most ``tol_s``; each candidate is refitted by least squares to the pulses that agree with it
-    until that set stops changing (:func:`_converge`). The candidate with the most agreeing
-    pulses wins (ties within one set of pulses: the least squared residual). Raises
-    :class:`ClockError` when different sets of pulses tie.
+    until that set stops changing (:func:`_converge`). With ``late_only``, a candidate with a
+    pulse more than ``tol_s`` below it is dropped (a stamp cannot be early). The candidate with
+    the most agreeing pulses wins. Raises :class:`ClockError` when different sets of pulses
+    tie.
     """
     n = t_dev.size
     cands: list[tuple[float, float]] = [(1.0, float(t_dev[i] - t_master[i])) for i in range(n)]
@@ -83,7 +87,14 @@ def consensus_line(
         if agree.any():
             slope, icpt, agree = _converge(t_master, t_dev, agree, tol_s, max_drift)
         r = t_dev - (slope * t_master + icpt)
+        if late_only and np.any(r < -tol_s):
+            continue
         results.setdefault(agree.tobytes(), (slope, icpt, agree, float(np.sum(r[agree] ** 2))))
+    if not results:
+        raise ClockError(
+            f"{n} sync pulses: every clock line through them has a pulse stamped more than "
+            f"{tol_s * 1e3:g} ms before it (a pulse cannot be early)"
+        )
     most = max(int(v[2].sum()) for v in results.values())
     top = [v for v in results.values() if int(v[2].sum()) == most]
     if len(top) > 1:
@@ -142,6 +153,7 @@ def fit_pulses(
     outlier_ms: float,
     min_pulses: int = 2,
     max_drift: float = 1e-3,
+    late_only: bool = True,
 ) -> ClockFit:
     """Offset and drift of one device from its pulse stamps (s, device clock) and indices.
 
@@ -158,7 +170,7 @@ def fit_pulses(
     if np.unique(t_master).size < min_pulses:
         raise ClockError(f"{n} sync pulse(s), need {min_pulses}")
     tol = outlier_ms * 1e-3
-    slope, icpt, agree = consensus_line(t_master, t_dev, tol, max_drift)
+    slope, icpt, agree = consensus_line(t_master, t_dev, tol, max_drift, late_only)
     resid = t_dev - (slope * t_master + icpt)
     k = int(agree.sum())
     if k < min_pulses:

@@ -104,7 +104,8 @@ class ClockSyncConfig:
     Pulse k fires at master time ``pulse_t0_s + k * pulse_period_s`` (the sync box settings).
     A device needs ``min_pulses`` pulses that agree with one clock line (the consensus fit of
     ``clocks.consensus_line``) within ``outlier_ms``; candidate lines through two pulses must
-    have a drift within ``max_drift_ppm``; pulses off the line (late) are left out and flagged.
+    have a drift within ``max_drift_ppm``; pulses off the line (late) are left out and flagged;
+    ``late_only``: a stamp is never early, so a line with a pulse below it is no candidate.
     Without pulses, a device is aligned to ``reference`` (or any pulse-synced device with
     motion) by cross-correlating motion signals on a ``xcorr_rate_hz`` grid over lags up to
     ``xcorr_max_lag_s`` (it must cover the largest clock offset), checked against the lag of
@@ -117,6 +118,7 @@ class ClockSyncConfig:
     min_pulses: int
     outlier_ms: float
     max_drift_ppm: float
+    late_only: bool
     max_residual_ms: float
     reference: Device
     xcorr_rate_hz: float

@@ -260,6 +260,7 @@ def _sync(
                 cc.outlier_ms,
                 cc.min_pulses,
                 cc.max_drift_ppm * 1e-6,
+                cc.late_only,
             )
         except clk.ClockError as exc:
             missing[dev] = str(exc)

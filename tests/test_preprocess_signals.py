@@ -77,9 +77,23 @@ def test_pulse_fit_with_one_pulse_or_an_undecidable_pair():
     assert fit.offset_s == pytest.approx(0.5) and fit.drift == 0.0 and fit.n_pulses == 1
     with pytest.raises(clocks.ClockError, match="need 2"):
         clocks.fit_pulses(np.array([2.5]), np.array([2]), 0.0, 1.0, 5.0, 2, 1e-3)
-    # two pulses 15 ms apart from any plausible line: which one is late cannot be known
+    # two pulses 15 ms off any plausible common line: which one is late? A stamp is never
+    # early, so the earlier-implied offset is the clock's; without that rule it is undecidable
+    t_dev, k = np.array([0.3, 1.315]), np.array([0, 1])
+    fit = clocks.fit_pulses(t_dev, k, 0.0, 1.0, 5.0, 1, 1e-3, late_only=True)
+    assert fit.offset_s == pytest.approx(0.3) and fit.n_dropped == 1
+    assert fit.dropped_ms == pytest.approx(15.0)
     with pytest.raises(clocks.ClockError, match="late pulse cannot be told"):
-        clocks.fit_pulses(np.array([0.3, 1.315]), np.array([0, 1]), 0.0, 1.0, 5.0, 1, 1e-3)
+        clocks.fit_pulses(t_dev, k, 0.0, 1.0, 5.0, 1, 1e-3, late_only=False)
+
+
+def test_two_late_pulses_that_agree_do_not_outvote_a_good_one():
+    k = np.arange(3)
+    t_dev = k + 0.5 + np.array([0.0, 0.014, 0.015])
+    fit = clocks.fit_pulses(t_dev, k, 0.0, 1.0, 5.0, 1, 1e-3, late_only=True)
+    assert fit.offset_s == pytest.approx(0.5) and fit.n_pulses == 1
+    bad = clocks.fit_pulses(t_dev, k, 0.0, 1.0, 5.0, 1, 1e-3, late_only=False)
+    assert bad.n_pulses == 2  # the majority, wrong by 14 ms
 
 
 def test_xcorr_peak_on_the_search_bound_is_an_error():

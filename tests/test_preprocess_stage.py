@@ -130,20 +130,16 @@ def test_late_pulse_is_left_out_and_flagged(tmp_path):
     assert r.row["sync_residual_ms"] < 1.0
 
 
-def test_gaze_without_agreeing_pulses_names_the_reason(tmp_path):
-    def two_disagreeing(trial):
+def test_gaze_without_pulses_names_the_reason(tmp_path):
+    def drop_gaze(trial):
         s = trial.streams["/sync"]
-        gaze = np.flatnonzero(s["device"] == "gaze")
-        keep = np.ones(s["device"].size, bool)
-        keep[gaze[2:]] = False
+        keep = s["device"] != "gaze"
         for k in s:
             s[k] = s[k][keep]
-        s["log_time_ns"][gaze[1]] += 15_000_000
 
-    r = _modified(tmp_path, two_disagreeing)
+    r = _modified(tmp_path, drop_gaze)
     assert r.row["rejected"]
-    assert "gaze: 2 sync pulses split into 2 equally large groups" in r.row["reason"]
-    assert "no motion signal to align it by" in r.row["reason"]
+    assert r.row["reason"] == "gaze: no sync pulses, and no motion signal to align it by"
 
 
 def test_dead_glove_sensor_is_flagged(tmp_path):
