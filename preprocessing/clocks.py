@@ -14,7 +14,7 @@ Clock model (``recording.vocabulary``): ``t_device = t_master * (1 + drift) + of
   one. A tie between different sets of pulses (without ``late_only``, two pulses 15 ms apart:
   which one is late?) is an error that says so, never a guess. One pulse
   alone gives the offset with the drift taken as 0 (the drift of a clock moves it by well under
-  a millisecond over a trial).
+  a millisecond over a trial); so does a pair of pulses, whose slope is noisier than any drift.
 * Without pulses: the device's motion signal is aligned to a synced reference signal by
   cross-correlation on a fine uniform grid (parabolic peak interpolation); drift is taken as 0.
   A peak on the search bound is an error (the true lag may lie beyond it). The residual
@@ -111,9 +111,11 @@ def _refit(
     t_master: np.ndarray, t_dev: np.ndarray, agree: np.ndarray, max_drift: float
 ) -> tuple[float, float]:
     """Least-squares line through the agreeing pulses; slope 1 (drift 0) through their mean
-    offset when they span one master time or the drift is beyond ``max_drift``."""
+    offset when they are fewer than three (the slope of two pulses 1 s apart with 0.3 ms of
+    jitter is uncertain by some 400 ppm, far more than a clock drifts, and extrapolating it
+    moves the offset by as much) or the drift is beyond ``max_drift``."""
     tm, td = t_master[agree], t_dev[agree]
-    if np.unique(tm).size >= 2:
+    if np.unique(tm).size >= 3:
         slope, icpt = np.polyfit(tm, td, 1)
         if abs(slope - 1.0) <= max_drift:
             return float(slope), float(icpt)

@@ -106,8 +106,11 @@ class ClockSyncConfig:
     ``clocks.consensus_line``) within ``outlier_ms``; candidate lines through two pulses must
     have a drift within ``max_drift_ppm``; pulses off the line (late) are left out and flagged;
     ``late_only``: a stamp is never early, so a line with a pulse below it is no candidate.
-    Without pulses, a device is aligned to ``reference`` (or any pulse-synced device with
-    motion) by cross-correlating motion signals on a ``xcorr_rate_hz`` grid over lags up to
+    Without pulses, the trial is rejected unless ``motion_fallback``; then a device is aligned
+    to ``reference`` (or any pulse-synced device with motion) by cross-correlating motion
+    signals (its errors on the synthetic rig: 7-90 ms for the IMU and the stereo tracker,
+    200-500 ms for the glove, whose fingers move on their own time) on a ``xcorr_rate_hz`` grid
+    over lags up to
     ``xcorr_max_lag_s`` (it must cover the largest clock offset), checked against the lag of
     the motion onsets at ``xcorr_onset_fraction`` of the peak. A trial whose largest clock
     residual exceeds ``max_residual_ms`` is rejected.
@@ -120,6 +123,7 @@ class ClockSyncConfig:
     max_drift_ppm: float
     late_only: bool
     max_residual_ms: float
+    motion_fallback: bool
     reference: Device
     xcorr_rate_hz: float
     xcorr_max_lag_s: float

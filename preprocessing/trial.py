@@ -281,6 +281,11 @@ def _xcorr_sync(
 ) -> None:
     """Clocks of devices without pulses from their motion against a synced device's motion."""
     cc = cfg.clocks
+    if not cc.motion_fallback:
+        raise TrialRejected(
+            "; ".join(f"{d}: {why}" for d, why in missing.items())
+            + " (no motion alignment: clocks.motion_fallback is off)"
+        )
     motion_dev = ["stereo", "imu", "glove"]
     unsyncable = [d for d in missing if d not in motion_dev]
     if unsyncable:
@@ -432,7 +437,7 @@ def _synchronise(
     if missing:
         _xcorr_sync(streams, missing, cfg, pinv)
         flags.append(
-            "; ".join(f"{d}: {why}" for d, why in missing.items())
+            " and ".join(f"{d} ({why})" for d, why in missing.items())
             + ": clock from motion cross-correlation"
         )
     fits = {d: streams[d].clock for d in DEVICES}

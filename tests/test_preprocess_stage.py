@@ -75,12 +75,12 @@ def test_run_writes_outputs(raw_dir, tmp_path):
     assert any(k.endswith("hand_x/cleaned") for k in summary)
 
 
-def _modified(tmp_path, change):
+def _modified(tmp_path, change, cfg=CFG):
     spec = trial_specs(COHORT)[0]
     trial = generate_trial(COHORT, spec)
     change(trial)
     path = write_recording(tmp_path / trial_filename(trial.metadata), trial)
-    return preprocess_trial(read_recording(path), CFG)
+    return preprocess_trial(read_recording(path), cfg)
 
 
 def test_long_dropout_rejects(tmp_path):
@@ -107,9 +107,14 @@ def test_missing_imu_pulses_uses_xcorr(tmp_path):
         for k in s:
             s[k] = s[k][keep]
 
-    # the motion alignment is tried; it is kept only when the cross-correlation agrees with the
-    # motion onsets within clocks.max_residual_ms, else the trial is rejected and says why
+    # by default a device without pulses rejects the trial, and says so
     r = _modified(tmp_path, drop_imu)
+    assert r.row["rejected"] and "imu: no sync pulses" in r.row["reason"]
+    assert "clocks.motion_fallback is off" in r.row["reason"]
+    # with the fallback the motion alignment is tried; it is kept only when the
+    # cross-correlation agrees with the motion onsets within clocks.max_residual_ms
+    cfg = config("preprocess", PreprocessConfig, **{"clocks.motion_fallback": True})
+    r = _modified(tmp_path, drop_imu, cfg)
     assert r.row["sync_method"] == "xcorr"
     assert abs(r.truth["offset_error_ms_imu"]) < 40.0
     assert r.row["rejected"] == (r.row["sync_residual_ms"] > CFG.clocks.max_residual_ms)
@@ -139,6 +144,9 @@ def test_gaze_without_pulses_names_the_reason(tmp_path):
 
     r = _modified(tmp_path, drop_gaze)
     assert r.row["rejected"]
+    assert r.row["reason"].startswith("gaze: no sync pulses")
+    cfg = config("preprocess", PreprocessConfig, **{"clocks.motion_fallback": True})
+    r = _modified(tmp_path, drop_gaze, cfg)
     assert r.row["reason"] == "gaze: no sync pulses, and no motion signal to align it by"
 
 
