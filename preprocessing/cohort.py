@@ -9,6 +9,7 @@ reader's error as its reason.
 from __future__ import annotations
 
 import functools
+import re
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -50,17 +51,30 @@ def _max_abs(values: list[float]) -> float | None:
     return float(v.max()) if v.size else None
 
 
+def flag_kind(flag: str) -> str:
+    """A flag without its numbers and device, to count flags of one kind across trials."""
+    text = re.sub(r"^(gaze|imu|glove|stereo)( \(.*?\))?: ", "", flag)
+    return re.sub(r"[-+]?\d+(\.\d+)?", "#", text)
+
+
 def metrics(results: list[TrialResult]) -> dict[str, Any]:
     """Quality figures of a run; against the ground truth where recordings carry it."""
     rows = [r.row for r in results]
+    kept_rows = [r for r in rows if not r["rejected"]]
+    kinds: dict[str, int] = {}
+    for r in rows:
+        for f in filter(None, str(r["flags"]).split("; ")):
+            kinds[flag_kind(f)] = kinds.get(flag_kind(f), 0) + 1
     out: dict[str, Any] = {
         "n_trials": len(rows),
-        "n_kept": int(sum(not r["rejected"] for r in rows)),
+        "n_kept": len(kept_rows),
         "n_rejected": int(sum(bool(r["rejected"]) for r in rows)),
         "rejected": {r["trial_id"]: r["reason"] for r in rows if r["rejected"]},
+        "flags": dict(sorted(kinds.items())),
         "n_spikes_removed": int(sum(int(r["n_spikes_removed"]) for r in rows)),
         "max_gap_s": _max_abs([r["max_gap_s"] for r in rows]),
         "sync_residual_ms_max": _max_abs([r["sync_residual_ms"] for r in rows]),
+        "sync_residual_ms_max_kept": _max_abs([r["sync_residual_ms"] for r in kept_rows]),
         "n_sync_xcorr": int(sum(r["sync_method"] == "xcorr" for r in rows)),
     }
     truths = [r.truth for r in results if r.truth is not None]
@@ -104,6 +118,10 @@ def metrics(results: list[TrialResult]) -> dict[str, Any]:
             if kept
             else None,
             "grasp_error_ms": _max_abs([t.get("grasp_error_ms") for t in kept]),
+            "grasp_error_ms_fallback": _max_abs(
+                [t.get("grasp_error_ms") for t in kept if t.get("grasp_fallback")]
+            ),
+            "n_grasp_fallback": int(sum(bool(t.get("grasp_fallback")) for t in kept)),
         }
     )
     return out

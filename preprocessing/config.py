@@ -167,13 +167,20 @@ class SegmentationConfig:
     Onset: the smoothed hand speed first exceeds ``onset_speed_mps`` for ``min_motion_s`` after
     the start cue; the onset is refined by fitting a quadratic to sqrt(speed) between
     ``fit_fractions`` of the peak speed and taking its root (exact for a minimum-jerk start).
-    End: the ``grasped`` event; without it, the first time the hand is within
-    ``at_target_m`` of the target and the hand DoF have covered ``closed_fraction`` of their
-    closing motion. ``speed_rate_hz``: grid of the speed evaluation. ``refine_onset``: then fit
+    End: the ``grasped`` event; without it, the end of the fingers' closing: a motion-to-rest
+    transition (``transitions.fit_transition``, leading powers ``grasp_fit_orders``) fitted to
+    the hand DoF from their widest opening on; when that has no end in the data, the first
+    time the hand is within ``at_target_m`` of the target and the hand DoF have covered
+    ``closed_fraction`` of their closing motion (early by the rest of the closing; flagged).
+    ``speed_rate_hz``: grid of the speed evaluation. ``refine_onset``: then fit
     a minimum-jerk reach (straight or through a via-point, ``segmentation.fit_reach``) to the
     spike-free raw hand samples from ``reach_fit_pre_s`` before the cue to the grasp and take
-    its onset, unless the fit's rms residual exceeds ``reach_fit_max_rms_m``; this removes the
-    early bias of the speed-based root (smoothing leaves a non-zero speed at rest).
+    its onset; when its rms residual exceeds ``reach_fit_max_misfit`` times the samples' noise
+    the reach is not minimum jerk (flagged), and the onset comes from a beta-bell speed
+    profile of start shape ``reach_fit_start_shapes`` with a fitted end shape, fitted until the
+    hand has covered ``onset_fit_fraction`` of its way; a fit whose rms residual exceeds
+    ``reach_fit_max_rms_m`` is not used (flagged). This removes the bias of the speed-based
+    root (smoothing leaves a non-zero speed at rest).
     """
 
     onset_speed_mps: float
@@ -185,6 +192,10 @@ class SegmentationConfig:
     refine_onset: bool
     reach_fit_pre_s: float
     reach_fit_max_rms_m: float
+    reach_fit_max_misfit: float
+    onset_fit_fraction: float
+    reach_fit_start_shapes: tuple[float, ...]
+    grasp_fit_orders: tuple[int, ...]
 
     def __post_init__(self) -> None:
         _check(
@@ -213,6 +224,24 @@ class SegmentationConfig:
             "speed_rate_hz",
             "must be >= 50 Hz",
             self.speed_rate_hz,
+        )
+        _check(
+            self.reach_fit_max_misfit >= 1,
+            "reach_fit_max_misfit",
+            "must be >= 1",
+            self.reach_fit_max_misfit,
+        )
+        _check(
+            len(self.grasp_fit_orders) >= 1 and all(1 <= p <= 5 for p in self.grasp_fit_orders),
+            "grasp_fit_orders",
+            "must be a non-empty list of powers in 1..5",
+            self.grasp_fit_orders,
+        )
+        _check(
+            0.2 <= self.onset_fit_fraction <= 1.0,
+            "onset_fit_fraction",
+            "must be in [0.2, 1]",
+            self.onset_fit_fraction,
         )
 
 

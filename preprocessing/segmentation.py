@@ -162,13 +162,46 @@ def via_shape(u: np.ndarray, u_v: float) -> np.ndarray:
     return c3 * u**3 + c4 * u**4 + c5 * u**5 + np.maximum(u - u_v, 0.0) ** 5
 
 
-def _reach_sse(theta, t, xyz, via: bool):
+def min_jerk_inverse(h: np.ndarray) -> np.ndarray:
+    """The u in [0, 1] with ``min_jerk(u) = h`` (h clipped to [0, 1]): Newton's method from a
+    dense table."""
+    h = np.clip(np.asarray(h, dtype=float), 0.0, 1.0)
+    grid = np.linspace(0.0, 1.0, 2001)
+    u = np.interp(h, min_jerk(grid), grid)
+    for _ in range(3):
+        d = 30.0 * u**2 * (1.0 - u) ** 2
+        step = np.divide(min_jerk(u) - h, d, out=np.zeros_like(u), where=d > 1e-9)
+        u = np.clip(u - step, 0.0, 1.0)
+    return u
+
+
+SHAPE_BOUNDS = (1.0, 8.0)
+"""Bounds of the beta-bell end shape b (1: an end at a finite speed)."""
+
+
+def reach_progress(u: np.ndarray, shape: tuple[float, float] | None) -> np.ndarray:
+    """Progress of a reach at normalised time u: minimum jerk (``shape`` None), else the
+    beta-bell speed profile ``u^(a-1) (1-u)^(b-1)`` of ``shape`` = (a, b), whose cumulative is
+    the regularised incomplete beta function (minimum jerk is (3, 3))."""
+    from scipy.special import betainc
+
+    u = np.clip(u, 0.0, 1.0)
+    return min_jerk(u) if shape is None else betainc(shape[0], shape[1], u)
+
+
+def _reach_sse(theta, t, xyz, via: bool, a_start: float | None):
     t0, T = theta[0], theta[1]
     u_v = theta[2] if via else None
+    shape = None if a_start is None else (a_start, float(np.exp(theta[-1])))
     if T <= 0.05 or (via and not 0.15 < u_v < 0.85):
         return np.inf
+    if shape is not None and not SHAPE_BOUNDS[0] <= shape[1] <= SHAPE_BOUNDS[1]:
+        return np.inf
     u = (t - t0) / T
-    cols = [np.ones_like(t), min_jerk(u)] + ([via_shape(u, u_v)] if via else [])
+    h = reach_progress(u, shape)
+    cols = [np.ones_like(t), h]
+    if via:  # the via-point path in minimum-jerk time, visited with the profile's timing
+        cols.append(via_shape(u if shape is None else min_jerk_inverse(h), u_v))
     design = np.column_stack(cols)
     coef, *_ = np.linalg.lstsq(design, xyz, rcond=None)
     r = xyz - design @ coef
@@ -176,17 +209,27 @@ def _reach_sse(theta, t, xyz, via: bool):
 
 
 def fit_reach(
-    t: np.ndarray, xyz: np.ndarray, t0_guess: float, T_guess: float
-) -> tuple[float, float, float]:
-    """Fit a minimum-jerk reach, straight or through one via-point, to hand samples.
+    t: np.ndarray,
+    xyz: np.ndarray,
+    t0_guess: float,
+    T_guess: float,
+    start_shapes: tuple[float, ...] = (),
+) -> tuple[float, float, float, tuple[float, float]]:
+    """Fit a smooth reach, straight or through one via-point, to hand samples.
 
-    Returns (t_onset, T, rms residual per axis, m). ``t`` (n,) master-clock s, ``xyz`` (n, 3) m
-    cleaned hand samples from before the onset to after the hand has come to rest. The models
-    are ``p0 + D h(u)`` and ``p0 + D h(u) + P g(u; u_v)`` with ``u = (t - t_onset) / T``
-    (``min_jerk``, ``via_shape``); the linear parameters are solved exactly for each
-    (t_onset, T[, u_v]), which Nelder-Mead searches, and the via-point model is kept only when
-    BIC prefers it (its extra freedom would otherwise trade the onset for noise). The onset of a
-    fitted smooth model does not depend on the noise near rest, unlike speed thresholds; a large
+    Returns (t_onset, T, rms residual per axis (m), (a, b) speed-profile shape). ``t`` (n,)
+    master-clock s, ``xyz`` (n, 3) m cleaned hand samples from before the onset on. The models
+    are ``p0 + D h(u)`` and ``p0 + D h(u) + P g(s(u); u_v)`` with ``u = (t - t_onset) / T``, h
+    the progress of :func:`reach_progress` and s(u) = h_mj^-1(h(u)) the minimum-jerk time at
+    which the via-point path (``via_shape``) is visited. Without ``start_shapes`` h is minimum
+    jerk; with them, h is a beta bell whose start shape a is each of ``start_shapes`` in turn
+    (a = 3: the speed grows as (t - t_onset)^2, as in minimum jerk; a = 2: linearly) and whose
+    end shape b is fitted, so a skewed reach with a long deceleration is not forced into the
+    symmetric minimum-jerk bell. The start shape is chosen, not fitted: a free one trades with
+    the onset (a flatter start that begins earlier fits noisy data as well). The linear
+    parameters are solved exactly for each (t_onset, T[, u_v][, b]), which Nelder-Mead
+    searches; the via-point model is kept only when BIC prefers it (its extra freedom would
+    otherwise trade the onset for noise), and the start shape of least residual wins. A large
     residual tells the caller that the reach is not of this family.
     """
     from scipy.optimize import minimize
@@ -194,26 +237,37 @@ def fit_reach(
     ok = np.isfinite(xyz).all(axis=1)
     t, xyz = t[ok], xyz[ok]
     n = 3 * t.size
+    n_shape = 1 if start_shapes else 0
 
-    def run(x0, via):
-        steps = [0.05, 0.1, 0.1][: len(x0)]
+    def run(x0, via, a_start):
+        steps = ([0.05, 0.1] + ([0.1] if via else []) + [0.2] * n_shape)[: len(x0)]
         simplex = [list(x0)] + [
             [v + (steps[i] if j == i else 0.0) for j, v in enumerate(x0)] for i in range(len(x0))
         ]
         res = minimize(
-            lambda th: _reach_sse(th, t, xyz, via),
+            lambda th: _reach_sse(th, t, xyz, via, a_start),
             x0=x0,
             method="Nelder-Mead",
-            options={"xatol": 1e-5, "fatol": 1e-12, "maxiter": 800, "initial_simplex": simplex},
+            options={
+                "xatol": 1e-5,
+                "fatol": 1e-12,
+                "maxiter": 800 * (1 + n_shape),
+                "initial_simplex": simplex,
+            },
         )
         return float(res.fun), res.x
 
-    sse_free, th_free = run([t0_guess, T_guess], via=False)
-    best = (n * np.log(sse_free / n) + 9 * np.log(n), sse_free, th_free)
-    for u_v in (0.3, 0.5, 0.7):
-        sse, th = run([t0_guess, T_guess, u_v], via=True)
-        bic = n * np.log(sse / n) + 13 * np.log(n)
-        if bic < best[0]:
-            best = (bic, sse, th)
-    _, sse, th = best
-    return float(th[0]), float(th[1]), float(np.sqrt(sse / n))
+    best = None
+    for a_start in start_shapes or (None,):
+        b0 = [np.log(3.0)] if a_start is not None else []
+        sse, th = run([t0_guess, T_guess, *b0], False, a_start)
+        cand = [(n * np.log(sse / n) + (9 + n_shape) * np.log(n), sse, th, a_start)]
+        for u_v in (0.3, 0.5, 0.7):
+            sse, th = run([t0_guess, T_guess, u_v, *b0], True, a_start)
+            cand.append((n * np.log(sse / n) + (13 + n_shape) * np.log(n), sse, th, a_start))
+        pick = min(cand, key=lambda c: c[0])
+        if best is None or pick[1] < best[1]:
+            best = pick
+    _, sse, th, a_start = best
+    shape = (3.0, 3.0) if a_start is None else (float(a_start), float(np.exp(th[-1])))
+    return float(th[0]), float(th[1]), float(np.sqrt(sse / n)), shape

@@ -25,8 +25,8 @@ from recording.vocabulary import DEVICES, FRAME_COLUMNS
 
 from . import clocks as clk
 from . import hand_calibration as hc
-from . import outliers, segmentation, smoothing, splines, states
-from .config import PreprocessConfig
+from . import outliers, segmentation, smoothing, splines, states, transitions
+from .config import PreprocessConfig, SegmentationConfig
 from .gaps import edge_gaps, find_gaps
 
 STREAM_COLUMNS: dict[str, tuple[str, ...]] = FRAME_COLUMNS
@@ -331,19 +331,65 @@ def _speed(st: Stream, spl: splines.ChannelSplines, t: np.ndarray) -> np.ndarray
     return np.linalg.norm(spl(t, der=1), axis=1)
 
 
-def _refine_onset(stereo: Stream, t_cue: float, t_onset: float, t_grasp: float, sc) -> float:
-    """The onset of a minimum-jerk reach model fitted to the cleaned hand samples, when the
-    model fits (residual under ``sc.reach_fit_max_rms_m``); otherwise the speed-based onset."""
+def _refine_onset(
+    stereo: Stream,
+    t_cue: float,
+    t_onset: float,
+    t_grasp: float,
+    sc: SegmentationConfig,
+    flags: list[str],
+) -> float:
+    """The onset of a smooth reach model fitted to the spike-free raw hand samples from
+    ``sc.reach_fit_pre_s`` before the cue (``segmentation.fit_reach``).
+
+    First the minimum-jerk bell, over the whole reach (to the grasp). When its rms residual
+    exceeds ``sc.reach_fit_max_misfit`` times the samples' own noise (robust sd of their second
+    differences), the reach is not minimum jerk: that is flagged and the onset taken from a
+    beta bell instead, with the start shapes ``sc.reach_fit_start_shapes`` and a fitted end
+    shape, over the reach until the hand has covered ``sc.onset_fit_fraction`` of its way (its
+    end, where a reach may stop against the object, left out). The speed-based onset is kept,
+    and the reason flagged, when the fit's rms residual exceeds ``sc.reach_fit_max_rms_m`` or
+    its onset lies outside [cue - ``reach_fit_pre_s``, grasp).
+    """
     t = stereo.t_master
     # raw samples, with every sample that the spike filter flagged left out (not interpolated)
     clean = ~stereo.spikes[:, 0:3].any(axis=1) & np.isfinite(stereo.raw[:, 0:3]).all(axis=1)
-    sel = (t >= t_cue - sc.reach_fit_pre_s) & (t <= t_grasp) & clean
+    t_lo = t_cue - sc.reach_fit_pre_s
+    sel = (t >= t_lo) & (t <= t_grasp) & clean
     if sel.sum() < 20:
+        flags.append("onset fit: too few hand samples, speed-threshold onset kept")
         return t_onset
-    t0, _, rms = segmentation.fit_reach(
-        t[sel], stereo.raw[sel, 0:3], t_onset, max(t_grasp - t_onset - 0.05, 0.2)
-    )
-    if not np.isfinite(t0) or rms > sc.reach_fit_max_rms_m or not t_cue <= t0 < t_grasp:
+    T_guess = max(t_grasp - t_onset - 0.05, 0.2)
+    xyz = stereo.raw[sel, 0:3]
+    t0, _, rms, shape = segmentation.fit_reach(t[sel], xyz, t_onset, T_guess)
+    noise = float(np.mean(outliers.second_difference_sd(xyz)))
+    if rms > sc.reach_fit_max_misfit * noise and sc.reach_fit_start_shapes:
+        grid = np.arange(t_cue, t_grasp, 0.005)
+        hand = stereo.spline(grid)[:, 0:3]
+        travelled = np.linalg.norm(hand - hand[0], axis=1)
+        far = (travelled >= sc.onset_fit_fraction * travelled[-1]) & (grid > t_onset)
+        t_head = float(grid[np.flatnonzero(far)[0]]) if far.any() else t_grasp
+        head = sel & (t <= t_head)
+        t_mj, rms_mj = t0, rms
+        t0, _, rms, shape = segmentation.fit_reach(
+            t[head], stereo.raw[head, 0:3], t_onset, T_guess, sc.reach_fit_start_shapes
+        )
+        flags.append(
+            f"reach not minimum jerk (fit residual {rms_mj * 1e3:.2f} mm against "
+            f"{noise * 1e3:.2f} mm of noise): onset from a beta bell ({shape[0]:g}, "
+            f"{shape[1]:.2f}), {1e3 * (t0 - t_mj):+.0f} ms from the minimum-jerk one"
+        )
+    if not np.isfinite(t0) or not t_lo <= t0 < t_grasp:
+        flags.append(
+            f"onset fit outside its range ({t0 - t_cue:+.3f} s from the cue), "
+            "speed-threshold onset kept"
+        )
+        return t_onset
+    if rms > sc.reach_fit_max_rms_m:
+        flags.append(
+            f"onset fit residual {rms * 1e3:.1f} mm over {sc.reach_fit_max_rms_m * 1e3:g} mm, "
+            "speed-threshold onset kept"
+        )
         return t_onset
     return float(t0)
 
@@ -488,17 +534,52 @@ def _segment(
         hs = stereo.spline(tg)
         dist = np.linalg.norm(hs[:, 0:3] - hs[:, 3:6], axis=1)
         q = streams["glove"].spline(tg)  # DoF up to a constant
-        t_grasp = segmentation.detect_grasp_fallback(
+        t_thr = segmentation.detect_grasp_fallback(
             tg, dist, q, float(tg[i_peak]), sc.at_target_m, sc.closed_fraction
         )
-        flags.append("no grasped event: grasp from hand at target with the glove closed")
+        t_grasp = _grasp_from_closing(streams["glove"], tg, q, float(tg[i_peak]), t_thr, sc)
+        if np.isfinite(t_grasp):
+            flags.append("no grasped event: grasp at the end of the glove's closing (fit)")
+        else:
+            t_grasp = t_thr
+            flags.append(
+                "no grasped event, and the glove's closing has no end in the data: grasp from "
+                "the hand at the target with the glove closed (threshold, early)"
+            )
     if t_grasp <= t_onset:
         raise TrialRejected(
             f"grasp at {t_grasp:.3f} s is not after the motion onset at {t_onset:.3f} s"
         )
     if sc.refine_onset:
-        t_onset = _refine_onset(stereo, t_cue, t_onset, t_grasp, sc)
+        t_onset = _refine_onset(stereo, t_cue, t_onset, t_grasp, sc, flags)
     return t_cue, t_onset, t_grasp
+
+
+def _grasp_from_closing(
+    glove: Stream, tg: np.ndarray, q: np.ndarray, t_after: float, t_thr: float, sc
+) -> float:
+    """The grasp as the end of the fingers' closing: a motion-to-rest transition
+    (:func:`transitions.fit_transition`, leading powers ``sc.grasp_fit_orders``) fitted to the
+    hand DoF (``q`` (n, 9) rad on the grid ``tg``, up to a constant) from the widest opening
+    after ``t_after`` (the peak hand speed) to the end of the data; NaN when the fit lies on
+    its search bound (the fingers still close at the end) or ends before the threshold time
+    ``t_thr`` minus the closing's own duration (a misfit)."""
+    q_end = q[-1]
+    d = np.linalg.norm(q - q_end, axis=1)
+    after = tg >= t_after
+    i_open = int(np.flatnonzero(after)[0]) + int(np.argmax(d[after]))
+    t_open = float(tg[i_open])
+    t_dev = glove.t_master
+    sel = (t_dev >= t_open) & (t_dev <= tg[-1])
+    if sel.sum() < 8:
+        return float("nan")
+    qs = glove.spline(t_dev[sel])
+    fit = transitions.fit_transition(
+        t_dev[sel], qs, "end", (t_open + 0.02, float(tg[-1])), sc.grasp_fit_orders
+    )
+    if fit.on_bound or not np.isfinite(fit.t) or fit.t < t_open + 0.5 * (t_thr - t_open):
+        return float("nan")
+    return fit.t
 
 
 def _check_gaps(streams: dict[str, Stream], cfg: PreprocessConfig, w0: float, w1: float) -> float:
@@ -641,6 +722,7 @@ def _truth(rec: Recording, streams: dict[str, Stream], row: dict[str, Any]) -> d
     if np.isfinite(row["t_onset_s"]):
         out["onset_error_ms"] = (row["t_onset_s"] - tr["t_onset"]) * 1e3
         out["grasp_error_ms"] = (row["t_grasp_s"] - tr["t_grasp"]) * 1e3
+        out["grasp_fallback"] = "no grasped event" in row["flags"]
     if streams["stereo"].spline is not None and "signals" in tr:
         out.update(_truth_hand(rec, streams["stereo"]))
     return out

@@ -181,8 +181,58 @@ def test_fit_reach_recovers_onset_from_noisy_samples(via):
         else:
             clean = p0 + np.outer(min_jerk((t - t0) / T), pf - p0)
         noisy = clean + rng.normal(0, 0.003, clean.shape)
-        est, T_est, rms = fit_reach(t, noisy, t0 + rng.uniform(-0.08, 0.08), T)
+        est, T_est, rms, shape = fit_reach(t, noisy, t0 + rng.uniform(-0.08, 0.08), T)
+        assert shape == (3.0, 3.0)
         errors.append(est - t0)
         assert rms == pytest.approx(0.003, rel=0.3)
         assert abs(est + T_est - (t0 + T)) < 0.03
     assert np.max(np.abs(errors)) < 0.025
+
+
+def test_fit_reach_with_a_beta_bell_recovers_a_skewed_reach():
+    from preprocessing.segmentation import fit_reach, reach_progress
+
+    rng = np.random.default_rng(5)
+    t0, T = 1.0, 1.2
+    t = np.arange(0.4, t0 + T + 0.2, 0.01)
+    p0, pf = np.array([0.0, 0.0, 0.03]), np.array([0.05, 0.32, 0.08])
+    clean = p0 + np.outer(reach_progress((t - t0) / T, (3.0, 4.5)), pf - p0)  # peaks at 0.36
+    noisy = clean + rng.normal(0, 0.001, clean.shape)
+    est, T_est, rms, shape = fit_reach(t, noisy, t0 + 0.03, T, start_shapes=(3.0,))
+    assert shape[0] == 3.0 and shape[1] == pytest.approx(4.5, rel=0.1)
+    assert est == pytest.approx(t0, abs=0.01) and T_est == pytest.approx(T, rel=0.03)
+    assert rms == pytest.approx(0.001, rel=0.15)
+    # the minimum-jerk family fits the skewed reach about as well (its via-point takes up the
+    # skew), but trades the onset for it
+    est_mj, _, rms_mj, _ = fit_reach(t, noisy, t0 + 0.03, T)
+    assert rms_mj >= rms and abs(est_mj - t0) > 2 * abs(est - t0) + 0.002
+
+
+# --- transitions: where a movement comes to rest ---------------------------------------------
+
+
+@pytest.mark.parametrize("order", [1, 3])
+def test_transition_fit_finds_the_end_of_a_smooth_or_a_stopped_approach(order):
+    from preprocessing.transitions import fit_transition
+
+    rng = np.random.default_rng(order)
+    t = np.arange(0.0, 1.6, 0.04)
+    t_end = 1.213
+    tau = np.clip(t_end - t, 0, None)
+    shape = tau**3 * (10 - 15 * tau + 6 * tau**2) if order == 3 else 0.05 * tau + 0.2 * tau**2
+    x = np.outer(shape, [0.3, 1.0, 0.2]) + rng.normal(0, 2e-4, (t.size, 3))
+    fit = fit_transition(t, x, "end", (0.3, t[-1]), (1, 2, 3), 3, 0.0)
+    assert fit.order == order and not fit.on_bound
+    assert fit.t == pytest.approx(t_end, abs=0.01)
+    if order == 1:  # the minimum-jerk-like model, forced on a stopped approach, ends late
+        late = fit_transition(t, x, "end", (0.3, t[-1]), (3,))
+        assert late.t > t_end + 0.02
+
+
+def test_transition_fit_says_when_the_data_hold_no_end():
+    from preprocessing.transitions import fit_transition
+
+    t = np.arange(0.0, 1.0, 0.04)
+    x = np.outer(np.clip(1.3 - t, 0, None) ** 3, [1.0, 0.5, 0.0])  # ends at 1.3 s, after the data
+    fit = fit_transition(t, x, "end", (0.1, t[-1] + 0.02), (3,))
+    assert fit.on_bound and fit.t == pytest.approx(t[-1] + 0.02, abs=1e-3)
