@@ -40,6 +40,7 @@ stages:
     outs:
       - data/clean/trials.parquet
       - data/clean/samples.parquet
+      - data/clean/margins.parquet
       - out/rerun/preprocess.rrd
     metrics:
       - out/metrics/preprocess.json:
@@ -49,6 +50,7 @@ stages:
     deps:
       - data/clean/trials.parquet
       - data/clean/samples.parquet
+      - data/clean/margins.parquet
       - data/raw
       - stages/analyze.py
       - analysis/cohort_analysis.py

@@ -137,8 +137,10 @@ analysis:
     arm_method: tail            # tail | speed | grasp (arm arrival at the target)
     arm_tail_fraction: 0.4      # tail fit over the last 40% of the hand-target distance
     arm_speed_fraction: 0.05    # threshold of the 'speed' method, fraction of peak speed
+    arm_tail_orders: [3, 4]     # leading powers of the tail fit: 3 minimum-jerk end, 4 flatter
+    arm_order_margin: 0.0       # another power than the first must fit 1 + this times better
     onset_method: clean         # clean (preprocess onset) | fit
-    gaze_crossing: linear       # linear | midpoint
+    gaze_crossing: midpoint     # linear | midpoint (linear enters ~17 ms late: saccades < 40 ms)
   convergence:                  # the convergence lag of model rollouts and robot trials
     fraction: 0.05              # a state has arrived at this fraction of its start norm
   stats:
@@ -153,6 +155,7 @@ report:
 preprocess:
   grid_hz: 25.0
   rerun_trials: 2
+  margins_s: [1.0, 0.3]         # margins.parquet: before the onset, after the grasp (s)
   outliers:
     window_s: {gaze: 0.28, imu: 0.28, glove: 0.28, stereo: 0.09}
     threshold: 3.5

@@ -54,18 +54,29 @@ def _anova_section(res: Mapping[str, Any], alpha: float) -> dict[str, Any]:
     return out
 
 
+def _flag_counts(flags: pd.Series) -> dict[str, int]:
+    """How many trials carry each lag flag (the reason a lag figure is missing)."""
+    out: dict[str, int] = {}
+    for text in flags.fillna(""):
+        for f in filter(None, str(text).split("; ")):
+            out[f] = out.get(f, 0) + 1
+    return dict(sorted(out.items()))
+
+
 def analyze(
     trials: pd.DataFrame,
     samples: pd.DataFrame,
     lag: LagParams,
     stats: StatsConfig,
     truths: Mapping[str, Mapping[str, Any]] | None = None,
+    margins: pd.DataFrame | None = None,
 ) -> tuple[dict[str, Any], pd.DataFrame]:
     """The whole analysis of one cohort: ``(analysis dict, per-trial table)``.
 
-    ``truths``: the rig's truth dict per trial_id (synthetic cohorts) or None.
+    ``truths``: the rig's truth dict per trial_id (synthetic cohorts) or None; ``margins``: the
+    samples before the onset and after the grasp (``margins.parquet``) or None.
     """
-    lags = trial_lags(samples, trials, lag)
+    lags = trial_lags(samples, trials, lag, margins)
     if lags.empty:
         raise ValueError("no kept trial with samples to analyse")
     safety = min_obstacle_distance(samples)
@@ -82,6 +93,7 @@ def analyze(
             "rejected": int(trials["rejected"].astype(bool).sum()),
             "analysed": len(lags),
             "lag_undetected": int(lags["lag_target"].isna().sum()),
+            "lag_flagged": _flag_counts(lags["lag_flags"]),
         },
         "lag": lag_summary,
     }

@@ -7,14 +7,21 @@ of ``samples.parquet``), ``xi_e`` (px) the retinal error of the target (gaze min
 * Gaze arrival ``t_gaze``: the first time ``||xi_e||`` falls under the fixation threshold and
   stays under it for at least ``min_dwell_s`` (a fixation, not a saccade passing by). The
   crossing is interpolated linearly between samples; samples lost to blinks (NaN) are skipped.
-* Arm arrival ``t_arm``: the time the hand comes to rest on the target. Human reaches end with
-  zero velocity and acceleration (Flash & Hogan's minimum-jerk model), so the remaining
-  displacement near the end behaves as ``r(t) = r_f + c3 tau^3 + c4 tau^4 + c5 tau^5`` with
-  ``tau = t_arm - t`` (and ``r = r_f`` after ``t_arm``). :func:`arm_arrival_time` fits this tail to
-  the last part of the approach, per axis with a shared ``t_arm`` (method ``"tail"``, default);
-  ``"speed"`` takes the last time the hand speed falls under a fraction of its peak, ``"grasp"``
-  the end of the clean trial.
-* Lag to the target (percent): ``100 * t_gaze / t_arm``.
+* Arm arrival ``t_arm``: the time the hand comes to rest on the target. Near its end the
+  remaining displacement behaves as ``r(t) = r_f + sum_j c_j tau^(p + j)`` with
+  ``tau = t_arm - t`` (and ``r = r_f`` after ``t_arm``): p = 3 for a reach that ends with zero
+  velocity and acceleration (Flash & Hogan's minimum-jerk model, the quintic tail
+  ``c3 tau^3 + c4 tau^4 + c5 tau^5``), p = 1 for a hand stopped by the object at a finite speed
+  (:mod:`preprocessing.transitions`). :func:`arm_arrival` fits this tail, per axis with a
+  shared ``t_arm``, for each leading power of ``arm_tail_orders``, to the last part of the
+  approach and the samples after the grasp (``margins.parquet``: the hand at rest) (method
+  ``"tail"``, default); a fit on its search bound (the hand still moving at the end of the
+  data) gives no arrival and says so, it never falls back silently. ``"speed"`` takes the last
+  time the hand speed falls under a fraction of its peak, ``"grasp"`` the end of the clean
+  trial.
+* Lag to the target (percent): ``100 * t_gaze / t_arm``; negative when the gaze arrives before
+  the motion onset (seen in the margin before the onset). A gaze already on the object at the
+  start of the data, or first arriving after the grasp, has no lag (NaN, with the reason).
 * Obstacle trials: gaze reaches the obstacle (``||gaze - obstacle||`` under the same threshold)
   at ``t_gaze_obstacle``; the hand's closest approach to the obstacle is at ``t_closest``
   (minimum of ``||hand - obstacle||``, refined by a parabola through the squared distances of the
@@ -30,6 +37,8 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import minimize_scalar
 
+from preprocessing.transitions import fit_transition
+
 ARM_METHODS = ("tail", "speed", "grasp")
 ONSET_METHODS = ("fit", "clean")
 CROSSINGS = ("linear", "midpoint")
@@ -44,10 +53,14 @@ class LagParams:
     ``min_dwell_s``: how long it must stay under (s); ``arm_method``: one of ``ARM_METHODS``;
     ``arm_tail_fraction``: the tail fit uses the samples whose remaining hand-target distance is
     under this fraction of the initial distance; ``arm_speed_fraction``: threshold of the
-    ``"speed"`` method as a fraction of the peak hand speed; ``onset_method``: ``"fit"`` refits
-    the motion onset to the start of the reach (:func:`arm_onset_time`), ``"clean"`` takes the
-    preprocessing's onset (the first clean sample, t = 0); ``gaze_crossing``: how the entry
-    under the fixation threshold is placed between two samples (:func:`first_entry_time`).
+    ``"speed"`` method as a fraction of the peak hand speed; ``arm_tail_orders``: the leading
+    powers the ``"tail"`` fit tries (3: a minimum-jerk end; 4: a flatter one, as after a long
+    deceleration; 1: a stop at a finite speed), the first the prior, another one taken only when
+    its residual is below the prior's by the factor ``1 + arm_order_margin``;
+    ``onset_method``: ``"fit"`` refits the motion onset to the start of the reach
+    (:func:`arm_onset_time`), ``"clean"`` takes the preprocessing's onset (the first clean
+    sample, t = 0); ``gaze_crossing``: how the entry under the fixation threshold is placed
+    between two samples (:func:`first_entry_time`).
     """
 
     fixation_threshold_px: float
@@ -55,6 +68,8 @@ class LagParams:
     arm_method: Literal["tail", "speed", "grasp"]
     arm_tail_fraction: float
     arm_speed_fraction: float
+    arm_tail_orders: tuple[int, ...]
+    arm_order_margin: float
     onset_method: Literal["fit", "clean"]
     gaze_crossing: Literal["linear", "midpoint"]
 
@@ -67,6 +82,12 @@ class LagParams:
             (self.gaze_crossing in CROSSINGS, "gaze_crossing", f"must be one of {CROSSINGS}"),
             (0.05 <= self.arm_tail_fraction <= 0.9, "arm_tail_fraction", "must be in [0.05, 0.9]"),
             (0 < self.arm_speed_fraction < 0.5, "arm_speed_fraction", "must be in (0, 0.5)"),
+            (
+                len(self.arm_tail_orders) >= 1 and all(1 <= p <= 5 for p in self.arm_tail_orders),
+                "arm_tail_orders",
+                "must be a non-empty list of powers in 1..5",
+            ),
+            (self.arm_order_margin >= 0, "arm_order_margin", "must be >= 0"),
         )
         for ok, key, what in checks:
             if not ok:
@@ -143,14 +164,17 @@ def _tail_cost(t: np.ndarray, r: np.ndarray, t_end: float) -> float:
     return float(np.sum(res**2))
 
 
-def arm_arrival_time(
+def arm_arrival(
     t: np.ndarray,
     xi_a: np.ndarray,
     method: str = "tail",
     tail_fraction: float = 0.4,
     speed_fraction: float = 0.05,
-) -> float:
-    """Time (s, same origin as ``t``) when the hand reaches the target.
+    orders: tuple[int, ...] = (3,),
+    order_margin: float = 0.0,
+) -> tuple[float, str]:
+    """(time, flag): when the hand reaches the target (s, same origin as ``t``) and, when it
+    could not be found, why (``""`` otherwise).
 
     ``t`` (n,), ``xi_a`` (n, 3) hand minus target (m). See the module docstring for the methods.
     """
@@ -159,26 +183,48 @@ def arm_arrival_time(
     ok = np.all(np.isfinite(xi_a), axis=1)
     t, xi_a = t[ok], xi_a[ok]
     if len(t) < 6:
-        return float("nan")
+        return float("nan"), "arm arrival: fewer than 6 hand samples"
     if method == "grasp":
-        return float(t[-1])
+        return float(t[-1]), ""
     if method == "speed":
         v = np.linalg.norm(np.gradient(xi_a, t, axis=0), axis=1)
         i_peak = int(np.argmax(v))
         thr = speed_fraction * v[i_peak]
         below = np.flatnonzero(v[i_peak:] < thr)
         if len(below) == 0:
-            return float(t[-1])
+            return float("nan"), "arm arrival: the hand speed never falls under the threshold"
         i = i_peak + int(below[0])
         w = (v[i - 1] - thr) / (v[i - 1] - v[i])
-        return float(t[i - 1] + w * (t[i] - t[i - 1]))
+        return float(t[i - 1] + w * (t[i] - t[i - 1])), ""
     if method != "tail":
         raise ValueError(f"unknown arm arrival method {method!r}; choose from {ARM_METHODS}")
     dist = np.linalg.norm(xi_a, axis=1)
     far = np.flatnonzero(dist >= tail_fraction * dist[0])
     i0 = int(far[-1]) + 1 if len(far) else 0
     i0 = min(i0, len(t) - 6)
-    return _fit_end_time(t[i0:], xi_a[i0:], margin=0.02)
+    lo, hi = float(t[i0]) + 0.02, float(t[-1]) + 0.02
+    fit = fit_transition(t[i0:], xi_a[i0:], "end", (lo, hi), orders, 3, order_margin)
+    if fit.on_bound:
+        where = (
+            "end: the hand still moves at the end of the data"
+            if fit.t > 0.5 * (lo + hi)
+            else ("start: no approach before it")
+        )
+        return float("nan"), f"arm arrival fit on its search bound at the {where}"
+    return fit.t, ""
+
+
+def arm_arrival_time(
+    t: np.ndarray,
+    xi_a: np.ndarray,
+    method: str = "tail",
+    tail_fraction: float = 0.4,
+    speed_fraction: float = 0.05,
+    orders: tuple[int, ...] = (3,),
+    order_margin: float = 0.0,
+) -> float:
+    """The time of :func:`arm_arrival` alone (NaN where it found none)."""
+    return arm_arrival(t, xi_a, method, tail_fraction, speed_fraction, orders, order_margin)[0]
 
 
 def _fit_end_time(t: np.ndarray, r: np.ndarray, margin: float) -> float:
@@ -242,44 +288,96 @@ def closest_approach_time(t: np.ndarray, dist: np.ndarray) -> tuple[float, float
     return float(t[i]), float(d[i])
 
 
+def gaze_entry(
+    t: np.ndarray,
+    dist: np.ndarray,
+    params: LagParams,
+    t_end: float,
+    what: str,
+    dwell_at_start: bool = True,
+) -> tuple[float, str]:
+    """(time, flag): the gaze's first entry on an object (:func:`first_entry_time`) when it lies
+    within the data and not after ``t_end`` (the grasp); NaN and the reason otherwise. A dwell
+    already in progress at the first sample counts as an entry there only with
+    ``dwell_at_start`` (a model's rollout, which starts where it starts); a recording's gaze may
+    have arrived any time before its first sample."""
+    te = first_entry_time(
+        t, dist, params.fixation_threshold_px, params.min_dwell_s, params.gaze_crossing
+    )
+    if not np.isfinite(te):
+        return te, f"gaze never on the {what}"
+    t0 = float(np.min(t[np.isfinite(dist)]))
+    if te <= t0 and not dwell_at_start:
+        return float("nan"), f"gaze on the {what} since the start of the data ({t0:+.2f} s)"
+    if te > t_end:
+        return float("nan"), f"gaze reaches the {what} only after the grasp"
+    return te, ""
+
+
 def target_lag(
-    t: np.ndarray, xi_e: np.ndarray, xi_a: np.ndarray, params: LagParams
-) -> dict[str, float]:
+    t: np.ndarray,
+    xi_e: np.ndarray,
+    xi_a: np.ndarray,
+    params: LagParams,
+    t_end: float | None = None,
+    dwell_at_start: bool = True,
+) -> dict[str, float | str]:
     """The gaze-to-target lag of one reach, human or model (the definition of the module).
 
-    ``t`` (n,) s from the onset, ``xi_e`` (n, 2) px, ``xi_a`` (n, 3) m. Returns ``t_onset``,
-    ``t_gaze_target``, ``t_arm_at_target``, ``movement_time_s`` (s) and ``lag_target`` (%).
+    ``t`` (n,) s from the onset, ``xi_e`` (n, 2) px, ``xi_a`` (n, 3) m; the samples may extend
+    before the onset (t < 0) and after the grasp at ``t_end`` (default: the last sample);
+    ``dwell_at_start``: see :func:`gaze_entry`.
+    Returns ``t_onset``, ``t_gaze_target``, ``t_arm_at_target``, ``movement_time_s`` (s),
+    ``lag_target`` (%) and ``lag_flags`` (why a figure is missing; ``""`` when none is).
     """
-    t_g = first_entry_time(
-        t, np.hypot(xi_e[:, 0], xi_e[:, 1]), params.fixation_threshold_px, params.min_dwell_s,
-        params.gaze_crossing,
-    )  # fmt: skip
-    t_a = arm_arrival_time(
-        t, xi_a, params.arm_method, params.arm_tail_fraction, params.arm_speed_fraction
+    t = np.asarray(t, dtype=float)
+    t_end = float(t[-1]) if t_end is None else float(t_end)
+    t_g, g_flag = gaze_entry(
+        t, np.hypot(xi_e[:, 0], xi_e[:, 1]), params, t_end, "target", dwell_at_start
     )
-    t0 = arm_onset_time(t, xi_a, params.arm_tail_fraction) if params.onset_method == "fit" else 0.0
+    after = t >= 0
+    t_a, a_flag = arm_arrival(
+        t[after], xi_a[after], params.arm_method, params.arm_tail_fraction,
+        params.arm_speed_fraction, params.arm_tail_orders, params.arm_order_margin,
+    )  # fmt: skip
+    reach = after & (t <= t_end)
+    t0 = (
+        arm_onset_time(t[reach], xi_a[reach], params.arm_tail_fraction)
+        if params.onset_method == "fit"
+        else 0.0
+    )
     return {
         "t_onset": t0,
         "t_gaze_target": t_g,
         "t_arm_at_target": t_a,
         "movement_time_s": t_a - t0,
         "lag_target": _pct(t_g - t0, t_a - t0),
+        "lag_flags": "; ".join(f for f in (g_flag, a_flag) if f),
     }
 
 
-def trial_lag(trial: pd.DataFrame, params: LagParams) -> dict[str, float]:
-    """Lag figures of one clean trial (rows of ``samples.parquet`` of one ``trial_id``).
+def trial_lag(
+    trial: pd.DataFrame, params: LagParams, margins: pd.DataFrame | None = None
+) -> dict[str, float | str]:
+    """Lag figures of one clean trial (rows of ``samples.parquet`` of one ``trial_id``, and its
+    rows of ``margins.parquet`` when given: the gaze before the onset, the hand after the
+    grasp).
 
     Returns ``t_onset``, ``t_gaze_target``, ``t_arm_at_target``, ``movement_time_s``,
     ``lag_target`` (percent, from the onset), and for obstacle
     trials ``t_gaze_obstacle``, ``t_closest_obstacle``, ``lag_obstacle`` (percent) and
-    ``d_min_obstacle`` (m); NaN where not defined. Times in s since the trial's onset.
+    ``d_min_obstacle`` (m); NaN where not defined, and ``lag_flags`` saying why. Times in s
+    since the trial's onset.
     """
     trial = trial.sort_values("t")
-    t = trial["t"].to_numpy(float)
-    xi_e = trial[["xi_e_u", "xi_e_v"]].to_numpy(float)
-    xi_a = trial[["xi_a_x", "xi_a_y", "xi_a_z"]].to_numpy(float)
-    target = target_lag(t, xi_e, xi_a, params)
+    t_end = float(trial["t"].iloc[-1])
+    full = trial if margins is None or not len(margins) else (
+        pd.concat([trial, margins], ignore_index=True).sort_values("t")
+    )  # fmt: skip
+    t_all = full["t"].to_numpy(float)
+    xi_e = full[["xi_e_u", "xi_e_v"]].to_numpy(float)
+    xi_a = full[["xi_a_x", "xi_a_y", "xi_a_z"]].to_numpy(float)
+    target = target_lag(t_all, xi_e, xi_a, params, t_end, dwell_at_start=False)
     t0 = target["t_onset"]
     out = {
         **target,
@@ -290,33 +388,39 @@ def trial_lag(trial: pd.DataFrame, params: LagParams) -> dict[str, float]:
     }
     obstacle = trial[["obstacle_x", "obstacle_y", "obstacle_z"]].to_numpy(float)
     if np.isfinite(obstacle).all(axis=1).any():
+        t = trial["t"].to_numpy(float)
         hand = trial[["hand_x", "hand_y", "hand_z"]].to_numpy(float)
         t_c, d_min = closest_approach_time(t, np.linalg.norm(hand - obstacle, axis=1))
         g_o = np.hypot(
-            trial["gaze_obstacle_u"].to_numpy(float), trial["gaze_obstacle_v"].to_numpy(float)
+            full["gaze_obstacle_u"].to_numpy(float), full["gaze_obstacle_v"].to_numpy(float)
         )
-        t_go = first_entry_time(
-            t, g_o, params.fixation_threshold_px, params.min_dwell_s, params.gaze_crossing
-        )
+        t_go, o_flag = gaze_entry(t_all, g_o, params, t_end, "obstacle", dwell_at_start=False)
         out.update(
             t_gaze_obstacle=t_go,
             t_closest_obstacle=t_c,
             lag_obstacle=_pct(t_go - t0, t_c - t0),
             d_min_obstacle=d_min,
+            lag_flags="; ".join(f for f in (out["lag_flags"], o_flag) if f),
         )
     return out
 
 
-def trial_lags(samples: pd.DataFrame, trials: pd.DataFrame, params: LagParams) -> pd.DataFrame:
+def trial_lags(
+    samples: pd.DataFrame,
+    trials: pd.DataFrame,
+    params: LagParams,
+    margins: pd.DataFrame | None = None,
+) -> pd.DataFrame:
     """One row per kept trial: ids, condition, movement time and the lag figures.
 
     ``samples``: ``samples.parquet``; ``trials``: ``trials.parquet`` (rejected trials and trials
-    without samples are left out). Columns: trial_id, subject, trial, condition, duration_s,
-    and those of :func:`trial_lag`.
+    without samples are left out); ``margins``: ``margins.parquet`` or None. Columns: trial_id,
+    subject, trial, condition, duration_s, and those of :func:`trial_lag`.
     """
     kept = trials[~trials["rejected"].astype(bool)]
     rows = []
     groups = dict(tuple(samples.groupby("trial_id", sort=False)))
+    extra = {} if margins is None else dict(tuple(margins.groupby("trial_id", sort=False)))
     for rec in kept.itertuples(index=False):
         g = groups.get(rec.trial_id)
         if g is None or len(g) == 0:
@@ -328,7 +432,7 @@ def trial_lags(samples: pd.DataFrame, trials: pd.DataFrame, params: LagParams) -
             "condition": rec.condition,
             "duration_s": float(rec.duration_s),
         }
-        row.update(trial_lag(g, params))
+        row.update(trial_lag(g, params, extra.get(rec.trial_id)))
         rows.append(row)
     cols = [
         "trial_id",
@@ -345,6 +449,7 @@ def trial_lags(samples: pd.DataFrame, trials: pd.DataFrame, params: LagParams) -
         "t_closest_obstacle",
         "lag_obstacle",
         "d_min_obstacle",
+        "lag_flags",
     ]
     return pd.DataFrame(rows, columns=cols)
 

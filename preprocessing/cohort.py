@@ -146,6 +146,19 @@ def tables(results: list[TrialResult]) -> tuple[pd.DataFrame, pd.DataFrame]:
     return trials, samples
 
 
+def margin_table(results: list[TrialResult]) -> pd.DataFrame:
+    """The margins of the kept trials (``margins.parquet``: the samples' columns, rows before
+    the onset with t < 0 and after the grasp)."""
+    parts = [r.margins for r in results if r.margins is not None and r.samples is not None]
+    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=sample_columns())
+
+
+def read_margins(clean_dir: Path | str) -> pd.DataFrame | None:
+    """``margins.parquet`` of a clean folder, or None when the folder has none (older runs)."""
+    path = Path(clean_dir) / "margins.parquet"
+    return pd.read_parquet(path) if path.is_file() else None
+
+
 def preprocess_paths(
     paths: Sequence[Path | str], cfg: PreprocessConfig, map_fn: MapFn | None = None
 ) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, Any]]:

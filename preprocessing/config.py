@@ -270,10 +270,12 @@ class GloveConfig:
 @dataclass(frozen=True)
 class PreprocessConfig:
     """The whole ``preprocess:`` section. ``grid_hz``: the common output rate on the master
-    clock; ``rerun_trials``: how many trials (first in file order) the ``.rrd`` shows."""
+    clock; ``rerun_trials``: how many trials (first in file order) the ``.rrd`` shows;
+    ``margins_s``: (before the onset, after the grasp) s of samples in ``margins.parquet``."""
 
     grid_hz: float
     rerun_trials: int
+    margins_s: tuple[float, float]
     outliers: OutlierConfig
     gaps: GapConfig
     smoothing: SmoothingConfig
@@ -285,3 +287,9 @@ class PreprocessConfig:
     def __post_init__(self) -> None:
         _check(1 <= self.grid_hz <= 1000, "grid_hz", "must be in [1, 1000] Hz", self.grid_hz)
         _check(self.rerun_trials >= 0, "rerun_trials", "must be >= 0", self.rerun_trials)
+        _check(
+            all(0 <= v <= 5 for v in self.margins_s),
+            "margins_s",
+            "must be [before, after] with 0 <= each <= 5 s",
+            self.margins_s,
+        )

@@ -119,14 +119,17 @@ class Stream:
 @dataclass
 class TrialResult:
     """Output of one trial: the ``trials.parquet`` row, its samples (None when rejected), the
-    comparison with the ground truth (None without truth), per-step times (s) and, on request,
-    the raw-vs-clean series for the Rerun view."""
+    comparison with the ground truth (None without truth), per-step times (s), on request the
+    raw-vs-clean series for the Rerun view, and the margins: rows of the samples' form before
+    the onset (t < 0) and after the grasp (``margins.parquet``), for the lag analysis to see a
+    gaze that arrives before the onset and the hand at rest after the grasp."""
 
     row: dict[str, Any]
     samples: pd.DataFrame | None
     truth: dict[str, Any] | None = None
     timings: dict[str, float] = field(default_factory=dict)
     view: dict[str, Any] | None = None
+    margins: pd.DataFrame | None = None
 
 
 class _Timer:
@@ -634,15 +637,20 @@ def preprocess_trial(rec: Recording, cfg: PreprocessConfig, with_view: bool = Fa
         timer.lap("segmentation")
         row["max_gap_s"] = _check_gaps(streams, cfg, t_cue, t_grasp + cfg.gaps.margin_s)
         timer.lap("gaps")
-        samples = _samples(rec, streams, row, t_onset, t_grasp, offset, pinv, cfg)
+        t_grid = t_onset + np.arange(0.0, t_grasp - t_onset + 1e-9, 1.0 / cfg.grid_hz)
+        samples = _samples(streams, row, t_grid, t_onset, t_grasp, offset, pinv)
         row["n_samples"] = len(samples)
+        margins = _samples(
+            streams, row, _margin_grid(streams, cfg, t_onset, t_grid), t_onset, t_grasp,
+            offset, pinv,
+        )  # fmt: skip
         timer.lap("states")
     except (TrialRejected, segmentation.SegmentationError, clk.ClockError) as exc:
         row.update(rejected=True, reason=str(exc), n_samples=0)
-        samples = None
+        samples = margins = None
     except (ValueError, np.linalg.LinAlgError) as exc:  # numerical trouble with odd data
         row.update(rejected=True, reason=f"{type(exc).__name__}: {exc}", n_samples=0)
-        samples = None
+        samples = margins = None
     row["flags"] = "; ".join(flags)
 
     if (
@@ -654,12 +662,29 @@ def preprocess_trial(rec: Recording, cfg: PreprocessConfig, with_view: bool = Fa
         truth = _truth(rec, streams, row)
         timer.lap("truth")
     view = _view(rec, streams, row) if with_view and samples is not None else None
-    return TrialResult(row=row, samples=samples, truth=truth, timings=timer.times, view=view)
+    return TrialResult(
+        row=row, samples=samples, truth=truth, timings=timer.times, view=view, margins=margins
+    )
 
 
-def _samples(rec, streams, row, t_onset, t_grasp, offset, pinv, cfg) -> pd.DataFrame:
-    dur = t_grasp - t_onset
-    t = t_onset + np.arange(0.0, dur + 1e-9, 1.0 / cfg.grid_hz)
+def _margin_grid(
+    streams: dict[str, Stream], cfg: PreprocessConfig, t_onset: float, t_grid: np.ndarray
+) -> np.ndarray:
+    """The trial's grid continued ``cfg.margins_s`` before the onset and after the grasp, as
+    far as every device has data (master clock, s)."""
+    dt = 1.0 / cfg.grid_hz
+    first = max(float(st.t_master[0]) for st in streams.values())
+    last = min(float(st.t_master[-1]) for st in streams.values())
+    before, after = cfg.margins_s
+    n_pre = int(np.floor(min(before, t_onset - first) / dt + 1e-9))
+    n_post = int(np.floor(min(after, last - t_grid[-1]) / dt + 1e-9))
+    pre = t_onset - dt * np.arange(max(n_pre, 0), 0, -1)
+    post = t_grid[-1] + dt * np.arange(1, max(n_post, 0) + 1)
+    return np.concatenate([pre, post])
+
+
+def _samples(streams, row, t, t_onset, t_grasp, offset, pinv) -> pd.DataFrame:
+    """The ``samples.parquet`` rows of one trial at master times ``t`` (s)."""
     s = segmentation.phase(t, t_onset, t_grasp)
     gz, gz_d = streams["gaze"].spline(t), streams["gaze"].spline(t, der=1)
     st, st_d = streams["stereo"].spline(t), streams["stereo"].spline(t, der=1)

@@ -1,7 +1,7 @@
 """Stage ``analyze``: clean trials -> eye-arm lag, two-way ANOVA, joint effort, safety distance.
 
-Reads ``trials.parquet`` and ``samples.parquet`` (stage ``preprocess``) and, for synthetic
-cohorts, the generator's ground truth from the raw files' metadata; analyses them
+Reads ``trials.parquet``, ``samples.parquet`` and ``margins.parquet`` (stage ``preprocess``)
+and, for synthetic cohorts, the generator's ground truth from the raw files' metadata; analyses them
 (:func:`analysis.cohort_analysis.analyze`) and writes into ``--out``:
 
 * ``analysis.json``: nested figures (``lag.free.mean``, ``anova.subject.p``, ...);
@@ -22,7 +22,7 @@ from analysis.cohort_analysis import StatsConfig, analyze
 from analysis.lag import LagParams
 from analysis.truth import read_truths
 from artifacts import json_ready, write_json, write_parquet
-from preprocessing.cohort import read_tables
+from preprocessing.cohort import read_margins, read_tables
 from stages import StageError
 
 HELP = "eye-arm lag, two-way ANOVA, joint effort, safety distance"
@@ -39,8 +39,11 @@ def run(
 ) -> dict[str, Any]:
     """Read the clean tables (and truth), analyse, write the three outputs."""
     trials, samples = read_tables(clean_dir)
+    margins = read_margins(clean_dir)
     try:
-        result, lags = analyze(trials, samples, lag, stats, read_truths(trials, raw_dir))
+        result, lags = analyze(
+            trials, samples, lag, stats, read_truths(trials, raw_dir), margins=margins
+        )
     except ValueError as exc:
         raise StageError(f"analyze: {exc}") from None
     result = json_ready(result)

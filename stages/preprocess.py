@@ -2,7 +2,8 @@
 
 Every recording of ``--raw`` goes through :mod:`preprocessing` (spikes, gaps, smoothing, splines,
 clocks, segmentation, glove calibration, states); writes ``trials.parquet`` (every trial, with the
-reason of each rejection) and ``samples.parquet`` (the kept trials) into ``--out``, the quality
+reason of each rejection), ``samples.parquet`` (the kept trials) and ``margins.parquet`` (their
+samples before the onset and after the grasp, for the lag analysis) into ``--out``, the quality
 figures (against the ground truth of synthetic recordings) and the Rerun view of the first
 ``rerun_trials`` trials.
 """
@@ -16,7 +17,7 @@ from typing import Any
 
 from artifacts import write_json, write_parquet
 from preprocessing import PreprocessConfig
-from preprocessing.cohort import metrics, process_paths, tables
+from preprocessing.cohort import margin_table, metrics, process_paths, tables
 from stages import StageError
 
 HELP = "clean, synchronise, segment and resample trials"
@@ -49,6 +50,7 @@ def run(
     trials, samples = tables(results)
     write_parquet(trials, Path(out_dir) / "trials.parquet")
     write_parquet(samples, Path(out_dir) / "samples.parquet")
+    write_parquet(margin_table(results), Path(out_dir) / "margins.parquet")
     m = metrics(results)
     write_json(metrics_path, m)
     if rerun_path is not None:

@@ -11,6 +11,7 @@ from analysis.lag import (
     closest_approach_time,
     first_entry_time,
     summarise_lags,
+    trial_lag,
     trial_lags,
 )
 from pipeline.config import ConfigError
@@ -90,7 +91,12 @@ def test_trial_lags_recover_the_fixture_truth():
     assert obs["lag_obstacle"].notna().all() and err_o.abs().mean() < 3.0
     assert d.loc[d["condition"] == "free", "lag_obstacle"].isna().all()
     mt = (d["movement_time_s"] - d["movement_time"]).abs()
-    assert mt.median() < 0.02
+    # the fixture's reaches end exactly as minimum jerk; offering the flatter end (power 4) too
+    # costs some precision there (it wins by chance now and then, and ends later)
+    assert mt.median() < 0.03
+    mj = trial_lags(samples, trials, config("analysis.lag", LagParams, arm_tail_orders=[3]))
+    mt_mj = (mj["movement_time_s"].to_numpy() - d["movement_time"].to_numpy()).__abs__()
+    assert np.median(mt_mj) < 0.02
 
 
 def test_rejected_trials_are_left_out():
@@ -116,3 +122,55 @@ def test_bad_params_are_rejected():
         config("analysis.lag", LagParams, arm_method="magic")
     with pytest.raises(ConfigError, match=r"analysis\.lag\.fixation_threshold_px: must be > 0"):
         config("analysis.lag", LagParams, fixation_threshold_px=0)
+
+
+def _reach_frame(t, T=1.0, gaze_land=0.45, tgt_px=(400.0, 200.0)):
+    """Samples' columns of a straight minimum-jerk reach ending at T and a step of the gaze onto
+    the target at ``gaze_land`` (s); t may run before 0 and past T (margins)."""
+    import pandas as pd
+
+    x0, xf = np.array([0.0, 0.0, 0.03]), np.array([0.05, 0.32, 0.08])
+    hand = x0 + (xf - x0) * _min_jerk(t / T)[:, None]
+    gaze = np.where((t >= gaze_land)[:, None], tgt_px, (300.0, 420.0))
+    d = {"trial_id": "S01_T01_obstacle", "subject": "S01", "condition": "obstacle", "t": t}
+    d.update(xi_e_u=gaze[:, 0] - tgt_px[0], xi_e_v=gaze[:, 1] - tgt_px[1])
+    for i, c in enumerate("xyz"):
+        d[f"xi_a_{c}"] = hand[:, i] - xf[i]
+        d[f"hand_{c}"] = hand[:, i]
+        d[f"obstacle_{c}"] = (0.13, 0.14, 0.09)[i]
+    return pd.DataFrame(d)
+
+
+def test_gaze_before_the_onset_gives_a_negative_lag_from_the_margins():
+    t_all = np.arange(-1.0, 1.3, 0.04)
+    df = _reach_frame(t_all)
+    # the gaze lands on the obstacle 0.12 s before the motion onset
+    on_obst = t_all >= -0.12
+    df["gaze_obstacle_u"] = np.where(on_obst, 2.0, 150.0)
+    df["gaze_obstacle_v"] = 0.0
+    df.loc[t_all >= 0.4, "gaze_obstacle_u"] = 150.0
+    trial, margins = df[(t_all >= 0) & (t_all <= 1.08)], df[(t_all < 0) | (t_all > 1.08)]
+    lag = trial_lag(trial, LAG, margins)
+    assert lag["t_gaze_obstacle"] == pytest.approx(-0.14, abs=0.021)  # between two samples
+    assert lag["lag_obstacle"] < 0 and lag["lag_flags"] == ""
+    # without the margin before the onset the gaze is on the obstacle at the first sample: the
+    # old reading was a lag of 0; it is no lag, and says why
+    for m in (margins[margins["t"] > 0], margins[margins["t"] > -0.08]):
+        lag0 = trial_lag(trial, LAG, m)
+        assert np.isnan(lag0["lag_obstacle"])
+        assert "gaze on the obstacle since the start of the data" in lag0["lag_flags"]
+
+
+def test_arm_arrival_on_its_search_bound_is_flagged_not_the_grasp():
+    t = np.arange(0.0, 0.9, 0.04)  # the data end before the hand arrives (T = 1 s)
+    df = _reach_frame(t)
+    df[["gaze_obstacle_u", "gaze_obstacle_v", "obstacle_x", "obstacle_y", "obstacle_z"]] = np.nan
+    lag = trial_lag(df, LAG)
+    assert np.isnan(lag["t_arm_at_target"]) and np.isnan(lag["lag_target"])
+    assert "arm arrival fit on its search bound at the end" in lag["lag_flags"]
+    # with the hand at rest after the grasp in the margins, the arrival is found
+    t_m = np.arange(0.0, 1.3, 0.04)
+    full = _reach_frame(t_m)
+    full[["gaze_obstacle_u", "gaze_obstacle_v", "obstacle_x", "obstacle_y", "obstacle_z"]] = np.nan
+    ok = trial_lag(full[t_m <= 1.0], LAG, full[t_m > 1.0])
+    assert ok["t_arm_at_target"] == pytest.approx(1.0, abs=0.01) and ok["lag_flags"] == ""

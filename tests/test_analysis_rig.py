@@ -2,10 +2,10 @@
 
 The default cohort (3 subjects x 8 trials x 2 conditions, ~15 s end to end) must show the subject
 effect the generator plants and no obstacle effect; a cohort generated with an obstacle effect
-must show that effect. Uses ``preprocessing.preprocess_trial`` trial by trial.
+must show that effect. Uses ``preprocessing.preprocess_trial`` trial by trial, with the
+margins (samples before the onset and after the grasp) that the stage writes.
 """
 
-import pandas as pd
 import pytest
 from _params import config
 
@@ -13,6 +13,7 @@ from analysis.cohort_analysis import StatsConfig, analyze
 from analysis.lag import LagParams
 from analysis.truth import read_truths
 from preprocessing import PreprocessConfig, preprocess_trial
+from preprocessing.cohort import margin_table, tables
 from recording.reader import read_recording
 from sim.human import CohortConfig
 from stages.record import record_cohort
@@ -24,16 +25,11 @@ def _chain(tmp_path, cohort: CohortConfig):
     raw = tmp_path / "raw"
     paths = record_cohort(cohort, raw)
     cfg = config("preprocess", PreprocessConfig)
-    rows, samples = [], []
-    for p in paths:
-        r = preprocess_trial(read_recording(p), cfg)
-        rows.append(r.row)
-        if r.samples is not None and len(r.samples):
-            samples.append(r.samples)
-    trials = pd.DataFrame(rows)
+    results = [preprocess_trial(read_recording(p), cfg) for p in paths]
+    trials, samples = tables(results)
     lag, stats = config("analysis.lag", LagParams), config("analysis.stats", StatsConfig)
     res, lags = analyze(
-        trials, pd.concat(samples, ignore_index=True), lag, stats, read_truths(trials, raw)
+        trials, samples, lag, stats, read_truths(trials, raw), margins=margin_table(results)
     )
     return res, lags
 
