@@ -163,7 +163,7 @@ preprocess:
     bandwidth_s: {gaze: 0.04, imu: 0.02, glove: 0.012, stereo: 0.012}
     min_scale: {gaze: 0.05, imu: 0.0001, glove: 0.5, stereo: 5.0e-05}
     n_passes: 6
-    method: {gaze: median, imu: spline, glove: spline, stereo: spline}
+    method: {gaze: median, imu: quadratic, glove: quadratic, stereo: spline}
   gaps: {gap_factor: 1.5, max_gap_s: {gaze: 0.4, imu: 0.2, glove: 0.2, stereo: 0.1}, margin_s: 0.1}
   smoothing: {window_s: {gaze: 0.0, imu: 0.09, glove: 0.09, stereo: 0.035}}
   spline: {degree: 3, smoothing: {gaze: 1.0, imu: 1.0, glove: 1.0, stereo: 1.0}}
