@@ -1,35 +1,23 @@
 stages:
   record:
-    cmd: pipeline record --params params.yaml --out data/raw --rerun out/rerun/record.rrd
-    deps:
-      - sim/human
-      - recording
-      - artifacts
-      - stages/record.py
-      - views/record.py
-    params:
-      - record
-    outs:
-      - data/raw
-      - out/rerun/record.rrd
-  dmp:
-    cmd: pipeline dmp --params params.yaml --out out/rerun/dmp.rrd --metrics out/metrics/dmp.json
-    deps:
-      - stages/dmp.py
-      - views/dmp.py
-      - models/dmp
-      - models/ecvd
-    params:
-      - dmp
-    outs:
-      - out/rerun/dmp.rrd
-    metrics:
-      - out/metrics/dmp.json:
-          cache: false
+    foreach: ${source.generate}
+    do:
+      cmd: pipeline record --params params.yaml --out ${source.raw} --rerun out/rerun/record.rrd
+      deps:
+        - sim/human
+        - recording
+        - artifacts
+        - stages/record.py
+        - views/record.py
+      params:
+        - ${item}
+      outs:
+        - ${source.raw}
+        - out/rerun/record.rrd
   preprocess:
-    cmd: pipeline preprocess --params params.yaml --raw data/raw --out data/clean --metrics out/metrics/preprocess.json --rerun out/rerun/preprocess.rrd
+    cmd: pipeline preprocess --params params.yaml --raw ${source.raw} --out data/clean --metrics out/metrics/preprocess.json --rerun out/rerun/preprocess.rrd
     deps:
-      - data/raw
+      - ${source.raw}
       - recording
       - preprocessing
       - artifacts
@@ -46,12 +34,12 @@ stages:
       - out/metrics/preprocess.json:
           cache: false
   analyze:
-    cmd: pipeline analyze --params params.yaml --clean data/clean --raw data/raw --out out/report
+    cmd: pipeline analyze --params params.yaml --clean data/clean --raw ${source.raw} --out out/report --metrics out/metrics/analyze.json --plots out/plots
     deps:
       - data/clean/trials.parquet
       - data/clean/samples.parquet
       - data/clean/margins.parquet
-      - data/raw
+      - ${source.raw}
       - stages/analyze.py
       - analysis/cohort_analysis.py
       - analysis/lag.py
@@ -64,11 +52,19 @@ stages:
       - analysis.lag
       - analysis.stats
     outs:
+      - out/report/analysis.json
       - out/report/lags.parquet
       - out/report/d_safety.json
     metrics:
-      - out/report/analysis.json:
+      - out/metrics/analyze.json:
           cache: false
+    plots:
+      - out/plots/lags.csv:
+          cache: false
+          x: subject
+          y: lag_target
+          template: scatter
+          title: Gaze-to-target lag per trial (% of the arm's movement time)
   report:
     cmd: pipeline report --params params.yaml --analysis out/report/analysis.json --clean data/clean --out out/report
     deps:
@@ -85,7 +81,7 @@ stages:
       - out/report/report.html
       - out/report/report.md
   train:
-    cmd: pipeline train --params params.yaml --clean data/clean --models out/models --metrics out/metrics/train.json --rerun out/rerun/train.rrd
+    cmd: pipeline train --params params.yaml --clean data/clean --models out/models --metrics out/metrics/train.json --rerun out/rerun/train.rrd --plots out/plots
     deps:
       - data/clean/trials.parquet
       - data/clean/samples.parquet
@@ -105,15 +101,30 @@ stages:
       - analysis.lag
       - analysis.convergence
     outs:
-      - out/models
+      - out/models/cds.npz
+      - out/models/eye.npz
+      - out/models/arm.npz
+      - out/models/hand.npz
+      - out/models/coupling_ea.npz
+      - out/models/coupling_ah.npz
+      - out/models/rest_posture.npz
+      - out/models/selection.json
       - out/rerun/train.rrd
     metrics:
       - out/metrics/train.json:
           cache: false
+    plots:
+      - out/plots/cv_curves.csv:
+          cache: false
+          x: n_components
+          y: mean_rmse
+          template: linear
+          title: Held-out trajectory RMSE over the number of Gaussians, per DS and option
   validate:
-    cmd: pipeline validate --params params.yaml --models out/models --d-safety out/report/d_safety.json --out out/trials --metrics out/metrics/validate_cds.json --rerun out/rerun/validate_cds.rrd --experiment cds
+    cmd: pipeline validate --params params.yaml --models out/models --d-safety out/report/d_safety.json --out out/trials --metrics out/metrics/validate_cds.json --rerun out/rerun/validate_cds.rrd --experiment cds --plots out/plots
     deps:
-      - out/models
+      - out/models/cds.npz
+      - out/models/rest_posture.npz
       - out/report/d_safety.json
       - sim/robot
       - stages/validate.py
@@ -130,7 +141,59 @@ stages:
       - analysis.convergence
     outs:
       - out/trials/cds.parquet
+      - out/trials/cds_timing.parquet
+      - out/trials/cds_summary.json
       - out/rerun/validate_cds.rrd
     metrics:
       - out/metrics/validate_cds.json:
+          cache: false
+    plots:
+      - out/plots/validate_cds.csv:
+          cache: false
+          x: scenario
+          y: success_rate
+          template: bar_horizontal_sorted
+          title: Robot success per scenario (CDS on the simulated iCub)
+  train_dmp:
+    cmd: pipeline train_dmp --params params.yaml --clean data/clean --models out/models --metrics out/metrics/train_dmp.json
+    deps:
+      - data/clean/trials.parquet
+      - data/clean/samples.parquet
+      - stages/train_dmp.py
+      - learning/dmp_demos.py
+      - models/dmp
+      - models/model_io.py
+      - preprocessing/cohort.py
+      - sim/robot/hand.py
+    params:
+      - train_dmp
+    outs:
+      - out/models/dmp_standard.npz
+      - out/models/dmp_ecvd.npz
+    metrics:
+      - out/metrics/train_dmp.json:
+          cache: false
+  validate_dmp:
+    cmd: pipeline validate_dmp --params params.yaml --models out/models --out out/trials --metrics out/metrics/validate_dmp.json --rerun out/rerun/validate_dmp.rrd
+    deps:
+      - out/models/dmp_standard.npz
+      - out/models/dmp_ecvd.npz
+      - stages/validate_dmp.py
+      - sim/robot
+      - sim/vision
+      - sim/shapes.py
+      - models/dmp
+      - models/ecvd
+      - models/model_io.py
+      - analysis/clutter_trials.py
+      - analysis/paper_values.py
+      - views/validate_dmp.py
+    params:
+      - validate_dmp
+      - validate.trial.world
+    outs:
+      - out/trials/dmp.parquet
+      - out/rerun/validate_dmp.rrd
+    metrics:
+      - out/metrics/validate_dmp.json:
           cache: false

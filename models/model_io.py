@@ -16,6 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from models.cds import CDS, CDSConfig
+from models.dmp import DMP, GraspPrimitives
+from models.dmp.dmp import Primitive
 from models.gmr import GMR
 from models.rest_posture import RestPostureModel
 from models.seds import SEDS
@@ -66,7 +68,6 @@ _SEDS_FITTED = (
     "n_iter_",
     "converged_",
     "objective_value_",
-    "fit_time_",
     "length_scale_",
     "time_scale_",
 )
@@ -175,7 +176,84 @@ def _cds_load(head: dict, arrays: dict) -> CDS:
     return m
 
 
+_DMP_HYPER = (
+    "n_weights_per_dim",
+    "alpha_z",
+    "beta_z",
+    "alpha_x",
+    "overlap",
+    "eta",
+    "regression",
+    "regularization",
+    "min_amplitude",
+)
+_DMP_ARRAYS = ("weights_", "centres_", "widths_", "y0_", "g_", "amplitude_T_", "unscaled_dims_")
+
+
+def _dmp_dump(m: DMP, prefix: str = "") -> tuple[dict, dict]:
+    arrays = {f"{prefix}{k.rstrip('_')}": np.asarray(getattr(m, k)) for k in _DMP_ARRAYS}
+    fitted = {
+        "n_dims": int(m.n_dims_),
+        "n_demos": int(getattr(m, "n_demos_", 1)),
+        "alpha_x": float(m.alpha_x_),
+        "beta_z": float(m.beta_z_),
+        "tau": float(m.tau_),
+    }
+    return {"hyper_parameters": {k: getattr(m, k) for k in _DMP_HYPER}, "fitted": fitted}, arrays
+
+
+def _dmp_load(head: dict, arrays: dict, prefix: str = "") -> DMP:
+    m = DMP(**head["hyper_parameters"])
+    for k in _DMP_ARRAYS:
+        setattr(m, k, np.array(arrays[f"{prefix}{k.rstrip('_')}"]))
+    m.unscaled_dims_ = m.unscaled_dims_.astype(bool)
+    f = head["fitted"]
+    m.n_dims_, m.n_demos_ = int(f["n_dims"]), int(f["n_demos"])
+    m.alpha_x_, m.beta_z_, m.tau_ = float(f["alpha_x"]), float(f["beta_z"]), float(f["tau"])
+    m.primitive_ = Primitive(
+        m.weights_, m.centres_, m.widths_, float(m.alpha_z), m.beta_z_, m.alpha_x_, m.tau_
+    )
+    return m
+
+
+_GRASP_HYPER = (
+    "n_weights_per_dim",
+    "alpha_z",
+    "alpha_x",
+    "eta",
+    "task_frame",
+    "n_fingers",
+    "regression",
+    "min_amplitude",
+)
+
+
+def _grasp_dump(m: GraspPrimitives) -> tuple[dict, dict]:
+    t_head, arrays = _dmp_dump(m.transport_, "transport.")
+    f_head, f_arrays = _dmp_dump(m.fingers_, "fingers.")
+    arrays.update(f_arrays)
+    fitted = {
+        "tau": float(m.tau_),
+        "alpha_x": float(m.alpha_x_),
+        "n_demos": int(m.n_demos_),
+        "transport": t_head,
+        "fingers": f_head,
+    }
+    return {"hyper_parameters": {k: getattr(m, k) for k in _GRASP_HYPER}, "fitted": fitted}, arrays
+
+
+def _grasp_load(head: dict, arrays: dict) -> GraspPrimitives:
+    m = GraspPrimitives(**head["hyper_parameters"])
+    f = head["fitted"]
+    m.transport_ = _dmp_load(f["transport"], arrays, "transport.")
+    m.fingers_ = _dmp_load(f["fingers"], arrays, "fingers.")
+    m.tau_, m.alpha_x_, m.n_demos_ = float(f["tau"]), float(f["alpha_x"]), int(f["n_demos"])
+    return m
+
+
 _REGISTRY: dict[str, tuple[type, Callable, Callable]] = {
+    "DMP": (DMP, _dmp_dump, _dmp_load),
+    "GraspPrimitives": (GraspPrimitives, _grasp_dump, _grasp_load),
     "GMR": (GMR, _gmr_dump, _gmr_load),
     "SEDS": (SEDS, _seds_dump, _seds_load),
     "RestPostureModel": (RestPostureModel, _rest_dump, _rest_load),
@@ -185,7 +263,8 @@ _REGISTRY: dict[str, tuple[type, Callable, Callable]] = {
 
 # ------------------------------------------------------------------------------- public API
 def save_model(path: str | Path, model, *, created_by: str = "models.model_io") -> Path:
-    """Write a fitted GMR, SEDS, RestPostureModel or CDS to ``path`` (.npz); returns the path."""
+    """Write a fitted GMR, SEDS, RestPostureModel, CDS, DMP or GraspPrimitives to ``path``
+    (.npz); returns the path."""
     name = type(model).__name__
     if name not in _REGISTRY or not isinstance(model, _REGISTRY[name][0]):
         raise TypeError(f"cannot save {name}; supported: {sorted(_REGISTRY)}")
@@ -249,17 +328,74 @@ def read_header(path: str | Path) -> dict:
     return _open(Path(path))[0]
 
 
+def _check_arrays(path: Path, header: dict, arrays: dict) -> None:
+    """Every array as the header lists it (shape, dtype), finite numbers, nothing unlisted."""
+    listed = header.get("arrays")
+    if not isinstance(listed, dict):
+        raise ModelFileError(f"{path}: header field 'arrays' must map each array to its shape")
+    missing = sorted(set(listed) - set(arrays))
+    if missing:
+        raise ModelFileError(f"{path}: arrays listed in the header are missing: {missing}")
+    unlisted = sorted(set(arrays) - set(listed))
+    if unlisted:
+        raise ModelFileError(f"{path}: arrays not listed in the header: {unlisted}")
+    for name, spec in sorted(listed.items()):
+        arr = arrays[name]
+        if not isinstance(spec, dict) or not {"shape", "dtype"} <= set(spec):
+            raise ModelFileError(f"{path}: header field 'arrays.{name}' needs shape and dtype")
+        if list(arr.shape) != list(spec["shape"]):
+            raise ModelFileError(
+                f"{path}: array {name!r} has shape {tuple(arr.shape)}, the header says "
+                f"{tuple(spec['shape'])}"
+            )
+        if str(arr.dtype) != spec["dtype"]:
+            raise ModelFileError(
+                f"{path}: array {name!r} has dtype {arr.dtype}, the header says {spec['dtype']}"
+            )
+        if arr.dtype.kind not in "fiu":
+            raise ModelFileError(
+                f"{path}: array {name!r} has dtype {arr.dtype}; model arrays hold numbers"
+            )
+        if arr.dtype.kind == "f" and not np.isfinite(arr).all():
+            raise ModelFileError(f"{path}: array {name!r} holds NaN or infinite values")
+
+
+def _check_mixtures(path: Path, arrays: dict) -> None:
+    """The shapes of every mixture in the file agree: priors (K,), means (K, D), covariances
+    (K, D, D), and for SEDS A (K, d, d) and attractor (d,) with D = 2 d."""
+    for name in sorted(arrays):
+        if not name.endswith("priors"):
+            continue
+        p = name[: -len("priors")]
+        k = arrays[name].shape[0] if arrays[name].ndim == 1 else -1
+        means = arrays.get(f"{p}means")
+        d = means.shape[1] if means is not None and means.ndim == 2 else -1
+        expected = {f"{p}priors": (k,), f"{p}means": (k, d), f"{p}covariances": (k, d, d)}
+        if f"{p}A" in arrays:
+            expected.update({f"{p}A": (k, d // 2, d // 2), f"{p}attractor": (d // 2,)})
+        for key, shape in expected.items():
+            got = arrays[key].shape if key in arrays else None
+            if k < 1 or d < 1 or got != shape:
+                raise ModelFileError(
+                    f"{path}: array {key!r} has shape {got}, expected {shape} from "
+                    f"{p}priors {arrays[name].shape} and {p}means "
+                    f"{None if means is None else means.shape}"
+                )
+
+
 def load_model(path: str | Path):
-    """Load a model written by :func:`save_model`; no pickle involved."""
+    """Load a model written by :func:`save_model`; no pickle involved. A malformed file raises
+    :class:`ModelFileError` naming the file and the field (header key or array)."""
     path = Path(path)
     header, arrays = _open(path)
     cls = header.get("class")
     if cls not in _REGISTRY:
         raise ModelFileError(f"{path}: unknown model class {cls!r}; known: {sorted(_REGISTRY)}")
-    missing = sorted(set(header.get("arrays", {})) - set(arrays))
-    if missing:
-        raise ModelFileError(f"{path}: arrays listed in the header are missing: {missing}")
+    _check_arrays(path, header, arrays)
+    _check_mixtures(path, arrays)
     try:
         return _REGISTRY[cls][2](header, arrays)
-    except (KeyError, TypeError, ValueError) as exc:
+    except KeyError as exc:
+        raise ModelFileError(f"{path}: {cls} file lacks header field {exc.args[0]!r}") from exc
+    except (TypeError, ValueError, AttributeError, np.linalg.LinAlgError) as exc:
         raise ModelFileError(f"{path}: inconsistent {cls} file ({exc})") from exc

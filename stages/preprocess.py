@@ -23,6 +23,7 @@ from stages import StageError
 HELP = "clean, synchronise, segment and resample trials"
 PARAMS = {"cfg": ("preprocess", PreprocessConfig)}
 USES_EXECUTOR = True
+INPUTS = ("raw",)
 
 MapFn = Callable[[Callable, Sequence], list]
 HEADLINE = (
@@ -52,7 +53,8 @@ def run(
     write_parquet(samples, Path(out_dir) / "samples.parquet")
     write_parquet(margin_table(results), Path(out_dir) / "margins.parquet")
     m = metrics(results)
-    write_json(metrics_path, m)
+    # the DVC metrics hold the scalar figures; rejections and their reasons are in trials.parquet
+    write_json(metrics_path, {k: v for k, v in m.items() if not isinstance(v, dict | list)})
     if rerun_path is not None:
         from views.preprocess import write_preprocess_view
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from recording.reader import read_recording
-from recording.writer import trial_filename, write_recording
+from recording.writer import output_path, write_recording
 from sim.human import CohortConfig, TrialSpec, generate_trial, trial_specs
 
 HELP = "generate a synthetic cohort as MCAP recordings"
@@ -37,7 +37,7 @@ class RecordJob:
 def record_trial(job: RecordJob) -> Path:
     """Generate one trial and write it; returns the file's path."""
     trial = generate_trial(job.cohort, job.spec)
-    return write_recording(job.out_dir / trial_filename(trial.metadata), trial)
+    return write_recording(output_path(job.out_dir, trial.metadata), trial)
 
 
 def record_cohort(
@@ -47,7 +47,10 @@ def record_cohort(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     jobs = [RecordJob(cohort, spec, out_dir) for spec in trial_specs(cohort)]
-    paths = (map_fn or (lambda f, xs: [f(x) for x in xs]))(record_trial, jobs)
+    if map_fn is None:
+        paths = [record_trial(j) for j in jobs]
+    else:  # a failure here is a bug of the generator: the map raises, naming the trials
+        paths = map_fn(record_trial, jobs, keys=lambda j: f"{j.spec.subject}_T{j.spec.trial:02d}")
     keep = {p.name for p in paths}
     for stale in out_dir.glob("*.mcap"):
         if stale.name not in keep:
