@@ -12,7 +12,7 @@ of ``samples.parquet``), ``xi_e`` (px) the retinal error of the target (gaze min
   ``tau = t_arm - t`` (and ``r = r_f`` after ``t_arm``): p = 3 for a reach that ends with zero
   velocity and acceleration (Flash & Hogan's minimum-jerk model, the quintic tail
   ``c3 tau^3 + c4 tau^4 + c5 tau^5``), p = 1 for a hand stopped by the object at a finite speed
-  (:mod:`preprocessing.transitions`). :func:`arm_arrival` fits this tail, per axis with a
+  (:mod:`analysis.transitions`). :func:`arm_arrival` fits this tail, per axis with a
   shared ``t_arm``, for each leading power of ``arm_tail_orders``, to the last part of the
   approach and the samples after the grasp (``margins.parquet``: the hand at rest) (method
   ``"tail"``, default); a fit on its search bound (the hand still moving at the end of the
@@ -37,7 +37,7 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import minimize_scalar
 
-from preprocessing.transitions import fit_transition
+from analysis.transitions import fit_transition
 
 ARM_METHODS = ("tail", "speed", "grasp")
 ONSET_METHODS = ("fit", "clean")

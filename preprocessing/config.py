@@ -168,8 +168,8 @@ class SegmentationConfig:
     the start cue; the onset is refined by fitting a quadratic to sqrt(speed) between
     ``fit_fractions`` of the peak speed and taking its root (exact for a minimum-jerk start).
     End: the ``grasped`` event; without it, the end of the fingers' closing: a motion-to-rest
-    transition (``transitions.fit_transition``, leading powers ``grasp_fit_orders``) fitted to
-    the hand DoF from their widest opening on; when that has no end in the data, the first
+    transition (``analysis.transitions.fit_transition``, leading powers ``grasp_fit_orders``)
+    fitted to the hand DoF from their widest opening on; when that has no end in the data, the first
     time the hand is within ``at_target_m`` of the target and the hand DoF have covered
     ``closed_fraction`` of their closing motion (early by the rest of the closing; flagged).
     ``speed_rate_hz``: grid of the speed evaluation. ``refine_onset``: then fit

@@ -19,13 +19,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from analysis import transitions
 from recording import vocabulary as fmt
 from recording.reader import Recording
 from recording.vocabulary import DEVICES, FRAME_COLUMNS
 
 from . import clocks as clk
 from . import hand_calibration as hc
-from . import outliers, segmentation, smoothing, splines, states, transitions
+from . import outliers, segmentation, smoothing, splines, states
 from .config import PreprocessConfig, SegmentationConfig
 from .gaps import edge_gaps, find_gaps
 

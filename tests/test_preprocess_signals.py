@@ -213,7 +213,7 @@ def test_fit_reach_with_a_beta_bell_recovers_a_skewed_reach():
 
 @pytest.mark.parametrize("order", [1, 3])
 def test_transition_fit_finds_the_end_of_a_smooth_or_a_stopped_approach(order):
-    from preprocessing.transitions import fit_transition
+    from analysis.transitions import fit_transition
 
     rng = np.random.default_rng(order)
     t = np.arange(0.0, 1.6, 0.04)
@@ -230,7 +230,7 @@ def test_transition_fit_finds_the_end_of_a_smooth_or_a_stopped_approach(order):
 
 
 def test_transition_fit_says_when_the_data_hold_no_end():
-    from preprocessing.transitions import fit_transition
+    from analysis.transitions import fit_transition
 
     t = np.arange(0.0, 1.0, 0.04)
     x = np.outer(np.clip(1.3 - t, 0, None) ** 3, [1.0, 0.5, 0.0])  # ends at 1.3 s, after the data

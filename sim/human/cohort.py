@@ -576,28 +576,31 @@ def _truth(
         },
     }
     if obstacle_trial:
-        truth.update(
-            {
-                "t_gaze_obstacle": float(plan.t_land_o),
-                "t_closest_obstacle": float(scene.t_close),
-                "gaze_lag_obstacle": float(
-                    (plan.t_land_o - tl.t_onset) / (scene.t_close - tl.t_onset)
-                ),
-                "d_safety": scene.d_real,
-                "d_safety_intended": scene.d_intended,
-                "via_point": _r(scene.path.via_point, 6),
-                "t_via": float(tl.path_time(scene.path.s_v)),
-                "lag_adjusted": plan.lag_adjusted,
-            }
-        )
-        truth["objects"].update(
-            {"obstacle": _r(scene.obstacle, 6), "obstacle_px": _r(plan.p_obst, 4)}
-        )
+        _add_obstacle_truth(truth, tl, scene, plan)
     if cfg.reach.profile != "minimum_jerk":
         truth["reach_profile"] = _profile_truth(cfg, sig)
     if st.faults:
         truth["faults"] = st.faults
     return truth
+
+
+def _add_obstacle_truth(
+    truth: dict[str, Any], tl: _Timeline, scene: _Scene, plan: _GazePlan
+) -> None:
+    """The obstacle trial's part of the ground truth, added to ``truth`` in place."""
+    truth.update(
+        {
+            "t_gaze_obstacle": float(plan.t_land_o),
+            "t_closest_obstacle": float(scene.t_close),
+            "gaze_lag_obstacle": float((plan.t_land_o - tl.t_onset) / (scene.t_close - tl.t_onset)),
+            "d_safety": scene.d_real,
+            "d_safety_intended": scene.d_intended,
+            "via_point": _r(scene.path.via_point, 6),
+            "t_via": float(tl.path_time(scene.path.s_v)),
+            "lag_adjusted": plan.lag_adjusted,
+        }
+    )
+    truth["objects"].update({"obstacle": _r(scene.obstacle, 6), "obstacle_px": _r(plan.p_obst, 4)})
 
 
 def _profile_truth(cfg: CohortConfig, sig: _Signals) -> dict[str, Any]:
