@@ -171,7 +171,7 @@ preprocess:
   gaps: {gap_factor: 1.5, max_gap_s: {gaze: 0.4, imu: 0.2, glove: 0.2, stereo: 0.1}, margin_s: 0.1}
   smoothing: {window_s: {gaze: 0.0, imu: 0.09, glove: 0.09, stereo: 0.035}}
   spline: {degree: 3, smoothing: {gaze: 1.0, imu: 1.0, glove: 1.0, stereo: 1.0}}
-  clocks: {pulse_t0_s: 0.0, pulse_period_s: 1.0, min_pulses: 1, outlier_ms: 5.0,
+  clocks: {pulse_t0_s: 0.0, pulse_period_s: 1.0, min_pulses: 1, min_stamps: 2, outlier_ms: 5.0,
            max_drift_ppm: 1000.0, late_only: true, max_residual_ms: 5.0,
            motion_fallback: false, reference: stereo,
            xcorr_rate_hz: 500.0, xcorr_max_lag_s: 1.5, xcorr_onset_fraction: 0.2}

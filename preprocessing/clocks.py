@@ -156,13 +156,16 @@ def fit_pulses(
     min_pulses: int = 2,
     max_drift: float = 1e-3,
     late_only: bool = True,
+    min_stamps: int = 1,
 ) -> ClockFit:
     """Offset and drift of one device from its pulse stamps (s, device clock) and indices.
 
     The consensus line of :func:`consensus_line`, least squares through the pulses that agree
     with it (within ``outlier_ms``); drift 0 when one pulse agrees (or the least-squares drift
     is beyond ``max_drift``). Raises :class:`ClockError`
-    with the reason when fewer than ``min_pulses`` pulses agree.
+    with the reason when fewer than ``min_pulses`` pulses agree, or when the device stamped
+    fewer than ``min_stamps`` pulses (a lone stamp that is late agrees with itself: only a
+    second one can show it).
     """
     t_dev = np.asarray(t_device_s, dtype=float)
     t_master = t0_s + period_s * np.asarray(pulse, dtype=float)
@@ -171,6 +174,10 @@ def fit_pulses(
         raise ClockError("no sync pulses")
     if np.unique(t_master).size < min_pulses:
         raise ClockError(f"{n} sync pulse(s), need {min_pulses}")
+    if np.unique(t_master).size < min_stamps:
+        raise ClockError(
+            f"{n} sync pulse(s), need {min_stamps} stamped (a late lone pulse cannot be seen)"
+        )
     tol = outlier_ms * 1e-3
     slope, icpt, agree = consensus_line(t_master, t_dev, tol, max_drift, late_only)
     resid = t_dev - (slope * t_master + icpt)

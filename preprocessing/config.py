@@ -105,9 +105,11 @@ class ClockSyncConfig:
     A device needs ``min_pulses`` pulses that agree with one clock line (the consensus fit of
     ``clocks.consensus_line``) within ``outlier_ms``; candidate lines through two pulses must
     have a drift within ``max_drift_ppm``; pulses off the line (late) are left out and flagged;
-    ``late_only``: a stamp is never early, so a line with a pulse below it is no candidate.
-    Without pulses, the trial is rejected unless ``motion_fallback``; then a device is aligned
-    to ``reference`` (or any pulse-synced device with motion) by cross-correlating motion
+    ``late_only``: a stamp is never early, so a line with a pulse below it is no candidate;
+    ``min_stamps``: the pulses a device must have stamped at all (a late lone stamp agrees with
+    itself: on the rig with late pulses one device in 40 kept a 15 ms error so). Without
+    pulses, the trial is rejected unless ``motion_fallback``; then a device is aligned to
+    ``reference`` (or any pulse-synced device with motion) by cross-correlating motion
     signals (its errors on the synthetic rig: 7-90 ms for the IMU and the stereo tracker,
     200-500 ms for the glove, whose fingers move on their own time) on a ``xcorr_rate_hz`` grid
     over lags up to
@@ -119,6 +121,7 @@ class ClockSyncConfig:
     pulse_t0_s: float
     pulse_period_s: float
     min_pulses: int
+    min_stamps: int
     outlier_ms: float
     max_drift_ppm: float
     late_only: bool
@@ -132,6 +135,7 @@ class ClockSyncConfig:
     def __post_init__(self) -> None:
         _check(self.pulse_period_s > 0, "pulse_period_s", "must be > 0", self.pulse_period_s)
         _check(self.min_pulses >= 1, "min_pulses", "must be >= 1", self.min_pulses)
+        _check(self.min_stamps >= 1, "min_stamps", "must be >= 1", self.min_stamps)
         _check(self.outlier_ms > 0, "outlier_ms", "must be > 0", self.outlier_ms)
         _check(self.max_drift_ppm > 0, "max_drift_ppm", "must be > 0", self.max_drift_ppm)
         _check(

@@ -265,6 +265,7 @@ def _sync(
                 cc.min_pulses,
                 cc.max_drift_ppm * 1e-6,
                 cc.late_only,
+                cc.min_stamps,
             )
         except clk.ClockError as exc:
             missing[dev] = str(exc)

@@ -87,6 +87,19 @@ def test_pulse_fit_with_one_pulse_or_an_undecidable_pair():
         clocks.fit_pulses(t_dev, k, 0.0, 1.0, 5.0, 1, 1e-3, late_only=False)
 
 
+def test_a_lone_pulse_is_refused_with_min_stamps():
+    # one stamp, 15 ms late: it agrees with itself, so the fit is 15 ms off and says nothing
+    fit = clocks.fit_pulses(np.array([2.515]), np.array([2]), 0.0, 1.0, 5.0, 1, 1e-3)
+    assert fit.offset_s == pytest.approx(0.515) and fit.residual_ms == 0.0
+    with pytest.raises(clocks.ClockError, match="need 2 stamped"):
+        clocks.fit_pulses(np.array([2.515]), np.array([2]), 0.0, 1.0, 5.0, 1, 1e-3, True, 2)
+    # two stamps, one late: the late one shows, the clock rests on the good one
+    fit = clocks.fit_pulses(
+        np.array([1.5, 2.515]), np.arange(1, 3), 0.0, 1.0, 5.0, 1, 1e-3, True, 2
+    )
+    assert fit.offset_s == pytest.approx(0.5) and fit.n_pulses == 1 and fit.n_dropped == 1
+
+
 def test_two_late_pulses_that_agree_do_not_outvote_a_good_one():
     k = np.arange(3)
     t_dev = k + 0.5 + np.array([0.0, 0.014, 0.015])
