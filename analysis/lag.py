@@ -336,11 +336,13 @@ def target_lag(
         t, np.hypot(xi_e[:, 0], xi_e[:, 1]), params, t_end, "target", dwell_at_start
     )
     after = t >= 0
+    reach = after & (t <= t_end)
+    # the tail fit sees the hand at rest after the grasp; "grasp" and "speed" end at the grasp
+    arm = after if params.arm_method == "tail" else reach
     t_a, a_flag = arm_arrival(
-        t[after], xi_a[after], params.arm_method, params.arm_tail_fraction,
+        t[arm], xi_a[arm], params.arm_method, params.arm_tail_fraction,
         params.arm_speed_fraction, params.arm_tail_orders, params.arm_order_margin,
     )  # fmt: skip
-    reach = after & (t <= t_end)
     t0 = (
         arm_onset_time(t[reach], xi_a[reach], params.arm_tail_fraction)
         if params.onset_method == "fit"

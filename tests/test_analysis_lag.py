@@ -174,3 +174,14 @@ def test_arm_arrival_on_its_search_bound_is_flagged_not_the_grasp():
     full[["gaze_obstacle_u", "gaze_obstacle_v", "obstacle_x", "obstacle_y", "obstacle_z"]] = np.nan
     ok = trial_lag(full[t_m <= 1.0], LAG, full[t_m > 1.0])
     assert ok["t_arm_at_target"] == pytest.approx(1.0, abs=0.01) and ok["lag_flags"] == ""
+
+
+def test_grasp_and_speed_methods_end_at_the_grasp_not_at_the_margins():
+    t_m = np.arange(-0.4, 1.4, 0.04)
+    full = _reach_frame(t_m)
+    full[["gaze_obstacle_u", "gaze_obstacle_v", "obstacle_x", "obstacle_y", "obstacle_z"]] = np.nan
+    trial, margins = full[(t_m >= 0) & (t_m <= 1.08)], full[(t_m < 0) | (t_m > 1.08)]
+    lag = config("analysis.lag", LagParams, arm_method="grasp")
+    assert trial_lag(trial, lag, margins)["t_arm_at_target"] == pytest.approx(1.08, abs=1e-9)
+    speed = config("analysis.lag", LagParams, arm_method="speed")
+    assert trial_lag(trial, speed, margins)["t_arm_at_target"] < 1.0
