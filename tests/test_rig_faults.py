@@ -1,0 +1,124 @@
+"""The chain (record -> preprocess -> analyze) on a cohort the estimators were not shaped on.
+
+Reaches that are not minimum jerk (a beta bell with a linear start, or a sigma-lognormal cut
+against the target), sync pulses that are late (10-20 ms), jittered (0.5 ms) or lost, devices
+without pulses, clock offsets up to 1 s, lost ``grasped`` events and gazes on the obstacle before
+the motion onset (``sim.human`` options, all off in ``params.yaml``). Kept small (3 subjects x
+2 trials x 2 conditions per profile) so that it runs in well under a minute per profile.
+
+What must hold: the kept trials' sync residual is within ``clocks.max_residual_ms``; every
+rejection names its reason; the truth metrics of ``out/metrics/preprocess.json`` meet the
+targets of ``test_preprocess_stage``; no lag is missing without a flag, and no arrival is the
+grasp in disguise (the old silent fallback of a tail fit on its bound). What does not hold yet
+is marked xfail with the figures measured on 3 subjects x 8 trials: the onset error and the
+per-subject lag error of these profiles (see the reasons).
+"""
+
+import numpy as np
+import pytest
+from _params import config
+
+from analysis.cohort_analysis import StatsConfig, analyze
+from analysis.lag import LagParams
+from analysis.truth import read_truths
+from preprocessing import PreprocessConfig, preprocess_trial
+from preprocessing.cohort import margin_table, metrics, tables
+from recording.reader import read_recording
+from sim.human import CohortConfig
+from stages.record import record_cohort
+
+pytestmark = pytest.mark.slow
+
+PROFILES = ("beta", "lognormal")
+
+FAULTS = {
+    "n_subjects": 3,
+    "n_trials": 2,
+    "timing.grasp_event_drop_fraction": 0.25,
+    "clocks.late_pulse_fraction": 0.15,
+    "clocks.missing_pulse_fraction": 0.15,
+    "clocks.unsynced_fraction": 0.03,
+    "clocks.sync_jitter_s": 0.0005,
+    "clocks.offset_range_s": [0.02, 1.0],
+    "gaze.obstacle_lag_bounds": [-0.25, 0.9],
+}
+
+
+def faulty_cohort(profile: str, **more) -> CohortConfig:
+    """The default cohort with the rig's faults on and the reach profile ``profile``."""
+    return config("record", CohortConfig, **{**FAULTS, "reach.profile": profile, **more})
+
+
+@pytest.fixture(scope="module", params=PROFILES)
+def chain(request, tmp_path_factory):
+    raw = tmp_path_factory.mktemp(f"faults_{request.param}")
+    paths = record_cohort(faulty_cohort(request.param), raw)
+    cfg = config("preprocess", PreprocessConfig)
+    results = [preprocess_trial(read_recording(p), cfg) for p in paths]
+    trials, samples = tables(results)
+    lag, stats = config("analysis.lag", LagParams), config("analysis.stats", StatsConfig)
+    res, lags = analyze(
+        trials, samples, lag, stats, read_truths(trials, raw), margins=margin_table(results)
+    )
+    return request.param, cfg, metrics(results), trials, res, lags
+
+
+def test_the_faults_are_there(chain):
+    _, _, m, trials, _, _ = chain
+    flags = " ".join(trials["flags"])
+    assert "sync pulses off the clock line" in flags  # late pulses found and left out
+    assert "no grasped event" in flags
+    assert m["n_kept"] >= 0.5 * m["n_trials"]
+
+
+def test_no_kept_trial_has_a_sync_residual_over_the_limit(chain):
+    _, cfg, m, trials, _, _ = chain
+    kept = trials[~trials["rejected"]]
+    assert (kept["sync_residual_ms"] <= cfg.clocks.max_residual_ms).all()
+    assert m["sync_residual_ms_max_kept"] <= cfg.clocks.max_residual_ms
+    rejected = trials[trials["rejected"]]
+    assert (rejected["reason"].str.len() > 10).all()
+
+
+def test_preprocess_truth_metrics_meet_their_targets(chain):
+    _, _, m, _, _, _ = chain
+    assert m["clock_offset_error_ms"] <= 2.0
+    assert m["spike_recall"] >= 0.97
+    assert m["spike_false_positive_rate"] <= 0.01
+    assert m["hand_rmse_ratio"] >= 3.0
+    assert m["grasp_error_ms"] <= 40.0
+
+
+def test_no_fit_on_its_bound_goes_unflagged(chain):
+    _, _, _, _, res, lags = chain
+    missing = ~np.isfinite(lags["lag_target"].to_numpy(float))
+    assert (lags.loc[missing, "lag_flags"].str.len() > 0).all()
+    # an arrival is never the grasp (the end of the clean trial) in disguise
+    arrival = lags["t_arm_at_target"].to_numpy(float)
+    assert not np.any(np.isclose(arrival, lags["duration_s"].to_numpy(float), atol=1e-6))
+    assert sum(res["n_trials"]["lag_flagged"].values()) >= int(missing.sum())
+
+
+def test_onset_error(chain, request):
+    profile, _, m, _, _, _ = chain
+    if profile in ("beta", "lognormal"):
+        request.applymarker(
+            pytest.mark.xfail(
+                reason="onset of a non-minimum-jerk start: on 3 x 8 trials max 88 ms (beta "
+                "(2, 3), early by 52 ms on average) and 43 ms (lognormal, late by 24 ms)",
+                strict=False,
+            )
+        )
+    assert m["onset_error_ms"] <= 40.0
+
+
+def test_per_subject_lag_error(chain, request):
+    _, _, _, _, res, _ = chain
+    request.applymarker(
+        pytest.mark.xfail(
+            reason="on 3 x 8 trials 3.1 pp (beta) and 8.7 pp (lognormal: the tail fit ends "
+            "~200 ms after a reach that stops against the target at 5 % of its peak speed)",
+            strict=False,
+        )
+    )
+    assert res["truth"]["lag_error_pp_max"] <= 2.0
