@@ -12,7 +12,7 @@ from analysis.report import render_html, render_markdown
 from analysis.truth import read_truths
 from artifacts import json_ready
 from preprocessing import PreprocessConfig
-from preprocessing.cohort import preprocess_paths
+from preprocessing.cohort import margin_table, metrics, process_paths, tables
 from recording.check import check_recordings
 from recording.reader import read_recording, read_truth
 from recording.writer import output_path, write_recording
@@ -39,16 +39,18 @@ def test_files_hold_no_truth_and_are_valid(raw):
 
 
 def test_preprocessing_and_analysis_run_without_truth(raw):
-    trials, samples, metrics = preprocess_paths([raw], config("preprocess", PreprocessConfig))
+    results = process_paths([raw], config("preprocess", PreprocessConfig))
+    (trials, samples), m = tables(results), metrics(results)
     assert not trials.rejected.any(), trials.reason.tolist()
     assert len(samples) > 0
-    assert "spike_recall" not in metrics and "onset_error_ms" not in metrics
+    assert "spike_recall" not in m and "onset_error_ms" not in m
     result, lags = analyze(
         trials,
         samples,
         config("analysis.lag", LagParams),
         config("analysis.stats", StatsConfig),
         read_truths(trials, raw) or None,
+        margins=margin_table(results),  # the hand at rest after the grasp, for the tail fit
     )
     assert len(lags) == 8 and lags["lag_target"].notna().all()
     page = render_html(json_ready(result), {})
