@@ -116,7 +116,7 @@ def test_per_subject_lag_error(chain, request):
     _, _, _, _, res, _ = chain
     request.applymarker(
         pytest.mark.xfail(
-            reason="on 3 x 8 trials 3.1 pp (beta) and 8.7 pp (lognormal: the tail fit ends "
+            reason="on 3 x 8 trials 3.1 pp (beta) and 7.8 pp (lognormal: the tail fit ends "
             "~200 ms after a reach that stops against the target at 5 % of its peak speed)",
             strict=False,
         )
