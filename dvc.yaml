@@ -28,6 +28,7 @@ stages:
     outs:
       - data/clean/trials.parquet
       - data/clean/samples.parquet
+      - data/clean/margins.parquet
       - out/rerun/preprocess.rrd
     metrics:
       - out/metrics/preprocess.json:
@@ -37,6 +38,7 @@ stages:
     deps:
       - data/clean/trials.parquet
       - data/clean/samples.parquet
+      - data/clean/margins.parquet
       - ${source.raw}
       - stages/analyze.py
       - analysis/cohort_analysis.py

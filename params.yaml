@@ -26,6 +26,14 @@ record:
     subject_speed_sd: 0.0
     grasp_delay_s: [0.06, 0.14]
     post_grasp_s: 0.5
+    grasp_event_drop_fraction: 0.0    # trials whose `grasped` event is lost
+  # hand transport speed profile: minimum_jerk | beta (skewed bell u^(a-1) (1-u)^(b-1)) |
+  # lognormal (sigma-lognormal cut at two distance quantiles; stops against the target)
+  reach:
+    profile: minimum_jerk
+    beta_shape: [2.0, 3.0]
+    lognormal_sigma: 0.4
+    lognormal_quantiles: [1.0e-4, 0.98]
   # table markers (m); safety distance 0.142 +- 0.01 m; head-camera pose for the gaze image
   scene:
     hand_start: [0.0, 0.0, 0.03]
@@ -57,6 +65,7 @@ record:
     lag_sd_to_obstacle: 0.13
     lag_correlation: 0.8
     lag_bounds: [0.12, 0.9]
+    obstacle_lag_bounds: [0.12, 0.9]  # a negative low end: gaze on the obstacle before onset
     fixation_radius_px: 25.0
     saccade_base_s: 0.025
     saccade_per_deg_s: 0.0022
@@ -100,6 +109,10 @@ record:
     sample_jitter_s: 0.0003
     sync_period_s: 1.0
     sync_jitter_s: 0.0001
+    late_pulse_fraction: 0.0          # per (pulse, device): stamped late by late_pulse_s
+    late_pulse_s: [0.01, 0.02]
+    missing_pulse_fraction: 0.0       # per (pulse, device): stamp lost
+    unsynced_fraction: 0.0            # per (trial, device): no pulses at all
   # nominal device rates (Hz)
   rates:
     gaze: 25.0
@@ -128,8 +141,10 @@ analysis:
     arm_method: tail            # tail | speed | grasp (arm arrival at the target)
     arm_tail_fraction: 0.4      # tail fit over the last 40% of the hand-target distance
     arm_speed_fraction: 0.05    # threshold of the 'speed' method, fraction of peak speed
+    arm_tail_orders: [3, 4]     # leading powers of the tail fit: 3 minimum-jerk end, 4 flatter
+    arm_order_margin: 0.0       # another power than the first must fit 1 + this times better
     onset_method: clean         # clean (preprocess onset) | fit
-    gaze_crossing: linear       # linear | midpoint
+    gaze_crossing: midpoint     # linear | midpoint (linear enters ~17 ms late: saccades < 40 ms)
   convergence:                  # the convergence lag of model rollouts and robot trials
     fraction: 0.05              # a state has arrived at this fraction of its start norm
   stats:
@@ -152,6 +167,7 @@ report:
 preprocess:
   grid_hz: 25.0
   rerun_trials: 2
+  margins_s: [1.0, 0.3]         # margins.parquet: before the onset, after the grasp (s)
   outliers:
     window_s: {gaze: 0.28, imu: 0.28, glove: 0.28, stereo: 0.09}
     threshold: 3.5
@@ -159,15 +175,20 @@ preprocess:
     bandwidth_s: {gaze: 0.04, imu: 0.02, glove: 0.012, stereo: 0.012}
     min_scale: {gaze: 0.05, imu: 0.0001, glove: 0.5, stereo: 5.0e-05}
     n_passes: 6
-    method: {gaze: median, imu: spline, glove: spline, stereo: spline}
+    method: {gaze: median, imu: quadratic, glove: quadratic, stereo: spline}
   gaps: {gap_factor: 1.5, max_gap_s: {gaze: 0.4, imu: 0.2, glove: 0.2, stereo: 0.1}, margin_s: 0.1}
   smoothing: {window_s: {gaze: 0.0, imu: 0.09, glove: 0.09, stereo: 0.035}}
   spline: {degree: 3, smoothing: {gaze: 1.0, imu: 1.0, glove: 1.0, stereo: 1.0}}
-  clocks: {pulse_t0_s: 0.0, pulse_period_s: 1.0, min_pulses: 2, outlier_ms: 5.0, reference: stereo,
-           xcorr_rate_hz: 500.0, xcorr_max_lag_s: 0.5}
+  clocks: {pulse_t0_s: 0.0, pulse_period_s: 1.0, min_pulses: 1, min_stamps: 2, outlier_ms: 5.0,
+           max_drift_ppm: 1000.0, late_only: true, max_residual_ms: 5.0,
+           motion_fallback: false, reference: stereo,
+           xcorr_rate_hz: 500.0, xcorr_max_lag_s: 1.5, xcorr_onset_fraction: 0.2}
   segmentation: {onset_speed_mps: 0.05, min_motion_s: 0.1, fit_fractions: [0.2, 0.5],
                  at_target_m: 0.03, closed_fraction: 0.9, speed_rate_hz: 500.0,
-                 refine_onset: true, reach_fit_pre_s: 0.3, reach_fit_max_rms_m: 0.01}
+                 refine_onset: true, reach_fit_pre_s: 0.3, reach_fit_max_rms_m: 0.01,
+                 reach_fit_max_misfit: 1.15, onset_fit_fraction: 0.7,
+                 reach_fit_start_shapes: [3.0],
+                 grasp_fit_orders: [3]}
   glove: {dead_sd_counts: 1.0, saturated_fraction: 0.5, max_condition: 1000.0}
 
 # SEDS, CDS (eye -> arm -> hand), rest posture P(q | x), model selection (stage `train`).

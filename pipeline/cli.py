@@ -52,7 +52,7 @@ STAGES: tuple[str, ...] = (
 OUTPUTS = {
     "raw recordings": "data/raw/*.mcap",
     "record view": "out/rerun/record.rrd",
-    "clean trials": "data/clean/trials.parquet, data/clean/samples.parquet",
+    "clean trials": "data/clean/{trials,samples,margins}.parquet",
     "preprocess quality": "out/metrics/preprocess.json, out/rerun/preprocess.rrd",
     "trained models": "out/models/ (selection.json, *.npz), out/metrics/train.json",
     "train view": "out/rerun/train.rrd",

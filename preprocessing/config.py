@@ -102,24 +102,54 @@ class ClockSyncConfig:
     """Clock fit from ``/sync`` pulses and the motion cross-correlation fallback.
 
     Pulse k fires at master time ``pulse_t0_s + k * pulse_period_s`` (the sync box settings).
-    A device needs ``min_pulses`` pulses for the robust (Theil-Sen) fit; pulses off the fit by
-    more than ``outlier_ms`` are discarded. Without pulses, a device is aligned to ``reference``
-    (or any pulse-synced device with motion) by cross-correlating motion signals on a
-    ``xcorr_rate_hz`` grid over lags up to ``xcorr_max_lag_s``.
+    A device needs ``min_pulses`` pulses that agree with one clock line (the consensus fit of
+    ``clocks.consensus_line``) within ``outlier_ms``; candidate lines through two pulses must
+    have a drift within ``max_drift_ppm``; pulses off the line (late) are left out and flagged;
+    ``late_only``: a stamp is never early, so a line with a pulse below it is no candidate;
+    ``min_stamps``: the pulses a device must have stamped at all (a late lone stamp agrees with
+    itself: on the rig with late pulses one device in 40 kept a 15 ms error so). Without
+    pulses, the trial is rejected unless ``motion_fallback``; then a device is aligned to
+    ``reference`` (or any pulse-synced device with motion) by cross-correlating motion
+    signals (its errors on the synthetic rig: 7-90 ms for the IMU and the stereo tracker,
+    200-500 ms for the glove, whose fingers move on their own time) on a ``xcorr_rate_hz`` grid
+    over lags up to
+    ``xcorr_max_lag_s`` (it must cover the largest clock offset), checked against the lag of
+    the motion onsets at ``xcorr_onset_fraction`` of the peak. A trial whose largest clock
+    residual exceeds ``max_residual_ms`` is rejected.
     """
 
     pulse_t0_s: float
     pulse_period_s: float
     min_pulses: int
+    min_stamps: int
     outlier_ms: float
+    max_drift_ppm: float
+    late_only: bool
+    max_residual_ms: float
+    motion_fallback: bool
     reference: Device
     xcorr_rate_hz: float
     xcorr_max_lag_s: float
+    xcorr_onset_fraction: float
 
     def __post_init__(self) -> None:
         _check(self.pulse_period_s > 0, "pulse_period_s", "must be > 0", self.pulse_period_s)
-        _check(self.min_pulses >= 2, "min_pulses", "must be >= 2", self.min_pulses)
+        _check(self.min_pulses >= 1, "min_pulses", "must be >= 1", self.min_pulses)
+        _check(self.min_stamps >= 1, "min_stamps", "must be >= 1", self.min_stamps)
         _check(self.outlier_ms > 0, "outlier_ms", "must be > 0", self.outlier_ms)
+        _check(self.max_drift_ppm > 0, "max_drift_ppm", "must be > 0", self.max_drift_ppm)
+        _check(
+            self.max_residual_ms >= self.outlier_ms,
+            "max_residual_ms",
+            "must be >= outlier_ms",
+            self.max_residual_ms,
+        )
+        _check(
+            0 < self.xcorr_onset_fraction < 1,
+            "xcorr_onset_fraction",
+            "must be in (0, 1)",
+            self.xcorr_onset_fraction,
+        )
         _check(
             self.xcorr_rate_hz >= 50,
             "xcorr_rate_hz",
@@ -141,13 +171,20 @@ class SegmentationConfig:
     Onset: the smoothed hand speed first exceeds ``onset_speed_mps`` for ``min_motion_s`` after
     the start cue; the onset is refined by fitting a quadratic to sqrt(speed) between
     ``fit_fractions`` of the peak speed and taking its root (exact for a minimum-jerk start).
-    End: the ``grasped`` event; without it, the first time the hand is within
-    ``at_target_m`` of the target and the hand DoF have covered ``closed_fraction`` of their
-    closing motion. ``speed_rate_hz``: grid of the speed evaluation. ``refine_onset``: then fit
+    End: the ``grasped`` event; without it, the end of the fingers' closing: a motion-to-rest
+    transition (``analysis.transitions.fit_transition``, leading powers ``grasp_fit_orders``)
+    fitted to the hand DoF from their widest opening on; when that has no end in the data, the first
+    time the hand is within ``at_target_m`` of the target and the hand DoF have covered
+    ``closed_fraction`` of their closing motion (early by the rest of the closing; flagged).
+    ``speed_rate_hz``: grid of the speed evaluation. ``refine_onset``: then fit
     a minimum-jerk reach (straight or through a via-point, ``segmentation.fit_reach``) to the
     spike-free raw hand samples from ``reach_fit_pre_s`` before the cue to the grasp and take
-    its onset, unless the fit's rms residual exceeds ``reach_fit_max_rms_m``; this removes the
-    early bias of the speed-based root (smoothing leaves a non-zero speed at rest).
+    its onset; when its rms residual exceeds ``reach_fit_max_misfit`` times the samples' noise
+    the reach is not minimum jerk (flagged), and the onset comes from a beta-bell speed
+    profile of start shape ``reach_fit_start_shapes`` with a fitted end shape, fitted until the
+    hand has covered ``onset_fit_fraction`` of its way; a fit whose rms residual exceeds
+    ``reach_fit_max_rms_m`` is not used (flagged). This removes the bias of the speed-based
+    root (smoothing leaves a non-zero speed at rest).
     """
 
     onset_speed_mps: float
@@ -159,6 +196,10 @@ class SegmentationConfig:
     refine_onset: bool
     reach_fit_pre_s: float
     reach_fit_max_rms_m: float
+    reach_fit_max_misfit: float
+    onset_fit_fraction: float
+    reach_fit_start_shapes: tuple[float, ...]
+    grasp_fit_orders: tuple[int, ...]
 
     def __post_init__(self) -> None:
         _check(
@@ -188,6 +229,24 @@ class SegmentationConfig:
             "must be >= 50 Hz",
             self.speed_rate_hz,
         )
+        _check(
+            self.reach_fit_max_misfit >= 1,
+            "reach_fit_max_misfit",
+            "must be >= 1",
+            self.reach_fit_max_misfit,
+        )
+        _check(
+            len(self.grasp_fit_orders) >= 1 and all(1 <= p <= 5 for p in self.grasp_fit_orders),
+            "grasp_fit_orders",
+            "must be a non-empty list of powers in 1..5",
+            self.grasp_fit_orders,
+        )
+        _check(
+            0.2 <= self.onset_fit_fraction <= 1.0,
+            "onset_fit_fraction",
+            "must be in [0.2, 1]",
+            self.onset_fit_fraction,
+        )
 
 
 @dataclass(frozen=True)
@@ -215,10 +274,12 @@ class GloveConfig:
 @dataclass(frozen=True)
 class PreprocessConfig:
     """The whole ``preprocess:`` section. ``grid_hz``: the common output rate on the master
-    clock; ``rerun_trials``: how many trials (first in file order) the ``.rrd`` shows."""
+    clock; ``rerun_trials``: how many trials (first in file order) the ``.rrd`` shows;
+    ``margins_s``: (before the onset, after the grasp) s of samples in ``margins.parquet``."""
 
     grid_hz: float
     rerun_trials: int
+    margins_s: tuple[float, float]
     outliers: OutlierConfig
     gaps: GapConfig
     smoothing: SmoothingConfig
@@ -230,3 +291,9 @@ class PreprocessConfig:
     def __post_init__(self) -> None:
         _check(1 <= self.grid_hz <= 1000, "grid_hz", "must be in [1, 1000] Hz", self.grid_hz)
         _check(self.rerun_trials >= 0, "rerun_trials", "must be >= 0", self.rerun_trials)
+        _check(
+            all(0 <= v <= 5 for v in self.margins_s),
+            "margins_s",
+            "must be [before, after] with 0 <= each <= 5 s",
+            self.margins_s,
+        )

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from analysis import transitions
 from recording import vocabulary as fmt
 from recording.reader import Recording
 from recording.vocabulary import DEVICES, FRAME_COLUMNS
@@ -26,7 +27,7 @@ from recording.vocabulary import DEVICES, FRAME_COLUMNS
 from . import clocks as clk
 from . import hand_calibration as hc
 from . import outliers, segmentation, smoothing, splines, states
-from .config import PreprocessConfig
+from .config import PreprocessConfig, SegmentationConfig
 from .gaps import edge_gaps, find_gaps
 
 STREAM_COLUMNS: dict[str, tuple[str, ...]] = FRAME_COLUMNS
@@ -119,14 +120,17 @@ class Stream:
 @dataclass
 class TrialResult:
     """Output of one trial: the ``trials.parquet`` row, its samples (None when rejected), the
-    comparison with the ground truth (None without truth), per-step times (s) and, on request,
-    the raw-vs-clean series for the Rerun view."""
+    comparison with the ground truth (None without truth), per-step times (s), on request the
+    raw-vs-clean series for the Rerun view, and the margins: rows of the samples' form before
+    the onset (t < 0) and after the grasp (``margins.parquet``), for the lag analysis to see a
+    gaze that arrives before the onset and the hand at rest after the grasp."""
 
     row: dict[str, Any]
     samples: pd.DataFrame | None
     truth: dict[str, Any] | None = None
     timings: dict[str, float] = field(default_factory=dict)
     view: dict[str, Any] | None = None
+    margins: pd.DataFrame | None = None
 
 
 class _Timer:
@@ -235,17 +239,20 @@ def _motion_signal(spl: splines.ChannelSplines, t: np.ndarray, cols: slice) -> n
     return np.linalg.norm(v, axis=1)
 
 
-def _sync(rec: Recording, streams: dict[str, Stream], cfg: PreprocessConfig) -> list[str]:
-    """Clock fit of every device; returns the devices that had no usable pulses."""
+def _sync(
+    rec: Recording, streams: dict[str, Stream], cfg: PreprocessConfig, flags: list[str]
+) -> dict[str, str]:
+    """Clock fit of every device from its pulses; returns {device: why it has no pulse clock}
+    for the devices without one, and flags the pulses left out as late."""
     cc = cfg.clocks
     meta = rec.metadata
     t0 = float(meta.get("sync_t0_master_s", cc.pulse_t0_s))
     period = float(meta.get("sync_period_s", cc.pulse_period_s))
     sync = rec.frames.get("/sync")
-    missing = []
+    missing: dict[str, str] = {}
     for dev, st in streams.items():
         if sync is None:
-            missing.append(dev)
+            missing[dev] = "no /sync topic"
             continue
         sel = (sync["device"] == dev).to_numpy()
         try:
@@ -256,62 +263,138 @@ def _sync(rec: Recording, streams: dict[str, Stream], cfg: PreprocessConfig) -> 
                 period,
                 cc.outlier_ms,
                 cc.min_pulses,
+                cc.max_drift_ppm * 1e-6,
+                cc.late_only,
+                cc.min_stamps,
             )
-        except clk.ClockError:
-            missing.append(dev)
+        except clk.ClockError as exc:
+            missing[dev] = str(exc)
+            continue
+        c = st.clock
+        if c.n_dropped:
+            flags.append(
+                f"{dev}: {c.n_dropped} of {c.n_pulses + c.n_dropped} sync pulses off the clock "
+                f"line (up to {c.dropped_ms:.1f} ms) left out"
+            )
+        if c.n_pulses == 1:
+            flags.append(f"{dev}: clock from 1 sync pulse, drift taken as 0")
     return missing
 
 
 def _xcorr_sync(
-    streams: dict[str, Stream], missing: list[str], cfg: PreprocessConfig, pinv: np.ndarray
+    streams: dict[str, Stream], missing: dict[str, str], cfg: PreprocessConfig, pinv: np.ndarray
 ) -> None:
     """Clocks of devices without pulses from their motion against a synced device's motion."""
     cc = cfg.clocks
+    if not cc.motion_fallback:
+        raise TrialRejected(
+            "; ".join(f"{d}: {why}" for d, why in missing.items())
+            + " (no motion alignment: clocks.motion_fallback is off)"
+        )
     motion_dev = ["stereo", "imu", "glove"]
     unsyncable = [d for d in missing if d not in motion_dev]
     if unsyncable:
         raise TrialRejected(
-            f"no sync pulses for {', '.join(unsyncable)} and no motion signal to align it by"
+            "; ".join(f"{d}: {missing[d]}" for d in unsyncable)
+            + ", and no motion signal to align it by"
         )
     ref_order = [cc.reference] + [d for d in motion_dev if d != cc.reference]
     refs = [d for d in ref_order if d not in missing and d in motion_dev]
     if not refs:
         raise TrialRejected(
-            f"no sync pulses for {', '.join(missing)}: no device to align the motion to"
+            "; ".join(f"{d}: {why}" for d, why in missing.items())
+            + ": no synced device to align the motion to"
         )
     ref = streams[refs[0]]
     ref.spline = _device_spline(ref, cfg, pinv)
     t_ref = np.arange(ref.t_master[0], ref.t_master[-1], 1.0 / cc.xcorr_rate_hz)
-    y_ref = _speed(ref, t_ref)
-    for dev in missing:
+    y_ref = _speed(ref, ref.spline, t_ref)
+    for dev, why in missing.items():
         st = streams[dev]
         # motion of the device on its own clock: spline in device time (identity clock)
         st.clock = clk.ClockFit(0.0, 0.0, 0.0, "identity")
         spl = _device_spline(st, cfg, pinv)
         t_dev = np.arange(st.t_dev[0], st.t_dev[-1], 1.0 / cc.xcorr_rate_hz)
-        y_dev = np.linalg.norm(spl(t_dev, der=1), axis=1)
-        st.clock = clk.fit_xcorr(t_ref, y_ref, t_dev, y_dev, cc.xcorr_rate_hz, cc.xcorr_max_lag_s)
+        try:
+            st.clock = clk.fit_xcorr(
+                t_ref,
+                y_ref,
+                t_dev,
+                _speed(st, spl, t_dev),
+                cc.xcorr_rate_hz,
+                cc.xcorr_max_lag_s,
+                cc.xcorr_onset_fraction,
+            )
+        except clk.ClockError as exc:
+            raise TrialRejected(f"{dev}: {why}; motion alignment to {ref.device}: {exc}") from None
 
 
-def _speed(st: Stream, t: np.ndarray) -> np.ndarray:
+def _speed(st: Stream, spl: splines.ChannelSplines, t: np.ndarray) -> np.ndarray:
+    """Speed of the device's motion (the hand's for the stereo tracker) at times t."""
     if st.device == "stereo":
-        return _motion_signal(st.spline, t, slice(0, 3))
-    return np.linalg.norm(st.spline(t, der=1), axis=1)
+        return _motion_signal(spl, t, slice(0, 3))
+    return np.linalg.norm(spl(t, der=1), axis=1)
 
 
-def _refine_onset(stereo: Stream, t_cue: float, t_onset: float, t_grasp: float, sc) -> float:
-    """The onset of a minimum-jerk reach model fitted to the cleaned hand samples, when the
-    model fits (residual under ``sc.reach_fit_max_rms_m``); otherwise the speed-based onset."""
+def _refine_onset(
+    stereo: Stream,
+    t_cue: float,
+    t_onset: float,
+    t_grasp: float,
+    sc: SegmentationConfig,
+    flags: list[str],
+) -> float:
+    """The onset of a smooth reach model fitted to the spike-free raw hand samples from
+    ``sc.reach_fit_pre_s`` before the cue (``segmentation.fit_reach``).
+
+    First the minimum-jerk bell, over the whole reach (to the grasp). When its rms residual
+    exceeds ``sc.reach_fit_max_misfit`` times the samples' own noise (robust sd of their second
+    differences), the reach is not minimum jerk: that is flagged and the onset taken from a
+    beta bell instead, with the start shapes ``sc.reach_fit_start_shapes`` and a fitted end
+    shape, over the reach until the hand has covered ``sc.onset_fit_fraction`` of its way (its
+    end, where a reach may stop against the object, left out). The speed-based onset is kept,
+    and the reason flagged, when the fit's rms residual exceeds ``sc.reach_fit_max_rms_m`` or
+    its onset lies outside [cue - ``reach_fit_pre_s``, grasp).
+    """
     t = stereo.t_master
     # raw samples, with every sample that the spike filter flagged left out (not interpolated)
     clean = ~stereo.spikes[:, 0:3].any(axis=1) & np.isfinite(stereo.raw[:, 0:3]).all(axis=1)
-    sel = (t >= t_cue - sc.reach_fit_pre_s) & (t <= t_grasp) & clean
+    t_lo = t_cue - sc.reach_fit_pre_s
+    sel = (t >= t_lo) & (t <= t_grasp) & clean
     if sel.sum() < 20:
+        flags.append("onset fit: too few hand samples, speed-threshold onset kept")
         return t_onset
-    t0, _, rms = segmentation.fit_reach(
-        t[sel], stereo.raw[sel, 0:3], t_onset, max(t_grasp - t_onset - 0.05, 0.2)
-    )
-    if not np.isfinite(t0) or rms > sc.reach_fit_max_rms_m or not t_cue <= t0 < t_grasp:
+    T_guess = max(t_grasp - t_onset - 0.05, 0.2)
+    xyz = stereo.raw[sel, 0:3]
+    t0, _, rms, shape = segmentation.fit_reach(t[sel], xyz, t_onset, T_guess)
+    noise = float(np.mean(outliers.second_difference_sd(xyz)))
+    if rms > sc.reach_fit_max_misfit * noise and sc.reach_fit_start_shapes:
+        grid = np.arange(t_cue, t_grasp, 0.005)
+        hand = stereo.spline(grid)[:, 0:3]
+        travelled = np.linalg.norm(hand - hand[0], axis=1)
+        far = (travelled >= sc.onset_fit_fraction * travelled[-1]) & (grid > t_onset)
+        t_head = float(grid[np.flatnonzero(far)[0]]) if far.any() else t_grasp
+        head = sel & (t <= t_head)
+        t_mj, rms_mj = t0, rms
+        t0, _, rms, shape = segmentation.fit_reach(
+            t[head], stereo.raw[head, 0:3], t_onset, T_guess, sc.reach_fit_start_shapes
+        )
+        flags.append(
+            f"reach not minimum jerk (fit residual {rms_mj * 1e3:.2f} mm against "
+            f"{noise * 1e3:.2f} mm of noise): onset from a beta bell ({shape[0]:g}, "
+            f"{shape[1]:.2f}), {1e3 * (t0 - t_mj):+.0f} ms from the minimum-jerk one"
+        )
+    if not np.isfinite(t0) or not t_lo <= t0 < t_grasp:
+        flags.append(
+            f"onset fit outside its range ({t0 - t_cue:+.3f} s from the cue), "
+            "speed-threshold onset kept"
+        )
+        return t_onset
+    if rms > sc.reach_fit_max_rms_m:
+        flags.append(
+            f"onset fit residual {rms * 1e3:.1f} mm over {sc.reach_fit_max_rms_m * 1e3:g} mm, "
+            "speed-threshold onset kept"
+        )
         return t_onset
     return float(t0)
 
@@ -399,17 +482,32 @@ def _synchronise(
     row: dict[str, Any],
     flags: list[str],
 ) -> None:
-    """Fit every device's clock (pulses, else motion cross-correlation); fills ``row``."""
-    missing = _sync(rec, streams, cfg)
+    """Fit every device's clock (pulses, else motion cross-correlation); fills ``row``. Rejects
+    the trial when a clock's residual exceeds ``clocks.max_residual_ms``."""
+    missing = _sync(rec, streams, cfg, flags)
     if missing:
         _xcorr_sync(streams, missing, cfg, pinv)
-        flags.append(f"clock of {', '.join(missing)} from motion cross-correlation")
+        flags.append(
+            " and ".join(f"{d} ({why})" for d, why in missing.items())
+            + ": clock from motion cross-correlation"
+        )
     fits = {d: streams[d].clock for d in DEVICES}
     for d, f in fits.items():
         row[f"offset_ms_{d}"] = f.offset_s * 1e3
         row[f"drift_ppm_{d}"] = f.drift * 1e6
     row["sync_method"] = "xcorr" if missing else "pulses"
     row["sync_residual_ms"] = float(max(f.residual_ms for f in fits.values()))
+    worst = max(fits, key=lambda d: fits[d].residual_ms)
+    if fits[worst].residual_ms > cfg.clocks.max_residual_ms:
+        what = (
+            "cross-correlation and motion-onset lags disagree by"
+            if fits[worst].method == "xcorr"
+            else "a kept sync pulse is off the clock line by"
+        )
+        raise TrialRejected(
+            f"clock of {worst}: {what} {fits[worst].residual_ms:.1f} ms (max "
+            f"{cfg.clocks.max_residual_ms:g} ms)"
+        )
 
 
 def _segment(
@@ -441,17 +539,52 @@ def _segment(
         hs = stereo.spline(tg)
         dist = np.linalg.norm(hs[:, 0:3] - hs[:, 3:6], axis=1)
         q = streams["glove"].spline(tg)  # DoF up to a constant
-        t_grasp = segmentation.detect_grasp_fallback(
+        t_thr = segmentation.detect_grasp_fallback(
             tg, dist, q, float(tg[i_peak]), sc.at_target_m, sc.closed_fraction
         )
-        flags.append("no grasped event: grasp from hand at target with the glove closed")
+        t_grasp = _grasp_from_closing(streams["glove"], tg, q, float(tg[i_peak]), t_thr, sc)
+        if np.isfinite(t_grasp):
+            flags.append("no grasped event: grasp at the end of the glove's closing (fit)")
+        else:
+            t_grasp = t_thr
+            flags.append(
+                "no grasped event, and the glove's closing has no end in the data: grasp from "
+                "the hand at the target with the glove closed (threshold, early)"
+            )
     if t_grasp <= t_onset:
         raise TrialRejected(
             f"grasp at {t_grasp:.3f} s is not after the motion onset at {t_onset:.3f} s"
         )
     if sc.refine_onset:
-        t_onset = _refine_onset(stereo, t_cue, t_onset, t_grasp, sc)
+        t_onset = _refine_onset(stereo, t_cue, t_onset, t_grasp, sc, flags)
     return t_cue, t_onset, t_grasp
+
+
+def _grasp_from_closing(
+    glove: Stream, tg: np.ndarray, q: np.ndarray, t_after: float, t_thr: float, sc
+) -> float:
+    """The grasp as the end of the fingers' closing: a motion-to-rest transition
+    (:func:`transitions.fit_transition`, leading powers ``sc.grasp_fit_orders``) fitted to the
+    hand DoF (``q`` (n, 9) rad on the grid ``tg``, up to a constant) from the widest opening
+    after ``t_after`` (the peak hand speed) to the end of the data; NaN when the fit lies on
+    its search bound (the fingers still close at the end) or ends before the threshold time
+    ``t_thr`` minus the closing's own duration (a misfit)."""
+    q_end = q[-1]
+    d = np.linalg.norm(q - q_end, axis=1)
+    after = tg >= t_after
+    i_open = int(np.flatnonzero(after)[0]) + int(np.argmax(d[after]))
+    t_open = float(tg[i_open])
+    t_dev = glove.t_master
+    sel = (t_dev >= t_open) & (t_dev <= tg[-1])
+    if sel.sum() < 8:
+        return float("nan")
+    qs = glove.spline(t_dev[sel])
+    fit = transitions.fit_transition(
+        t_dev[sel], qs, "end", (t_open + 0.02, float(tg[-1])), sc.grasp_fit_orders
+    )
+    if fit.on_bound or not np.isfinite(fit.t) or fit.t < t_open + 0.5 * (t_thr - t_open):
+        return float("nan")
+    return fit.t
 
 
 def _check_gaps(streams: dict[str, Stream], cfg: PreprocessConfig, w0: float, w1: float) -> float:
@@ -506,15 +639,20 @@ def preprocess_trial(rec: Recording, cfg: PreprocessConfig, with_view: bool = Fa
         timer.lap("segmentation")
         row["max_gap_s"] = _check_gaps(streams, cfg, t_cue, t_grasp + cfg.gaps.margin_s)
         timer.lap("gaps")
-        samples = _samples(rec, streams, row, t_onset, t_grasp, offset, pinv, cfg)
+        t_grid = t_onset + np.arange(0.0, t_grasp - t_onset + 1e-9, 1.0 / cfg.grid_hz)
+        samples = _samples(streams, row, t_grid, t_onset, t_grasp, offset, pinv)
         row["n_samples"] = len(samples)
+        margins = _samples(
+            streams, row, _margin_grid(streams, cfg, t_onset, t_grid), t_onset, t_grasp,
+            offset, pinv,
+        )  # fmt: skip
         timer.lap("states")
     except (TrialRejected, segmentation.SegmentationError, clk.ClockError) as exc:
         row.update(rejected=True, reason=str(exc), n_samples=0)
-        samples = None
+        samples = margins = None
     except (ValueError, np.linalg.LinAlgError) as exc:  # numerical trouble with odd data
         row.update(rejected=True, reason=f"{type(exc).__name__}: {exc}", n_samples=0)
-        samples = None
+        samples = margins = None
     row["flags"] = "; ".join(flags)
 
     if (
@@ -526,12 +664,29 @@ def preprocess_trial(rec: Recording, cfg: PreprocessConfig, with_view: bool = Fa
         truth = _truth(rec, streams, row)
         timer.lap("truth")
     view = _view(rec, streams, row) if with_view and samples is not None else None
-    return TrialResult(row=row, samples=samples, truth=truth, timings=timer.times, view=view)
+    return TrialResult(
+        row=row, samples=samples, truth=truth, timings=timer.times, view=view, margins=margins
+    )
 
 
-def _samples(rec, streams, row, t_onset, t_grasp, offset, pinv, cfg) -> pd.DataFrame:
-    dur = t_grasp - t_onset
-    t = t_onset + np.arange(0.0, dur + 1e-9, 1.0 / cfg.grid_hz)
+def _margin_grid(
+    streams: dict[str, Stream], cfg: PreprocessConfig, t_onset: float, t_grid: np.ndarray
+) -> np.ndarray:
+    """The trial's grid continued ``cfg.margins_s`` before the onset and after the grasp, as
+    far as every device has data (master clock, s)."""
+    dt = 1.0 / cfg.grid_hz
+    first = max(float(st.t_master[0]) for st in streams.values())
+    last = min(float(st.t_master[-1]) for st in streams.values())
+    before, after = cfg.margins_s
+    n_pre = int(np.floor(min(before, t_onset - first) / dt + 1e-9))
+    n_post = int(np.floor(min(after, last - t_grid[-1]) / dt + 1e-9))
+    pre = t_onset - dt * np.arange(max(n_pre, 0), 0, -1)
+    post = t_grid[-1] + dt * np.arange(1, max(n_post, 0) + 1)
+    return np.concatenate([pre, post])
+
+
+def _samples(streams, row, t, t_onset, t_grasp, offset, pinv) -> pd.DataFrame:
+    """The ``samples.parquet`` rows of one trial at master times ``t`` (s)."""
     s = segmentation.phase(t, t_onset, t_grasp)
     gz, gz_d = streams["gaze"].spline(t), streams["gaze"].spline(t, der=1)
     st, st_d = streams["stereo"].spline(t), streams["stereo"].spline(t, der=1)
@@ -594,6 +749,7 @@ def _truth(rec: Recording, streams: dict[str, Stream], row: dict[str, Any]) -> d
     if np.isfinite(row["t_onset_s"]):
         out["onset_error_ms"] = (row["t_onset_s"] - tr["t_onset"]) * 1e3
         out["grasp_error_ms"] = (row["t_grasp_s"] - tr["t_grasp"]) * 1e3
+        out["grasp_fallback"] = "no grasped event" in row["flags"]
     if streams["stereo"].spline is not None and "signals" in tr:
         out.update(_truth_hand(rec, streams["stereo"]))
     return out

@@ -76,12 +76,12 @@ def test_run_writes_outputs(raw_dir, tmp_path):
     assert any(k.endswith("hand_x/cleaned") for k in summary)
 
 
-def _modified(tmp_path, change):
+def _modified(tmp_path, change, cfg=CFG):
     spec = trial_specs(COHORT)[0]
     trial = generate_trial(COHORT, spec)
     change(trial)
     path = write_recording(tmp_path / trial_filename(trial.metadata), trial)
-    return preprocess_trial(read_recording(path), CFG)
+    return preprocess_trial(read_recording(path), cfg)
 
 
 def test_long_dropout_rejects(tmp_path):
@@ -108,9 +108,47 @@ def test_missing_imu_pulses_uses_xcorr(tmp_path):
         for k in s:
             s[k] = s[k][keep]
 
+    # by default a device without pulses rejects the trial, and says so
     r = _modified(tmp_path, drop_imu)
-    assert not r.row["rejected"] and r.row["sync_method"] == "xcorr"
+    assert r.row["rejected"] and "imu: no sync pulses" in r.row["reason"]
+    assert "clocks.motion_fallback is off" in r.row["reason"]
+    # with the fallback the motion alignment is tried; it is kept only when the
+    # cross-correlation agrees with the motion onsets within clocks.max_residual_ms
+    cfg = config("preprocess", PreprocessConfig, **{"clocks.motion_fallback": True})
+    r = _modified(tmp_path, drop_imu, cfg)
+    assert r.row["sync_method"] == "xcorr"
     assert abs(r.truth["offset_error_ms_imu"]) < 40.0
+    assert r.row["rejected"] == (r.row["sync_residual_ms"] > CFG.clocks.max_residual_ms)
+    if r.row["rejected"]:
+        assert r.row["reason"].startswith("clock of imu: cross-correlation and motion-onset")
+
+
+def test_late_pulse_is_left_out_and_flagged(tmp_path):
+    def late(trial):
+        s = trial.streams["/sync"]
+        i = int(np.flatnonzero(s["device"] == "gaze")[1])  # the gaze's second pulse
+        s["log_time_ns"][i] += 15_000_000
+
+    r = _modified(tmp_path, late)
+    assert not r.row["rejected"]
+    assert "gaze: 1 of" in r.row["flags"] and "off the clock line" in r.row["flags"]
+    assert abs(r.truth["offset_error_ms_gaze"]) < 1.0
+    assert r.row["sync_residual_ms"] < 1.0
+
+
+def test_gaze_without_pulses_names_the_reason(tmp_path):
+    def drop_gaze(trial):
+        s = trial.streams["/sync"]
+        keep = s["device"] != "gaze"
+        for k in s:
+            s[k] = s[k][keep]
+
+    r = _modified(tmp_path, drop_gaze)
+    assert r.row["rejected"]
+    assert r.row["reason"].startswith("gaze: no sync pulses")
+    cfg = config("preprocess", PreprocessConfig, **{"clocks.motion_fallback": True})
+    r = _modified(tmp_path, drop_gaze, cfg)
+    assert r.row["reason"] == "gaze: no sync pulses, and no motion signal to align it by"
 
 
 def test_dead_glove_sensor_is_flagged(tmp_path):
