@@ -28,8 +28,10 @@ def _roll(model, demo, factor=10):
 
 
 def test_sub_models_are_stable(model):
-    for ds in (model.eye_, model.arm_, model.hand_):
-        assert np.all(np.linalg.eigvalsh(ds.A_ + ds.A_.transpose(0, 2, 1)) < 0)
+    for ds in (model.eye_field_, model.arm_, model.hand_):
+        assert ds.is_stable()  # every P A_k + A_k^T P negative definite
+        PA = ds.lyapunov_matrix_ @ ds.A_
+        assert np.all(np.linalg.eigvalsh(PA + PA.transpose(0, 2, 1)) < 0)
 
 
 def test_rollouts_reach_all_three_attractors(model, demos):
@@ -66,17 +68,29 @@ def test_step_is_algorithm_1(model, demos):
     d = demos[3]
     state = (d["xi_e"][0], d["xi_a"][0], d["xi_h"][0])
     dt = 0.02
-    xe, xa, xh = model.step(state, dt)
-    xe_ref = state[0] + dt * model.eye_.predict(state[0][None])[0]
-    psi_e = np.array([[np.linalg.norm(xe_ref)]])
+    xe, xa, xh = model.step(state, dt)  # no phase: the eye's gate is open
+    xe_ref = state[0] + dt * model.eye_field_.predict(state[0][None])[0]
+    psi_e = np.array([[max(np.linalg.norm(xe_ref) - model.eye_deadzone_, 0.0)]])
     xa_des = model.coupling_ea_.predict(psi_e)[0] - model.offset_a_
-    xa_ref = state[1] + dt * model.arm_.predict((state[1] - xa_des)[None])[0]
+    v_a = model.arm_.predict((state[1] - xa_des)[None])[0]
+    xa_ref = state[1] + dt * model.speed_a_ * v_a
     psi_a = np.array([[np.linalg.norm(xa_ref)]])
     xh_des = model.coupling_ah_.predict(psi_a)[0] - model.offset_h_
     xh_ref = state[2] + dt * model.hand_.predict((state[2] - xh_des)[None])[0]
     np.testing.assert_allclose(xe, xe_ref, atol=1e-12)
     np.testing.assert_allclose(xa, xa_ref, atol=1e-12)
     np.testing.assert_allclose(xh, xh_ref, atol=1e-12)
+
+
+def test_step_with_phase_gates_the_eye(model, demos):
+    d = demos[3]
+    dt = 0.02
+    xe, _, _, a = model.step((d["xi_e"][0], d["xi_a"][0], d["xi_h"][0], 0.0), dt)
+    g = model.eye_gate(0.0)
+    xe_ref = d["xi_e"][0] + dt * g * model.eye_field_.predict(d["xi_e"][0][None])[0]
+    np.testing.assert_allclose(xe, xe_ref, rtol=1e-10, atol=1e-12)
+    assert 0.0 < g < 1.0  # these demos' gaze leaves at once: the gate is half open at onset
+    assert a == pytest.approx(1.0 - np.exp(-model.eye_.rate_ * dt))
 
 
 def test_step_does_not_modify_inputs(model, demos):

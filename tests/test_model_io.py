@@ -7,7 +7,14 @@ import pytest
 
 from models.cds import CDS, CDSConfig
 from models.gmr import GMR
-from models.model_io import FORMAT, ModelFileError, load_model, read_header, save_model
+from models.model_io import (
+    FORMAT,
+    FORMAT_VERSION,
+    ModelFileError,
+    load_model,
+    read_header,
+    save_model,
+)
 from models.rest_posture import RestPostureModel
 from models.seds import SEDS
 from tests._shapes import make_cds_demos, make_demos, split, stack
@@ -42,7 +49,8 @@ def test_seds_round_trip_and_header(tmp_path, seds):
     np.testing.assert_array_equal(back.A_, m.A_)
     assert back.n_iter_ == m.n_iter_ and back.objective == m.objective
     head = read_header(path)
-    assert head["format"] == FORMAT and head["version"] == 1 and head["class"] == "SEDS"
+    assert head["format"] == FORMAT and head["version"] == FORMAT_VERSION
+    assert head["class"] == "SEDS"
     assert head["fitted"]["n_dims"] == 3 and head["hyper_parameters"]["n_components"] == 3
     assert head["arrays"]["A"]["shape"] == [3, 3, 3]
     with np.load(path, allow_pickle=False) as npz:  # no object arrays inside
