@@ -1,3 +1,11 @@
+# Where the recordings come from. `raw` is the folder of MCAP recordings (docs/recording-format.md)
+# that the pipeline reads; `generate` names the synthetic cohorts that the `record` stage writes
+# into it (from the params section given). For your own recordings: `raw: path/to/them` and
+# `generate: {}`; DVC then tracks that folder instead of running `record`.
+source:
+  raw: data/raw
+  generate: {synthetic: record}
+
 # Synthetic human cohort (sim.human, stage `record`). Defaults follow section III of Lukic et al.
 # Units: SI, radians; positions in the table frame (x right, y away from the subject, z up).
 record:
@@ -111,21 +119,25 @@ record:
     drop_fraction: 0.01
     duplicate_fraction: 0.005
 
-# DMP + ECVD detractor-field demonstration scene (stage `dmp`, Kroemer et al.)
-dmp:
-  seed: 0
-
-# Eye-arm lag, ANOVA, joint effort, safety distance (stages `analyze` and `report`)
+# Eye-arm lag, ANOVA, joint effort, safety distance (stage `analyze`); the lag definitions are
+# also those the train and validate stages measure models and the robot by
 analysis:
-  fixation_threshold_px: 25.0   # gaze on an object: retinal error under this (px)
-  min_dwell_s: 0.08             # ...for at least this long (s)
-  arm_method: tail              # tail | speed | grasp (arm arrival at the target)
-  arm_tail_fraction: 0.4        # tail fit over the last 40% of the hand-target distance
-  arm_speed_fraction: 0.05      # threshold of the 'speed' method, fraction of peak speed
-  onset_method: clean           # clean (preprocess onset) | fit
-  gaze_crossing: linear         # linear | midpoint
-  alpha: 0.05                   # ANOVA decisions, Holm-corrected effort tests, Tukey
-  effort_test: welch            # welch | mannwhitney | anova (subject-blocked)
+  lag:                          # the lag definition; the train stage measures the models' lags by it
+    fixation_threshold_px: 25.0 # gaze on an object: retinal error under this (px)
+    min_dwell_s: 0.08           # ...for at least this long (s)
+    arm_method: tail            # tail | speed | grasp (arm arrival at the target)
+    arm_tail_fraction: 0.4      # tail fit over the last 40% of the hand-target distance
+    arm_speed_fraction: 0.05    # threshold of the 'speed' method, fraction of peak speed
+    onset_method: clean         # clean (preprocess onset) | fit
+    gaze_crossing: linear       # linear | midpoint
+  convergence:                  # the convergence lag of model rollouts and robot trials
+    fraction: 0.05              # a state has arrived at this fraction of its start norm
+  stats:
+    alpha: 0.05                 # ANOVA decisions, Holm-corrected effort tests, Tukey
+    effort_test: welch          # welch | mannwhitney | anova (subject-blocked)
+
+# The statistical report (stage `report`)
+report:
   profile_points: 101           # s grid of the Fig. 2 profiles
 
 # Cleaning, synchronisation, segmentation and resampling (stage `preprocess`)
@@ -150,18 +162,17 @@ preprocess:
                  refine_onset: true, reach_fit_pre_s: 0.3, reach_fit_max_rms_m: 0.01}
   glove: {dead_sd_counts: 1.0, saturated_fraction: 0.5, max_condition: 1000.0}
 
-# SEDS, CDS (eye -> arm -> hand), rest posture P(q | x), model selection (stage `train`)
+# SEDS, CDS (eye -> arm -> hand), rest posture P(q | x), model selection (stage `train`).
+# The lags of the models are measured with `analysis.lag`.
 train:
-  seds: {n_components: 6, objective: mse, max_iter: 500, tol: 1.0e-9, stability_margin: 0.01,
-         max_samples: 2000}
-  cds: {eye_components: 3, arm_components: 4, hand_components: 3, coupling_ea_components: 4,
-        coupling_ah_components: 4, alpha_a: 1.0, alpha_h: 1.0, beta_a: 1.0, beta_h: 1.0,
-        eye_tol: null, arm_tol: null, hand_tol: null, rel_tol: 0.001, anchor_couplings: true}
+  seds: {tol: 1.0e-9, stability_margin: 0.01, max_samples: 2000}   # options not searched
+  cds: {coupling_ea_components: 4, coupling_ah_components: 4, alpha_a: 1.0, alpha_h: 1.0,
+        beta_a: 1.0, beta_h: 1.0, eye_tol: null, arm_tol: null, hand_tol: null, rel_tol: 0.001,
+        anchor_couplings: true, reg_covar: 1.0e-6}
   rest_posture: {n_components: 4, frame: target}   # x = palm - target (m, table axes)
-  selection: {n_folds: 10, grid: {n_components: [2, 4, 6], objective: [mse, likelihood],
-                                  max_iter: [300]}}
-  lag_rel_threshold: 0.05
-  fixation_threshold_px: 25.0
+  selection:                    # per DS (eye, arm, hand): the grid point of least held-out RMSE
+    n_folds: 10
+    grid: {n_components: [2, 4, 6], objective: [mse, likelihood], max_iter: [300]}
   rollout_factor: 30.0
   cds_conditions: [free]
   rest_conditions: [free, obstacle]
@@ -170,49 +181,15 @@ train:
 # PyBullet validation of the learned CDS on the simulated iCub (stage `validate`).
 # World frame: m, x forward, y left, z up, origin on the ground under the pelvis.
 validate:
-  experiment: cds
   methods: [cds]                # add cds_no_avoidance for the ablation without obstacle handling
   scenarios: [free, obstacle, target_perturbed, obstacle_perturbed]
   n_trials: 20                  # per scenario (and method)
   seed: 0                       # trial seeds: seed .. seed + n_trials - 1
   rerun_trials: 1               # representative trials per scenario in the .rrd
   rerun_every: 2                # log every 2nd control step
-  d_safety: 0.071               # m, via-point distance when analysis.json gives none
-  d_safety_scale: 0.5           # robot d_safety = human d_safety.mean x 1/2 (child-sized iCub)
-  target:                       # wine glass (m, kg)
-    radius: 0.02
-    height: 0.18
-    mass: 0.05
-    lateral_friction: 1.2
-  obstacle:                     # champagne glass
-    radius: 0.02
-    height: 0.20
-    mass: 0.10
-    lateral_friction: 1.2
-  planning:                     # section IV.B.3
-    margin: 0.06                # m, added to the cylinder radius for the palm point
-    margin_z: 0.03              # m, above the cylinder top
-    coronal_x: 0.05             # m, x of the body's coronal plane (forearm slice)
-    directions: [anterior, posterior, lateral]
-    dt: 0.04                    # s, forward-model sample step
-    horizon_s: 8.0
-    replan_tol: 0.01            # m, an object moved more than this -> re-plan
-    via_tol: 0.02               # m, via-point reached
-    hand_release_distance: 0.06 # m past the obstacle before the hand re-opens
-  controller:
-    arm_frame: reach            # reach | table
-    eye_gain: -2.0              # robot px -> model px
-    gaze_feedback: 5.0          # 1/s
-    grasp_tol: 0.015            # m, end of Algorithm 1
-    approach_speed: 0.04        # m/s, last millimetres
-    close_fingers_s: 0.5
-    close_thumb_s: 0.6
-    lift: 0.12                  # m (success needs 0.10)
-    lift_speed: 0.15
-    use_rest_posture: true
-    rest_offset: [0.0, 0.0, 0.35, 0.0]   # human rest joints -> iCub: offset + sign * q
-    rest_sign: [1.0, 1.0, 1.0, -1.0]
-  trials:
+  d_safety: null                # m, via-point distance; null: the human d_safety of the analysis
+  d_safety_scale: 0.5           # ... times this (child-sized iCub, section V)
+  trial:
     workspace_lo: [0.20, -0.13, 0.62]    # target cube low corner (centres); side below
     workspace_size: 0.15
     timeout_s: 15.0
@@ -224,3 +201,257 @@ validate:
     obstacle_jump_time: [0.3, 0.6]       # s
     jump_time: [0.6, 1.2]                # s, target_perturbed
     jump_distance: [0.04, 0.08]          # m
+    max_layout_draws: 200
+    # obstacle_layout segment (a rule that consults no model): the obstacle on the start-to-grasp
+    # segment at a seeded fraction of it, displaced perpendicular by a seeded offset (m, + = away
+    # from the body); predicted_path: the issue-7 layouts above, beside the model's predicted path
+    obstacle_fraction: [0.35, 0.55]
+    obstacle_side_offset: [-0.03, 0.03]
+    obstacle_layout: predicted_path
+    world:
+      physics_hz: 240.0
+      control_substeps: 4
+      solver_iterations: 20    # each costs ~17 us per 34 motor rows plus the contacts
+      robot_base_xyz: [0.0, 0.0, 0.64]
+      table_center_xy: [0.33, -0.05]
+      table_size: [0.4, 0.7, 0.04]
+      table_height: 0.58
+      table_friction: 0.6
+      target:                   # wine glass (m, kg)
+        radius: 0.02
+        height: 0.18
+        mass: 0.05
+        lateral_friction: 1.2
+        spinning_friction: 0.002
+        rolling_friction: 0.0
+        rgba: [0.8, 0.1, 0.1, 1.0]
+      obstacle:                 # champagne glass
+        radius: 0.02
+        height: 0.2
+        mass: 0.1
+        lateral_friction: 1.2
+        spinning_friction: 0.002
+        rolling_friction: 0.0
+        rgba: [0.9, 0.8, 0.2, 1.0]
+      finger_friction: 1.5
+      torso_force: 60.0         # motor forces (N) and torques (N m)
+      arm_force: 30.0
+      hand_force: 0.04          # N m, iCub-like and weak (sim.robot.world: the grasp is sensitive)
+      thumb_force: 0.06
+      head_force: 10.0
+      arm_position_gain: 0.3
+      hand_position_gain: 0.2
+      hand_max_velocity: 2.0
+      # start posture (rad): torso pitch, roll, yaw, then the 7 right-arm joints
+      home_q: [0.069, -0.224, 0.027, -0.049, 1.007, -0.576, 1.426, -0.772, 0.436, 0.25]
+      home_gaze: [-0.2, 0.0, -0.35, 0.0]   # eyes_tilt, eye pan, neck_pitch, neck_yaw (rad)
+      approach_yaw: 1.5707963267948966     # rad: palm facing the body midline, fingers forward
+      grasp_height: 0.045       # m, palm centre above the target centre
+      grasp_gap: 0.003          # m, palm to cylinder surface
+      ik: {gain: 0.5, orientation_gain: 0.5, orientation_weight: 0.3, damping: 0.02,
+           null_gain: 0.05, max_dq: 0.05, max_lead: 0.25}
+      camera: {width: 320, height: 240, focal_px: 257.0, eye_weight: 1.0, neck_weight: 0.3,
+               damping: 1.0}
+      cache_dir: null           # folder of the rewritten URDF; null: the system temp folder
+      collision_model: primitive  # primitive (capsules, boxes, hulls) | vhacd | shipped (peer)
+      visuals: false            # load the visual meshes (only rendered images need them)
+      clearance_range: 0.1      # m, robot-obstacle distances resolved at every physics step
+      contact_erp: 0.8          # contact error reduction per physics step
+    controller:
+      arm_frame: reach          # reach | table
+      eye_gain: -2.0            # robot px -> model px
+      arm_scale: null           # robot m per model m; null: per trial, from the start distance
+      hand_open: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.4]       # closures of the 9 motors
+      hand_contact: [0.0, 0.0, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.0]
+      hand_obstacle: [0.0, 0.0, 0.0, 0.75, 0.75, 0.75, 0.75, 0.75, 0.0]
+      hand_fingers: [0.0, 0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
+      hand_grasp: [0.9, 0.6, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
+      max_opening: 1.5
+      obstacle_max_opening: 0.0
+      grasp_tol: 0.015          # m, end of Algorithm 1
+      approach_tol: 0.004
+      approach_s: 1.0
+      approach_speed: 0.04      # m/s, last millimetres
+      still_speed: 0.01
+      settle_s: 0.5
+      close_fingers_s: 0.5
+      close_thumb_s: 0.6
+      lift: 0.12                # m (success needs criteria.lift_height)
+      lift_speed: 0.15
+      use_rest_posture: true
+      rest_sign: [1.0, 1.0, 1.0, -1.0]     # human rest joints -> iCub: offset + sign * q
+      rest_offset: [0.0, 0.0, 0.35, 0.0]
+      gaze_at_obstacle: true
+      gaze_feedback: 5.0        # 1/s
+      planning:                 # section IV.B.3
+        margin: 0.06            # m, added to the cylinder radius for the palm point
+        margin_z: 0.03          # m, above the cylinder top
+        coronal_x: 0.05         # m, x of the body's coronal plane (forearm slice)
+        directions: [anterior, posterior, lateral]
+        horizon_s: 8.0
+        dt: 0.04                # s, forward-model sample step
+        replan_tol: 0.01        # m, an object moved more than this -> re-plan
+        via_tol: 0.02           # m, via-point reached
+        hand_release_distance: 0.06   # m past the obstacle before the hand re-opens
+        enabled: true           # obstacle handling (method cds_no_avoidance switches it off)
+        forward_model: euler    # euler (Algorithm 1's sub-steps) | multirate (each DS its own step)
+    criteria:                   # success: grasped, lifted and held by friction alone
+      lift_height: 0.1
+      hold_time: 1.0
+      lift_detect: 0.02
+      knock_distance: 0.05
+      knock_tilt: 0.5
+      closed_closure: 0.5
+      contact_memory: 0.1
+      max_penetration: 0.005    # m, deeper hand-target penetration is the penetration failure
+
+# The DMPs of Kroemer et al. from the clean cohort (stage `train_dmp`): hand transport and
+# finger opening on one canonical system, imitated by locally weighted regression
+train_dmp:
+  demos:
+    conditions: [free]          # demonstrations without an obstacle (the paper's were free)
+    approach_fraction: 0.25     # the approach direction: the last 25 % of the hand's path
+    finger_motors: [3, 4, 5, 6, 7]   # index, middle, ring-little: their mean closure
+  primitives:
+    n_weights_per_dim: 30
+    alpha_z: 25.0               # beta_z = alpha_z / 4 (critically damped)
+    phase_end: 0.01             # x(tau)
+    regression: lwr
+    min_amplitude: 0.001        # m (or opening): smaller training amplitudes are not scaled
+    n_fingers: 3
+    eta: 0.25                   # the ECVD-DMP's supervisory amplitude (paper Figs. 4, 5)
+
+# Grasping in clutter with via points, standard DMPs and ECVD-DMPs (Kroemer et al. section 3,
+# Fig. 6; stage `validate_dmp`). The robot is validate.trial.world; world frame (m, rad, z up).
+validate_dmp:
+  seed: 0                       # the 45 scenes of the experiment
+  check_seed: 7                 # 45 more that the tests never use
+  methods: [via_points, dmp, ecvd_dmp]
+  check_methods: [via_points, dmp, ecvd_dmp]
+  ablations: [ecvd_dmp_no_supervisor, ecvd_dmp_no_fields, ecvd_dmp_oracle]
+  ablation_scenes: 45           # the first scenes of `seed` that also run the ablations
+  rerun_scenes: [12, 30]        # scenes of `seed` in out/rerun/validate_dmp.rrd
+  scenes:                       # the 45 grasps and their clutter (sim.robot.clutter_scene)
+    n_scenes: 45
+    n_approach_yaws: 9
+    n_heights: 5
+    approach_yaw_range: [0.6, 1.6]  # rad: 0 from the robot's side, pi/2 its right
+    approach_yaw_jitter: 0.05   # rad
+    height_range: [-0.02, 0.05] # palm centre above the target centre (m)
+    height_jitter: 0.005
+    target_xy: [0.34, -0.04]
+    target_xy_jitter: 0.02
+    stand_size: [0.07, 0.07, 0.05]
+    stand_rgba: [0.35, 0.35, 0.38, 1.0]
+    n_obstacles: [2, 3]
+    obstacle_kinds: [glass, box, bottle]
+    sizes:                      # uniform ranges (m), masses (kg)
+      glass_radius: [0.025, 0.040]
+      glass_height: [0.08, 0.14]
+      bottle_radius: [0.028, 0.040]
+      bottle_height: [0.18, 0.26]
+      bottle_body_fraction: 0.62
+      bottle_neck_fraction: 0.40
+      box_side: [0.04, 0.07]
+      box_height: [0.08, 0.20]
+      glass_mass: 0.15
+      bottle_mass: 0.30
+      box_mass: 0.20
+    corridor_length: 0.25       # the approach corridor back from the grasp point (m)
+    corridor_extension: 0.06    # ... and past it (the fingers around the target)
+    corridor_half_width: 0.065  # the iCub's preshaped hand (fingertips 5-6.5 cm beside the palm)
+    clearance_range: [0.01, 0.05]   # obstacle footprint outside the corridor (m)
+    along_range: [-0.06, 0.06]  # first obstacle on a side, along the corridor (m)
+    along_gap: [0.0, 0.04]
+    min_gap: 0.01
+    table_margin: 0.02
+    start_keepout: [0.07, -0.24, 0.27, -0.27]   # the arm's start posture from above (x0 y0 x1 y1)
+    start_keepout_radius: 0.06
+    forearm_keepout: [0.03, 0.07, 0.17, 0.15]   # wrist (back, lateral), elbow (back, lateral)
+    forearm_keepout_radius: 0.04
+    max_tries: 2000
+  vision:                       # stereo ECVDs of each scene at the start (sim.vision)
+    render:                     # intrinsics: the eye camera of validate.trial.world.camera
+      near: 0.04
+      far: 3.0
+      light_direction: [0.4, -0.3, 1.0]
+      ambient: 0.55
+      diffuse: 0.45
+      specular: 0.0
+    ecvd:
+      edges: {sigma: 1.0, low: 0.02, high: 0.05}
+      reference_eye: left
+      max_depth: 1.5
+      foreground_tolerance: 0.02
+      stereo_tolerance_px: 1.5
+      stereo_depth_tolerance: 0.01
+      min_epipolar_sine: 0.7
+      triangulation_tolerance: 0.03
+      cell_px: 8
+      n_orientation_bins: 8
+      min_points: 4
+      direction_support: 1
+      max_thickness: 0.003
+      pixel_noise_px: 0.5
+      disparity_noise_px: 0.3
+      direction_noise: 0.08726646259971647   # rad (5 deg)
+      dropout: 0.2
+      model_spacing: 0.01       # the target's ECVD model (section 3.1)
+      pose_position_noise: 0.003
+      pose_yaw_noise: 0.05235987755982988    # rad (3 deg)
+    fixate_target: true
+    include_robot: false
+    target_from_model: true
+  trial:                        # one grasp: approach (per method), then the same grasp for all
+    approach:
+      duration_s: 1.6           # tau of the DMPs and of the via-point path
+      run_s: 2.2                # the DMPs are integrated this long (they converge after tau)
+      orient_s: 1.0             # the palm turns to the grasp orientation over this time
+      n_substeps: 2             # RK4 steps per control step
+      pregrasp_m: 0.10          # via points: start -> 10 cm behind the grasp point -> grasp point
+      hand_open: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # fully extended, thumb unopposed
+      hand_field:               # ECVD hand detractor (section 2.2)
+        rho: 3.0                # m^2
+        sigma_d: 0.04           # m
+        length: 0.05            # m, Nadaraya-Watson weights h = 1 / length^2
+        component: all          # Y: the paper's [.]_Y in the task frame; all: the full radial push
+        strength: {start: 0.0, end: 0.7, peak: 1.0, n_basis: 20, overlap: 0.5}  # first 70 %
+        include_target: true
+      finger_field:             # ECVD finger detractor (section 2.2)
+        rho: 1.0
+        sigma_c: 0.1            # m
+        h_lengths: [0.03, 0.03, 0.03]   # m, finger frame (x along the finger, y palm normal, z)
+        strength: {start: 0.7, end: 1.0, peak: 1.0, n_basis: 20, overlap: 0.5}  # last 30 %
+      finger_goal:              # contact-plane finger goal (section 2.1)
+        sigma: [0.05, 0.05, 0.05]   # m, descriptor weights in the finger frame
+        min_in_plane: 0.5       # edges along the flexion axis do not inform the plane's gradient
+        margin: 0.05            # closure short of the contact
+        min_closure: 0.0
+        max_closure: 0.6
+    grasp:
+      settle_tol: 0.005         # m: the palm this close to the grasp point ends the settle
+      settle_s: 0.5
+      squeeze: 0.06             # closure a motor's command may lead its measured one (a gentle grip)
+      close_fingers_s: 0.5
+      close_thumb_s: 0.6
+      hand_fingers: [0.0, 0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
+      hand_grasp: [0.9, 0.6, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
+      lift_m: 0.22
+      lift_speed: 0.25
+      hold_s: 0.5
+      rest_q: [0.069, 0.027, 1.007, -0.049]   # IK null space: the home posture's rest joints
+    criteria:                   # success: lifted 15 cm clear of the stand, held by friction
+      lift_height: 0.15
+      hold_time: 0.3
+      lift_detect: 0.02
+      knock_distance: 0.05
+      knock_tilt: 0.5
+      closed_closure: 0.5
+      contact_memory: 0.1
+      max_penetration: 0.005    # m, deepest hand-target penetration while held ...
+    push_m: 0.01                # the approach moved the target this far: an object collision
+    push_tilt: 0.1              # rad
+    penetration_window_s: 0.05  # ... sustained this long (one-step solver spikes do not count)
+    timeout_s: 8.0
+    hand_grid: 21               # fingertip table resolution (closures)
+    oracle_spacing: 0.01        # m between the oracle's descriptors (ablation)

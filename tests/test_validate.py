@@ -9,13 +9,27 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
+from _params import config
 
+from analysis.lag import ConvergenceLag
+from analysis.robot_trials import summarise
 from models.cds import CDS, CDSConfig
 from models.model_io import save_model
-from sim.robot.trials import ROW_COLUMNS, TrialConfig, TrialModels, TrialSpec, run_trial
-from stages.validate import ValidateConfig, ValidateConfigError, run, summarise
+from pipeline.config import ConfigError
+from sim.robot.campaign import SWEEP_FAILURES
+from sim.robot.grasp_check import FAILURE_CLASSES
+from sim.robot.trials import ROW_COLUMNS, TrialModels, TrialSpec, run_trial
+from stages.validate import ValidateConfig, run, trial_config
 from tests._shapes import make_cds_demos
-from tests.rrd import rrd_has_blueprint, rrd_summary
+from tests.rrd import rrd_components, rrd_has_blueprint, rrd_summary
+
+LAG = config("analysis.convergence", ConvergenceLag)
+HUMAN = {"mean_m": 0.142, "sd_m": 0.01, "n_trials": 24}
+
+
+def _trial_cfg(**changes):
+    """The trial setup of the validate stage with the robot d_safety of the human 0.142 m."""
+    return trial_config(config("validate", ValidateConfig, **changes), LAG, HUMAN)
 
 
 @pytest.fixture(scope="module")
@@ -33,39 +47,45 @@ def models_dir(cds, tmp_path_factory):
 
 
 def test_config_from_params():
-    cfg = ValidateConfig.from_dict(
-        {
-            "n_trials": 3,
-            "scenarios": ["free", "obstacle"],
-            "planning": {"margin": 0.05},
-            "controller": {"grasp_tol": 0.02},
-            "trials": {"timeout_s": 9},
-            "obstacle": {"height": 0.22},
-        }
+    cfg = config(
+        "validate",
+        ValidateConfig,
+        n_trials=3,
+        scenarios=["free", "obstacle"],
+        **{
+            "trial.controller.planning.margin": 0.05,
+            "trial.controller.grasp_tol": 0.02,
+            "trial.timeout_s": 9,
+            "trial.world.obstacle.height": 0.22,
+        },
     )
     assert cfg.n_trials == 3 and cfg.scenarios == ("free", "obstacle")
     assert cfg.trial.controller.planning.margin == 0.05
     assert cfg.trial.controller.grasp_tol == 0.02
     assert cfg.trial.timeout_s == 9.0
     assert cfg.trial.world.obstacle.height == 0.22
-    assert cfg.with_d_safety({"d_safety": {"mean": 0.15}}).trial.controller.planning.d_safety == (
-        pytest.approx(0.075)
-    )
-    with pytest.raises(ValidateConfigError, match=r"validate\.n_trails"):
-        ValidateConfig.from_dict({"n_trails": 3})
-    with pytest.raises(ValidateConfigError, match=r"validate\.planning\.radius"):
-        ValidateConfig.from_dict({"planning": {"radius": 1}})
-    with pytest.raises(ValidateConfigError, match="scenarios"):
-        ValidateConfig.from_dict({"scenarios": ["flying"]})
+    # the via-point distance: the human one x d_safety_scale, unless given in metres
+    tcfg = trial_config(cfg, LAG, {"mean_m": 0.15})
+    assert tcfg.controller.planning.d_safety == pytest.approx(0.075)
+    assert tcfg.lag_rel_threshold == LAG.fraction
+    fixed = config("validate", ValidateConfig, d_safety=0.09)
+    assert trial_config(fixed, LAG, None).controller.planning.d_safety == 0.09
+    with pytest.raises(ConfigError, match=r"validate\.n_trails: unknown key"):
+        config("validate", ValidateConfig, n_trails=3)
+    with pytest.raises(ConfigError, match=r"validate\.trial\.controller\.planning\.radius"):
+        config("validate", ValidateConfig, **{"trial.controller.planning.radius": 1})
+    with pytest.raises(ConfigError, match=r"validate\.scenarios\[0\]: must be one of"):
+        config("validate", ValidateConfig, scenarios=["flying"])
+    # the robot's d_safety comes from the human analysis, never from the params file
+    with pytest.raises(ConfigError, match=r"planning\.d_safety: unknown key"):
+        config("validate", ValidateConfig, **{"trial.controller.planning.d_safety": 0.1})
 
 
-def test_summary_counts_and_done_criteria():
+def _rows(outcomes: dict[str, list], **extra) -> list[dict]:
     rows = []
-    for scenario, outcomes in (
-        ("free", [None] * 9 + ["missed_grasp"]),
-        ("obstacle", [None] * 8 + ["obstacle_collision", "timeout"]),
-    ):
-        for seed, failure in enumerate(outcomes):
+    for scenario, items in outcomes.items():
+        for seed, item in enumerate(items):
+            failure, latency, jump = item if isinstance(item, tuple) else (item, None, None)
             row = dict.fromkeys(ROW_COLUMNS)
             row.update(
                 method="cds",
@@ -74,17 +94,68 @@ def test_summary_counts_and_done_criteria():
                 success=failure is None,
                 failure=failure,
                 gaze_arm_lag_pct=40.0 + seed,
-                replan_latency_steps=1.0 if scenario == "obstacle" else np.nan,
+                replan_latency_steps=np.nan if latency is None else latency,
+                jump_time_s=np.nan if jump is None else jump,
+                sim_time_s=5.0,
+                wall_time_s=1.0 + seed,
+                cpu_time_s=1.0,
+                **extra,
             )
             rows.append(row)
-    m = summarise(pd.DataFrame(rows, columns=list(ROW_COLUMNS)))
+    return rows
+
+
+def _summary(rows):
+    table = pd.DataFrame(rows, columns=list(ROW_COLUMNS))
+    return summarise(table, FAILURE_CLASSES + SWEEP_FAILURES, 4 / 240)
+
+
+def test_summary_counts_and_done_criteria():
+    rows = _rows(
+        {
+            "free": [None] * 9 + ["missed_grasp"],
+            "obstacle": [None] * 8 + ["obstacle_collision", "timeout"],
+            "target_perturbed": [(None, 1.0, 0.8)] * 3,
+        }
+    )
+    m = _summary(rows)
     assert m["scenarios"]["free"]["success_rate"] == pytest.approx(0.9)
     assert m["scenarios"]["obstacle"]["failures"]["obstacle_collision"] == 1
     assert m["scenarios"]["obstacle"]["failures"]["timeout"] == 1
     assert m["done"]["success_ge_90pct_every_scenario"] is False  # obstacle: 80 %
     assert m["done"]["zero_obstacle_collisions"] is False
     assert m["done"]["replan_within_one_step"] is True
+    assert m["done"]["every_perturbed_trial_perturbed"] is True
+    assert m["scenarios"]["target_perturbed"]["n_perturbed"] == 3
     assert m["gaze_arm_lag_pct"]["robot_free_mean"] == pytest.approx(44.5)
+    # sim 5 s over wall 1..10 s: the median of the per-trial ratios, not a ratio of sums
+    assert m["realtime_factor"]["median"] == pytest.approx(
+        np.median(5.0 / (1.0 + np.r_[0:10, 0:10, 0:3]))
+    )
+
+
+def test_lag_is_reported_per_scenario():
+    rows = _rows({"free": [None] * 4, "obstacle": [None] * 4, "obstacle_perturbed": [None] * 2})
+    per = _summary(rows)["gaze_arm_lag_pct"]["per_scenario"]
+    assert per["free"]["mean"] == pytest.approx(41.5)  # lags 40 + seed
+    assert per["free"]["sd"] == pytest.approx(np.std([40, 41, 42, 43], ddof=1))
+    assert per["obstacle_perturbed"]["mean"] == pytest.approx(40.5)
+
+
+def test_perturbed_trials_without_a_jump_or_a_latency_fail_the_checks():
+    unperturbed = _rows({"target_perturbed": [(None, 1.0, 0.8), (None, None, None)]})
+    m = _summary(unperturbed)
+    assert m["scenarios"]["target_perturbed"]["n_perturbed"] == 1
+    assert m["done"]["every_perturbed_trial_perturbed"] is False
+    assert m["done"]["replan_within_one_step"] is False  # no latency at all counts as a failure
+    no_replan = _rows({"obstacle_perturbed": [(None, 1.0, 0.5), (None, None, 0.5)]})
+    m = _summary(no_replan)
+    assert m["done"]["every_perturbed_trial_perturbed"] is True
+    assert m["done"]["replan_within_one_step"] is False
+    late = _rows({"obstacle_perturbed": [(None, 2.0, 0.5)]})
+    assert _summary(late)["done"]["replan_within_one_step"] is False
+    free_only = _rows({"free": [None]})
+    assert _summary(free_only)["done"]["replan_within_one_step"] is False
 
 
 @pytest.mark.slow
@@ -92,7 +163,7 @@ def test_obstacle_on_the_path_without_handling_collides(cds):
     """The same layout as the `obstacle` scenario with obstacle handling switched off: the open
     fingers sweep through the obstacle, detected from the contacts."""
     row, _ = run_trial(
-        TrialSpec("cds", "cds_no_avoidance", "obstacle", 0), TrialModels(cds), TrialConfig()
+        TrialSpec("cds", "cds_no_avoidance", "obstacle", 0), TrialModels(cds), _trial_cfg()
     )
     assert row["failure"] == "obstacle_collision", row["cause"]
     assert "r_hand" in row["cause"]
@@ -101,7 +172,7 @@ def test_obstacle_on_the_path_without_handling_collides(cds):
 
 
 def test_trials_are_deterministic_per_seed(cds):
-    cfg = TrialConfig(timeout_s=0.5)
+    cfg = _trial_cfg(**{"trial.timeout_s": 0.5})
     a = run_trial(TrialSpec("cds", "cds", "obstacle", 4), TrialModels(cds), cfg)
     b = run_trial(TrialSpec("cds", "cds", "obstacle", 4), TrialModels(cds), cfg)
     np.testing.assert_array_equal(a[1]["palm"], b[1]["palm"])
@@ -112,12 +183,12 @@ def test_trials_are_deterministic_per_seed(cds):
 
 @pytest.mark.slow
 def test_stage_one_trial_per_scenario(models_dir, tmp_path):
-    cfg = ValidateConfig.from_dict({"n_trials": 1, "seed": 0, "rerun_trials": 1})
-    analysis = tmp_path / "analysis.json"
-    analysis.write_text(json.dumps({"d_safety": {"mean": 0.142}}))
+    cfg = config("validate", ValidateConfig, n_trials=1, seed=0, rerun_trials=1)
+    d_safety = tmp_path / "d_safety.json"
+    d_safety.write_text(json.dumps(HUMAN))
     calls = []
 
-    def map_fn(fn, items):
+    def map_fn(fn, items, **_):
         calls.append(len(items))
         return [fn(x) for x in items]
 
@@ -127,12 +198,16 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
         tmp_path / "metrics" / "validate_cds.json",
         tmp_path / "validate_cds.rrd",
         cfg,
+        LAG,
+        "cds",
+        d_safety,
         map_fn,
-        analysis,
     )
     assert calls == [4]
     table = pd.read_parquet(tmp_path / "trials" / "cds.parquet")
-    assert list(table.columns) == list(ROW_COLUMNS)
+    timing = pd.read_parquet(tmp_path / "trials" / "cds_timing.parquet")
+    assert set(table.columns) | set(timing.columns) == set(ROW_COLUMNS)
+    assert "wall_time_s" in timing.columns and "wall_time_s" not in table.columns
     assert table["success"].dtype == bool
     by = table.set_index("scenario")
     for scenario in ("free", "obstacle", "target_perturbed", "obstacle_perturbed"):
@@ -148,14 +223,21 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
     assert by.loc["obstacle_perturbed", "replan_latency_steps"] == 1.0
     assert by.loc["obstacle_perturbed", "via_side"] is not None
     assert math.isnan(by.loc["free", "replan_latency_steps"])
-    metrics = json.loads((tmp_path / "metrics" / "validate_cds.json").read_text())
+    metrics = json.loads((tmp_path / "trials" / "cds_summary.json").read_text())
     assert metrics == m
+    head = json.loads((tmp_path / "metrics" / "validate_cds.json").read_text())
+    assert head["scenarios"]["free"]["success_rate"] == 1.0 and head["done"] == m["done"]
     assert metrics["d_safety_m"] == pytest.approx(0.071)
-    assert metrics["done"] == {
+    timings = ("realtime_factor_median_ge_3", "plan_compute_within_control_period")
+    done = {k: v for k, v in metrics["done"].items() if k not in timings}
+    assert done == {  # (the timing checks are for the benchmarks, not the tests)
         "success_ge_90pct_every_scenario": True,
         "zero_obstacle_collisions": True,
+        "every_perturbed_trial_perturbed": True,
         "replan_within_one_step": True,
     }
+    assert list(table["max_penetration_m"] <= 0.005) == [True] * 4
+    assert table.loc[table["scenario"].str.endswith("perturbed"), "jump_time_s"].notna().all()
     assert set(metrics["scenarios"]) == {
         "free",
         "obstacle",
@@ -166,6 +248,12 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
     assert rrd_has_blueprint(tmp_path / "validate_cds.rrd")
     hand = rrd["/obstacle_seed0/robot/r_hand"]
     assert "sim_time" in hand["timelines"] and hand["rows"] > 50
+    # the robot is drawn with its visual meshes, each a static child of its moving link
+    meshes = [e for e in rrd if e.startswith("/obstacle_seed0/robot/r_hand/visual_")]
+    assert meshes and all(rrd[e]["static"] for e in meshes)
+    names = rrd_components(tmp_path / "validate_cds.rrd", meshes[0])
+    assert {"Mesh3D:vertex_positions", "Mesh3D:triangle_indices"} <= names, names
+    assert not any(e.endswith("/robot/r_hand") and "Boxes3D" in str(rrd[e]) for e in rrd)
     for key in ("xi_e", "xi_a", "xi_h"):
         assert rrd[f"/states/free_seed0/{key}"]["rows"] > 50
     assert "/obstacle_perturbed_seed0/perturbation" in rrd
