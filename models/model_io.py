@@ -253,6 +253,8 @@ _DMP_ARRAYS = ("weights_", "centres_", "widths_", "y0_", "g_", "amplitude_T_", "
 
 def _dmp_dump(m: DMP, prefix: str = "") -> tuple[dict, dict]:
     arrays = {f"{prefix}{k.rstrip('_')}": np.asarray(getattr(m, k)) for k in _DMP_ARRAYS}
+    # model arrays hold numbers (load_model checks it): the boolean mask goes as uint8
+    arrays[f"{prefix}unscaled_dims"] = arrays[f"{prefix}unscaled_dims"].astype(np.uint8)
     fitted = {
         "n_dims": int(m.n_dims_),
         "n_demos": int(getattr(m, "n_demos_", 1)),
