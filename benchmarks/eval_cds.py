@@ -4,7 +4,9 @@ Standalone, so that the train stage can be rewritten around it. On the free tria
 ``<clean>/samples.parquet`` (kept trials of ``trials.parquet``), with the train stage's folds
 (seeded k-fold over trials), each model is fitted once per fold and rolled out from each held-out
 trial's first sample (Algorithm 1, ``factor`` times the trial's duration); one more fit on all
-trials gives the training rollouts. Models: ``ours`` (:class:`models.cds.CDS`, defaults) and
+trials gives the training rollouts. Models: ``ours`` (:class:`models.cds.CDS` with
+``HUMAN_TIMING``: gated eye, phase-aware coupling, data time constants), ``paper`` (the same
+library with the :class:`~models.cds.CDSConfig` defaults: the paper's first-order eye) and
 ``main`` (the CDS and SEDS of commit 96f29cb, ``_cds_main.py``, with the train stage's selected
 options of the default cohort: eye K 6 MSE, arm K 6 likelihood, hand K 2 MSE, 300 iterations).
 
@@ -49,7 +51,7 @@ from _common import OUT, row, write
 from threadpoolctl import threadpool_limits
 
 from analysis.lag import LagParams, arm_arrival_time, first_entry_time
-from models.cds import CDS, CDSConfig, convergence_lag
+from models.cds import CDS, HUMAN_TIMING, CDSConfig, convergence_lag
 
 PARTS = {
     "xi_e": ("xi_e_u", "xi_e_v"),
@@ -96,7 +98,7 @@ def lags(t, xi_e, xi_a, lag: LagParams) -> dict:
     """Both lag definitions (%), the arm arrival (s)."""
     conv = convergence_lag(xi_e, xi_a, float(t[1] - t[0]), 0.05)
     t_g = first_entry_time(t, np.linalg.norm(xi_e, axis=1), lag.fixation_threshold_px,
-                           lag.min_dwell_s)  # fmt: skip
+                           lag.min_dwell_s, lag.gaze_crossing)  # fmt: skip
     t_a = arm_arrival_time(t, xi_a, lag.arm_method, lag.arm_tail_fraction, lag.arm_speed_fraction)
     analysis = 100.0 * t_g / t_a if t_a > 0 and math.isfinite(t_g) else math.nan
     return {"lag_analysis": analysis, "lag_conv": conv, "t_arm": t_a}
@@ -254,10 +256,13 @@ def main() -> None:
     overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in overrides.items()}
     demos = load_demos(a.clean)
     folds = fold_indices(len(demos), 4 if a.quick else a.folds, a.seed)
-    lag, u = LagParams(), aperture_direction()
-    makers = {"ours": lambda: CDS(CDSConfig(**overrides)), "main": main_cds()}
+    lag = LagParams(**yaml.safe_load((ROOT / "params.yaml").read_text())["analysis"]["lag"])
+    u = aperture_direction()
+    ours = {**HUMAN_TIMING, **overrides}
+    makers = {"ours": lambda: CDS(CDSConfig(**ours)), "main": main_cds(),
+              "paper": lambda: CDS(CDSConfig(**overrides))}  # fmt: skip
     results = {"human": human(demos, lag, u), "n_trials": len(demos), "n_folds": len(folds),
-               "ours_config": {**CDSConfig().__dict__, **overrides}}  # fmt: skip
+               "ours_config": {**CDSConfig().__dict__, **ours}}  # fmt: skip
     with threadpool_limits(limits=1):
         for name in a.models.split(","):
             results[name] = run_model(makers[name], demos, folds, a.factor, lag, u,

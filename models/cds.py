@@ -56,7 +56,14 @@ from models.gated import GatedDS, gate
 from models.gmr import GMR
 from models.seds import SEDS
 
-__all__ = ["CDS", "CDSConfig", "CDSRollout", "convergence_lag", "convergence_time"]
+__all__ = [
+    "CDS",
+    "HUMAN_TIMING",
+    "CDSConfig",
+    "CDSRollout",
+    "convergence_lag",
+    "convergence_time",
+]
 
 State = tuple[np.ndarray, ...]
 """(xi_e, xi_a, xi_h) or (xi_e, xi_a, xi_h, phase); see :meth:`CDS.step`."""
@@ -113,17 +120,17 @@ class CDSConfig:
     anchor_couplings: bool = True
     reg_covar: float = 1e-6
     max_samples: int = 2000
-    eye_model: str = "gated"
-    coupling_deadzone: float = 0.1
-    coupling_phase_gain: float = 1.0
-    calibrate_speed: bool = True
+    eye_model: str = "seds"
+    coupling_deadzone: float = 0.0
+    coupling_phase_gain: float = 0.0
+    calibrate_speed: bool = False
     calibration_fraction: float = 0.05
-    min_rate: float = 1.0
-    eye_min_rate: float | None = 10.0
-    arm_min_rate: float | None = 5.0
-    hand_min_rate: float | None = 5.0
+    min_rate: float = 0.0
+    eye_min_rate: float | None = None
+    arm_min_rate: float | None = None
+    hand_min_rate: float | None = None
     seds_reg_covar: float = 0.1
-    speed_profile: tuple[str, ...] = ("arm",)
+    speed_profile: tuple[str, ...] = ()
     gate_phase_horizon: float = 1.0
     gate_onset_fraction: float = 0.2
     gate_rise_time: float = 0.04
@@ -135,6 +142,23 @@ class CDSConfig:
     eye_lyapunov: str | None = "euclidean"
     arm_lyapunov: str | None = "euclidean"
     hand_lyapunov: str | None = None
+
+
+HUMAN_TIMING: dict = {
+    "eye_model": "gated",
+    "coupling_deadzone": 0.1,
+    "coupling_phase_gain": 1.0,
+    "calibrate_speed": True,
+    "min_rate": 1.0,
+    "eye_min_rate": 10.0,
+    "arm_min_rate": 5.0,
+    "hand_min_rate": 5.0,
+    "speed_profile": ("arm",),
+}
+"""The :class:`CDSConfig` options that turn on what this module adds to the paper for human
+timing (gated eye, phase-aware ``Psi_e``, data time constants, arm speed calibration), as
+measured by ``benchmarks/eval_cds.py``: ``CDSConfig(**HUMAN_TIMING, ...)``. The defaults of
+:class:`CDSConfig` are the paper's CDS (first-order eye, ``Psi_e = ||xi_e||``)."""
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from models.cds import CDS, CDSConfig, convergence_lag, convergence_time
+from models.cds import CDS, HUMAN_TIMING, CDSConfig, convergence_lag, convergence_time
 from tests._shapes import make_cds_demos
 
 HUMAN_LAG_PCT = 45.0  # Lukic et al. section III.B: 44.45 % (obstacle), 46.69 % (free)
@@ -20,6 +20,17 @@ def demos():
 @pytest.fixture(scope="module")
 def model(demos):
     return CDS(CDSConfig(max_iter=300), random_state=0).fit(demos)
+
+
+@pytest.fixture(scope="module")
+def saccade_demos():
+    return make_cds_demos(n_demos=8, dt=0.01, gaze_fraction=0.45, seed=1, saccade_s=0.06)
+
+
+@pytest.fixture(scope="module")
+def gated(saccade_demos):
+    """The CDS with HUMAN_TIMING (gated eye, phase-aware coupling) on fixate-then-saccade demos."""
+    return CDS(CDSConfig(max_iter=300, **HUMAN_TIMING), random_state=0).fit(saccade_demos)
 
 
 def _roll(model, demo, factor=10):
@@ -82,15 +93,30 @@ def test_step_is_algorithm_1(model, demos):
     np.testing.assert_allclose(xh, xh_ref, atol=1e-12)
 
 
-def test_step_with_phase_gates_the_eye(model, demos):
-    d = demos[3]
+def test_step_with_phase_gates_the_eye(gated, saccade_demos):
+    d = saccade_demos[3]
     dt = 0.02
-    xe, _, _, a = model.step((d["xi_e"][0], d["xi_a"][0], d["xi_h"][0], 0.0), dt)
-    g = model.eye_gate(0.0)
-    xe_ref = d["xi_e"][0] + dt * g * model.eye_field_.predict(d["xi_e"][0][None])[0]
+    assert gated.gated
+    xe, _, _, a = gated.step((d["xi_e"][0], d["xi_a"][0], d["xi_h"][0], 0.0), dt)
+    g = gated.eye_gate(0.0)
+    xe_ref = d["xi_e"][0] + dt * g * gated.eye_field_.predict(d["xi_e"][0][None])[0]
     np.testing.assert_allclose(xe, xe_ref, rtol=1e-10, atol=1e-12)
-    assert 0.0 < g < 1.0  # these demos' gaze leaves at once: the gate is half open at onset
-    assert a == pytest.approx(1.0 - np.exp(-model.eye_.rate_ * dt))
+    assert g < 0.05  # the gaze holds at motion onset
+    assert a == pytest.approx(1.0 - np.exp(-gated.eye_.rate_ * dt))
+
+
+def test_gated_rollouts_hold_the_gaze_and_reach_all_three(gated, saccade_demos):
+    lags, demo_lags = [], []
+    for d in saccade_demos:
+        r = _roll(gated, d)
+        assert np.linalg.norm(r.xi_e[-1]) <= gated.eye_tol_
+        assert np.linalg.norm(r.xi_a[-1]) <= gated.arm_tol_
+        assert np.linalg.norm(r.xi_h[-1]) <= gated.hand_tol_
+        assert np.all(np.diff(r.phase) >= 0) and r.phase[0] == 0.0
+        lags.append(gated.lag(r))
+        demo_lags.append(convergence_lag(d["xi_e"], d["xi_a"], d["dt"]))
+    print(f"\n[cds gated] lag: rollouts {np.mean(lags):.1f} %, demos {np.mean(demo_lags):.1f} %")
+    assert abs(np.mean(lags) - np.mean(demo_lags)) < 15.0
 
 
 def test_step_does_not_modify_inputs(model, demos):

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from models.cds import CDS, CDSConfig
+from models.cds import CDS, HUMAN_TIMING, CDSConfig
 from models.gmr import GMR
 from models.model_io import (
     FORMAT,
@@ -75,6 +75,18 @@ def test_cds_round_trip(tmp_path, cds):
     for key in ("xi_e", "xi_a", "xi_h"):
         np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
     assert back.config == m.config and back.arm_tol_ == m.arm_tol_
+
+
+def test_gated_cds_round_trip(tmp_path):
+    demos = make_cds_demos(n_demos=4, dt=0.02, seed=2, saccade_s=0.06)
+    m = CDS(CDSConfig(max_iter=40, **HUMAN_TIMING), random_state=1).fit(demos)
+    back = load_model(save_model(tmp_path / "gated_cds.npz", m))
+    assert back.gated and back.config == m.config and back.speed_a_ == m.speed_a_
+    d = demos[0]
+    a = m.rollout(d["xi_e"][0], d["xi_a"][0], d["xi_h"][0], 0.02, 100)
+    b = back.rollout(d["xi_e"][0], d["xi_a"][0], d["xi_h"][0], 0.02, 100)
+    for key in ("xi_e", "xi_a", "xi_h", "phase"):
+        np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
 
 
 def test_atomic_write_leaves_no_temporaries(tmp_path, seds):
