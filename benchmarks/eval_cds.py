@@ -271,7 +271,7 @@ def main() -> None:
     rows = []
     peer = results.get("main")
     h = results["human"]
-    for split in ("held_out", "train"):
+    for split in ("held_out", "train") if "ours" in results else ():  # rows: ours vs main
         o = results["ours"][split]
         q = peer[split] if peer else None
 
