@@ -287,18 +287,24 @@ validate:
       rest_offset: [0.0, 0.0, 0.35, 0.0]
       gaze_at_obstacle: true
       gaze_feedback: 5.0        # 1/s
-      planning:                 # section IV.B.3
-        margin: 0.06            # m, added to the cylinder radius for the palm point
+      planning:                 # section IV.B.3, with the hand's extent (sim.robot.via_planning)
+        margin: 0.03            # m, the forearm's half-width in the forearm-slice check
         margin_z: 0.03          # m, above the cylinder top
         coronal_x: 0.05         # m, x of the body's coronal plane (forearm slice)
-        directions: [anterior, posterior, lateral]
+        directions: [posterior, anterior]
         horizon_s: 8.0
         dt: 0.04                # s, forward-model sample step
         replan_tol: 0.01        # m, an object moved more than this -> re-plan
         via_tol: 0.02           # m, via-point reached
-        hand_release_distance: 0.06   # m past the obstacle before the hand re-opens
+        hand_clearance: 0.015   # m, planned gap between the hand's shapes and the obstacle
+        via_step: 0.01          # m, via-point candidates: distances this far apart...
+        via_steps: 4            # ... this many per shift ...
+        via_shifts: [0.0, 0.02, 0.04]   # ... shifted this far (m) along the reach
+        transition_s: 0.5       # s, the fingers change closure within this time
         enabled: true           # obstacle handling (method cds_no_avoidance switches it off)
-        forward_model: euler    # euler (Algorithm 1's sub-steps) | multirate (each DS its own step)
+        forward_model: lookup   # lookup (tabulated, real time) | euler | multirate (peers)
+        eye_grid_px: 480.0      # model px, half side of the lookup's start eye-state grid
+        eye_grid_n: 33          # nodes per side
     criteria:                   # success: grasped, lifted and held by friction alone
       lift_height: 0.1
       hold_time: 1.0

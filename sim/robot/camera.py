@@ -71,6 +71,16 @@ def interaction_matrix(point_cam: ArrayLike, focal_px: float) -> NDArray[np.floa
     return d_uv_dp @ np.hstack([-np.eye(3), skew])
 
 
+def _smallest_rotation(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The rotation (3, 3) of least angle taking unit vector ``a`` onto unit vector ``b``."""
+    v = np.cross(a, b)
+    c = float(a @ b)
+    if c < -1.0 + 1e-9:
+        raise ValueError("opposite directions: the fixation point is behind the camera")
+    k = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + k + k @ k / (1.0 + c)
+
+
 class EyeCamera:
     """Camera at the eye link of one body, with the gaze controller (see module docstring)."""
 
@@ -110,6 +120,20 @@ class EyeCamera:
     def retinal_error(self, point_world: ArrayLike) -> NDArray[np.float64]:
         """``xi_e`` (2,): projection of the point minus the image centre (px)."""
         uv, _ = self.project(point_world)
+        return uv[0] - np.array([self.config.width / 2.0, self.config.height / 2.0])
+
+    def retinal_error_fixating(
+        self, point_world: ArrayLike, fixation_world: ArrayLike
+    ) -> NDArray[np.float64]:
+        """``xi_e`` (2,) of a point once the gaze is on ``fixation_world``: the camera turned
+        about its centre by the smallest rotation that puts the fixation point on the optical
+        axis (the eyes and neck move the camera centre by a few mm, neglected)."""
+        pos, rot = self.pose()
+        z = rot[:, 2]
+        f = np.asarray(fixation_world, dtype=float) - pos
+        f = f / np.linalg.norm(f)
+        turn = _smallest_rotation(z, f)
+        uv, _ = project(point_world, pos, turn @ rot, self.config)
         return uv[0] - np.array([self.config.width / 2.0, self.config.height / 2.0])
 
     def image_jacobian(self, point_world: ArrayLike) -> NDArray[np.float64]:

@@ -254,6 +254,34 @@ def fitted_primitives(urdf_text: str, root: Path) -> tuple[Primitive, ...]:
     return tuple(out)
 
 
+#: links whose shapes make the hand's extent for the planner (:mod:`sim.robot.hand_extent`)
+HAND_EXTENT_LINKS: tuple[str, ...] = ("r_wrist_1", *PALM_LINKS, *CAPSULE_LINKS)
+
+
+def primitive_points(link: str, spacing: float = 0.005) -> NDArray[np.float64]:
+    """Points (n, 3) on the surface of ``link``'s fitted primitive, in the link frame (m):
+    a capsule's axis sampled every ``spacing`` with each sample's six sphere poles (the
+    extent on every axis), a box's corners, a hull's vertices."""
+    from sim.robot.icub_model import icub_dir
+
+    root = icub_dir()
+    prims = {p.link: p for p in fitted_primitives((root / "full.urdf").read_text(), root)}
+    prim = prims[link]
+    rot = rpy_matrix(prim.rpy)
+    if prim.kind == "hull":
+        return np.asarray(prim.vertices, dtype=float)
+    if prim.kind == "box":
+        half = np.asarray(prim.size) / 2.0
+        corners = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
+        return np.asarray(prim.xyz) + (corners * half) @ rot.T
+    radius, length = prim.size
+    n = max(2, math.ceil(length / spacing) + 1)
+    axis = np.column_stack([np.zeros(n), np.zeros(n), np.linspace(-length / 2, length / 2, n)])
+    centres = np.asarray(prim.xyz) + axis @ rot.T
+    poles = radius * np.vstack([np.eye(3), -np.eye(3)])
+    return (centres[:, None, :] + poles[None]).reshape(-1, 3)
+
+
 def box_inertia(mass: float, size: tuple[float, ...] | NDArray[np.float64]) -> NDArray[np.float64]:
     """Principal moments (3,) of a solid box of ``mass`` (kg) and full extents ``size`` (m)."""
     a, b, c = (float(v) for v in size)

@@ -52,17 +52,17 @@ from numpy.typing import NDArray
 
 from models.cds import CDS
 from models.rest_posture import RestPostureModel
+from sim.robot.hand_extent import footprint_of
 from sim.robot.planning import (
     Cylinder,
-    Plan,
     PlanningConfig,
     StateMap,
-    make_plan,
     objects_moved,
     reach_rotation,
     stable_substeps,
     table_axes,
 )
+from sim.robot.via_planning import HandExtents, Plan, ReachPlanner, Scene
 from sim.robot.world import World
 
 __all__ = ["CDSController", "ControllerConfig", "model_references"]
@@ -123,6 +123,20 @@ def model_references(cds: CDS) -> tuple[NDArray[np.float64], float]:
     return arm, max(float(np.linalg.norm(hand)), 1e-9)
 
 
+def hand_extents(world: World, cfg: ControllerConfig, n_between: int = 6) -> HandExtents:
+    """The planner's footprints of the hand (:class:`~sim.robot.via_planning.HandExtents`):
+    the reach pre-shape with the open hand, the obstacle configuration, and every closure on
+    the way between the open hand and the obstacle configuration (``n_between`` steps)."""
+    op, contact = np.asarray(cfg.hand_open, float), np.asarray(cfg.hand_contact, float)
+    obst = np.asarray(cfg.hand_obstacle, float)
+    reach = np.vstack([world.hand_points(op), world.hand_points(contact)])
+    way = [world.hand_points(op + t * (obst - op)) for t in np.linspace(0.0, 1.0, n_between)]
+    way += [world.hand_points(contact + t * (obst - contact)) for t in (0.25, 0.5, 0.75)]
+    return HandExtents(
+        footprint_of(reach), footprint_of(world.hand_points(obst)), footprint_of(np.vstack(way))
+    )
+
+
 def _norm(v: NDArray[np.float64]) -> float:
     return math.sqrt(float(v @ v))
 
@@ -150,6 +164,9 @@ class CDSController:
         self._open = np.asarray(self.config.hand_open, dtype=float)
         self._n_sub = stable_substeps(cds, world.dt)
         self._n_sub_eye = stable_substeps(cds, world.dt, ("eye",))
+        c = self.config
+        self.hands = hand_extents(world, c)
+        self.planner = ReachPlanner(cds, self.arm_ref_, self.hands, c.planning)
 
     def _cds_step(self, state, dt: float, n_sub: int):
         """Algorithm 1 over one control step as ``n_sub`` Euler sub-steps."""
@@ -195,22 +212,30 @@ class CDSController:
         return max(0.0, float((q9 - attr) @ d) / den) if den > 0 else 0.0
 
     # -- planning -------------------------------------------------------------------------------
+    def _scene(self, objects: dict[str, NDArray[np.float64]]) -> Scene:
+        """The planner's view: palm reference, grasp point, objects and model eye states."""
+        w, smap_gain = self.world, self.config.eye_gain
+        obstacles = self._obstacles(objects)
+        xi_e = {"target": smap_gain * w.eye_retinal_error(objects["target"])}
+        for cyl in obstacles:
+            xi_e[cyl.name] = smap_gain * w.eye_retinal_error(cyl.c)
+            xi_e[f"target@{cyl.name}"] = smap_gain * w.camera.retinal_error_fixating(
+                objects["target"], cyl.c
+            )
+        return Scene(self.p_ref.copy(), self.grasp_goal.copy(), objects, obstacles, xi_e)
+
     def _replan(self, objects: dict[str, NDArray[np.float64]]) -> None:
         w = self.world
         self.grasp_goal = w.grasp_point(centre=objects["target"])
-        smap = self._smap(self.p_ref, self.grasp_goal)
-        t0 = time.perf_counter()
-        self.plan: Plan = make_plan(
-            self.cds,
-            smap,
-            w.eye_retinal_error(objects["target"]),
-            self.p_ref,
-            self.grasp_goal,
-            self._obstacles(objects),
-            objects,
-            self.config.planning,
-        )
-        self.plan_ms.append(1e3 * (time.perf_counter() - t0))
+        first = self.n_plans == 0
+        t0 = time.process_time()
+        scene = self._scene(objects)
+        reach = None
+        if not first:  # the reach goes on in a frame toward the new goal, at the same scale
+            smap = self._smap(self.p_ref, self.grasp_goal)
+            reach = (smap, smap.arm_to_model(self.p_ref - self.grasp_goal))
+        self.plan: Plan = self.planner.plan(scene, reach)
+        self.plan_ms.append(1e3 * (time.process_time() - t0))
         self.n_plans += 1
         self.collisions.append(self.plan.collision)
         # a new via-point starts a new two-segment reach (rescaled); a moved target keeps the
@@ -218,7 +243,7 @@ class CDSController:
         if self.plan.via is not None:
             self._enter_segment(1, self.plan.via, rescale=True)
         else:
-            self._enter_segment(2, self.grasp_goal, rescale=self.n_plans == 1)
+            self._enter_segment(2, self.grasp_goal, rescale=first)
             self.hand_attr = np.asarray(self.config.hand_contact, dtype=float)
 
     def _enter_segment(
@@ -233,7 +258,10 @@ class CDSController:
         self.converged_since: float | None = None
         self.xi_e = None  # re-read from the camera at the next step (new visual target)
         if segment == 1:
-            self.hand_attr = np.asarray(self.config.hand_obstacle, dtype=float)
+            self.hand_attr = np.asarray(
+                self.config.hand_obstacle if self.plan.flexed else self.config.hand_contact,
+                dtype=float,
+            )
         # xi_h from the current hand command relative to the new attractor (hand "encoders")
         o = self._opening_of(self.q9_cmd, self.hand_attr)
         xi_h = self.cds.desired_hand(self.smap.arm_to_model(self.p_ref - self.attractor))
@@ -331,18 +359,18 @@ class CDSController:
             self.segment_ticks.append(self.tick)
             self.hand_released = False
             self._enter_segment(2, self.grasp_goal, rescale=True)
-            self.hand_attr = np.asarray(cfg.hand_obstacle, dtype=float)
+            if self.plan.flexed:
+                self.hand_attr = np.asarray(cfg.hand_obstacle, dtype=float)
+            else:
+                self.hand_released = True
         if self.segment == 2:
             self.attractor = self.grasp_goal
             if not self.hand_released:
-                # released once the palm is past the obstacle along the second segment
-                obs = self.plan.obstacle
-                far = obs is None
-                if obs is not None:
-                    c = np.asarray(objects.get("obstacle", obs.c))[:2]
-                    u = self.grasp_goal[:2] - self.plan.via[:2]
-                    u = u / max(math.hypot(*u), 1e-9)
-                    far = float((w.palm_position()[:2] - c) @ u) >= pcfg.hand_release_distance
+                # released once the palm is as close to the goal as the plan's release point
+                rel = self.plan.release
+                far = rel is None or _norm(w.palm_position() - self.grasp_goal) <= _norm(
+                    rel - self.grasp_goal
+                )
                 if far:
                     self.hand_released = True
                     self.hand_attr = np.asarray(cfg.hand_contact, dtype=float)

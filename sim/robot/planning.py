@@ -35,14 +35,12 @@ from models.cds import CDS
 __all__ = [
     "Collision",
     "Cylinder",
-    "Plan",
     "PlanningConfig",
     "StateMap",
     "classify_collision",
     "closest_approach",
     "cylinder_hits",
     "forearm_slice_hits",
-    "make_plan",
     "objects_moved",
     "predict_arm_path",
     "robot_d_safety",
@@ -76,11 +74,14 @@ class Cylinder:
 class PlanningConfig:
     """Obstacle-handling parameters (m, s).
 
-    ``d_safety``: palm-to-obstacle-axis distance of the via-point (the human value rescaled by
-    1/2 for the child-sized iCub; 0.142 / 2 by default). ``margin``: added to the cylinder radius
-    for the point path (the hand's half-size); ``margin_z``: added above the cylinder top.
-    ``coronal_x``: x of the body's coronal plane. ``directions``: allowed via-point directions
-    (keys of :data:`DIRECTIONS`; ``lateral`` allows both lateral ones).
+    ``d_safety``: the smallest palm-to-obstacle-axis distance of a via-point (the human value
+    rescaled by 1/2 for the child-sized iCub; 0.142 / 2 by default); the planner moves it
+    further out where the hand's extent needs it (:mod:`sim.robot.via_planning`).
+    ``margin``: the forearm's half-width, added to the cylinder radius in the forearm-slice
+    check (and the palm point's margin of :func:`classify_collision`); ``margin_z``: added
+    above the cylinder top. ``coronal_x``: x of the body's coronal plane. ``directions``:
+    allowed via-point directions (keys of :data:`DIRECTIONS`; ``lateral`` allows both lateral
+    ones), tried after the side of the predicted collision.
     """
 
     margin: float
@@ -91,14 +92,26 @@ class PlanningConfig:
     dt: float
     replan_tol: float
     via_tol: float
-    #: the hand keeps the obstacle configuration until the palm is this far (m) past the
-    #: obstacle axis along the second segment
-    hand_release_distance: float
+    #: planned clearance (m) between the hand's collision shapes and the obstacle's surface
+    hand_clearance: float
+    #: via-point candidates per side: ``via_steps`` distances from the first that keeps the
+    #: hand clear (at least ``d_safety``), ``via_step`` (m) apart, each also shifted by
+    #: ``via_shifts`` (m) along the reach past the obstacle
+    via_step: float
+    via_steps: int
+    via_shifts: tuple[float, ...]
+    #: the fingers take up to this long (s) to change between two closures; meanwhile the
+    #: planner counts the hand as the union of both
+    transition_s: float
     enabled: bool
-    #: forward-model integrator: "euler" (Algorithm 1's sub-steps at the stiffest DS's step) or
-    #: "multirate" (each DS at its own stable Euler step: ~2.5x less compute, within ~5 % of the
-    #: Euler path with the trained model; not yet validated on the full runs)
-    forward_model: Literal["euler", "multirate"]
+    #: forward model: "lookup" (:mod:`sim.robot.forward_model`: the eye and the segment starts
+    #: tabulated over start eye states, the arm DS alone integrated for other starts), "euler"
+    #: (Algorithm 1's sub-steps at the stiffest DS's step) or "multirate" (each DS at its own
+    #: stable Euler step); the last two are the benchmark's peers
+    forward_model: Literal["lookup", "euler", "multirate"]
+    #: the lookup's grid of start eye states: half side (model px) and nodes per side
+    eye_grid_px: float
+    eye_grid_n: int
     #: set by the validate stage from the human analysis (not a params leaf)
     d_safety: float = field(default=math.nan, metadata={"param": False})
 
@@ -393,67 +406,9 @@ def classify_collision(path: ArrayLike, cyl: Cylinder, cfg: PlanningConfig) -> C
     return Collision(cyl.name, kind, index, side, int(np.argmax(hits)))
 
 
-# ------------------------------------------------------------------------------ plans
-@dataclass(frozen=True)
-class Plan:
-    """Segments of the reach. ``via``: via-point (3,) or None (one segment); ``collision``: the
-    predicted collision that made it; ``path``: predicted palm path (n, 3) of the free reach
-    (world); ``objects``: object centres (name -> (3,)) the plan was made for."""
-
-    via: NDArray[np.float64] | None
-    collision: Collision | None
-    path: NDArray[np.float64]
-    objects: dict[str, NDArray[np.float64]] = field(default_factory=dict)
-    obstacle: Cylinder | None = None
-
-
-def make_plan(
-    cds: CDS,
-    smap: StateMap,
-    xi_e_robot: ArrayLike,
-    palm: ArrayLike,
-    attractor: ArrayLike,
-    obstacles: list[Cylinder],
-    objects: dict[str, NDArray[np.float64]],
-    cfg: PlanningConfig,
-) -> Plan:
-    """Forward model + collision check + via-point (module docstring, steps 1-3).
-
-    ``palm`` and ``attractor`` (the target's grasp point) are world positions (m); the free
-    reach is predicted from the model states of the current gaze error and ``palm - attractor``.
-    The first obstacle (closest along the path) that collides makes a via-point.
-    """
-    attractor = np.asarray(attractor, dtype=float)
-    predict = _FORWARD_MODELS.get(cfg.forward_model)
-    if predict is None:
-        raise ValueError(f"forward_model {cfg.forward_model!r}; known: {sorted(_FORWARD_MODELS)}")
-    arm, _ = predict(
-        cds,
-        smap.eye_to_model(xi_e_robot),
-        smap.arm_to_model(np.asarray(palm, dtype=float) - attractor),
-        cfg.dt,
-        cfg.horizon_s,
-    )
-    path = attractor + (smap.r @ arm.T).T * smap.arm_scale
-    objects = {k: np.asarray(v, dtype=float).copy() for k, v in objects.items()}
-    if not cfg.enabled:
-        return Plan(None, None, path, objects)
-    found = [(c, classify_collision(path, c, cfg)) for c in obstacles]
-    found = [(c, col) for c, col in found if col is not None]
-    if not found:
-        return Plan(None, None, path, objects)
-    cyl, col = min(found, key=lambda f: f[1].first_hit)
-    dense = densify(path)
-    height = float(dense[col.index, 2])
-    via = via_point(cyl, col.side, cfg.d_safety, height)
-    return Plan(via, col, path, objects, cyl)
-
-
-_FORWARD_MODELS = {"euler": predict_arm_path, "multirate": predict_arm_path_multirate}
-
-
-def objects_moved(plan: Plan, objects: dict[str, NDArray[np.float64]], tol: float) -> list[str]:
-    """Names of objects whose centre moved more than ``tol`` (m) since ``plan`` was made."""
+def objects_moved(plan: Any, objects: dict[str, NDArray[np.float64]], tol: float) -> list[str]:
+    """Names of objects whose centre moved more than ``tol`` (m) since ``plan`` was made
+    (``plan.objects``: the centres it was made for)."""
     moved = []
     for name, pos in objects.items():
         old = plan.objects.get(name)

@@ -587,6 +587,45 @@ class World:
         n = np.array([np.cos(yaw), np.sin(yaw), 0.0])
         return c - n * (cfg.target.radius + cfg.grasp_gap) + np.array([0.0, 0.0, cfg.grasp_height])
 
+    def hand_points(self, q9: ArrayLike, spacing: float = 0.005) -> NDArray[np.float64]:
+        """Points (n, 3) on the collision shapes of the hand links and the wrist with the hand
+        at closures ``q9`` (9,), relative to the palm centre, in world axes with the palm at
+        the grasp orientation (m; the planner's hand extent, :mod:`sim.robot.hand_extent`).
+
+        Capsules are sampled every ``spacing`` along their axis, each sample with the points
+        of its sphere on the three axes; boxes by their corners, hulls by their vertices. The
+        finger joints are set to the closure for the computation and restored (state and
+        velocity), so the simulation goes on as before; the result is cached per closure.
+        """
+        key = tuple(round(float(v), 9) for v in np.asarray(q9, dtype=float))
+        cache = self.__dict__.setdefault("_hand_points", {})
+        if key in cache:
+            return cache[key].copy()
+        if self.config.collision_model != "primitive":
+            raise ValueError("hand_points needs the primitive collision model")
+        from sim.robot.collision_shapes import HAND_EXTENT_LINKS, primitive_points
+
+        c, body = self.client, self.robot
+        saved = pb.getJointStates(body, self._hand_idx, physicsClientId=c)
+        motor = hand_map.closure_to_motor(np.clip(np.asarray(q9, dtype=float), 0.0, 1.0))
+        q = hand_map.motor_to_joints(motor, self._hand_lower, self._hand_upper)
+        for k, j in zip(self._hand_cols, self._hand_idx, strict=True):
+            pb.resetJointState(body, j, q[k], 0.0, physicsClientId=c)
+        links = [self.links[n] for n in HAND_EXTENT_LINKS]
+        states = pb.getLinkStates(body, links, computeForwardKinematics=True, physicsClientId=c)
+        for st, j in zip(saved, self._hand_idx, strict=True):
+            pb.resetJointState(body, j, st[0], st[1], physicsClientId=c)
+        palm, rot = self.ik.palm_pose()
+        to_grasp = self.grasp_rotation(self.config.approach_yaw) @ rot.T  # palm -> grasp frame
+        pts = []
+        for name, st in zip(HAND_EXTENT_LINKS, states, strict=True):
+            r = np.array(pb.getMatrixFromQuaternion(st[5])).reshape(3, 3)
+            local = primitive_points(name, spacing)
+            pts.append((np.asarray(st[4]) + local @ r.T - palm) @ to_grasp.T)
+        out = np.vstack(pts)
+        cache[key] = out
+        return out.copy()
+
     def arm_state(self) -> NDArray[np.float64]:
         """``xi_a`` (3,): palm centre minus the grasp point (world, m)."""
         return self.palm_position() - self.grasp_point()

@@ -1,0 +1,234 @@
+"""A precomputed forward model of the eye-arm CDS: re-plans in a fraction of a control period.
+
+The planner (:mod:`sim.robot.planning`, Lukic et al. section IV.B.3) predicts the palm path by
+integrating the eye-arm part of the CDS (Algorithm 1 without the hand) until the arm is at its
+attractor. Integrated step by step that is some 2,000 Euler sub-steps at the eye's stable step,
+40-80 ms of Python, several control periods (16.7 ms). Two facts make it cheap:
+
+1. The eye DS is a master that nothing feeds back into: its trajectory, hence the desired arm
+   state ``xi_a~(t) = E[xi_a | Psi_e(xi_e(t))] - offset_a`` that the eye-arm coupling gives the
+   arm at every time, depends on the start eye state ``xi_e0`` (2-D) alone. It is tabulated once
+   per model on a grid of start eye states (Algorithm 1's Euler sub-steps, all grid nodes in one
+   batch) and read by bilinear interpolation: the eye costs nothing at plan time.
+2. Every reach segment starts from the same model arm state: the controller's reach frame maps
+   the palm's start offset onto the model's typical start ``arm_ref`` (rotation and scale,
+   :mod:`sim.robot.controller`). So the arm path of a segment start is a function of
+   ``xi_e0`` too, and is tabulated on the same grid (:meth:`EyeArmLookup.segment_paths`).
+   Any other start (a re-plan in the middle of a reach) integrates the arm DS alone, at its own
+   stable Euler step, for a batch of starts at once (:meth:`EyeArmLookup.rollout`).
+
+The arm runs at its own stable step ``h_a`` (``dt / n_arm``), reading the eye's desired arm
+state at the end of each arm sub-step, as the multirate model of :mod:`sim.robot.planning`
+does; the eye at its own stable step. Start eye states outside the grid (``eye_grid_px``, model
+px) are clamped to its edge. The distance to Algorithm 1's Euler path is bounded in the tests
+and measured by ``benchmarks/bench_planning.py``.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from models.cds import CDS
+
+__all__ = ["EyeArmLookup", "lookup_for"]
+
+
+def _substeps(dt: float, stable: float) -> int:
+    return max(1, math.ceil(dt / stable))
+
+
+class EyeArmLookup:
+    """The eye-arm forward model of one CDS, tabulated over start eye states (module docstring).
+
+    Parameters
+    ----------
+    cds : the fitted CDS.
+    arm_ref : (3,) the model arm state every reach segment starts from.
+    dt : sample step (s) of the returned paths.
+    horizon_s : longest prediction (s).
+    eye_grid_px : half side (model px) of the square grid of start eye states.
+    eye_grid_n : nodes per side of that grid.
+    stop_fraction : a path ends once the arm is within this fraction of its start distance (or
+        the model's tolerance), as :func:`sim.robot.planning.predict_arm_path` does.
+    """
+
+    def __init__(
+        self,
+        cds: CDS,
+        arm_ref: ArrayLike,
+        dt: float,
+        horizon_s: float,
+        eye_grid_px: float,
+        eye_grid_n: int,
+        stop_fraction: float = 0.005,
+    ) -> None:
+        if eye_grid_n < 2 or not eye_grid_px > 0:
+            raise ValueError(f"eye grid: need >= 2 nodes and a positive size, got {eye_grid_n}")
+        cfg = cds.get_config()
+        self.gain_a = float(cfg["alpha_a"])
+        self.beta_a = float(cfg["beta_a"])
+        self.f_e = cds.eye_.conditional_.predict
+        self._arm_field = _lean_predict(cds.arm_.conditional_)
+        self.c_ea = cds.coupling_ea_.conditional_.predict
+        self.offset_a = np.asarray(cds.offset_a_, dtype=float)
+        self.eye_tol = float(cds.eye_tol_)
+        self.arm_tol = float(cds.arm_tol_)
+        self.arm_ref = np.asarray(arm_ref, dtype=float)
+        self.dt = float(dt)
+        self.stop_fraction = float(stop_fraction)
+        self.n_arm = _substeps(dt, cds.stable_dt(("arm",)))
+        self.h_a = self.dt / self.n_arm
+        self.n_eye = _substeps(self.h_a, cds.stable_dt(("eye",)))
+        self.n_samples = max(1, math.ceil(horizon_s / dt))
+        self.axis = np.linspace(-eye_grid_px, eye_grid_px, eye_grid_n)
+        g1, g2 = np.meshgrid(self.axis, self.axis, indexing="ij")
+        nodes = np.column_stack([g1.ravel(), g2.ravel()])
+        #: desired arm state (G*G, J, 3) at the end of every arm sub-step until every node's
+        #: eye is at its attractor (after which it is ``des_final``)
+        self.des = self._tabulate_eye(nodes)
+        self.des_final = self.c_ea(np.zeros((1, 1)))[0] - self.offset_a
+        #: model arm paths (G*G, n + 1, 3) from ``arm_ref``, every ``dt``
+        self.paths = self._arm(
+            np.repeat(self.arm_ref[None], len(nodes), axis=0), self.des, hold=True
+        )
+
+    # -- tabulation -----------------------------------------------------------------------------
+    def _tabulate_eye(self, e: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Integrate the eye DS from every node (batch Euler); the desired arm state per arm
+        sub-step."""
+        e = e.copy()
+        h_e = self.h_a / self.n_eye
+        psis = []
+        n_max = self.n_samples * self.n_arm
+        done = np.sqrt((e * e).sum(axis=1)) <= self.eye_tol
+        for _ in range(n_max):
+            for _ in range(self.n_eye):
+                live = ~done
+                if not live.any():
+                    break
+                e[live] = e[live] + h_e * self.f_e(e[live])
+                done = np.sqrt((e * e).sum(axis=1)) <= self.eye_tol
+            psis.append(np.where(done, 0.0, np.sqrt((e * e).sum(axis=1))))
+            if done.all():
+                break
+        psi = np.stack(psis, axis=1)  # (N, J)
+        des = self.c_ea(psi.reshape(-1, 1)) - self.offset_a
+        return des.reshape(psi.shape[0], psi.shape[1], 3)
+
+    def _arm(
+        self, a: NDArray[np.float64], des: NDArray[np.float64], hold: bool = False
+    ) -> NDArray[np.float64]:
+        """Batch Euler of the arm DS from ``a`` (B, 3) under the desired states ``des``
+        (B, J, 3); samples every ``dt`` (B, n + 1, 3). ``hold``: run to the horizon (for the
+        table) instead of stopping once every start has arrived. The arm's tolerance gate of
+        :meth:`models.cds.CDS.step` is left out: below it the field moves the state by less
+        than the tolerance (a fraction of a millimetre) before :meth:`_trim` ends the path."""
+        a = a.copy()
+        stop = np.maximum(self.arm_tol, self.stop_fraction * np.sqrt((a * a).sum(axis=1)))
+        out = [a]
+        n_des = des.shape[1]
+        gh, b = self.gain_a * self.h_a, self.beta_a
+        f = self._arm_field
+        j = 0
+        for _ in range(self.n_samples):
+            for _ in range(self.n_arm):
+                d = des[:, j] if j < n_des else self.des_final
+                a = a + gh * f(b * (a - d))
+                j += 1
+            out.append(a)
+            if not hold and bool((np.einsum("bi,bi->b", a, a) <= stop * stop).all()):
+                break
+        return np.stack(out, axis=1)
+
+    # -- queries --------------------------------------------------------------------------------
+    def _weights(self, xi_e: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray]:
+        """Flat indices (B, 4) of the grid cell's corners and their bilinear weights (B, 4)."""
+        ax = self.axis
+        n = len(ax)
+        step = ax[1] - ax[0]
+        u = np.clip((xi_e - ax[0]) / step, 0.0, n - 1.0)
+        i = np.minimum(np.floor(u).astype(int), n - 2)
+        f = u - i
+        i0, i1 = i[:, 0], i[:, 1]
+        f0, f1 = f[:, 0], f[:, 1]
+        idx = np.stack(
+            [i0 * n + i1, (i0 + 1) * n + i1, i0 * n + i1 + 1, (i0 + 1) * n + i1 + 1], axis=1
+        )
+        w = np.stack([(1 - f0) * (1 - f1), f0 * (1 - f1), (1 - f0) * f1, f0 * f1], axis=1)
+        return idx, w
+
+    def desired_arm(self, xi_e: ArrayLike) -> NDArray[np.float64]:
+        """The eye-arm coupling's desired arm state (B, J, 3) per arm sub-step from start eye
+        states ``xi_e`` (B, 2) (model px)."""
+        idx, w = self._weights(np.atleast_2d(np.asarray(xi_e, dtype=float)))
+        return np.einsum("bc,bcjk->bjk", w, self.des[idx])
+
+    def segment_paths(self, xi_e: ArrayLike) -> list[NDArray[np.float64]]:
+        """Model arm paths (one (n_i, 3) array per start) of reach segments starting at
+        ``arm_ref`` with start eye states ``xi_e`` (B, 2); each ends at its first sample within
+        the stop tolerance."""
+        idx, w = self._weights(np.atleast_2d(np.asarray(xi_e, dtype=float)))
+        paths = np.einsum("bc,bcjk->bjk", w, self.paths[idx])
+        return [self._trim(p) for p in paths]
+
+    def rollout(self, xi_e: ArrayLike, xi_a: ArrayLike) -> list[NDArray[np.float64]]:
+        """Model arm paths from any start states ``xi_e`` (B, 2), ``xi_a`` (B, 3): the arm DS
+        integrated in one batch under the tabulated eye."""
+        e = np.atleast_2d(np.asarray(xi_e, dtype=float))
+        a = np.atleast_2d(np.asarray(xi_a, dtype=float))
+        paths = self._arm(a, self.desired_arm(e))
+        return [self._trim(p) for p in paths]
+
+    def _trim(self, path: NDArray[np.float64]) -> NDArray[np.float64]:
+        norms = np.sqrt((path * path).sum(axis=1))
+        stop = max(self.arm_tol, self.stop_fraction * float(norms[0]))
+        arrived = np.flatnonzero(norms <= stop)
+        return path[: int(arrived[0]) + 1] if len(arrived) else path
+
+
+def _lean_predict(cond) -> callable:
+    """The batch conditional mean of a :class:`models.gmr.ConditionalGMM` (eq. 5) for inputs
+    (B, n_in) with its constant parts bound once: the same algebra as ``predict``, fewer calls."""
+    k = cond.n_components
+    n_in = cond.means_in.shape[1]
+    p = np.ascontiguousarray(cond.prec_chol.transpose(1, 0, 2).reshape(n_in, k * n_in))
+    mp = np.einsum("ki,kij->kj", cond.means_in, cond.prec_chol).reshape(-1)
+    g = np.kron(np.eye(k), np.full((n_in, 1), -0.5))
+    ln = np.asarray(cond.log_norm, dtype=float)
+    coef_t = np.ascontiguousarray(cond.coef.reshape(-1, n_in).T)  # (n_in, K * n_out)
+    c = cond.intercept.reshape(-1)
+    n_out = cond.intercept.shape[1]
+
+    def predict(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        z = x @ p - mp
+        s = (z * z) @ g + ln
+        h = np.exp(s - s.max(axis=1, keepdims=True))
+        mu = (x @ coef_t + c).reshape(-1, k, n_out)
+        return np.einsum("bk,bko->bo", h, mu) / h.sum(axis=1, keepdims=True)
+
+    return predict
+
+
+_CACHE: weakref.WeakKeyDictionary[CDS, dict[tuple, EyeArmLookup]] = weakref.WeakKeyDictionary()
+
+
+def lookup_for(
+    cds: CDS,
+    arm_ref: ArrayLike,
+    dt: float,
+    horizon_s: float,
+    eye_grid_px: float,
+    eye_grid_n: int,
+) -> EyeArmLookup:
+    """The :class:`EyeArmLookup` of ``cds`` with these settings, built once per process and
+    model (about 0.5 s; every trial of a worker reuses it)."""
+    ref = tuple(float(v) for v in np.asarray(arm_ref, dtype=float))
+    key = (ref, float(dt), float(horizon_s), float(eye_grid_px), int(eye_grid_n))
+    per = _CACHE.setdefault(cds, {})
+    if key not in per:
+        per[key] = EyeArmLookup(cds, arm_ref, dt, horizon_s, eye_grid_px, eye_grid_n)
+    return per[key]

@@ -1,0 +1,410 @@
+"""Obstacle handling with the hand's extent: collision check, via-points, both segments checked.
+
+Lukic et al. (section IV.B.3) predict the palm path with the eye-arm CDS, tag an object as an
+obstacle when the path (a point) enters its cylinder or the cylinder lies in the forearm's
+slice, and reach in two segments, start -> via-point at ``d_safety`` from the obstacle on the
+side of the predicted collision -> target, with the hand adapted to the obstacle at the
+predicted closest point. Here the end-effector is the iCub's hand, some 17 cm long and 8 cm
+wide at the palm (:mod:`sim.robot.hand_extent`), so the same scheme is carried out with its
+footprint instead of a point:
+
+1. The free reach is predicted (:mod:`sim.robot.forward_model`) and the hand's footprint (the
+   reach pre-shape) swept along it; an obstacle is *certain* when the footprint comes closer
+   than ``hand_clearance`` to its surface, *likely* when it lies in the forearm's slice
+   (:func:`sim.robot.planning.forearm_slice_hits`).
+2. Via-point candidates, on the side of the predicted collision first and then on the other
+   allowed sides: at the first distance from the axis where the flexed hand (the obstacle
+   configuration) clears the obstacle by ``hand_clearance``, never less than ``d_safety``, and
+   ``via_steps - 1`` further steps out; each also shifted along the reach past the obstacle.
+3. For each candidate both segments are predicted (each starts a new reach frame: the model's
+   typical start arm state, :meth:`~sim.robot.forward_model.EyeArmLookup.segment_paths`; the
+   gaze on the obstacle in segment 1, on the target in segment 2) and checked: segment 1 with
+   the flexed hand (the union with the reach pre-shape while the fingers close, the first
+   ``transition_s``), segment 2 with the flexed hand up to the *release point* and with the
+   union of both hands after it, where the release point is the first point of segment 2 from
+   which the opening hand stays clear to the end, at least ``transition_s`` before the end;
+   both segments also with the forearm check. The first candidate that passes is the plan;
+   when none does, the one of largest predicted clearance (``Plan.clear`` is then False).
+
+The hand adaptation of the paper is the flexed obstacle configuration held from the start of
+segment 1 to the release point (the configuration at the predicted closest point; the
+controller holds it, :mod:`sim.robot.controller`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from models.cds import CDS
+from sim.robot.forward_model import lookup_for
+from sim.robot.hand_extent import Footprint, cylinder_clearance, polygon_distance
+from sim.robot.planning import (
+    DIRECTIONS,
+    Cylinder,
+    PlanningConfig,
+    StateMap,
+    _allowed,
+    forearm_slice_hits,
+    predict_arm_path,
+    predict_arm_path_multirate,
+    reach_rotation,
+    table_axes,
+)
+
+__all__ = ["HandExtents", "Plan", "ReachPlanner", "Scene", "segment_frame"]
+
+
+@dataclass(frozen=True)
+class HandExtents:
+    """Footprints of the hand during the free reach (``reach``: the pre-shape and the open
+    hand), around an obstacle (``obstacle``: the flexed hand) and while it changes between the
+    two (``transition``: the fingers sweep an arc well outside both ends, so closures on the
+    way are included)."""
+
+    reach: Footprint
+    obstacle: Footprint
+    transition: Footprint
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What the planner sees at one instant (world m; model px).
+
+    ``palm``: the palm reference; ``goal``: the target's grasp point; ``objects``: object
+    centres by name; ``obstacles``: their cylinders; ``xi_e``: model eye states, ``"target"``
+    (the target's retinal error now), ``"<name>"`` (obstacle ``name``'s) and
+    ``"target@<name>"`` (the target's with the gaze on obstacle ``name``).
+    """
+
+    palm: NDArray[np.float64]
+    goal: NDArray[np.float64]
+    objects: dict[str, NDArray[np.float64]]
+    obstacles: list[Cylinder]
+    xi_e: dict[str, NDArray[np.float64]]
+
+
+@dataclass(frozen=True)
+class Collision:
+    """A predicted collision of the free reach with one object: ``kind`` ``certain`` (the
+    hand) or ``likely`` (the forearm slice); ``side``: the via-point direction chosen;
+    ``clearance``: the smallest predicted hand clearance of the free reach (m)."""
+
+    name: str
+    kind: str
+    side: str
+    clearance: float
+    first_hit: int
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The reach: ``via`` (3,) or None (one segment); ``collision`` that made it; ``path`` the
+    predicted palm path of the free reach (n, 3); ``segments`` the two predicted segments;
+    ``release`` the point of segment 2 from which the hand may open; ``clearance`` the
+    smallest predicted clearance of the chosen reach (m; inf: nothing near); ``clear`` whether
+    it keeps ``hand_clearance``; ``objects``: object centres the plan was made for."""
+
+    via: NDArray[np.float64] | None
+    collision: Collision | None
+    path: NDArray[np.float64]
+    objects: dict[str, NDArray[np.float64]] = field(default_factory=dict)
+    obstacle: Cylinder | None = None
+    segments: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
+    release: NDArray[np.float64] | None = None
+    clearance: float = math.inf
+    clear: bool = True
+    n_candidates: int = 0
+    #: the hand takes the obstacle configuration in segment 1 (else it keeps the pre-shape)
+    flexed: bool = True
+
+
+def segment_frame(
+    palm: ArrayLike, attractor: ArrayLike, arm_ref: NDArray[np.float64], scale: float | None
+) -> StateMap:
+    """The controller's reach frame of a segment from ``palm`` to ``attractor``: the rotation
+    that maps the model's typical start ``arm_ref`` onto the start offset and, with ``scale``
+    None, the scale that maps its length too (clipped to [0.05, 2])."""
+    off = np.asarray(palm, dtype=float) - np.asarray(attractor, dtype=float)
+    rot = reach_rotation(table_axes() @ arm_ref, off) @ table_axes()
+    if scale is None:
+        scale = float(np.clip(math.sqrt(float(off @ off)) / np.linalg.norm(arm_ref), 0.05, 2.0))
+    return StateMap(tuple(map(tuple, rot)), 0.0, scale)
+
+
+def segment_frames(
+    starts: NDArray[np.float64], ends: NDArray[np.float64], arm_ref: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`segment_frame` of many segments at once: rotations (B, 3, 3) and scales (B,)."""
+    a = table_axes() @ arm_ref
+    a = a / np.linalg.norm(a)
+    off = np.asarray(starts, dtype=float) - np.asarray(ends, dtype=float)
+    n = np.sqrt((off * off).sum(axis=1))
+    b = off / np.maximum(n, 1e-12)[:, None]
+    v = np.cross(a[None], b)
+    c = b @ a
+    k = np.zeros((len(b), 3, 3))
+    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -v[:, 2], v[:, 1], -v[:, 0]
+    k[:, 1, 0], k[:, 2, 0], k[:, 2, 1] = v[:, 2], -v[:, 1], v[:, 0]
+    rot = np.eye(3) + k + (k @ k) / np.maximum(1.0 + c, 1e-9)[:, None, None]
+    odd = (c < -1.0 + 1e-9) | (n < 1e-9)  # opposite or zero: the one-at-a-time formula
+    for i in np.flatnonzero(odd):
+        rot[i] = reach_rotation(a, off[i]) if n[i] >= 1e-9 else np.eye(3)
+    scale = np.clip(n / np.linalg.norm(arm_ref), 0.05, 2.0)
+    return rot @ table_axes(), scale
+
+
+def _densify_many(
+    paths: list[NDArray[np.float64]], step: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
+    """Points of all ``paths`` (each (n_i >= 1, 3)) at most ``step`` apart, their fractional
+    sample index, and the start of each path's points (for ``np.minimum.reduceat``)."""
+    lens = np.array([len(p) for p in paths])
+    a = np.vstack(paths)
+    last = np.cumsum(lens) - 1
+    d = np.zeros_like(a)
+    d[:-1] = a[1:] - a[:-1]
+    d[last] = 0.0  # each path's last sample: one point of its own
+    k = np.maximum(1, np.ceil(np.sqrt((d * d).sum(axis=1)) / step).astype(int))
+    sample = np.arange(len(a)) - np.repeat(last - lens + 1, lens)
+    rep = np.repeat(np.arange(len(a)), k)
+    off = np.cumsum(k) - k
+    f = (np.arange(int(k.sum())) - off[rep]) / k[rep]
+    per_path = np.bincount(np.repeat(np.arange(len(paths)), lens), weights=k).astype(int)
+    starts = np.cumsum(per_path) - per_path
+    return a[rep] + f[:, None] * d[rep], sample[rep] + f, starts
+
+
+class ReachPlanner:
+    """The forward model, collision check and via-point choice of one CDS (module docstring).
+
+    ``arm_ref``: the model's typical start arm state (every segment's start); ``hands``: the
+    hand's footprints; ``cfg``: the planning parameters (``d_safety`` set).
+    """
+
+    def __init__(
+        self, cds: CDS, arm_ref: ArrayLike, hands: HandExtents, cfg: PlanningConfig
+    ) -> None:
+        self.cds = cds
+        self.arm_ref = np.asarray(arm_ref, dtype=float)
+        self.hands = hands
+        self.cfg = cfg
+        if cfg.forward_model == "lookup":
+            self.lookup = lookup_for(
+                cds, self.arm_ref, cfg.dt, cfg.horizon_s, cfg.eye_grid_px, cfg.eye_grid_n
+            )
+        elif cfg.forward_model in ("euler", "multirate"):
+            self.lookup = None
+        else:
+            raise ValueError(
+                f"forward_model {cfg.forward_model!r}; known: lookup, euler, multirate"
+            )
+        self._both = hands.transition
+        self._clear_cache: dict[tuple, float] = {}
+        self._n_transition = max(1, round(cfg.transition_s / cfg.dt))
+
+    # -- forward model --------------------------------------------------------------------------
+    def model_paths(self, xi_e: ArrayLike, xi_a: ArrayLike | None) -> list[NDArray[np.float64]]:
+        """Predicted model arm paths from eye states (B, 2) and arm states (B, 3) (None: the
+        segment start ``arm_ref``)."""
+        e = np.atleast_2d(np.asarray(xi_e, dtype=float))
+        cfg = self.cfg
+        if self.lookup is not None:
+            if xi_a is None:
+                return self.lookup.segment_paths(e)
+            return self.lookup.rollout(e, np.atleast_2d(np.asarray(xi_a, dtype=float)))
+        a = np.repeat(self.arm_ref[None], len(e), 0) if xi_a is None else np.atleast_2d(xi_a)
+        fn = predict_arm_path if cfg.forward_model == "euler" else predict_arm_path_multirate
+        return [fn(self.cds, ei, ai, cfg.dt, cfg.horizon_s)[0] for ei, ai in zip(e, a, strict=True)]
+
+    def segment_paths(
+        self, starts: NDArray[np.float64], ends: NDArray[np.float64], xi_e: NDArray[np.float64]
+    ) -> list[NDArray[np.float64]]:
+        """Predicted palm paths (world) of reach segments ``starts`` (B, 3) -> ``ends`` (B, 3)
+        with start eye states ``xi_e`` (B, 2), each in its own reach frame."""
+        model = self.model_paths(xi_e, None)
+        rots, scales = segment_frames(starts, ends, self.arm_ref)
+        return [g + (m @ r.T) * sc for m, g, r, sc in zip(model, ends, rots, scales, strict=True)]
+
+    # -- checks ---------------------------------------------------------------------------------
+    def _clearance(
+        self, points: NDArray[np.float64], fp: Footprint, cyl: Cylinder
+    ) -> NDArray[np.float64]:
+        return cylinder_clearance(
+            points, fp, cyl.c, cyl.radius, cyl.height / 2.0, self.cfg.margin_z
+        )
+
+    def _forearm(self, points: NDArray[np.float64], cyl: Cylinder) -> NDArray[np.bool_]:
+        cfg = self.cfg
+        return forearm_slice_hits(points, cyl, cfg.coronal_x, cfg.margin, cfg.margin_z)
+
+    def check_free(self, path: NDArray[np.float64], cyl: Cylinder) -> Collision | None:
+        """The predicted collision of the free reach ``path`` (n, 3) with ``cyl``, or None."""
+        cfg = self.cfg
+        pts, _, _ = _densify_many([path], 0.004)
+        clr = self._clearance(pts, self.hands.reach, cyl)
+        certain = clr < cfg.hand_clearance
+        likely = self._forearm(pts, cyl)
+        if not certain.any() and not likely.any():
+            return None
+        kind = "certain" if certain.any() else "likely"
+        hits = certain if kind == "certain" else likely
+        d = np.hypot(pts[:, 0] - cyl.c[0], pts[:, 1] - cyl.c[1])
+        i = int(np.argmin(d))
+        v = np.array([1.0, 0.0]) if kind == "likely" else pts[i, :2] - cyl.c[:2]
+        if np.hypot(*v) < 1e-3:
+            v = np.array([-1.0, 0.0])
+        v = v / np.hypot(*v)
+        allowed = _allowed(cfg.directions)
+        side = max(allowed, key=lambda s: (float(DIRECTIONS[s] @ v), -allowed.index(s)))
+        return Collision(cyl.name, kind, side, float(clr.min()), int(np.argmax(hits)))
+
+    def candidates(
+        self, cyl: Cylinder, side: str, w: NDArray[np.float64], height: float, fp: Footprint
+    ) -> NDArray[np.float64]:
+        """Via-point candidates (C, 3) on ``side`` of ``cyl`` for the hand ``fp`` passing it
+        (module docstring, step 2); ``w``: horizontal unit vector along the reach past the
+        obstacle."""
+        cfg = self.cfg
+        u = DIRECTIONS[side]
+        out = []
+        for s in cfg.via_shifts:
+            d0 = self._first_clear(fp, u, s * w, cyl.radius)
+            for k in range(cfg.via_steps):
+                d = d0 + k * cfg.via_step
+                xy = cyl.c[:2] + d * u + s * w
+                out.append([xy[0], xy[1], height])
+        return np.asarray(out)
+
+    def _first_clear(
+        self, fp: Footprint, u: NDArray[np.float64], shift: NDArray[np.float64], radius: float
+    ) -> float:
+        """The first distance (m, 2 mm steps, at least ``d_safety``) along ``u`` from an axis
+        at which the hand ``fp``, palm there plus ``shift``, clears a cylinder of ``radius`` by
+        ``hand_clearance`` (cached: it depends on the geometry alone)."""
+        key = (id(fp), tuple(np.round(u, 9)), tuple(np.round(shift, 9)), radius)
+        hit = self._clear_cache.get(key)
+        if hit is not None:
+            return hit
+        cfg = self.cfg
+        ds = np.arange(cfg.d_safety, cfg.d_safety + 0.4, 0.002)
+        offs = ds[:, None] * u + shift  # palm - axis
+        clear = polygon_distance(-offs, fp.vertices) >= radius + cfg.hand_clearance
+        ok = np.flatnonzero(clear)
+        d0 = float(ds[ok[0]]) if len(ok) else float(ds[-1])
+        self._clear_cache[key] = d0
+        return d0
+
+    def evaluate(
+        self, scene: Scene, cyl: Cylinder, vias: NDArray[np.float64], flexed: bool
+    ) -> tuple[NDArray[np.float64], list, list, list]:
+        """Predicted clearance (C,) of each via-point candidate's two segments (the smaller
+        of both; -inf where the forearm check fails; less than ``hand_clearance`` by 1 m where
+        the hand cannot open in time), the segments and the release points. ``flexed``: the
+        hand takes the obstacle configuration in segment 1 (else it keeps the reach
+        pre-shape throughout, and needs no release)."""
+        cfg = self.cfg
+        n = len(vias)
+        e1 = np.repeat(scene.xi_e[cyl.name][None], n, 0)
+        e2 = np.repeat(scene.xi_e[f"target@{cyl.name}"][None], n, 0)
+        seg1 = self.segment_paths(np.repeat(scene.palm[None], n, 0), vias, e1)
+        seg2 = self.segment_paths(vias, np.repeat(scene.goal[None], n, 0), e2)
+        p1, i1, s1 = _densify_many(seg1, 0.004)
+        p2, i2, s2 = _densify_many(seg2, 0.004)
+        bounds1, bounds2 = np.append(s1, len(p1)), np.append(s2, len(p2))
+        f1 = np.logical_or.reduceat(self._forearm(p1, cyl), s1)
+        f2 = np.logical_or.reduceat(self._forearm(p2, cyl), s2)
+        if not flexed:
+            fp = self.hands.reach
+            c1 = np.minimum.reduceat(self._clearance(p1, fp, cyl), s1)
+            c2 = np.minimum.reduceat(self._clearance(p2, fp, cyl), s2)
+            score = np.where(f1 | f2, -math.inf, np.minimum(c1, c2))
+            return score, seg1, seg2, [None] * n
+        # segment 1: the sweep of the flexing fingers first, then the flexed hand
+        c1 = np.where(
+            i1 < self._n_transition,
+            self._clearance(p1, self._both, cyl),
+            self._clearance(p1, self.hands.obstacle, cyl),
+        )
+        c1 = np.minimum.reduceat(c1, s1)
+        c2_obst = self._clearance(p2, self.hands.obstacle, cyl)
+        c2_both = self._clearance(p2, self._both, cyl)
+        score = np.empty(n)
+        releases = []
+        for k in range(n):
+            a2, b2 = bounds2[k], bounds2[k + 1]
+            if f1[k] or f2[k]:
+                score[k] = -math.inf
+                releases.append(None)
+                continue
+            # the release: the first point from which the opening hand stays clear to the end,
+            # at least transition_s before the end of the segment
+            suffix = np.minimum.accumulate(c2_both[a2:b2][::-1])[::-1]
+            late = i2[a2:b2] <= len(seg2[k]) - 1 - self._n_transition
+            ok = np.flatnonzero((suffix >= cfg.hand_clearance) & late)
+            r = int(ok[0]) if len(ok) else int(np.argmax(suffix))
+            clr2 = min(float(c2_obst[a2 : a2 + r + 1].min()), float(suffix[r]))
+            if not len(ok):
+                clr2 = min(clr2, cfg.hand_clearance - 1.0)  # cannot open in time
+            score[k] = min(float(c1[k]), clr2)
+            releases.append(p2[a2 + r].copy())
+        del bounds1
+        return score, seg1, seg2, releases
+
+    # -- plan -----------------------------------------------------------------------------------
+    def plan(self, scene: Scene, reach: tuple[StateMap, NDArray[np.float64]] | None) -> Plan:
+        """Plan the reach from ``scene``. ``reach``: the current reach frame and model arm
+        state when the free reach continues (a re-plan in mid-reach); None when it starts a new
+        segment from the palm."""
+        cfg = self.cfg
+        goal = np.asarray(scene.goal, dtype=float)
+        objects = {k: np.asarray(v, dtype=float).copy() for k, v in scene.objects.items()}
+        if reach is None:
+            path = self.segment_paths(scene.palm[None], goal[None], scene.xi_e["target"][None])[0]
+        else:
+            smap, xi_a = reach
+            model = self.model_paths(scene.xi_e["target"][None], xi_a[None])[0]
+            path = goal + (model @ smap.r.T) * smap.arm_scale
+        if not cfg.enabled:
+            return Plan(None, None, path, objects)
+        found = [(c, self.check_free(path, c)) for c in scene.obstacles]
+        found = [(c, col) for c, col in found if col is not None]
+        if not found:
+            return Plan(None, None, path, objects)
+        cyl, col = min(found, key=lambda f: f[1].first_hit)
+        d = np.hypot(path[:, 0] - cyl.c[0], path[:, 1] - cyl.c[1])
+        height = float(path[int(np.argmin(d)), 2])
+        w = goal[:2] - scene.palm[:2]
+        w = w / max(float(np.hypot(*w)), 1e-9)
+        allowed = _allowed(cfg.directions)
+        sides = [col.side] + [s for s in allowed if s != col.side]
+        best = None
+        n_cand = 0
+        for side in sides:
+            u = DIRECTIONS[side]
+            ws = w - (w @ u) * u  # along the reach, across the side direction
+            ws = ws / max(float(np.hypot(*ws)), 1e-9)
+            for flexed in (True, False):
+                fp = self.hands.obstacle if flexed else self.hands.reach
+                vias = self.candidates(cyl, side, ws, height, fp)
+                score, seg1, seg2, rel = self.evaluate(scene, cyl, vias, flexed)
+                n_cand += len(vias)
+                ok = np.flatnonzero(score >= cfg.hand_clearance)
+                k = int(ok[0]) if len(ok) else int(np.argmax(score))
+                cand = (float(score[k]), side, vias[k], seg1[k], seg2[k], rel[k], flexed)
+                if best is None or cand[0] > best[0]:
+                    best = cand
+                if len(ok):
+                    break
+            if best[0] >= cfg.hand_clearance:
+                break
+        clr, side, via, s1, s2, release, flexed = best
+        col = Collision(col.name, col.kind, side, col.clearance, col.first_hit)
+        return Plan(
+            via, col, path, objects, cyl, (s1, s2), release, clr, clr >= cfg.hand_clearance,
+            n_cand, flexed,
+        )  # fmt: skip
+
