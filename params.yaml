@@ -201,15 +201,16 @@ validate:
     obstacle_offset: [0.045, 0.065]      # m in front of the predicted palm path
     obstacle_to_target: 0.14
     max_obstacle_depth: 0.02
-    obstacle_park: 0.15                  # m, obstacle_perturbed: jump forward, out of the way
-    obstacle_jump_time: [0.3, 0.6]       # s
-    jump_time: [0.6, 1.2]                # s, target_perturbed
+    jump_progress: [0.3, 0.7]            # target_perturbed: jumps at this fraction of the way
     jump_distance: [0.04, 0.08]          # m
+    obstacle_jump_progress: [0.2, 0.6]   # obstacle_perturbed: fraction of the way to the via-point
+    obstacle_jump_distance: [0.10, 0.16] # m
+    obstacle_jump_angle: [-0.8, 0.8]     # rad from straight ahead (+x)
     max_layout_draws: 200
     # obstacle_layout segment (a rule that consults no model): the obstacle on the start-to-grasp
     # segment at a seeded fraction of it, displaced perpendicular by a seeded offset (m, + = away
     # from the body); predicted_path: the issue-7 layouts above, beside the model's predicted path
-    obstacle_fraction: [0.35, 0.55]
+    obstacle_fraction: [0.4, 0.6]
     obstacle_side_offset: [-0.03, 0.03]
     obstacle_layout: predicted_path
     world:
@@ -267,7 +268,7 @@ validate:
       arm_scale: null           # robot m per model m; null: per trial, from the start distance
       hand_open: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.4]       # closures of the 9 motors
       hand_contact: [0.0, 0.0, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.0]
-      hand_obstacle: [0.0, 0.0, 0.0, 0.75, 0.75, 0.75, 0.75, 0.75, 0.0]
+      hand_obstacle: [0.0, 0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
       hand_fingers: [0.0, 0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
       hand_grasp: [0.9, 0.6, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
       max_opening: 1.5
@@ -287,20 +288,23 @@ validate:
       rest_offset: [0.0, 0.0, 0.35, 0.0]
       gaze_at_obstacle: true
       gaze_feedback: 5.0        # 1/s
+      # object positions from the eye camera: frame rate, detection delay, detector field (px)
+      perception: {camera_hz: 30.0, delay_frames: 1, field_px: [480.0, 360.0]}
       planning:                 # section IV.B.3, with the hand's extent (sim.robot.via_planning)
         margin: 0.03            # m, the forearm's half-width in the forearm-slice check
         margin_z: 0.03          # m, above the cylinder top
         coronal_x: 0.05         # m, x of the body's coronal plane (forearm slice)
-        directions: [posterior, anterior]
+        directions: [posterior, superior, anterior]
         horizon_s: 8.0
         dt: 0.04                # s, forward-model sample step
         replan_tol: 0.01        # m, an object moved more than this -> re-plan
         via_tol: 0.02           # m, via-point reached
         hand_clearance: 0.015   # m, planned gap between the hand's shapes and the obstacle
+        target_clearance: 0.01  # m, ... and between the flexed or opening hand and the target
         via_step: 0.01          # m, via-point candidates: distances this far apart...
         via_steps: 4            # ... this many per shift ...
-        via_shifts: [0.0, 0.02, 0.04]   # ... shifted this far (m) along the reach
-        transition_s: 0.5       # s, the fingers change closure within this time
+        via_shifts: [0.0, 0.02, 0.04, 0.06, 0.08]   # ... shifted this far (m) along the reach
+        transition_s: 0.6       # s, the fingers change closure within this time
         enabled: true           # obstacle handling (method cds_no_avoidance switches it off)
         forward_model: lookup   # lookup (tabulated, real time) | euler | multirate (peers)
         eye_grid_px: 480.0      # model px, half side of the lookup's start eye-state grid
@@ -311,6 +315,7 @@ validate:
       lift_detect: 0.02
       knock_distance: 0.05
       knock_tilt: 0.5
-      closed_closure: 0.5
+      closed_closure: 0.6        # mean closure of the 8 finger motors: the hand closed (the
+                                # flexed obstacle configuration, 0.56, is not)
       contact_memory: 0.1
       max_penetration: 0.005    # m, deeper hand-target penetration is the penetration failure

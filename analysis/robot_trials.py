@@ -66,6 +66,9 @@ def summarise(
             "ctrl_ms_max": _stat(g["ctrl_ms_max"], "max"),
             "replan_latency_steps_mean": _stat(g["replan_latency_steps"], "mean"),
             "replan_latency_steps_max": _stat(g["replan_latency_steps"], "max"),
+            "replan_after_detection_steps_max": _stat(g["replan_after_detection_steps"], "max"),
+            "plan_clearance_m_min": _stat(g["plan_clearance_m"], "min"),
+            "n_plans_not_clear": int((g["plan_clear"] == False).sum()),  # noqa: E712
             "completion_time_s_mean": _stat(g["completion_time_s"], "mean"),
             "final_arm_error_m_mean": _stat(g["final_arm_error_m"], "mean"),
             "final_eye_error_px_mean": _stat(g["final_eye_error_px"], "mean"),
@@ -85,14 +88,17 @@ def summarise(
     ours = table[table["method"] == "cds"]
     per = [v for v in out["scenarios"].values() if v["method"] == "cds"]
     perturbed = ours[ours["scenario"].isin(PERTURBED)]
-    latency = pd.to_numeric(perturbed["replan_latency_steps"], errors="coerce")
+    latency = pd.to_numeric(perturbed["replan_after_detection_steps"], errors="coerce")
     jumped = pd.to_numeric(perturbed["jump_time_s"], errors="coerce").notna()
     rt = _ratio(table["sim_time_s"], table["wall_time_s"])
     rt_cpu = _ratio(table["sim_time_s"], table["cpu_time_s"])
-    plans = pd.concat([table["plan_ms_max"], table["replan_ms_max"]])
+    # compute (CPU ms) of the re-plans during the reach (the perturbations), and of the first
+    # plans, made before the motion starts (they include the via-point search)
     out["plan_compute_ms"] = {
-        "worst": _stat(plans, "max"),
-        "median": _stat(plans, "median"),
+        "worst": _stat(table["replan_ms_max"], "max"),
+        "median": _stat(table["replan_ms_max"], "median"),
+        "first_plan_worst": _stat(table["plan_ms_max"], "max"),
+        "first_plan_median": _stat(table["plan_ms_max"], "median"),
         "control_period_ms": 1e3 * control_period_s,
     }
     out["realtime_factor"] = {
@@ -118,9 +124,9 @@ def summarise(
     out["done"] = {
         "success_ge_90pct_every_scenario": bool(per) and all(v["success_rate"] >= 0.9 for v in per),
         "zero_obstacle_collisions": int((ours["failure"] == "obstacle_collision").sum()) == 0,
-        # every perturbed trial must have jumped and re-planned within one control step: a
-        # perturbed trial with no latency fails the check (it was not perturbed, or never
-        # re-planned), and so does a run with no perturbed trial at all
+        # every perturbed trial must have jumped and re-planned within one control step of the
+        # camera frame that showed the jump: a perturbed trial with no latency fails the check
+        # (it was not perturbed, or never re-planned), and so does a run with none at all
         "every_perturbed_trial_perturbed": bool(len(perturbed)) and bool(jumped.all()),
         "replan_within_one_step": bool(len(perturbed))
         and bool(latency.notna().all())

@@ -1,21 +1,24 @@
-"""Compute time of one re-plan (forward model + collision check + via-point) against the
-control period: worst case and median over seeded start states, for the two forward models.
+"""Compute time of one plan (forward model + collision check + via-point choice) against the
+control period: worst case and median, for the three forward models of the planner.
 
-The CDS is the trained one (``out/models/cds.npz``; else a model fitted on the tests' synthetic
-demos). Start states: the gaze error the eye camera sees and the arm state of the first plan
-(the model's typical start, as the controller's reach frame makes it) for 20 seeded targets of
-the 15 cm workspace, and the same targets 40 % of the way (re-plans during the reach). Peer:
-Algorithm 1's Euler sub-steps at the stiffest DS's step (``forward_model="euler"``); ours: each
-DS at its own stable step (``"multirate"``). Times are the process's CPU time (one core; wall
-time on a shared machine is that times the load). Ratios peer/ours (higher: ours faster). Rows
-to ``out/bench/planning.json``.
+The planner is the controller's own (:class:`sim.robot.via_planning.ReachPlanner`, with the
+hand footprints of the validate world) and the CDS the trained one (``out/models/cds.npz``).
+Scenes: 20 seeded targets of the 15 cm workspace, each with an obstacle placed by the
+model-free layout rule (on the straight start-to-grasp segment, at a seeded fraction, with a
+seeded lateral offset) as the eye camera sees them. Two plans per scene: the first one, from the
+start posture (before the motion; it starts a new segment), and a re-plan in mid-reach, 40 % of
+the way, as the controller makes it after an object moved (the reach goes on in its frame, the
+obstacle check and the via-point search run again). Ours: the tabulated eye-arm forward model
+(``forward_model="lookup"``, the default); peers: Algorithm 1's Euler sub-steps at the stiffest
+DS's step (``"euler"``) and each DS at its own stable step (``"multirate"``). Times are the
+process's CPU time (one core). Ratios peer/ours (higher: ours faster). Rows to
+``out/bench/planning.json``.
 """
 
 from __future__ import annotations
 
 import statistics
 import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -25,87 +28,83 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np
 from _common import config, row, write
 
-from sim.robot.controller import model_references
-from sim.robot.planning import (
-    Cylinder,
-    PlanningConfig,
-    StateMap,
-    make_plan,
-    reach_rotation,
-    table_axes,
-)
-from sim.robot.world import World, WorldConfig
+from models.model_io import load_model
+from sim.robot.controller import CDSController, ControllerConfig
+from sim.robot.trials import TrialConfig, obstacle_on_segment
+from sim.robot.world import World
 
 CONTROL_PERIOD_MS = 1e3 * 4 / 240
+N_PEER = 4  # scenes timed with the peer forward models
+D_SAFETY = 0.071  # m, the robot's d_safety of the default run (human mean x scale)
 
 
-def _cds():
-    path = Path("out/models/cds.npz")
-    if path.is_file():
-        from models.model_io import load_model
-
-        return load_model(path), "trained"
-    from models.cds import CDS, CDSConfig
-    from tests._shapes import make_cds_demos
-
-    return CDS(CDSConfig(max_iter=150), random_state=0).fit(make_cds_demos(6, dt=0.02)), "synthetic"
-
-
-def _states(world: World, n: int = 20):
+def _scenes(world: World, trial: TrialConfig, n: int = 20):
     rng = np.random.default_rng(0)
-    lo = np.array([0.20, -0.13, 0.62])
+    lo = np.asarray(trial.workspace_lo, dtype=float)
     out = []
     for _ in range(n):
-        target = rng.uniform(lo, lo + 0.15)
+        target = rng.uniform(lo, lo + trial.workspace_size)
         world.reset(target, rebuild=False)
-        palm, goal = world.palm_position(), world.grasp_point()
-        xi_e = world.eye_retinal_error(target)
-        for frac in (0.0, 0.4):  # the first plan, and a re-plan 40 % of the way
-            out.append((xi_e * (1 - frac), palm + frac * (goal - palm), goal))
+        start, goal = world.palm_position(), world.grasp_point()
+        frac = float(rng.uniform(*trial.obstacle_fraction))
+        side = float(rng.uniform(*trial.obstacle_side_offset))
+        out.append((target, obstacle_on_segment(start, goal, frac, side)))
     return out
 
 
-def time_plans(cds, states, cfg: PlanningConfig) -> list[float]:
-    arm_ref, _ = model_references(cds)
-    times: list[float] = []
-    for xi_e, palm, goal in states:
-        # the controller's reach frame: the start offset maps onto the model's typical start
-        scale = float(np.linalg.norm(palm - goal) / np.linalg.norm(arm_ref))
-        rot = reach_rotation(table_axes() @ arm_ref, palm - goal) @ table_axes()
-        smap = StateMap(tuple(map(tuple, rot)), -2.0, scale)
-        obstacle = Cylinder((*(0.5 * (palm + goal))[:2], goal[2] - 0.045), 0.02, 0.2)
-        t0 = time.process_time()  # this process's CPU: a busy machine does not inflate it
-        make_plan(cds, smap, xi_e, palm, goal, [obstacle], {"obstacle": obstacle.c}, cfg)
-        times.append(1e3 * (time.process_time() - t0))
-    return times
+def time_plans(world: World, cds, ctl_cfg: ControllerConfig, scenes) -> tuple[list, list]:
+    """CPU ms of the first plans and of the mid-reach re-plans over ``scenes``."""
+    ctl = CDSController(world, cds, None, ctl_cfg)
+    first, again = [], []
+    for target, obstacle in scenes:
+        world.reset(target, obstacle, rebuild=False)
+        ctl.start()  # the first plan, timed by the controller (process CPU time)
+        first.append(ctl.plan_ms[0])
+        objects = ctl._objects()
+        ctl.p_ref = ctl.p_ref + 0.4 * (ctl.grasp_goal - ctl.p_ref)  # 40 % of the way
+        ctl._replan(objects)
+        again.append(ctl.plan_ms[-1])
+    return first, again
 
 
 def main() -> None:
-    cds, source = _cds()
-    world = World(config("validate.trial.world", WorldConfig))
-    states = _states(world)
+    cds = load_model(Path("out/models/cds.npz"))
+    trial = config("validate.trial", TrialConfig)
+    world = World(trial.world)
+    scenes = _scenes(world, trial)
+    base = trial.controller
+    res = {}
+    for fm in ("lookup", "euler", "multirate"):
+        plan_cfg = replace(base.planning, d_safety=D_SAFETY, forward_model=fm)
+        # the peers take seconds per via-point search: the first N_PEER scenes
+        some = scenes if fm == "lookup" else scenes[:N_PEER]
+        res[fm] = time_plans(world, cds, replace(base, planning=plan_cfg), some)
     world.close()
-    base = replace(config("validate.trial.controller.planning", PlanningConfig), d_safety=0.071)
-    res = {
-        fm: time_plans(cds, states, replace(base, forward_model=fm))
-        for fm in ("euler", "multirate")
-    }
-    ours, peer = res["multirate"], res["euler"]
-    print(f"CDS: {source}; {len(states)} plans; control period {CONTROL_PERIOD_MS:.1f} ms")
-    for fm, t in res.items():
-        print(f"{fm:10s} worst {max(t):7.1f} ms  median {statistics.median(t):7.1f} ms")
+    print(
+        f"{len(scenes)} scenes ({N_PEER} for the peers), a first plan and a mid-reach re-plan"
+        f" each; control period {CONTROL_PERIOD_MS:.1f} ms; CPU time"
+    )
+    for fm, (first, again) in res.items():
+        both = first + again
+        print(
+            f"{fm:10s} re-plan worst {max(again):7.1f} ms  median {statistics.median(again):7.1f}"
+            f" ms | first plan worst {max(first):7.1f}  median {statistics.median(first):7.1f}"
+            f" | all worst {max(both):7.1f}  median {statistics.median(both):7.1f}"
+        )
+    ours = res["lookup"][0][:N_PEER] + res["lookup"][1][:N_PEER]  # the same scenes as the peers
     rows = [
-        row("replan_worst_ms", "ms", max(ours), max(peer), "euler", higher_is_better=False),
-        row(
-            "replan_median_ms",
-            "ms",
-            statistics.median(ours),
-            statistics.median(peer),
-            "euler",
-            higher_is_better=False,
-        ),
-        row("control_period_ms", "ms", CONTROL_PERIOD_MS),
+        row("replan_worst_ms", "ms", max(res["lookup"][1])),
+        row("replan_median_ms", "ms", statistics.median(res["lookup"][1])),
+        row("first_plan_worst_ms", "ms", max(res["lookup"][0])),
     ]
+    for peer in ("euler", "multirate"):
+        theirs = res[peer][0] + res[peer][1]
+        rows.append(row("plan_worst_ms", "ms", max(ours), max(theirs), peer, False))
+        rows.append(
+            row("plan_median_ms", "ms", statistics.median(ours), statistics.median(theirs),
+                peer, False)
+        )  # fmt: skip
+    rows.append(row("control_period_ms", "ms", CONTROL_PERIOD_MS))
     write("planning", rows)
 
 

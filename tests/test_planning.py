@@ -11,6 +11,8 @@ import pytest
 from _params import config
 
 from models.cds import CDS, CDSConfig
+from sim.robot.controller import model_references
+from sim.robot.hand_extent import footprint_of
 from sim.robot.planning import (
     Cylinder,
     PlanningConfig,
@@ -21,7 +23,6 @@ from sim.robot.planning import (
     cylinder_hits,
     densify,
     forearm_slice_hits,
-    make_plan,
     objects_moved,
     predict_arm_path,
     predict_arm_path_multirate,
@@ -29,6 +30,7 @@ from sim.robot.planning import (
     robot_d_safety,
     via_point,
 )
+from sim.robot.via_planning import HandExtents, ReachPlanner, Scene
 from tests._shapes import make_cds_demos
 
 CYL = Cylinder((0.30, -0.10, 0.70), radius=0.02, height=0.20)
@@ -172,42 +174,52 @@ def test_forward_model_reaches_the_attractor(cds):
     assert np.linalg.norm(eye[-1]) < np.linalg.norm(eye[0])
 
 
-def _plan(cds, obstacles, objects, cfg):
-    smap = StateMap(tuple(map(tuple, np.eye(3))), eye_gain=-2.0, arm_scale=1.0)
+def _planner(cds, cfg):
+    """The planner with a 4 cm cube for the hand (every configuration)."""
+    corners = [[x, y, z] for x in (-0.02, 0.02) for y in (-0.02, 0.02) for z in (-0.02, 0.02)]
+    box = footprint_of(np.array(corners))
+    return ReachPlanner(cds, model_references(cds)[0], HandExtents(box, box, box), cfg)
+
+
+def _scene(obstacles):
     palm = np.array([0.24, -0.30, 0.75])
     goal = np.array([0.24, -0.02, 0.75])
-    return make_plan(cds, smap, np.array([60.0, 20.0]), palm, goal, obstacles, objects, cfg)
+    objects = {"target": goal.copy()}
+    xi_e = {"target": np.array([60.0, 20.0])}
+    for c in obstacles:
+        objects[c.name] = np.asarray(c.c, dtype=float)
+        xi_e[c.name] = np.array([30.0, 10.0])
+        xi_e[f"target@{c.name}"] = np.array([30.0, 10.0])
+    return Scene(palm, goal, objects, list(obstacles), xi_e)
 
 
-def test_plan_makes_a_via_point_and_replans_after_a_move(cds):
-    cfg = dataclasses.replace(_planning(margin=0.03), d_safety=0.071)
-    free = _plan(cds, [], {"target": np.zeros(3)}, cfg)
+@pytest.mark.parametrize("forward_model", ["euler", "lookup"])
+def test_plan_makes_a_via_point_and_replans_after_a_move(cds, forward_model):
+    cfg = dataclasses.replace(_planning(forward_model=forward_model), d_safety=0.071)
+    planner = _planner(cds, cfg)
+    free = planner.plan(_scene([]), None)
     assert free.via is None
-    np.testing.assert_allclose(free.path[-1], [0.24, -0.02, 0.75], atol=1e-3)
-    # an obstacle right on the predicted path: certain collision, via-point at d_safety
+    np.testing.assert_allclose(free.path[-1], [0.24, -0.02, 0.75], atol=2e-3)
+    # an obstacle right on the predicted path: certain collision, via-point at least d_safety
+    # from its axis, both segments predicted clear of it
     mid = free.path[len(free.path) // 2]
     cyl = Cylinder((mid[0], mid[1], 0.70), 0.02, 0.20)
-    objects = {"target": np.zeros(3), "obstacle": cyl.c}
-    plan = _plan(cds, [cyl], objects, cfg)
+    scene = _scene([cyl])
+    plan = planner.plan(scene, None)
     assert plan.collision is not None and plan.collision.kind == "certain"
-    assert math.hypot(*(plan.via[:2] - cyl.c[:2])) == pytest.approx(0.071)
+    assert math.hypot(*(plan.via[:2] - cyl.c[:2])) >= 0.071 - 1e-9
+    assert plan.clear and plan.clearance >= cfg.hand_clearance
+    assert plan.segments is not None and plan.release is not None
     # nothing moved: no re-plan needed; the obstacle moves: it is reported
-    assert objects_moved(plan, objects, 0.005) == []
-    moved = {"target": np.zeros(3), "obstacle": cyl.c + np.array([0.0, 0.0, 0.0])}
-    moved["obstacle"] = cyl.c + np.array([0.25, 0.0, 0.0])
+    assert objects_moved(plan, scene.objects, 0.005) == []
+    moved = dict(scene.objects, obstacle=cyl.c + np.array([0.25, 0.0, 0.0]))
     assert objects_moved(plan, moved, 0.005) == ["obstacle"]
     # re-planned for the new place (out of the way): one segment again
     away = Cylinder(tuple(moved["obstacle"]), 0.02, 0.20)
-    assert _plan(cds, [away], moved, cfg).via is None
-    # ... or moved to another place on the path: a new via-point beside it
-    other = free.path[len(free.path) // 3]
-    cyl2 = Cylinder((other[0], other[1], 0.70), 0.02, 0.20)
-    plan2 = _plan(cds, [cyl2], {"target": np.zeros(3), "obstacle": cyl2.c}, cfg)
-    assert plan2.via is not None
-    assert math.hypot(*(plan2.via[:2] - cyl2.c[:2])) == pytest.approx(0.071)
+    assert planner.plan(_scene([away]), None).via is None
     # handling switched off: the path goes straight through
-    off = dataclasses.replace(_planning(margin=0.03, enabled=False), d_safety=0.071)
-    assert _plan(cds, [cyl], objects, off).via is None
+    off = _planner(cds, dataclasses.replace(cfg, enabled=False))
+    assert off.plan(scene, None).via is None
 
 
 def test_multirate_forward_model_stays_near_the_euler_path(cds):

@@ -94,7 +94,9 @@ def _rows(outcomes: dict[str, list], **extra) -> list[dict]:
                 success=failure is None,
                 failure=failure,
                 gaze_arm_lag_pct=40.0 + seed,
-                replan_latency_steps=np.nan if latency is None else latency,
+                # from the jump: the camera's frame period and detection delay come first
+                replan_latency_steps=np.nan if latency is None else latency + 3.0,
+                replan_after_detection_steps=np.nan if latency is None else latency,
                 jump_time_s=np.nan if jump is None else jump,
                 sim_time_s=5.0,
                 wall_time_s=1.0 + seed,
@@ -218,9 +220,11 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
     assert by.loc["obstacle", "collision_kind"] == "certain"
     assert by.loc["obstacle", "via_side"] == "posterior"
     assert by.loc["obstacle", "min_obstacle_clearance_m"] > 0.0
-    # perturbations: re-planned at the very next control step
-    assert by.loc["target_perturbed", "replan_latency_steps"] == 1.0
-    assert by.loc["obstacle_perturbed", "replan_latency_steps"] == 1.0
+    # perturbations: seen through the eye camera (a 30 Hz frame, delivered one frame later:
+    # 2-6 control steps after the jump) and re-planned at the control step that received it
+    for scenario in ("target_perturbed", "obstacle_perturbed"):
+        assert by.loc[scenario, "replan_after_detection_steps"] == 1.0
+        assert 2.0 <= by.loc[scenario, "replan_latency_steps"] <= 6.0
     assert by.loc["obstacle_perturbed", "via_side"] is not None
     assert math.isnan(by.loc["free", "replan_latency_steps"])
     metrics = json.loads((tmp_path / "trials" / "cds_summary.json").read_text())
@@ -238,6 +242,9 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
     }
     assert list(table["max_penetration_m"] <= 0.005) == [True] * 4
     assert table.loc[table["scenario"].str.endswith("perturbed"), "jump_time_s"].notna().all()
+    for scenario in ("target_perturbed", "obstacle_perturbed"):  # every perturbed trial jumped
+        s = metrics["scenarios"][scenario]
+        assert s["n_perturbed"] == s["n"] == 1, s
     assert set(metrics["scenarios"]) == {
         "free",
         "obstacle",

@@ -53,6 +53,7 @@ from numpy.typing import NDArray
 from models.cds import CDS
 from models.rest_posture import RestPostureModel
 from sim.robot.hand_extent import footprint_of
+from sim.robot.perception import PerceptionConfig, Tracker
 from sim.robot.planning import (
     Cylinder,
     PlanningConfig,
@@ -111,6 +112,8 @@ class ControllerConfig:
     #: feedback gain (1/s) of the gaze on the camera's error to the eye DS state
     gaze_feedback: float
     planning: PlanningConfig
+    #: the eye camera's frame rate and detection delay (object positions come from it)
+    perception: PerceptionConfig
 
 
 def model_references(cds: CDS) -> tuple[NDArray[np.float64], float]:
@@ -167,6 +170,7 @@ class CDSController:
         c = self.config
         self.hands = hand_extents(world, c)
         self.planner = ReachPlanner(cds, self.arm_ref_, self.hands, c.planning)
+        self.tracker = Tracker(world, c.perception)
 
     def _cds_step(self, state, dt: float, n_sub: int):
         """Algorithm 1 over one control step as ``n_sub`` Euler sub-steps."""
@@ -176,12 +180,12 @@ class CDSController:
 
     # -- helpers --------------------------------------------------------------------------------
     def _objects(self) -> dict[str, NDArray[np.float64]]:
-        w = self.world
-        out = {"target": w.object_position("target")}
-        obs = w.object_position("obstacle")
-        if obs[2] > 0.0:
-            out["obstacle"] = obs
-        return out
+        """Object centres as the eye camera estimates them (:mod:`sim.robot.perception`)."""
+        return self.tracker.objects()
+
+    def _retinal(self, point: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Retinal error (px) of a world point through the camera's current pose."""
+        return self.world.camera.retinal_error(point)
 
     def _obstacles(self, objects: dict[str, NDArray[np.float64]]) -> list[Cylinder]:
         oc = self.world.config.obstacle
@@ -216,13 +220,15 @@ class CDSController:
         """The planner's view: palm reference, grasp point, objects and model eye states."""
         w, smap_gain = self.world, self.config.eye_gain
         obstacles = self._obstacles(objects)
-        xi_e = {"target": smap_gain * w.eye_retinal_error(objects["target"])}
+        xi_e = {"target": smap_gain * self._retinal(objects["target"])}
         for cyl in obstacles:
-            xi_e[cyl.name] = smap_gain * w.eye_retinal_error(cyl.c)
+            xi_e[cyl.name] = smap_gain * self._retinal(cyl.c)
             xi_e[f"target@{cyl.name}"] = smap_gain * w.camera.retinal_error_fixating(
                 objects["target"], cyl.c
             )
-        return Scene(self.p_ref.copy(), self.grasp_goal.copy(), objects, obstacles, xi_e)
+        tc = w.config.target
+        target = Cylinder(tuple(objects["target"]), tc.radius, tc.height, "target")
+        return Scene(self.p_ref.copy(), self.grasp_goal.copy(), objects, obstacles, xi_e, target)
 
     def _replan(self, objects: dict[str, NDArray[np.float64]]) -> None:
         w = self.world
@@ -238,6 +244,9 @@ class CDSController:
         self.plan_ms.append(1e3 * (time.process_time() - t0))
         self.n_plans += 1
         self.collisions.append(self.plan.collision)
+        if self.plan.via is not None:
+            self.plan_clearances.append(self.plan.clearance)
+            self.plan_clears.append(self.plan.clear)
         # a new via-point starts a new two-segment reach (rescaled); a moved target keeps the
         # reach going with the same scale (the states are just recomputed)
         if self.plan.via is not None:
@@ -280,12 +289,19 @@ class CDSController:
         #: compute time (ms) of every plan (forward model + collision check + via-point)
         self.plan_ms: list[float] = []
         self.collisions: list = []
+        #: predicted clearance (m) and whether it kept hand_clearance, of each via-point plan
+        self.plan_clearances: list[float] = []
+        self.plan_clears: list[bool] = []
         self.replan_ticks: list[int] = []
         self.segment_ticks: list[int] = []
         self.tick = 0
         self.hand_attr = np.asarray(self.config.hand_contact, dtype=float)
         self.hand_released = True
         self._phase_t0 = 0.0
+        self.tracker.reset()
+        self.tracker.prime()
+        #: ticks at which a delivered camera frame changed an object's estimate
+        self.detect_ticks: list[int] = []
         self._replan(self._objects())
         self.hand_released = self.plan.via is None
 
@@ -294,6 +310,12 @@ class CDSController:
         t0 = time.perf_counter()
         w, cfg = self.world, self.config
         dt = w.dt
+        seen = dict(self.tracker.estimates)
+        if self.tracker.update() and any(
+            k not in seen or float(np.linalg.norm(v - seen[k])) > 1e-3
+            for k, v in self.tracker.estimates.items()
+        ):
+            self.detect_ticks.append(self.tick)
         objects = self._objects()
         replanned = False
         if self.phase == "reach" and objects_moved(self.plan, objects, cfg.planning.replan_tol):
@@ -308,7 +330,7 @@ class CDSController:
         else:
             self._grasp_step(dt)
         gaze_point = self.gaze_point(objects)
-        xi_e_meas = w.eye_retinal_error(gaze_point)
+        xi_e_meas = self._retinal(gaze_point)
         # gaze: the eye DS state plus a feedback on the camera's error (eyes and neck)
         xe_cam = self.smap.eye_to_model(xi_e_meas)
         rate = (self._xe_next - self._xe_prev) / dt + cfg.gaze_feedback * (self._xe_next - xe_cam)
@@ -330,13 +352,14 @@ class CDSController:
             "gaze_point": np.asarray(gaze_point, dtype=float),
             "xi_e": xi_e_meas,
             "xi_e_model": self.xi_e.copy(),
-            "xi_e_target": w.eye_retinal_error(target),
+            "xi_e_target": w.eye_retinal_error(),
             "xi_a": palm - self.attractor,
-            "xi_a_target": palm - self.grasp_goal,
+            "xi_a_target": palm - w.grasp_point(),
             "xi_h": w.hand_closure() - self.hand_attr,
             "q9_cmd": self.q9_cmd.copy(),
-            "target": target,
-            "obstacle": objects.get("obstacle"),
+            "target": w.object_position("target"),
+            "obstacle": w.object_position("obstacle") if w.object_present("obstacle") else None,
+            "target_est": target,
         }
         self.tick += 1
         return rec
@@ -376,7 +399,7 @@ class CDSController:
                     self.hand_attr = np.asarray(cfg.hand_contact, dtype=float)
         gaze_point = self.gaze_point(objects)
         if self.xi_e is None:
-            self.xi_e = self.smap.eye_to_model(w.eye_retinal_error(gaze_point))
+            self.xi_e = self.smap.eye_to_model(self._retinal(gaze_point))
         xi_a = self.smap.arm_to_model(self.p_ref - self.attractor)
         self._xe_prev = self.xi_e
         self.xi_e, xi_a, self.xi_h = self._cds_step((self.xi_e, xi_a, self.xi_h), dt, self._n_sub)

@@ -17,8 +17,8 @@ Failure classes, first one wins (terminal), with a cause string:
 * ``penetration``: while the target is held and lifted, a hand link sinks deeper than
   ``max_penetration`` (m) into it at some physics step: such a grasp is held by the contact
   solver pushing interpenetrating shapes apart, not by friction;
-* ``missed_grasp`` (at :meth:`GraspMonitor.finish`): the hand closed (mean closure above 0.5)
-  but the target was never lifted;
+* ``missed_grasp`` (at :meth:`GraspMonitor.finish`): the hand closed (mean closure of
+  the finger motors above ``closed_closure``) but the target was never lifted;
 * ``timeout`` (at finish): none of the above happened, but no success either;
 * ``error``: an exception from IK or physics (set by the caller through :meth:`GraspMonitor.error`).
 

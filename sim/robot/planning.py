@@ -94,6 +94,9 @@ class PlanningConfig:
     via_tol: float
     #: planned clearance (m) between the hand's collision shapes and the obstacle's surface
     hand_clearance: float
+    #: ... and between the flexed or opening hand and the target (m): the fingers must be
+    #: open before the palm arrives
+    target_clearance: float
     #: via-point candidates per side: ``via_steps`` distances from the first that keeps the
     #: hand clear (at least ``d_safety``), ``via_step`` (m) apart, each also shifted by
     #: ``via_shifts`` (m) along the reach past the obstacle
@@ -357,9 +360,10 @@ def _allowed(directions: tuple[str, ...]) -> list[str]:
     out: list[str] = []
     for d in directions:
         out.extend(["lateral_left", "lateral_right"] if d == "lateral" else [d])
-    unknown = [d for d in out if d not in DIRECTIONS]
+    unknown = [d for d in out if d not in DIRECTIONS and d != "superior"]
     if unknown:
-        raise ValueError(f"unknown via-point directions {unknown}; known: {sorted(DIRECTIONS)}")
+        known = [*sorted(DIRECTIONS), "superior"]
+        raise ValueError(f"unknown via-point directions {unknown}; known: {known}")
     return out
 
 
@@ -380,7 +384,8 @@ def collision_side(
         if np.hypot(*v) < 1e-3:
             v = np.array([-1.0, 0.0])
     v = v / np.hypot(*v)
-    scores = {d: float(DIRECTIONS[d] @ v) for d in allowed}
+    # the horizontal directions only ("superior", over the top, is tried after them)
+    scores = {d: float(DIRECTIONS[d] @ v) for d in allowed if d in DIRECTIONS}
     return max(scores, key=lambda d: (scores[d], -allowed.index(d)))
 
 

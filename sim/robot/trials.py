@@ -10,10 +10,16 @@ Scenarios (the target at a seeded random position in a 15 cm cube of the workspa
   obstacle_to_target`` and a target no deeper than the start palm plus ``max_obstacle_depth``;
   with the defaults that is the part of the cube with x <~ 0.26 m and y >~ -0.05 m (about a
   sixth of its footprint, all heights);
-* ``target_perturbed``: the target jumps by ``jump_distance`` at ``jump_time`` (mid-motion);
-* ``obstacle_perturbed``: the obstacle stands as in ``obstacle`` and, at ``obstacle_jump_time``
-  (while the hand goes around it), jumps ``obstacle_park`` forward, out of the way: the plan
-  loses its via-point and the hand goes straight to the target.
+* ``target_perturbed``: the target jumps by ``jump_distance`` (seeded direction) once the palm
+  has covered a seeded fraction ``jump_progress`` of its way (so always while it moves);
+* ``obstacle_perturbed``: the obstacle stands as in ``obstacle`` and, once the palm has covered
+  a seeded fraction ``obstacle_jump_progress`` of its way to the via-point (while the hand goes
+  around it), jumps ``obstacle_jump_distance`` roughly forward: the plan is made again for its
+  new place (usually out of the way: one segment straight to the target).
+
+A jump that cannot land as drawn (outside the workspace, onto the hand or the target) is
+redrawn. The controller sees objects only through the eye camera (:mod:`sim.robot.perception`),
+so a jump reaches it one frame period and one frame of detection delay later.
 
 Success: grasped and lifted by physics alone (:class:`sim.robot.grasp_check.GraspMonitor`:
 thumb and another hand link on the target, lifted ``lift_height``, held ``hold_time``, no
@@ -71,6 +77,9 @@ ROW_COLUMNS: tuple[str, ...] = (
     "ctrl_ms_mean",
     "ctrl_ms_max",
     "replan_latency_steps",
+    "replan_after_detection_steps",
+    "plan_clearance_m",
+    "plan_clear",
     "n_replans",
     "via_side",
     "collision_kind",
@@ -105,10 +114,19 @@ class TrialConfig:
     obstacle_to_target: float
     #: ... and a target no deeper (x) than the start palm plus ``max_obstacle_depth`` (m)
     max_obstacle_depth: float
-    obstacle_park: float
-    obstacle_jump_time: tuple[float, float]
-    jump_time: tuple[float, float]
+    #: target_perturbed: the target jumps by ``jump_distance`` (m, a seeded direction, redrawn
+    #: until it lands inside the cube's footprint ahead of the palm) once the palm has covered
+    #: a seeded fraction ``jump_progress`` of its start distance to the grasp point
+    jump_progress: tuple[float, float]
     jump_distance: tuple[float, float]
+    #: obstacle_perturbed: the obstacle jumps by ``obstacle_jump_distance`` (m) in a seeded
+    #: direction within ``obstacle_jump_angle`` (rad) of straight ahead (+x), redrawn until it
+    #: lands on the table clear of the hand and the target, once the palm has covered a seeded
+    #: fraction ``obstacle_jump_progress`` of its start distance to its first attractor (the
+    #: via-point, or the grasp point when there is none)
+    obstacle_jump_progress: tuple[float, float]
+    obstacle_jump_distance: tuple[float, float]
+    obstacle_jump_angle: tuple[float, float]
     max_layout_draws: int
     #: obstacle layouts (a rule that consults no model): the obstacle's axis stands on the
     #: horizontal segment from the start palm to the grasp point, at this fraction of its
@@ -152,8 +170,8 @@ class Layout:
 
     target: NDArray[np.float64]
     obstacle: NDArray[np.float64] | None = None
-    jump_time: float | None = None
-    jump_to: NDArray[np.float64] | None = None
+    #: the fraction of the way (to the first attractor) at which the object jumps
+    jump_progress: float | None = None
 
 
 _WORLDS: dict[WorldConfig, World] = {}
@@ -211,17 +229,15 @@ def layout(
     if scenario == "free":
         return Layout(target)
     if scenario == "target_perturbed":
-        t_jump = float(rng.uniform(*cfg.jump_time))
-        return Layout(target, jump_time=t_jump)
+        return Layout(target, jump_progress=float(rng.uniform(*cfg.jump_progress)))
     start, goal = world.palm_position(), world.grasp_point()
     fraction = float(rng.uniform(*cfg.obstacle_fraction))
     side = float(rng.uniform(*cfg.obstacle_side_offset))
     obstacle = obstacle_on_segment(start, goal, fraction, side)
     if scenario == "obstacle":
         return Layout(target, obstacle=obstacle)
-    away = obstacle + np.array([cfg.obstacle_park, 0.0])
-    t_jump = float(rng.uniform(*cfg.obstacle_jump_time))
-    return Layout(target, obstacle=obstacle, jump_time=t_jump, jump_to=away)
+    progress = float(rng.uniform(*cfg.obstacle_jump_progress))
+    return Layout(target, obstacle=obstacle, jump_progress=progress)
 
 
 def _layout_on_predicted_path(
@@ -253,8 +269,7 @@ def _layout_on_predicted_path(
     if scenario == "free":
         return Layout(target)
     if scenario == "target_perturbed":
-        t_jump = float(rng.uniform(*cfg.jump_time))
-        return Layout(target, jump_time=t_jump)
+        return Layout(target, jump_progress=float(rng.uniform(*cfg.jump_progress)))
     # the obstacle: beside the predicted free path, in front of it (anterior)
     ctl = CDSController(world, models.cds, models.rest, cfg.controller)
     ctl.start()
@@ -267,16 +282,14 @@ def _layout_on_predicted_path(
     obstacle = np.array([path[k, 0] + float(rng.uniform(*cfg.obstacle_offset)), c_y])
     if scenario == "obstacle":
         return Layout(target, obstacle=obstacle)
-    away = obstacle + np.array([cfg.obstacle_park, 0.0])
-    t_jump = float(rng.uniform(*cfg.obstacle_jump_time))
-    return Layout(target, obstacle=obstacle, jump_time=t_jump, jump_to=away)
+    progress = float(rng.uniform(*cfg.obstacle_jump_progress))
+    return Layout(target, obstacle=obstacle, jump_progress=progress)
 
 
-def _target_jump(
-    world: World, rng: np.random.Generator, cfg: TrialConfig
-) -> NDArray[np.float64] | None:
+def _target_jump(world: World, rng: np.random.Generator, cfg: TrialConfig) -> NDArray[np.float64]:
     """A new target centre (3,) for a perturbation: ``jump_distance`` away, inside the cube's
-    horizontal extent, still ahead of the palm and clear of the hand."""
+    horizontal extent, still ahead of the palm and clear of the hand (redrawn until it is;
+    a RuntimeError after ``max_layout_draws``)."""
     lo = np.asarray(cfg.workspace_lo, dtype=float)
     hi = lo + cfg.workspace_size
     p = world.object_position("target")
@@ -293,7 +306,31 @@ def _target_jump(
         ahead = float((new - r * normal - palm[:2]) @ normal)
         if ahead >= 0.06 and float(np.hypot(*(new - palm[:2]))) >= 0.08:
             return np.array([new[0], new[1], p[2]])
-    return None
+    raise RuntimeError(f"no admissible target jump in {cfg.max_layout_draws} draws")
+
+
+def _obstacle_jump(world: World, rng: np.random.Generator, cfg: TrialConfig) -> NDArray[np.float64]:
+    """A new obstacle centre (x, y) for a perturbation: ``obstacle_jump_distance`` away in a
+    direction within ``obstacle_jump_angle`` of +x, on the table, at least a hand's reach
+    (10 cm plus both radii) from the palm and 8 cm from the target axis (redrawn until it is;
+    a RuntimeError after ``max_layout_draws``)."""
+    wc = world.config
+    p = world.object_position("obstacle")[:2]
+    palm = world.palm_position()[:2]
+    tgt = world.object_position("target")[:2]
+    half = np.asarray(wc.table_size[:2]) / 2.0 - wc.obstacle.radius
+    centre = np.asarray(wc.table_center_xy)
+    for _ in range(cfg.max_layout_draws):
+        ang = rng.uniform(*cfg.obstacle_jump_angle)
+        d = rng.uniform(*cfg.obstacle_jump_distance)
+        new = p + d * np.array([math.cos(ang), math.sin(ang)])
+        if np.any(np.abs(new - centre) > half):
+            continue
+        if float(np.hypot(*(new - palm))) < 0.10 + wc.obstacle.radius:
+            continue
+        if float(np.hypot(*(new - tgt))) >= 0.08:
+            return new
+    raise RuntimeError(f"no admissible obstacle jump in {cfg.max_layout_draws} draws")
 
 
 def _link_poses(world: World) -> NDArray[np.float64]:
@@ -369,22 +406,26 @@ def run_trial(
         reach_end = None
         lift_start = None
         result = None
+        # the perturbation fires once the palm has covered a seeded fraction of its start
+        # distance to the first attractor (the grasp point, or the via-point)
+        jump_ref = np.asarray(ctl.attractor, dtype=float).copy()
+        if spec.scenario == "target_perturbed":
+            jump_ref = world.grasp_point()
+        jump_d0 = float(np.linalg.norm(world.palm_position() - jump_ref))
         while result is None and world.time < cfg.timeout_s:
-            if lay.jump_time is not None and jump_tick is None and world.time >= lay.jump_time:
-                if spec.scenario == "target_perturbed":
-                    new = _target_jump(world, rng, cfg) if ctl.phase == "reach" else None
-                    if new is not None:
+            if lay.jump_progress is not None and jump_tick is None and ctl.phase == "reach":
+                left = float(np.linalg.norm(world.palm_position() - jump_ref))
+                if left <= (1.0 - lay.jump_progress) * jump_d0:
+                    if spec.scenario == "target_perturbed":
+                        new = _target_jump(world, rng, cfg)
                         world.place_object("target", new)
                         monitor.rebase()
-                        jump_tick = ctl.tick
                         events.append({"t": world.time, "kind": "target_jump", "to": new})
-                else:
-                    world.place_object("obstacle", lay.jump_to)
+                    else:
+                        world.place_object("obstacle", _obstacle_jump(world, rng, cfg))
+                        to = world.object_position("obstacle")
+                        events.append({"t": world.time, "kind": "obstacle_jump", "to": to})
                     jump_tick = ctl.tick
-                    to = world.object_position("obstacle")
-                    events.append({"t": world.time, "kind": "obstacle_jump", "to": to})
-                if jump_tick is None:
-                    jump_tick = -1  # no admissible jump: the trial runs unperturbed
             rec = ctl.step()
             world.step()
             result = monitor.update()
@@ -442,18 +483,27 @@ def _summarise(
     # plan compute (ms): the first plan (before motion) and the re-plans during the reach
     row["plan_ms_max"] = float(max(ctl.plan_ms)) if ctl.plan_ms else _nan()
     row["replan_ms_max"] = float(max(ctl.plan_ms[1:])) if len(ctl.plan_ms) > 1 else _nan()
-    if jump_tick is not None and jump_tick >= 0:
+    # re-plan latency: from the jump to the first control command that accounts for it (the
+    # camera's frame period and detection delay included), and from the delivery of the first
+    # camera frame that shows the move to that command
+    row["replan_latency_steps"] = _nan()
+    row["replan_after_detection_steps"] = _nan()
+    if jump_tick is not None:
         after = [k for k in ctl.replan_ticks if k >= jump_tick]
-        row["replan_latency_steps"] = float(after[0] - jump_tick + 1) if after else _nan()
-    else:
-        row["replan_latency_steps"] = _nan()
+        seen = [k for k in ctl.detect_ticks if k >= jump_tick]
+        if after:
+            row["replan_latency_steps"] = float(after[0] - jump_tick + 1)
+            if seen and seen[0] <= after[0]:
+                row["replan_after_detection_steps"] = float(after[0] - seen[0] + 1)
+    row["plan_clearance_m"] = float(ctl.plan_clearances[0]) if ctl.plan_clearances else _nan()
+    row["plan_clear"] = bool(ctl.plan_clears[0]) if ctl.plan_clears else None
     col = next((c for c in ctl.collisions if c is not None), None)
     row["via_side"] = col.side if col is not None else None
     row["collision_kind"] = col.kind if col is not None else None
     # gaze-arm lag toward the target from the motion onset (or the perturbation) until the
     # lift: the arm arrives during the grasp phase, which holds the palm at the goal
     stop = lift_start if lift_start is not None else len(records) - 1
-    k0 = jump_tick if jump_tick is not None and 0 <= jump_tick <= end else 0
+    k0 = jump_tick if jump_tick is not None and jump_tick <= end else 0
     xe = np.array([r["xi_e_target"] for r in records[k0 : stop + 1]])
     xa = np.array([r["xi_a_target"] for r in records[k0 : stop + 1]])
     dt = float(records[1]["t"] - records[0]["t"]) if len(records) > 1 else 1.0

@@ -85,6 +85,8 @@ class Scene:
     objects: dict[str, NDArray[np.float64]]
     obstacles: list[Cylinder]
     xi_e: dict[str, NDArray[np.float64]]
+    #: the target's cylinder: the flexed or opening hand must not touch it either
+    target: Cylinder | None = None
 
 
 @dataclass(frozen=True)
@@ -259,7 +261,8 @@ class ReachPlanner:
             v = np.array([-1.0, 0.0])
         v = v / np.hypot(*v)
         allowed = _allowed(cfg.directions)
-        side = max(allowed, key=lambda s: (float(DIRECTIONS[s] @ v), -allowed.index(s)))
+        horizontal = [s for s in allowed if s in DIRECTIONS]
+        side = max(horizontal, key=lambda s: (float(DIRECTIONS[s] @ v), -allowed.index(s)))
         return Collision(cyl.name, kind, side, float(clr.min()), int(np.argmax(hits)))
 
     def candidates(
@@ -269,8 +272,14 @@ class ReachPlanner:
         (module docstring, step 2); ``w``: horizontal unit vector along the reach past the
         obstacle."""
         cfg = self.cfg
-        u = DIRECTIONS[side]
         out = []
+        if side == "superior":  # over the top: the hand's lowest point clear of it
+            z0 = cyl.c[2] + cyl.height / 2.0 + cfg.margin_z - fp.z_lo + cfg.hand_clearance
+            for s in cfg.via_shifts:
+                xy = cyl.c[:2] + s * w
+                out += [[xy[0], xy[1], z0 + k * cfg.via_step] for k in range(cfg.via_steps)]
+            return np.asarray(out)
+        u = DIRECTIONS[side]
         for s in cfg.via_shifts:
             d0 = self._first_clear(fp, u, s * w, cyl.radius)
             for k in range(cfg.via_steps):
@@ -332,6 +341,18 @@ class ReachPlanner:
         c1 = np.minimum.reduceat(c1, s1)
         c2_obst = self._clearance(p2, self.hands.obstacle, cyl)
         c2_both = self._clearance(p2, self._both, cyl)
+        tgt = scene.target
+        if tgt is not None:  # the flexed and the opening hand against the target
+            t1 = np.minimum.reduceat(
+                np.where(
+                    i1 < self._n_transition,
+                    self._clearance(p1, self._both, tgt),
+                    self._clearance(p1, self.hands.obstacle, tgt),
+                ),
+                s1,
+            )
+            t2_obst = self._clearance(p2, self.hands.obstacle, tgt)
+            t2_both = self._clearance(p2, self._both, tgt)
         score = np.empty(n)
         releases = []
         for k in range(n):
@@ -349,6 +370,18 @@ class ReachPlanner:
             clr2 = min(float(c2_obst[a2 : a2 + r + 1].min()), float(suffix[r]))
             if not len(ok):
                 clr2 = min(clr2, cfg.hand_clearance - 1.0)  # cannot open in time
+            if tgt is not None:
+                # the fingers open within transition_s of the release: until then the hand is
+                # flexed or opening, and keeps target_clearance from the target
+                idx = i2[a2:b2]
+                opening = (idx >= idx[r]) & (idx < idx[r] + self._n_transition)
+                t_flex = min(
+                    float(t2_obst[a2 : a2 + r + 1].min()),
+                    float(t2_both[a2:b2][opening].min()) if opening.any() else math.inf,
+                    float(t1[k]),
+                )
+                if t_flex < cfg.target_clearance:  # shifted so that it fails like the obstacle
+                    clr2 = min(clr2, t_flex - cfg.target_clearance + cfg.hand_clearance - 1e-6)
             score[k] = min(float(c1[k]), clr2)
             releases.append(p2[a2 + r].copy())
         del bounds1
@@ -384,7 +417,7 @@ class ReachPlanner:
         best = None
         n_cand = 0
         for side in sides:
-            u = DIRECTIONS[side]
+            u = DIRECTIONS.get(side, np.zeros(2))
             ws = w - (w @ u) * u  # along the reach, across the side direction
             ws = ws / max(float(np.hypot(*ws)), 1e-9)
             for flexed in (True, False):
@@ -407,4 +440,3 @@ class ReachPlanner:
             via, col, path, objects, cyl, (s1, s2), release, clr, clr >= cfg.hand_clearance,
             n_cand, flexed,
         )  # fmt: skip
-
