@@ -14,20 +14,6 @@ stages:
       outs:
         - ${source.raw}
         - out/rerun/record.rrd
-  dmp:
-    cmd: pipeline dmp --params params.yaml --out out/rerun/dmp.rrd --metrics out/metrics/dmp.json
-    deps:
-      - stages/dmp.py
-      - views/dmp.py
-      - models/dmp
-      - models/ecvd
-    params:
-      - dmp
-    outs:
-      - out/rerun/dmp.rrd
-    metrics:
-      - out/metrics/dmp.json:
-          cache: false
   preprocess:
     cmd: pipeline preprocess --params params.yaml --raw ${source.raw} --out data/clean --metrics out/metrics/preprocess.json --rerun out/rerun/preprocess.rrd
     deps:
@@ -56,6 +42,8 @@ stages:
       - analysis/cohort_analysis.py
       - analysis/lag.py
       - analysis/anova.py
+      - analysis/mixed_model.py
+      - analysis/bootstrap.py
       - analysis/effort.py
       - analysis/safety.py
       - analysis/truth.py
@@ -78,17 +66,42 @@ stages:
           template: scatter
           title: Gaze-to-target lag per trial (% of the arm's movement time)
   report:
-    cmd: pipeline report --params params.yaml --analysis out/report/analysis.json --clean data/clean --out out/report
+    cmd: >-
+      pipeline report --params params.yaml --analysis out/report/analysis.json --clean data/clean
+      --preprocess-metrics out/metrics/preprocess.json --models out/models --trials out/trials
+      --out out/report
     deps:
       - out/report/analysis.json
       - out/report/lags.parquet
+      - data/clean/trials.parquet
       - data/clean/samples.parquet
+      - out/metrics/preprocess.json
+      - out/models/selection.json
+      - out/models/evaluation.json
+      - out/models/eye.npz
+      - out/models/arm.npz
+      - out/models/hand.npz
+      - out/models/cds.npz
+      - out/trials
       - stages/report.py
       - analysis/report.py
+      - analysis/report_inputs.py
+      - analysis/report_sections
       - analysis/figures.py
+      - analysis/figures_models.py
+      - analysis/figures_robot.py
+      - analysis/figures_stats.py
       - analysis/paper_values.py
+      - learning/demos.py
+      - models/model_io.py
+      - models/seds.py
+      - models/cds.py
+      - models/gmr.py
+      - models/selection.py
     params:
       - report
+      - source
+      - record
     outs:
       - out/report/report.html
       - out/report/report.md
@@ -113,7 +126,14 @@ stages:
       - analysis.lag
       - analysis.convergence
     outs:
-      - out/models
+      - out/models/cds.npz
+      - out/models/eye.npz
+      - out/models/arm.npz
+      - out/models/hand.npz
+      - out/models/coupling_ea.npz
+      - out/models/coupling_ah.npz
+      - out/models/rest_posture.npz
+      - out/models/selection.json
       - out/rerun/train.rrd
     metrics:
       - out/metrics/train.json:
@@ -128,7 +148,8 @@ stages:
   validate:
     cmd: pipeline validate --params params.yaml --models out/models --d-safety out/report/d_safety.json --out out/trials --metrics out/metrics/validate_cds.json --rerun out/rerun/validate_cds.rrd --experiment cds --plots out/plots
     deps:
-      - out/models
+      - out/models/cds.npz
+      - out/models/rest_posture.npz
       - out/report/d_safety.json
       - sim/robot
       - stages/validate.py
@@ -158,3 +179,46 @@ stages:
           y: success_rate
           template: bar_horizontal_sorted
           title: Robot success per scenario (CDS on the simulated iCub)
+  train_dmp:
+    cmd: pipeline train_dmp --params params.yaml --clean data/clean --models out/models --metrics out/metrics/train_dmp.json
+    deps:
+      - data/clean/trials.parquet
+      - data/clean/samples.parquet
+      - stages/train_dmp.py
+      - learning/dmp_demos.py
+      - models/dmp
+      - models/model_io.py
+      - preprocessing/cohort.py
+      - sim/robot/hand.py
+    params:
+      - train_dmp
+    outs:
+      - out/models/dmp_standard.npz
+      - out/models/dmp_ecvd.npz
+    metrics:
+      - out/metrics/train_dmp.json:
+          cache: false
+  validate_dmp:
+    cmd: pipeline validate_dmp --params params.yaml --models out/models --out out/trials --metrics out/metrics/validate_dmp.json --rerun out/rerun/validate_dmp.rrd
+    deps:
+      - out/models/dmp_standard.npz
+      - out/models/dmp_ecvd.npz
+      - stages/validate_dmp.py
+      - sim/robot
+      - sim/vision
+      - sim/shapes.py
+      - models/dmp
+      - models/ecvd
+      - models/model_io.py
+      - analysis/clutter_trials.py
+      - analysis/paper_values.py
+      - views/validate_dmp.py
+    params:
+      - validate_dmp
+      - validate.trial.world
+    outs:
+      - out/trials/dmp.parquet
+      - out/rerun/validate_dmp.rrd
+    metrics:
+      - out/metrics/validate_dmp.json:
+          cache: false
