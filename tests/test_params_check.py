@@ -42,7 +42,7 @@ def test_the_cli_check_passes_on_the_repository():
     assert res.returncode == 0, res.stderr
     lines = dict(line.split("  <- ") for line in res.stdout.splitlines())
     assert lines["analysis.lag.fixation_threshold_px = 25.0"] == "analyze, train"
-    assert lines["validate.trial.controller.planning.margin = 0.06"] == "validate"
+    assert lines["validate.trial.controller.planning.margin = 0.03"] == "validate"
     assert lines["source.raw = 'data/raw'"] == "dvc.yaml, report"  # the report's banner
 
 

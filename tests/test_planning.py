@@ -238,3 +238,18 @@ def test_multirate_forward_model_stays_near_the_euler_path(cds):
         assert err <= 0.12 * np.linalg.norm(xi_a), err
         assert abs(len(ref) - len(fast)) <= 0.1 * len(ref) + 1
         assert np.linalg.norm(fast[-1]) <= 0.01 * np.linalg.norm(xi_a) + cds.arm_tol_
+
+
+def test_tabulated_hand_distance_is_a_tight_lower_bound():
+    """The footprint's signed distance read from its table is never above the exact one and at
+    most sqrt(2) grid steps below it, inside and outside the table."""
+    from sim.robot.hand_extent import SDF_STEP, polygon_distance, tabulated_distance
+
+    poly = np.array([[-0.04, -0.02], [0.12, -0.03], [0.13, 0.03], [-0.04, 0.04]])
+    q = np.random.default_rng(1).uniform(-0.25, 0.25, size=(4000, 2))
+    exact = polygon_distance(q, poly)
+    approx = tabulated_distance(q, poly, 0.2)
+    assert (approx <= exact + 1e-12).all()
+    assert (exact - approx <= math.sqrt(2.0) * SDF_STEP + 1e-12).all()
+    far = np.abs(q).max(axis=1) > 0.202
+    np.testing.assert_array_equal(approx[far], exact[far])  # outside the table: exact

@@ -19,13 +19,22 @@ where the hand's height range overlaps the cylinder's.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import ConvexHull
 
-__all__ = ["Footprint", "cylinder_clearance", "footprint_of", "polygon_distance", "union"]
+__all__ = [
+    "Footprint",
+    "cylinder_clearance",
+    "footprint_of",
+    "polygon_distance",
+    "prepare",
+    "tabulated_distance",
+    "union",
+]
 
 
 @dataclass(frozen=True)
@@ -67,6 +76,64 @@ def polygon_distance(q: ArrayLike, vertices: ArrayLike) -> NDArray[np.float64]:
     return np.where(inside, -d, d)
 
 
+#: grid step (m) of the tabulated signed distance of a footprint (:func:`tabulated_distance`)
+SDF_STEP = 0.001
+_SDF: dict[bytes, tuple[NDArray[np.float64], float]] = {}
+
+
+def _sdf_table(vertices: NDArray[np.float64], half: float) -> tuple[NDArray[np.float64], float]:
+    key = vertices.tobytes() + np.float64(half).tobytes()
+    hit = _SDF.get(key)
+    if hit is None:
+        n = math.ceil(2.0 * half / SDF_STEP) + 1
+        lo = -half
+        g = lo + SDF_STEP * np.arange(n)
+        gx, gy = np.meshgrid(g, g, indexing="ij")
+        q = np.column_stack([gx.ravel(), gy.ravel()])
+        d = np.concatenate([polygon_distance(c, vertices) for c in np.array_split(q, 64)])
+        hit = _SDF[key] = (d.reshape(n, n), lo)
+    return hit
+
+
+def tabulated_distance(q: ArrayLike, vertices: ArrayLike, half: float) -> NDArray[np.float64]:
+    """:func:`polygon_distance`, read from a table of it on a ``SDF_STEP`` grid over
+    ``[-half, half]^2`` (built once per polygon) by bilinear interpolation, less the
+    interpolation's error bound ``SDF_STEP / sqrt(2)`` (the signed distance is 1-Lipschitz, so
+    the value is never above the exact one, and at most ``sqrt(2) * SDF_STEP`` below it).
+    Points outside the grid are computed exactly."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    a = np.asarray(vertices, dtype=float)
+    table, lo = _sdf_table(a, half)
+    n = table.shape[0]
+    f = (q - lo) / SDF_STEP
+    i = np.floor(f).astype(int)
+    inside = ((i >= 0) & (i < n - 1)).all(axis=1)
+    out = np.empty(len(q))
+    if not inside.all():
+        out[~inside] = polygon_distance(q[~inside], a)
+    i, f = i[inside], f[inside] - i[inside]
+    ix, iy, fx, fy = i[:, 0], i[:, 1], f[:, 0], f[:, 1]
+    v = (
+        table[ix, iy] * (1 - fx) * (1 - fy)
+        + table[ix + 1, iy] * fx * (1 - fy)
+        + table[ix, iy + 1] * (1 - fx) * fy
+        + table[ix + 1, iy + 1] * fx * fy
+    )
+    out[inside] = v - SDF_STEP / math.sqrt(2.0)
+    return out
+
+
+def _table_half(fp: Footprint) -> float:
+    """Half side (m) of the distance table of ``fp``: its reach from the palm centre plus 6 cm
+    (the near points of :func:`cylinder_clearance` for radii up to 3 cm)."""
+    return float(np.sqrt((fp.vertices**2).sum(axis=1)).max()) + 0.06
+
+
+def prepare(fp: Footprint) -> None:
+    """Build the distance table of ``fp`` now (a planner does it before its first plan)."""
+    _sdf_table(np.asarray(fp.vertices, dtype=float), _table_half(fp))
+
+
 def cylinder_clearance(
     path: ArrayLike,
     fp: Footprint,
@@ -92,6 +159,6 @@ def cylinder_clearance(
     overlap = (p[:, 2] + fp.z_lo <= hi) & (p[:, 2] + fp.z_hi >= lo)
     near = overlap & (far < radius + 0.03)
     out[overlap] = far[overlap] - radius
-    if near.any():
-        out[near] = polygon_distance(rel[near], fp.vertices) - radius
+    if near.any():  # the footprint's signed distance, tabulated (at most 1.4 mm low)
+        out[near] = tabulated_distance(rel[near], fp.vertices, _table_half(fp)) - radius
     return out

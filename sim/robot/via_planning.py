@@ -41,7 +41,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from models.cds import CDS
 from sim.robot.forward_model import lookup_for
-from sim.robot.hand_extent import Footprint, cylinder_clearance, polygon_distance
+from sim.robot.hand_extent import Footprint, cylinder_clearance, polygon_distance, prepare
 from sim.robot.planning import (
     DIRECTIONS,
     Cylinder,
@@ -205,6 +205,8 @@ class ReachPlanner:
                 f"forward_model {cfg.forward_model!r}; known: lookup, euler, multirate"
             )
         self._both = hands.transition
+        for fp in (hands.reach, hands.obstacle, hands.transition):
+            prepare(fp)  # the footprints' distance tables, outside the plans' compute
         self._clear_cache: dict[tuple, float] = {}
         self._n_transition = max(1, round(cfg.transition_s / cfg.dt))
 
