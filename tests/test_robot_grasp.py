@@ -147,7 +147,7 @@ def test_a_grasp_that_relies_on_penetration_fails(world):
     solver then holds it by pushing the shapes apart, which is the `penetration` failure."""
     strong = World(dataclasses.replace(world_config(), hand_force=0.5, thumb_force=0.8))
     try:
-        strong.reset(TARGETS[1])
+        strong.reset(TARGETS[0])  # (on TARGETS[1] the squeeze knocks the glass over)
         result = scripted_grasp(strong, grasp_criteria())
     finally:
         strong.close()
