@@ -293,7 +293,7 @@ validate:
       gaze_at_obstacle: true
       gaze_feedback: 5.0        # 1/s
       # object positions from the eye camera: frame rate, detection delay, detector field (px)
-      perception: {camera_hz: 30.0, delay_frames: 1, field_px: [480.0, 360.0]}
+      perception: {camera_hz: 30.0, delay_frames: 1, field_px: [560.0, 480.0]}
       planning:                 # section IV.B.3, with the hand's extent (sim.robot.via_planning)
         margin: 0.03            # m, the forearm's half-width in the forearm-slice check
         margin_z: 0.03          # m, above the cylinder top

@@ -232,6 +232,8 @@ class CDSController:
 
     def _replan(self, objects: dict[str, NDArray[np.float64]]) -> None:
         w = self.world
+        if "target" not in objects:
+            raise RuntimeError("the eye camera has not detected the target (outside its field)")
         self.grasp_goal = w.grasp_point(centre=objects["target"])
         first = self.n_plans == 0
         t0 = time.process_time()

@@ -8,7 +8,9 @@ outside the detector's field, behind the camera or parked away is not detected i
 The detector's field is ``field_px`` (width, height), centred on the image centre at the eye
 camera's focal length: wider than the 320 x 240 image the gaze servo works on (a peripheral
 view), so that the whole workspace and the obstacle beside the start posture are seen from the
-home gaze; the retinal errors are the same pixels either way. A frame's
+home gaze (from it the cube's corners and the obstacles on the way to them lie up to about
+225 px right of and 212 px below the image centre); the retinal errors are the same pixels
+either way. A frame's
 detections reach the controller ``delay_frames`` frames later (detection takes one frame).
 
 Cartesian positions come from one camera and what the robot knows of its scene: every object
