@@ -34,7 +34,7 @@ from sim.robot.trials import TrialConfig, obstacle_on_segment
 from sim.robot.world import World
 
 CONTROL_PERIOD_MS = 1e3 * 4 / 240
-N_PEER = 4  # scenes timed with the peer forward models
+N_PEER = 2  # scenes timed with the peer forward models
 D_SAFETY = 0.071  # m, the robot's d_safety of the default run (human mean x scale)
 
 
