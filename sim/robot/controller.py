@@ -52,17 +52,18 @@ from numpy.typing import NDArray
 
 from models.cds import CDS
 from models.rest_posture import RestPostureModel
+from sim.robot.hand_extent import footprint_of
+from sim.robot.perception import PerceptionConfig, Tracker
 from sim.robot.planning import (
     Cylinder,
-    Plan,
     PlanningConfig,
     StateMap,
-    make_plan,
     objects_moved,
     reach_rotation,
     stable_substeps,
     table_axes,
 )
+from sim.robot.via_planning import HandExtents, Plan, ReachPlanner, Scene
 from sim.robot.world import World
 
 __all__ = ["CDSController", "ControllerConfig", "model_references"]
@@ -111,6 +112,8 @@ class ControllerConfig:
     #: feedback gain (1/s) of the gaze on the camera's error to the eye DS state
     gaze_feedback: float
     planning: PlanningConfig
+    #: the eye camera's frame rate and detection delay (object positions come from it)
+    perception: PerceptionConfig
 
 
 def model_references(cds: CDS) -> tuple[NDArray[np.float64], float]:
@@ -121,6 +124,20 @@ def model_references(cds: CDS) -> tuple[NDArray[np.float64], float]:
     arm = cds.desired_arm(np.array([psi, 0.0]))
     hand = cds.desired_hand(arm)
     return arm, max(float(np.linalg.norm(hand)), 1e-9)
+
+
+def hand_extents(world: World, cfg: ControllerConfig, n_between: int = 6) -> HandExtents:
+    """The planner's footprints of the hand (:class:`~sim.robot.via_planning.HandExtents`):
+    the reach pre-shape with the open hand, the obstacle configuration, and every closure on
+    the way between the open hand and the obstacle configuration (``n_between`` steps)."""
+    op, contact = np.asarray(cfg.hand_open, float), np.asarray(cfg.hand_contact, float)
+    obst = np.asarray(cfg.hand_obstacle, float)
+    reach = np.vstack([world.hand_points(op), world.hand_points(contact)])
+    way = [world.hand_points(op + t * (obst - op)) for t in np.linspace(0.0, 1.0, n_between)]
+    way += [world.hand_points(contact + t * (obst - contact)) for t in (0.25, 0.5, 0.75)]
+    return HandExtents(
+        footprint_of(reach), footprint_of(world.hand_points(obst)), footprint_of(np.vstack(way))
+    )
 
 
 def _norm(v: NDArray[np.float64]) -> float:
@@ -150,6 +167,10 @@ class CDSController:
         self._open = np.asarray(self.config.hand_open, dtype=float)
         self._n_sub = stable_substeps(cds, world.dt)
         self._n_sub_eye = stable_substeps(cds, world.dt, ("eye",))
+        c = self.config
+        self.hands = hand_extents(world, c)
+        self.planner = ReachPlanner(cds, self.arm_ref_, self.hands, c.planning)
+        self.tracker = Tracker(world, c.perception)
 
     def _cds_step(self, state, dt: float, n_sub: int):
         """Algorithm 1 over one control step as ``n_sub`` Euler sub-steps."""
@@ -159,12 +180,12 @@ class CDSController:
 
     # -- helpers --------------------------------------------------------------------------------
     def _objects(self) -> dict[str, NDArray[np.float64]]:
-        w = self.world
-        out = {"target": w.object_position("target")}
-        obs = w.object_position("obstacle")
-        if obs[2] > 0.0:
-            out["obstacle"] = obs
-        return out
+        """Object centres as the eye camera estimates them (:mod:`sim.robot.perception`)."""
+        return self.tracker.objects()
+
+    def _retinal(self, point: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Retinal error (px) of a world point through the camera's current pose."""
+        return self.world.camera.retinal_error(point)
 
     def _obstacles(self, objects: dict[str, NDArray[np.float64]]) -> list[Cylinder]:
         oc = self.world.config.obstacle
@@ -195,30 +216,45 @@ class CDSController:
         return max(0.0, float((q9 - attr) @ d) / den) if den > 0 else 0.0
 
     # -- planning -------------------------------------------------------------------------------
+    def _scene(self, objects: dict[str, NDArray[np.float64]]) -> Scene:
+        """The planner's view: palm reference, grasp point, objects and model eye states."""
+        w, smap_gain = self.world, self.config.eye_gain
+        obstacles = self._obstacles(objects)
+        xi_e = {"target": smap_gain * self._retinal(objects["target"])}
+        for cyl in obstacles:
+            xi_e[cyl.name] = smap_gain * self._retinal(cyl.c)
+            xi_e[f"target@{cyl.name}"] = smap_gain * w.camera.retinal_error_fixating(
+                objects["target"], cyl.c
+            )
+        tc = w.config.target
+        target = Cylinder(tuple(objects["target"]), tc.radius, tc.height, "target")
+        return Scene(self.p_ref.copy(), self.grasp_goal.copy(), objects, obstacles, xi_e, target)
+
     def _replan(self, objects: dict[str, NDArray[np.float64]]) -> None:
         w = self.world
+        if "target" not in objects:
+            raise RuntimeError("the eye camera has not detected the target (outside its field)")
         self.grasp_goal = w.grasp_point(centre=objects["target"])
-        smap = self._smap(self.p_ref, self.grasp_goal)
-        t0 = time.perf_counter()
-        self.plan: Plan = make_plan(
-            self.cds,
-            smap,
-            w.eye_retinal_error(objects["target"]),
-            self.p_ref,
-            self.grasp_goal,
-            self._obstacles(objects),
-            objects,
-            self.config.planning,
-        )
-        self.plan_ms.append(1e3 * (time.perf_counter() - t0))
+        first = self.n_plans == 0
+        t0 = time.process_time()
+        scene = self._scene(objects)
+        reach = None
+        if not first:  # the reach goes on in a frame toward the new goal, at the same scale
+            smap = self._smap(self.p_ref, self.grasp_goal)
+            reach = (smap, smap.arm_to_model(self.p_ref - self.grasp_goal))
+        self.plan: Plan = self.planner.plan(scene, reach)
+        self.plan_ms.append(1e3 * (time.process_time() - t0))
         self.n_plans += 1
         self.collisions.append(self.plan.collision)
+        if self.plan.via is not None:
+            self.plan_clearances.append(self.plan.clearance)
+            self.plan_clears.append(self.plan.clear)
         # a new via-point starts a new two-segment reach (rescaled); a moved target keeps the
         # reach going with the same scale (the states are just recomputed)
         if self.plan.via is not None:
             self._enter_segment(1, self.plan.via, rescale=True)
         else:
-            self._enter_segment(2, self.grasp_goal, rescale=self.n_plans == 1)
+            self._enter_segment(2, self.grasp_goal, rescale=first)
             self.hand_attr = np.asarray(self.config.hand_contact, dtype=float)
 
     def _enter_segment(
@@ -233,7 +269,10 @@ class CDSController:
         self.converged_since: float | None = None
         self.xi_e = None  # re-read from the camera at the next step (new visual target)
         if segment == 1:
-            self.hand_attr = np.asarray(self.config.hand_obstacle, dtype=float)
+            self.hand_attr = np.asarray(
+                self.config.hand_obstacle if self.plan.flexed else self.config.hand_contact,
+                dtype=float,
+            )
         # xi_h from the current hand command relative to the new attractor (hand "encoders")
         o = self._opening_of(self.q9_cmd, self.hand_attr)
         xi_h = self.cds.desired_hand(self.smap.arm_to_model(self.p_ref - self.attractor))
@@ -252,12 +291,19 @@ class CDSController:
         #: compute time (ms) of every plan (forward model + collision check + via-point)
         self.plan_ms: list[float] = []
         self.collisions: list = []
+        #: predicted clearance (m) and whether it kept hand_clearance, of each via-point plan
+        self.plan_clearances: list[float] = []
+        self.plan_clears: list[bool] = []
         self.replan_ticks: list[int] = []
         self.segment_ticks: list[int] = []
         self.tick = 0
         self.hand_attr = np.asarray(self.config.hand_contact, dtype=float)
         self.hand_released = True
         self._phase_t0 = 0.0
+        self.tracker.reset()
+        self.tracker.prime()
+        #: ticks at which a delivered camera frame changed an object's estimate
+        self.detect_ticks: list[int] = []
         self._replan(self._objects())
         self.hand_released = self.plan.via is None
 
@@ -266,6 +312,12 @@ class CDSController:
         t0 = time.perf_counter()
         w, cfg = self.world, self.config
         dt = w.dt
+        seen = dict(self.tracker.estimates)
+        if self.tracker.update() and any(
+            k not in seen or float(np.linalg.norm(v - seen[k])) > 1e-3
+            for k, v in self.tracker.estimates.items()
+        ):
+            self.detect_ticks.append(self.tick)
         objects = self._objects()
         replanned = False
         if self.phase == "reach" and objects_moved(self.plan, objects, cfg.planning.replan_tol):
@@ -280,7 +332,7 @@ class CDSController:
         else:
             self._grasp_step(dt)
         gaze_point = self.gaze_point(objects)
-        xi_e_meas = w.eye_retinal_error(gaze_point)
+        xi_e_meas = self._retinal(gaze_point)
         # gaze: the eye DS state plus a feedback on the camera's error (eyes and neck)
         xe_cam = self.smap.eye_to_model(xi_e_meas)
         rate = (self._xe_next - self._xe_prev) / dt + cfg.gaze_feedback * (self._xe_next - xe_cam)
@@ -302,13 +354,14 @@ class CDSController:
             "gaze_point": np.asarray(gaze_point, dtype=float),
             "xi_e": xi_e_meas,
             "xi_e_model": self.xi_e.copy(),
-            "xi_e_target": w.eye_retinal_error(target),
+            "xi_e_target": w.eye_retinal_error(),
             "xi_a": palm - self.attractor,
-            "xi_a_target": palm - self.grasp_goal,
+            "xi_a_target": palm - w.grasp_point(),
             "xi_h": w.hand_closure() - self.hand_attr,
             "q9_cmd": self.q9_cmd.copy(),
-            "target": target,
-            "obstacle": objects.get("obstacle"),
+            "target": w.object_position("target"),
+            "obstacle": w.object_position("obstacle") if w.object_present("obstacle") else None,
+            "target_est": target,
         }
         self.tick += 1
         return rec
@@ -331,24 +384,24 @@ class CDSController:
             self.segment_ticks.append(self.tick)
             self.hand_released = False
             self._enter_segment(2, self.grasp_goal, rescale=True)
-            self.hand_attr = np.asarray(cfg.hand_obstacle, dtype=float)
+            if self.plan.flexed:
+                self.hand_attr = np.asarray(cfg.hand_obstacle, dtype=float)
+            else:
+                self.hand_released = True
         if self.segment == 2:
             self.attractor = self.grasp_goal
             if not self.hand_released:
-                # released once the palm is past the obstacle along the second segment
-                obs = self.plan.obstacle
-                far = obs is None
-                if obs is not None:
-                    c = np.asarray(objects.get("obstacle", obs.c))[:2]
-                    u = self.grasp_goal[:2] - self.plan.via[:2]
-                    u = u / max(math.hypot(*u), 1e-9)
-                    far = float((w.palm_position()[:2] - c) @ u) >= pcfg.hand_release_distance
+                # released once the palm is as close to the goal as the plan's release point
+                rel = self.plan.release
+                far = rel is None or _norm(w.palm_position() - self.grasp_goal) <= _norm(
+                    rel - self.grasp_goal
+                )
                 if far:
                     self.hand_released = True
                     self.hand_attr = np.asarray(cfg.hand_contact, dtype=float)
         gaze_point = self.gaze_point(objects)
         if self.xi_e is None:
-            self.xi_e = self.smap.eye_to_model(w.eye_retinal_error(gaze_point))
+            self.xi_e = self.smap.eye_to_model(self._retinal(gaze_point))
         xi_a = self.smap.arm_to_model(self.p_ref - self.attractor)
         self._xe_prev = self.xi_e
         self.xi_e, xi_a, self.xi_h = self._cds_step((self.xi_e, xi_a, self.xi_h), dt, self._n_sub)
