@@ -68,3 +68,12 @@ def test_without_a_collision_the_phase_of_the_fall_decides():
 def test_penetration_window_must_be_positive():
     with pytest.raises(ValueError, match="penetration_window"):
         ContactLog(_World(), {}, 0)
+
+
+def test_penetration_is_judged_only_over_a_whole_window_of_held_steps():
+    log = ContactLog(_World(), {}, 3)
+    assert not log.penetration_checked
+    log._recent.extend([0.001, 0.002])
+    assert not log.penetration_checked
+    log._recent.append(0.0)
+    assert log.penetration_checked

@@ -67,12 +67,30 @@ def test_an_obstacle_on_the_path_is_an_obstacle_collision_from_its_contact(block
     log = blocked_result.logs["via_points"]
     assert log["phase"][-1] == "approach" and len(log["t"]) < len(log["plan_t"])
     assert row["min_obstacle_clearance_m"] <= 1e-3
+    # never held: no penetration was judged; the trial's own CPU time is recorded
+    assert np.isnan(row["max_penetration_m"])
+    assert row["cpu_time_s"] > 0.0 and row["wall_time_s"] > 0.0
+
+
+def test_a_lifted_target_reports_its_sustained_penetration(models_dir):
+    """The scene without its obstacles: the via points reach, close and lift; the row holds
+    the deepest sustained hand-target penetration while held, which a success keeps under the
+    criterion's limit."""
+    scene = clutter_scene(0, 30)
+    bodies = tuple(b for b in scene.bodies if b.label < FIRST_OBSTACLE_LABEL)
+    res = run_scene(_item(replace(scene, bodies=bodies), ["via_points"], models_dir, keep=True))
+    (row,) = res.rows
+    assert "lift" in res.logs["via_points"]["phase"], row["cause"]
+    assert np.isfinite(row["max_penetration_m"]) and row["max_penetration_m"] >= 0.0
+    if row["success"]:
+        assert row["max_penetration_m"] <= TRIAL.criteria.max_penetration
 
 
 def test_the_same_scene_gives_the_same_outcome(models_dir):
     item = _item(clutter_scene(0, 30), ["dmp"], models_dir)
     a, b = run_scene(item), run_scene(item)
-    keep = [k for k in ROW_COLUMNS if k not in ("wall_time_s", "ctrl_ms_mean", "ctrl_ms_max")]
+    clocks = ("wall_time_s", "cpu_time_s", "ctrl_ms_mean", "ctrl_ms_max")
+    keep = [k for k in ROW_COLUMNS if k not in clocks]
     ra, rb = a.rows[0], b.rows[0]
     assert {k: ra[k] for k in keep} == {k: rb[k] for k in keep}
     assert ra["failure"] in (None, "obstacle_collision", "object_collision",

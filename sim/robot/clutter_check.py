@@ -110,6 +110,12 @@ class ContactLog:
                 self.max_penetration = max(self.max_penetration, min(self._recent))
         return hit
 
+    @property
+    def penetration_checked(self) -> bool:
+        """Whether a whole ``penetration_window`` of held steps was seen (else
+        ``max_penetration`` judged nothing)."""
+        return len(self._recent) == self._recent.maxlen
+
     def pushed(self, phase: str) -> Contact:
         """Record that the target was pushed off its rest now (a collision with the object),
         by the link that touched it first."""

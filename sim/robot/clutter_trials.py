@@ -286,7 +286,7 @@ def run_trial(
     ``fresh``: the world has just been reset for this scene and fixated (by :func:`observe`,
     whose rendering happens in a client of its own), so it is not rebuilt again: the state is
     the same as after a reset."""
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     row: dict[str, Any] = {k: None for k in ROW_COLUMNS}
     row.update(experiment=EXPERIMENT, method=method, scenario=f"scene_{scene.index:02d}")
     row["seed"] = int(scene.seed)
@@ -321,6 +321,7 @@ def run_trial(
         row.update(success=False, failure="other", cause=f"error: {type(exc).__name__}: {exc}")
     row["sim_time_s"] = float(world.time)
     row["wall_time_s"] = float(time.perf_counter() - wall0)
+    row["cpu_time_s"] = float(time.process_time() - cpu0)  # this process's core only
     if not keep_log:
         return row, None
     log_out = {k: np.asarray(v) for k, v in rec.items() if k != "phase"}
@@ -429,7 +430,7 @@ def _execute(world, plan, monitor, log, obstacles, n_sub, dt, cfg, rec, keep_arm
         "close_palm_error": close_palm_error,
         "close_hand_error": close_hand_error,
         "result": result,
-        "max_penetration": log.max_penetration,
+        "max_penetration": log.max_penetration if log.penetration_checked else math.nan,
     }
     return outcome, timing
 
@@ -445,6 +446,7 @@ def _fill(row, outcome: Outcome, timing, scene: ClutterScene, plan: ApproachPlan
     c = timing["clearance"]
     row["min_obstacle_clearance_m"] = float(c) if math.isfinite(c) else math.nan
     row["gaze_arm_lag_pct"] = math.nan
+    row["max_penetration_m"] = float(timing["max_penetration"])  # NaN: never held
     row["ctrl_ms_mean"] = float(np.nanmean(ms)) + plan_ms / max(1, len(ms))
     row["ctrl_ms_max"] = float(max(np.nanmax(ms), plan_ms))
     row["replan_latency_steps"] = math.nan
