@@ -83,6 +83,8 @@ PARAMS = {
 }
 OVERRIDES = {"cfg": {"seed": "seed"}}
 USES_EXECUTOR = True
+#: the files read: they salt the checkpoint of finished scenes, so an interrupted run resumes
+INPUTS = ("models",)
 
 
 def scene_items(

@@ -165,3 +165,21 @@ def test_params_check_passes_and_dvc_declares_the_dmp_stages():
     assert "out/models/dmp_ecvd.npz" in dvc["train_dmp"]["outs"]
     assert "out/models/dmp_ecvd.npz" in dvc["validate_dmp"]["deps"]
     assert "out/trials/dmp.parquet" in dvc["validate_dmp"]["outs"]
+
+
+def test_validate_dmp_checkpoints_its_scenes_salted_by_the_models(tmp_path):
+    """The longest stage resumes an interrupted run: the CLI gives it a checkpoint of finished
+    scenes (only stages that declare INPUTS get one), and retrained models miss it."""
+    import argparse
+    import os
+
+    from pipeline.cli import _checkpoint, stage_module
+
+    assert stage_module("validate_dmp").INPUTS == ("models",)
+    models = write_models(tmp_path / "models")
+    args = argparse.Namespace(models=models, checkpoint=tmp_path / "ck")
+    before = _checkpoint("validate_dmp", args, {"cfg": _cfg()}).salt
+    assert _checkpoint("validate_dmp", args, {"cfg": _cfg()}).salt == before
+    f = next(Path(models).glob("*.npz"))
+    os.utime(f, ns=(f.stat().st_atime_ns, f.stat().st_mtime_ns + 10**9))
+    assert _checkpoint("validate_dmp", args, {"cfg": _cfg()}).salt != before
