@@ -365,11 +365,11 @@ train_dmp:
 # Fig. 6; stage `validate_dmp`). The robot is validate.trial.world; world frame (m, rad, z up).
 validate_dmp:
   seed: 0                       # the 45 scenes of the experiment
-  check_seed: 7                 # 45 more that the tests never use
+  check_seed: 7                 # 45 more that the tests never use, for the proposed method
   methods: [via_points, dmp, ecvd_dmp]
-  check_methods: [via_points, dmp, ecvd_dmp]
+  check_methods: [ecvd_dmp]     # (all three: +90 trials, about 1 min on 2 cores)
   ablations: [ecvd_dmp_no_supervisor, ecvd_dmp_no_fields, ecvd_dmp_oracle]
-  ablation_scenes: 45           # the first scenes of `seed` that also run the ablations
+  ablation_scenes: 15           # scenes of `seed`, evenly spread, that also run the ablations
   rerun_scenes: [12, 30]        # scenes of `seed` in out/rerun/validate_dmp.rrd
   scenes:                       # the 45 grasps and their clutter (sim.robot.clutter_scene)
     n_scenes: 45

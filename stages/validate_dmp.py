@@ -51,9 +51,10 @@ MapFn = Callable[..., list]
 @dataclass(frozen=True)
 class ValidateDmpConfig:
     """The ``validate_dmp:`` section: which scenes (``seed``, and ``check_seed`` for the
-    methods of ``check_methods``), the methods and, on ``seed``, the ablations of the first
-    ``ablation_scenes`` scenes; the scenes of ``seed`` in the .rrd; the scenes, the vision and
-    the trial setup. The robot is the validate stage's (``validate.trial.world``)."""
+    methods of ``check_methods``), the methods and, on ``seed``, the ablations of
+    ``ablation_scenes`` scenes spread evenly over the experiment's (:func:`ablation_indices`:
+    every approach direction is among them); the scenes of ``seed`` in the .rrd; the scenes,
+    the vision and the trial setup. The robot is the validate stage's (``validate.trial.world``)."""
 
     seed: int
     check_seed: int
@@ -87,19 +88,27 @@ USES_EXECUTOR = True
 INPUTS = ("models",)
 
 
+def ablation_indices(n_ablated: int, n_scenes: int) -> frozenset[int]:
+    """``n_ablated`` scene indices evenly spread over ``0 .. n_scenes - 1`` (ends included)."""
+    if n_ablated == 0:
+        return frozenset()
+    return frozenset(np.linspace(0, n_scenes - 1, n_ablated).round().astype(int).tolist())
+
+
 def scene_items(
     cfg: ValidateDmpConfig, world: WorldConfig, models_dir: Path | str
 ) -> list[SceneItem]:
     """Every work item in a fixed order: the scenes of ``seed`` (methods, then the ablations
-    on the first ``ablation_scenes``), then those of ``check_seed``."""
+    on :func:`ablation_indices`), then those of ``check_seed``."""
     items = []
+    ablated = ablation_indices(cfg.ablation_scenes, cfg.scenes.n_scenes)
     d = str(Path(models_dir).resolve())
     for seed, methods in ((cfg.seed, cfg.methods), (cfg.check_seed, cfg.check_methods)):
         if not methods:
             continue
         for scene in draw_scenes(seed, cfg.scenes, world):
             ms = tuple(methods)
-            if seed == cfg.seed and scene.index < cfg.ablation_scenes:
+            if seed == cfg.seed and scene.index in ablated:
                 ms = ms + tuple(m for m in cfg.ablations if m not in ms)
             keep = seed == cfg.seed and scene.index in cfg.rerun_scenes
             items.append(SceneItem(scene, ms, d, world, cfg.vision, cfg.trial, keep))

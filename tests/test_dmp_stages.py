@@ -20,7 +20,7 @@ from sim.robot.hand import MOTOR_RANGES
 from sim.robot.trials import ROW_COLUMNS
 from stages.train_dmp import FILES
 from stages.train_dmp import run as train_dmp
-from stages.validate_dmp import ValidateDmpConfig, scene_items
+from stages.validate_dmp import ValidateDmpConfig, ablation_indices, scene_items
 from stages.validate_dmp import run as validate_dmp
 from tests.rrd import rrd_summary
 
@@ -82,13 +82,19 @@ def test_items_cover_seeds_methods_and_ablations():
         ValidateDmpConfig,
         **{"scenes.n_scenes": 3, "ablation_scenes": 2, "rerun_scenes": [0]},
     )
+    spread = sorted(ablation_indices(15, 45))
+    assert ablation_indices(2, 3) == {0, 2} and len(spread) == 15 and spread[::14] == [0, 44]
+    assert set(np.diff(spread)) <= {3, 4}
+    assert ablation_indices(45, 45) == set(range(45)) and ablation_indices(0, 45) == set()
     items = scene_items(cfg, world_config(), "models")
     assert [(it.scene.seed, it.scene.index) for it in items] == [
         (cfg.seed, 0), (cfg.seed, 1), (cfg.seed, 2),
         (cfg.check_seed, 0), (cfg.check_seed, 1), (cfg.check_seed, 2),
     ]  # fmt: skip
     assert items[0].methods == (*cfg.methods, *cfg.ablations)
-    assert items[2].methods == cfg.methods and items[3].methods == cfg.check_methods
+    assert items[1].methods == cfg.methods  # scene 1 is not among the ablated
+    assert items[2].methods == (*cfg.methods, *cfg.ablations)
+    assert items[3].methods == cfg.check_methods
     assert [it.keep_logs for it in items] == [True, False, False, False, False, False]
 
 
