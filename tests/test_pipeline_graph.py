@@ -1,0 +1,235 @@
+"""The DVC graph itself: a stage reruns when, and only when, something it reads changed.
+
+A copy of the repository (its git files) runs the whole graph (``dvc repro``) on a tiny
+configuration, then two experiments (``dvc exp run -S``):
+
+* a preprocessing parameter: every stage below ``preprocess`` reruns, ``record`` does not;
+* a statistics parameter of the analysis: ``analyze`` and ``report`` rerun, the robot trials
+  (``validate``, which reads only the analysis' ``d_safety.json``) and the training do not.
+
+Which stages ran is read from DVC's own output (``Running stage 'x'`` / ``Stage 'x' didn't
+change, skipping``); ``dvc status`` must then be clean. The same run checks that
+``dvc metrics show`` stays a readable table (at most 200 columns). The tiny configuration
+keeps the lists that shape the metrics (validate scenarios, clutter methods and ablations) and
+cuts only counts and durations.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from pipeline.config import get_dotted, set_dotted
+
+pytestmark = pytest.mark.slow
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
+
+# counts and durations only: every key stays (the loader is strict)
+TINY = {
+    "record.n_subjects": 2,
+    "record.n_trials": 2,
+    "preprocess.rerun_trials": 1,
+    "analysis.stats.n_boot": 100,
+    "train.selection.n_folds": 2,
+    "train.selection.grid": {"n_components": [2], "objective": ["mse"], "max_iter": [30]},
+    "train.cds.coupling_ea_components": 2,
+    "train.cds.coupling_ah_components": 2,
+    "train.rest_posture.n_components": 2,
+    "train.rollout_factor": 1.0,
+    "validate.n_trials": 1,
+    "validate.trial.timeout_s": 2.0,
+    "validate_dmp.scenes.n_scenes": 1,
+    "validate_dmp.ablation_scenes": 1,
+    "validate_dmp.rerun_scenes": [0],
+    "validate_dmp.trial.timeout_s": 2.0,
+    "report.rollout_demos": 1,
+    "report.field_grid_points": 10,
+}
+PREPROCESS_CHANGE = ("preprocess.outliers.threshold", 3.3)
+ANALYSIS_CHANGE = ("analysis.stats.alpha", 0.1)
+
+RECORD = "record@synthetic"
+BELOW_PREPROCESS = {"preprocess", "analyze", "train", "train_dmp", "validate", "validate_dmp",
+                    "report"}  # fmt: skip
+ALL_STAGES = {RECORD} | BELOW_PREPROCESS
+MAX_METRIC_COLUMNS = 200
+
+
+def _env(repo: Path) -> dict[str, str]:
+    return {
+        **os.environ,
+        "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}",
+        "PYTHONPATH": str(repo),  # the copy's code, not the installed checkout's
+        "DVC_NO_ANALYTICS": "1",
+        "DVC_SITE_CACHE_DIR": str(repo.parent / "dvc-site-cache"),
+        "CI": "true",
+        "RERUN_ANALYTICS": "0",
+        "GIT_AUTHOR_NAME": "test",
+        "GIT_AUTHOR_EMAIL": "test@example.invalid",
+        "GIT_COMMITTER_NAME": "test",
+        "GIT_COMMITTER_EMAIL": "test@example.invalid",
+    }
+
+
+def _run(repo: Path, *cmd: str, stdout_only: bool = False) -> str:
+    exe = shutil.which(cmd[0], path=str(BIN)) or cmd[0]
+    res = subprocess.run(
+        [exe, *cmd[1:]], cwd=repo, env=_env(repo), capture_output=True, text=True, timeout=900
+    )
+    assert res.returncode == 0, f"{' '.join(cmd)}:\n{res.stdout[-4000:]}\n{res.stderr[-4000:]}"
+    return res.stdout if stdout_only else res.stdout + res.stderr
+
+
+def _copy_repo(dest: Path) -> Path:
+    """The working tree's files that git knows or would add (tracked and untracked, not
+    ignored), without the lock of the default run."""
+    listed = subprocess.run(
+        ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+        cwd=ROOT, capture_output=True, check=True,
+    ).stdout.decode().split("\0")  # fmt: skip
+    for name in filter(None, listed):
+        src = ROOT / name
+        if src.is_file() and name != "dvc.lock":
+            (dest / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / name)
+    assert (dest / ".dvc" / "config").is_file(), "the repository must hold .dvc/config"
+    return dest
+
+
+def _tiny_params(repo: Path) -> None:
+    path = repo / "params.yaml"
+    data = yaml.safe_load(path.read_text())
+    for key, value in TINY.items():
+        get_dotted(data, key)  # the key exists: only values change
+        set_dotted(data, key, value)
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+
+
+def _stages(output: str) -> tuple[set[str], set[str]]:
+    """(ran, skipped) stages of a ``dvc repro`` / ``dvc exp run`` output."""
+    ran = set(re.findall(r"Running stage '([^']+)'", output))
+    restored = set(re.findall(r"Stage '([^']+)' is cached - skipping run", output))
+    skipped = set(re.findall(r"Stage '([^']+)' didn't change, skipping", output))
+    return ran | restored, skipped
+
+
+def _digests(repo: Path) -> dict[str, str]:
+    """md5 of every output and metrics file of the graph (``dvc.lock``'s view of the run)."""
+    lock = yaml.safe_load((repo / "dvc.lock").read_text())["stages"]
+    out: dict[str, str] = {}
+    for stage in lock.values():
+        for entry in stage.get("outs", []):
+            p = repo / entry["path"]
+            files = sorted(p.rglob("*")) if p.is_dir() else [p]
+            h = hashlib.md5()
+            for f in files:
+                if f.is_file():
+                    h.update(f.relative_to(repo).as_posix().encode() + f.read_bytes())
+            out[entry["path"]] = h.hexdigest()
+    return out
+
+
+def _experiment(repo: Path, key: str, value) -> dict:
+    before = _digests(repo)
+    raw_mtimes = {p: p.stat().st_mtime_ns for p in (repo / "data" / "raw").iterdir()}
+    output = _run(repo, "dvc", "exp", "run", "-S", f"{key}={value}")
+    ran, skipped = _stages(output)
+    status = _run(repo, "dvc", "status", "--json", stdout_only=True)
+    _run(repo, "git", "add", "-A")
+    _run(repo, "git", "commit", "-q", "-m", f"{key}={value}")
+    after = _digests(repo)
+    return {
+        "output": output,
+        "ran": ran,
+        "skipped": skipped,
+        "status": json.loads(status),
+        "changed": {p for p in after if before.get(p) != after[p]},
+        "raw_untouched": raw_mtimes
+        == {p: p.stat().st_mtime_ns for p in (repo / "data" / "raw").iterdir()},
+        "params": yaml.safe_load((repo / "params.yaml").read_text()),
+    }
+
+
+@pytest.fixture(scope="module")
+def graph(tmp_path_factory):
+    repo = _copy_repo(tmp_path_factory.mktemp("graph") / "repo")
+    _tiny_params(repo)
+    _run(repo, "git", "init", "-q")
+    _run(repo, "dvc", "config", "--local", "core.analytics", "false")
+    _run(repo, "git", "add", "-A")
+    _run(repo, "git", "commit", "-q", "-m", "tiny configuration")
+    first, _ = _stages(_run(repo, "dvc", "repro"))
+    metrics = json.loads(_run(repo, "dvc", "metrics", "show", "--json", stdout_only=True))
+    _run(repo, "git", "add", "-A")
+    _run(repo, "git", "commit", "-q", "-m", "tiny run")
+    return {
+        "repo": repo,
+        "first": first,
+        "metrics": metrics,
+        "preprocess": _experiment(repo, *PREPROCESS_CHANGE),
+        "analysis": _experiment(repo, *ANALYSIS_CHANGE),
+    }
+
+
+def test_the_whole_graph_runs_on_the_tiny_configuration(graph):
+    assert graph["first"] == ALL_STAGES
+
+
+def test_a_preprocessing_parameter_reruns_exactly_the_stages_below_preprocess(graph):
+    exp = graph["preprocess"]
+    key, value = PREPROCESS_CHANGE
+    assert get_dotted(exp["params"], key) == value  # dvc exp run applied it to the workspace
+    assert "data/clean/samples.parquet" in exp["changed"], "the change must reach the clean data"
+    assert "data/raw" not in exp["changed"] and exp["raw_untouched"]
+    assert RECORD in exp["skipped"] and RECORD not in exp["ran"]
+    # validate reads the CDS, the rest posture and d_safety.json: it reruns if one changed
+    validate_inputs = {"out/models/cds.npz", "out/models/rest_posture.npz",
+                       "out/report/d_safety.json"}  # fmt: skip
+    expected = BELOW_PREPROCESS - (set() if exp["changed"] & validate_inputs else {"validate"})
+    assert exp["ran"] == expected, exp["output"][-3000:]
+    assert exp["status"] == {}
+
+
+def test_an_analysis_parameter_reruns_analyze_and_report_not_the_robot(graph):
+    exp = graph["analysis"]
+    key, value = ANALYSIS_CHANGE
+    assert get_dotted(exp["params"], key) == value
+    assert "out/report/d_safety.json" not in exp["changed"]  # alpha decides tests, not d_safety
+    assert "out/report/analysis.json" in exp["changed"]
+    assert exp["ran"] == {"analyze", "report"}, exp["output"][-3000:]
+    assert ALL_STAGES - exp["ran"] <= exp["skipped"]
+    assert exp["status"] == {}
+
+
+def _flatten(data, prefix: str = "") -> list[str]:
+    if isinstance(data, dict):
+        return [k for key, v in data.items() for k in _flatten(v, f"{prefix}{key}.")]
+    return [prefix.rstrip(".")]
+
+
+def test_dvc_metrics_show_is_a_readable_table(graph):
+    """``dvc metrics show`` has a column per metric key (keys shared by files share one):
+    every stage's metrics file holds its headline figures only."""
+    files = graph["metrics"][""]["data"]
+    assert {Path(f).name for f in files} == {
+        "preprocess.json", "analyze.json", "train.json", "validate_cds.json", "train_dmp.json",
+        "validate_dmp.json",
+    }  # fmt: skip
+    per_file = {f: _flatten(d["data"]) for f, d in files.items()}
+    assert all(per_file.values()), per_file
+    n_keys = sum(len(k) for k in per_file.values())
+    columns = {k for keys in per_file.values() for k in keys}
+    assert len(columns) + 1 <= n_keys + 1 <= MAX_METRIC_COLUMNS, {
+        f: len(k) for f, k in per_file.items()
+    }
