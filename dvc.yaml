@@ -218,6 +218,7 @@ stages:
       - validate.trial.world
     outs:
       - out/trials/dmp.parquet
+      - out/trials/dmp_summary.json
       - out/rerun/validate_dmp.rrd
     metrics:
       - out/metrics/validate_dmp.json:

@@ -9,7 +9,9 @@ through ``map_fn`` (:func:`sim.robot.clutter_trials.run_scene`); an item that fa
 becomes ``other`` rows. Writes
 
 * ``<out>/dmp.parquet``: one row per trial (:data:`sim.robot.trials.ROW_COLUMNS`);
-* the metrics JSON (:func:`analysis.clutter_trials.summarise`, beside the paper's Fig. 6);
+* ``<out>/dmp_summary.json``: the full summary (:func:`analysis.clutter_trials.summarise`,
+  beside the paper's Fig. 6), of which the metrics JSON holds the headline figures
+  (:func:`headline_keys`, so that ``dvc metrics show`` stays a table);
 * a Rerun recording of the ``rerun_scenes`` of ``seed`` (:mod:`views.validate_dmp`).
 """
 
@@ -25,7 +27,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.clutter_trials import summarise
-from artifacts import write_json, write_parquet
+from artifacts import headline, write_json, write_parquet
 from sim.robot.clutter_check import FAILURES
 from sim.robot.clutter_controllers import Method
 from sim.robot.clutter_scene import ClutterConfig, draw_scenes
@@ -113,7 +115,8 @@ def run(
     world: WorldConfig,
     map_fn: MapFn | None = None,
 ) -> dict[str, Any]:
-    """The whole stage; returns the metrics (rows in item order, whatever ``map_fn``)."""
+    """The whole stage; returns the full summary (``<out>/dmp_summary.json``), of which the
+    headline figures go to ``metrics_path`` (rows in item order, whatever ``map_fn``)."""
     missing = [f for f in MODEL_FILES.values() if not (Path(models_dir) / f).is_file()]
     if missing:
         raise StageError(f"{models_dir}: no {', '.join(missing)}; run the train_dmp stage first")
@@ -134,13 +137,32 @@ def run(
     metrics = summarise(table, FAILURES, cfg.methods, cfg.ablations)
     metrics["vision"] = _vision(results)
     metrics["seed"], metrics["check_seed"] = cfg.seed, cfg.check_seed
-    write_json(metrics_path, metrics)
+    write_json(Path(out_dir) / "dmp_summary.json", metrics)
+    write_json(metrics_path, headline(metrics, headline_keys(metrics)), sort_keys=False)
     if rerun_path is not None:
         from views.validate_dmp import write_validate_dmp_view
 
         shown = [(res.observation, res.logs, res.rows) for res in results if res.observation]
         write_validate_dmp_view(shown, rerun_path)
     return metrics
+
+
+def headline_keys(metrics: dict[str, Any]) -> list[str]:
+    """Per seed and method: n, success rate, obstacle collisions; the ablations' success
+    rates; the done criteria per seed; real-time factor and vision error."""
+    per = ("n", "success_rate", "failures.obstacle_collision")
+    keys = [
+        f"seeds.{seed}.{m}.{k}" for seed, ms in metrics["seeds"].items() for m in ms for k in per
+    ]
+    keys += [
+        f"ablations.{seed}.{m}.success_rate"
+        for seed, ms in metrics["ablations"].items()
+        for m in ms
+    ]
+    done = metrics.get("done", {})
+    keys += [f"done.per_seed.{seed}.ok" for seed in done.get("per_seed", {})]
+    keys += ["done.all_seeds_ok", "done.target_success_rate", "seed", "check_seed"]
+    return [*keys, "timing.n_trials", "timing.real_time_factor", "vision.p90_error_m_max"]
 
 
 def _vision(results: Sequence[SceneResult]) -> dict[str, Any]:
