@@ -223,12 +223,18 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
+COMMANDS = ("check", "import", "params", "status", "inspect", "reproduce")
+"""The subcommands that are not stages."""
+
+
+def build_parser(stages: Sequence[str] = STAGES) -> argparse.ArgumentParser:
+    """The CLI with the subcommands of ``stages`` and every other command. A stage module
+    imports its whole stack, so ``main`` builds only the stage it runs."""
     parser = argparse.ArgumentParser(
         prog="pipeline", description="Learning robot reach-and-grasp from human demonstration."
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    for name in STAGES:
+    for name in stages:
         mod = stage_module(name)
         p = sub.add_parser(name, help=mod.HELP, description=(mod.__doc__ or "").split("\n\n")[0])
         mod.add_arguments(p)
@@ -279,7 +285,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     from stages import StageError
 
     os.environ.setdefault("RERUN_ANALYTICS", "0")
-    args = build_parser().parse_args(None if argv is None else list(argv))
+    argv = sys.argv[1:] if argv is None else list(argv)
+    first = argv[0] if argv else None
+    stages = (first,) if first in STAGES else () if first in COMMANDS else STAGES
+    args = build_parser(stages).parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except (ConfigError, StageError, FileNotFoundError) as exc:
