@@ -9,6 +9,8 @@ stages:
         - artifacts
         - stages/record.py
         - views/record.py
+        - sim/__init__.py
+        - stages/__init__.py
       params:
         - ${item}
       outs:
@@ -23,6 +25,7 @@ stages:
       - artifacts
       - stages/preprocess.py
       - views/preprocess.py
+      - stages/__init__.py
     params:
       - preprocess
     outs:
@@ -48,6 +51,16 @@ stages:
       - analysis/safety.py
       - analysis/truth.py
       - recording/reader.py
+      - analysis/__init__.py
+      - artifacts
+      - preprocessing
+      - recording/__init__.py
+      - recording/errors.py
+      - recording/limits.py
+      - recording/mcap_scan.py
+      - recording/schemas.py
+      - recording/vocabulary.py
+      - stages/__init__.py
     params:
       - analysis.lag
       - analysis.stats
@@ -98,6 +111,17 @@ stages:
       - models/cds.py
       - models/gmr.py
       - models/selection.py
+      - analysis/__init__.py
+      - artifacts
+      - learning/__init__.py
+      - models/__init__.py
+      - models/dmp
+      - models/rest_posture.py
+      - recording/__init__.py
+      - recording/vocabulary.py
+      - sim/__init__.py
+      - sim/human
+      - stages/__init__.py
     params:
       - report
       - source
@@ -121,6 +145,19 @@ stages:
       - models/model_io.py
       - analysis/lag.py
       - analysis/paper_values.py
+      - analysis/__init__.py
+      - artifacts
+      - models/__init__.py
+      - models/dmp
+      - preprocessing
+      - recording/__init__.py
+      - recording/errors.py
+      - recording/limits.py
+      - recording/mcap_scan.py
+      - recording/reader.py
+      - recording/schemas.py
+      - recording/vocabulary.py
+      - stages/__init__.py
     params:
       - train
       - analysis.lag
@@ -161,6 +198,13 @@ stages:
       - models/gmr.py
       - models/seds.py
       - models/model_io.py
+      - analysis/__init__.py
+      - analysis/lag.py
+      - artifacts
+      - models/__init__.py
+      - models/dmp
+      - sim/__init__.py
+      - stages/__init__.py
     params:
       - validate
       - analysis.convergence
@@ -188,8 +232,27 @@ stages:
       - learning/dmp_demos.py
       - models/dmp
       - models/model_io.py
-      - preprocessing/cohort.py
       - sim/robot/hand.py
+      - artifacts
+      - learning/__init__.py
+      - models/__init__.py
+      - models/cds.py
+      - models/gmr.py
+      - models/rest_posture.py
+      - models/seds.py
+      - preprocessing
+      - recording/__init__.py
+      - recording/errors.py
+      - recording/limits.py
+      - recording/mcap_scan.py
+      - recording/reader.py
+      - recording/schemas.py
+      - recording/vocabulary.py
+      - sim/__init__.py
+      - sim/robot/__init__.py
+      - sim/robot/collision_shapes.py
+      - sim/robot/icub_model.py
+      - stages/__init__.py
     params:
       - train_dmp
     outs:
@@ -213,6 +276,15 @@ stages:
       - analysis/clutter_trials.py
       - analysis/paper_values.py
       - views/validate_dmp.py
+      - analysis/__init__.py
+      - artifacts
+      - models/__init__.py
+      - models/cds.py
+      - models/gmr.py
+      - models/rest_posture.py
+      - models/seds.py
+      - sim/__init__.py
+      - stages/__init__.py
     params:
       - validate_dmp
       - validate.trial.world

@@ -16,6 +16,7 @@ cuts only counts and durations.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import json
 import os
@@ -23,6 +24,7 @@ import re
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -82,11 +84,17 @@ def _env(repo: Path) -> dict[str, str]:
     }
 
 
+TIMINGS: list[tuple[str, float]] = []
+"""(command, wall s) of every command the fixture ran (printed by the first test)."""
+
+
 def _run(repo: Path, *cmd: str, stdout_only: bool = False) -> str:
     exe = shutil.which(cmd[0], path=str(BIN)) or cmd[0]
+    t0 = time.perf_counter()
     res = subprocess.run(
         [exe, *cmd[1:]], cwd=repo, env=_env(repo), capture_output=True, text=True, timeout=900
     )
+    TIMINGS.append((" ".join(cmd), time.perf_counter() - t0))
     assert res.returncode == 0, f"{' '.join(cmd)}:\n{res.stdout[-4000:]}\n{res.stderr[-4000:]}"
     return res.stdout if stdout_only else res.stdout + res.stderr
 
@@ -183,6 +191,8 @@ def graph(tmp_path_factory):
 
 
 def test_the_whole_graph_runs_on_the_tiny_configuration(graph):
+    for cmd, seconds in TIMINGS:
+        print(f"{seconds:7.1f} s  {cmd}")
     assert graph["first"] == ALL_STAGES
 
 
@@ -233,3 +243,67 @@ def test_dvc_metrics_show_is_a_readable_table(graph):
     assert len(columns) + 1 <= n_keys + 1 <= MAX_METRIC_COLUMNS, {
         f: len(k) for f, k in per_file.items()
     }
+
+
+# ------------------------------------------------------------------- code dependencies
+PACKAGES = ("pipeline", "stages", "views", "learning", "preprocessing", "analysis", "sim",
+            "models", "recording", "artifacts")  # fmt: skip
+
+
+def _module_file(name: str) -> Path | None:
+    base = ROOT.joinpath(*name.split("."))
+    for p in (base.with_suffix(".py"), base / "__init__.py"):
+        if p.is_file():
+            return p
+    return None
+
+
+def _imported(path: Path) -> set[str]:
+    """The project modules ``path`` imports anywhere (lazy imports in functions too)."""
+    package = path.relative_to(ROOT).parent.parts
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                up = package[: len(package) - node.level + 1]
+                base = ".".join([*up, *([node.module] if node.module else [])])
+            names.add(base)
+            names |= {f"{base}.{a.name}" for a in node.names}
+    return {n for n in names if n.split(".")[0] in PACKAGES}
+
+
+def _code_read_by(stage: str) -> set[str]:
+    """Every project file the stage's module runs: its imports, transitively, with the
+    ``__init__`` of every package on the way."""
+    seen: set[Path] = set()
+    todo = [f"stages.{stage}"]
+    while todo:
+        name = todo.pop()
+        path = _module_file(name)
+        if path is None or path in seen:
+            continue
+        seen.add(path)
+        parts = name.split(".")
+        todo += [".".join(parts[:i]) for i in range(1, len(parts))]
+        todo += sorted(_imported(path))
+    return {p.relative_to(ROOT).as_posix() for p in seen}
+
+
+def test_every_module_a_stage_runs_is_one_of_its_dependencies():
+    """The other half of 'reruns when, and only when, something it reads changed': a change
+    of any code a stage runs reruns it (``dvc.yaml`` deps name the file or its folder)."""
+    stages = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
+    missing = {}
+    for name, stage in stages.items():
+        deps = stage.get("do", stage)["deps"]
+        code = _code_read_by(name)
+        assert f"stages/{name}.py" in code
+        uncovered = sorted(
+            f for f in code if not any(f == d or f.startswith(d.rstrip("/") + "/") for d in deps)
+        )
+        if uncovered:
+            missing[name] = uncovered
+    assert not missing, missing
