@@ -21,6 +21,7 @@ import hashlib
 import json
 import os
 import re
+import resource
 import shutil
 import subprocess
 import sys
@@ -84,17 +85,22 @@ def _env(repo: Path) -> dict[str, str]:
     }
 
 
-TIMINGS: list[tuple[str, float]] = []
-"""(command, wall s) of every command the fixture ran (printed by the first test)."""
+TIMINGS: list[tuple[str, float, float]] = []
+"""(command, wall s, CPU s) of every command the fixture ran (printed by the first test)."""
+
+
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 
 
 def _run(repo: Path, *cmd: str, stdout_only: bool = False) -> str:
     exe = shutil.which(cmd[0], path=str(BIN)) or cmd[0]
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), _children_cpu()
     res = subprocess.run(
         [exe, *cmd[1:]], cwd=repo, env=_env(repo), capture_output=True, text=True, timeout=900
     )
-    TIMINGS.append((" ".join(cmd), time.perf_counter() - t0))
+    TIMINGS.append((" ".join(cmd), time.perf_counter() - t0, _children_cpu() - cpu0))
     assert res.returncode == 0, f"{' '.join(cmd)}:\n{res.stdout[-4000:]}\n{res.stderr[-4000:]}"
     return res.stdout if stdout_only else res.stdout + res.stderr
 
@@ -191,8 +197,11 @@ def graph(tmp_path_factory):
 
 
 def test_the_whole_graph_runs_on_the_tiny_configuration(graph):
-    for cmd, seconds in TIMINGS:
-        print(f"{seconds:7.1f} s  {cmd}")
+    for cmd, wall, cpu in TIMINGS:
+        print(f"{wall:7.1f} s wall {cpu:7.1f} s CPU  {cmd}")
+    print(
+        f"{sum(t[1] for t in TIMINGS):7.1f} s wall {sum(t[2] for t in TIMINGS):7.1f} s CPU  in all"
+    )
     assert graph["first"] == ALL_STAGES
 
 
