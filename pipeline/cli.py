@@ -32,6 +32,9 @@ from pipeline.executors import (
     stage_map,
 )
 
+WORKERS_ENV = "PIPELINE_WORKERS"
+"""Environment variable with the default ``--workers`` (e.g. for ``dvc repro``, whose commands
+are fixed in ``dvc.yaml``)."""
 CHECKPOINTS = Path(".cache/pipeline")
 """Finished items of an interrupted stage, per stage (a private cache, never a DVC output)."""
 SOURCES = ("pipeline", "stages", "analysis", "models", "sim", "recording", "preprocessing",
@@ -129,7 +132,13 @@ def _add_executor_args(p: argparse.ArgumentParser) -> None:
         default="local",
         help="where per-item work runs (default: local processes)",
     )
-    p.add_argument("--workers", type=int, default=None, help="number of workers (default: cores)")
+    env = os.environ.get(WORKERS_ENV)
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=env or None,  # argparse converts (and rejects) a string default with `type`
+        help=f"number of workers (default: ${WORKERS_ENV}, else the cores)",
+    )
     p.add_argument(
         "--scheduler", default=None, help="Dask scheduler address (with --executor dask)"
     )

@@ -88,4 +88,10 @@ def test_analyze_writes_the_mixed_model_of_a_planted_obstacle_effect():
         true["obstacle"] - true["free"], abs=1.0
     )
     assert mm["fixed"]["obstacle"]["p"] < 0.05
-    assert mm["ci_level"] == stats.ci_level and mm["n"] == 48 and mm["n_groups"] == 3
+    # every trial with a lag (the fixture has no margins: an arrival fit on its search bound is
+    # flagged and has none)
+    n = res["n_trials"]
+    assert n["analysed"] == 48 and n["lag_undetected"] <= 2
+    assert sum(n["lag_flagged"].values()) >= n["lag_undetected"]
+    assert mm["ci_level"] == stats.ci_level and mm["n_groups"] == 3
+    assert mm["n"] == n["analysed"] - n["lag_undetected"]

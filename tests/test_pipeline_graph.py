@@ -9,9 +9,11 @@ configuration, then two experiments (``dvc exp run -S``):
 
 Which stages ran is read from DVC's own output (``Running stage 'x'`` / ``Stage 'x' didn't
 change, skipping``); ``dvc status`` must then be clean. The same run checks that
-``dvc metrics show`` stays a readable table (at most 200 columns). The tiny configuration
-keeps the lists that shape the metrics (validate scenarios, clutter methods and ablations) and
-cuts only counts and durations.
+``dvc metrics show`` stays a readable table (at most 200 columns), and a second copy run from
+scratch on one worker (the first ran on two) computes the same bytes in ``data/raw``,
+``data/clean``, ``out/models`` and ``out/trials`` (timings go to ``out/timing``). The tiny
+configuration keeps the lists that shape the metrics (validate scenarios, clutter methods and
+ablations) and cuts only counts and durations.
 """
 
 from __future__ import annotations
@@ -69,8 +71,9 @@ ALL_STAGES = {RECORD} | BELOW_PREPROCESS
 MAX_METRIC_COLUMNS = 200
 
 
-def _env(repo: Path) -> dict[str, str]:
+def _env(repo: Path, workers: int) -> dict[str, str]:
     return {
+        "PIPELINE_WORKERS": str(workers),
         **os.environ,
         "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}",
         "PYTHONPATH": str(repo),  # the copy's code, not the installed checkout's
@@ -94,11 +97,16 @@ def _children_cpu() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def _run(repo: Path, *cmd: str, stdout_only: bool = False) -> str:
+def _run(repo: Path, *cmd: str, stdout_only: bool = False, workers: int = 2) -> str:
     exe = shutil.which(cmd[0], path=str(BIN)) or cmd[0]
     t0, cpu0 = time.perf_counter(), _children_cpu()
     res = subprocess.run(
-        [exe, *cmd[1:]], cwd=repo, env=_env(repo), capture_output=True, text=True, timeout=900
+        [exe, *cmd[1:]],
+        cwd=repo,
+        env=_env(repo, workers),
+        capture_output=True,
+        text=True,
+        timeout=900,
     )
     TIMINGS.append((" ".join(cmd), time.perf_counter() - t0, _children_cpu() - cpu0))
     assert res.returncode == 0, f"{' '.join(cmd)}:\n{res.stdout[-4000:]}\n{res.stderr[-4000:]}"
@@ -175,21 +183,42 @@ def _experiment(repo: Path, key: str, value) -> dict:
     }
 
 
-@pytest.fixture(scope="module")
-def graph(tmp_path_factory):
-    repo = _copy_repo(tmp_path_factory.mktemp("graph") / "repo")
+RESULTS = ("data/raw", "data/clean", "out/models", "out/trials")
+"""What a run computes (its timings go to out/timing): byte-identical between runs."""
+
+
+def _result_hashes(repo: Path) -> dict[str, str]:
+    """sha256 of every file under :data:`RESULTS`, by path."""
+    return {
+        f.relative_to(repo).as_posix(): hashlib.sha256(f.read_bytes()).hexdigest()
+        for d in RESULTS
+        for f in sorted((repo / d).rglob("*"))
+        if f.is_file()
+    }
+
+
+def _fresh_copy(tmp_path_factory, name: str) -> Path:
+    repo = _copy_repo(tmp_path_factory.mktemp(name) / "repo")
     _tiny_params(repo)
     _run(repo, "git", "init", "-q")
     _run(repo, "dvc", "config", "--local", "core.analytics", "false")
     _run(repo, "git", "add", "-A")
     _run(repo, "git", "commit", "-q", "-m", "tiny configuration")
-    first, _ = _stages(_run(repo, "dvc", "repro"))
+    return repo
+
+
+@pytest.fixture(scope="module")
+def graph(tmp_path_factory):
+    repo = _fresh_copy(tmp_path_factory, "graph")
+    first, _ = _stages(_run(repo, "dvc", "repro", workers=2))
+    hashes = _result_hashes(repo)
     metrics = json.loads(_run(repo, "dvc", "metrics", "show", "--json", stdout_only=True))
     _run(repo, "git", "add", "-A")
     _run(repo, "git", "commit", "-q", "-m", "tiny run")
     return {
         "repo": repo,
         "first": first,
+        "hashes": hashes,
         "metrics": metrics,
         "preprocess": _experiment(repo, *PREPROCESS_CHANGE),
         "analysis": _experiment(repo, *ANALYSIS_CHANGE),
@@ -203,6 +232,19 @@ def test_the_whole_graph_runs_on_the_tiny_configuration(graph):
         f"{sum(t[1] for t in TIMINGS):7.1f} s wall {sum(t[2] for t in TIMINGS):7.1f} s CPU  in all"
     )
     assert graph["first"] == ALL_STAGES
+
+
+def test_the_whole_graph_is_deterministic_with_one_worker_or_two(graph, tmp_path_factory):
+    """A second copy of the repository, run from scratch on one worker, computes the same bytes
+    in data/raw, data/clean, out/models and out/trials as the first on two."""
+    repo = _fresh_copy(tmp_path_factory, "graph_again")
+    ran, _ = _stages(_run(repo, "dvc", "repro", workers=1))
+    assert ran == ALL_STAGES
+    again = _result_hashes(repo)
+    first = graph["hashes"]
+    assert {p.split("/")[0] + "/" + p.split("/")[1] for p in first} >= set(RESULTS)
+    assert sorted(again) == sorted(first)
+    assert {p for p in first if first[p] != again[p]} == set()
 
 
 def test_a_preprocessing_parameter_reruns_exactly_the_stages_below_preprocess(graph):
