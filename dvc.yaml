@@ -19,6 +19,8 @@ stages:
   preprocess:
     cmd: pipeline preprocess --params params.yaml --raw ${source.raw} --out data/clean --metrics out/metrics/preprocess.json --rerun out/rerun/preprocess.rrd
     deps:
+      - analysis/__init__.py
+      - analysis/transitions.py
       - ${source.raw}
       - recording
       - preprocessing
@@ -39,6 +41,7 @@ stages:
   analyze:
     cmd: pipeline analyze --params params.yaml --clean data/clean --raw ${source.raw} --out out/report --metrics out/metrics/analyze.json --plots out/plots
     deps:
+      - analysis/transitions.py
       - data/clean/trials.parquet
       - data/clean/samples.parquet
       - data/clean/margins.parquet
@@ -86,6 +89,7 @@ stages:
       --preprocess-metrics out/metrics/preprocess.json --models out/models --trials out/trials
       --timing out/timing --out out/report
     deps:
+      - models/gated.py
       - out/report/analysis.json
       - out/report/lags.parquet
       - data/clean/trials.parquet
@@ -135,6 +139,8 @@ stages:
   train:
     cmd: pipeline train --params params.yaml --clean data/clean --models out/models --metrics out/metrics/train.json --rerun out/rerun/train.rrd --plots out/plots --timing out/timing
     deps:
+      - analysis/transitions.py
+      - models/gated.py
       - data/clean/trials.parquet
       - data/clean/samples.parquet
       - stages/train.py
@@ -191,6 +197,10 @@ stages:
   validate:
     cmd: pipeline validate --params params.yaml --models out/models --d-safety out/report/d_safety.json --out out/trials --metrics out/metrics/validate_cds.json --rerun out/rerun/validate_cds.rrd --experiment cds --plots out/plots --timing out/timing
     deps:
+      - analysis/transitions.py
+      - models/gated.py
+      - recording/__init__.py
+      - recording/vocabulary.py
       - out/models/cds.npz
       - out/models/rest_posture.npz
       - out/report/d_safety.json
@@ -235,6 +245,10 @@ stages:
   train_dmp:
     cmd: pipeline train_dmp --params params.yaml --clean data/clean --models out/models --metrics out/metrics/train_dmp.json
     deps:
+      - analysis/__init__.py
+      - analysis/transitions.py
+      - learning/demos.py
+      - models/gated.py
       - data/clean/trials.parquet
       - data/clean/samples.parquet
       - stages/train_dmp.py
@@ -273,6 +287,9 @@ stages:
   validate_dmp:
     cmd: pipeline validate_dmp --params params.yaml --models out/models --out out/trials --metrics out/metrics/validate_dmp.json --rerun out/rerun/validate_dmp.rrd --timing out/timing
     deps:
+      - models/gated.py
+      - recording/__init__.py
+      - recording/vocabulary.py
       - out/models/dmp_standard.npz
       - out/models/dmp_ecvd.npz
       - stages/validate_dmp.py
