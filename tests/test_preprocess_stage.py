@@ -43,7 +43,9 @@ def test_truth_metrics(stage):
     assert m["spike_recall"] >= 0.97
     assert m["spike_false_positive_rate"] <= 0.01
     assert m["hand_rmse_ratio"] >= 3.0
-    assert m["grasp_error_ms"] <= 40.0
+    # the default rig records every grasped event, so the grasp is the event itself; the grasp
+    # estimated without it (from the glove) is tested on the faulted cohorts (test_rig_faults)
+    assert m["grasp_error_ms"] == 0.0
 
 
 def test_onset_error(stage):
