@@ -45,7 +45,7 @@ def test_truth_metrics(stage):
     assert m["hand_rmse_ratio"] >= 3.0
     # the default rig records every grasped event, so the grasp is the event itself; the grasp
     # estimated without it (from the glove) is tested on the faulted cohorts (test_rig_faults)
-    assert m["grasp_error_ms"] == 0.0
+    assert m["grasp_error_ms"] < 1e-3  # (float rounding of the event times)
 
 
 def test_onset_error(stage):
