@@ -225,3 +225,35 @@ def test_bad_config_names_the_key():
 def test_missing_clean_tables_clear_error(tmp_path):
     with pytest.raises(FileNotFoundError, match="run the preprocess stage"):
         run(tmp_path, tmp_path / "m", tmp_path / "t.json", None, _cfg(), LAGS)
+
+
+@pytest.mark.slow
+def test_the_trained_models_grasp_on_the_robot(trained, tmp_path):
+    """The chain's own models, not a synthetic CDS, drive the simulated iCub: a free reach and
+    an obstacle reach from the validate stage succeed with them (a model change that fits the
+    demonstrations but stops short on the robot fails here)."""
+    from analysis.lag import ConvergenceLag
+    from stages.validate import ValidateConfig
+    from stages.validate import run as validate
+
+    out, _ = trained
+    d_safety = tmp_path / "d_safety.json"
+    d_safety.write_text(json.dumps({"mean_m": 0.142, "sd_m": 0.01, "n_trials": 24}))
+    cfg = config(
+        "validate",
+        ValidateConfig,
+        n_trials=1,
+        seed=0,
+        rerun_trials=0,
+        scenarios=["free", "obstacle"],
+    )
+    m = validate(
+        out / "models", tmp_path / "trials", tmp_path / "m.json", None, cfg,
+        config("analysis.convergence", ConvergenceLag), "cds", d_safety,
+    )  # fmt: skip
+    rows = pd.read_parquet(tmp_path / "trials" / "cds.parquet").set_index("scenario")
+    for scenario in ("free", "obstacle"):
+        assert rows.loc[scenario, "success"], (scenario, rows.loc[scenario, "cause"])
+        assert rows.loc[scenario, "final_arm_error_m"] < 0.03
+    assert rows.loc["obstacle", "min_obstacle_clearance_m"] > 0.0
+    assert m["n_trials"] == 2
