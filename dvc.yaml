@@ -141,6 +141,7 @@ stages:
       - analysis/transitions.py
       - data/clean/trials.parquet
       - data/clean/samples.parquet
+      - data/clean/margins.parquet
       - stages/train.py
       - learning
       - views/train.py

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
 from analysis.lag import ConvergenceLag, LagParams, target_lag
 from learning.demos import PARTS, rest_xy, stack
@@ -47,9 +48,15 @@ def lag_pair(
     return conv, target_lag(t, xi_e, xi_a, lag.analysis)["lag_target"]
 
 
-def human_lags(demos: Sequence[Mapping], lag: LagDefinitions) -> dict[str, float]:
-    """Mean and sd of both lags over the human demonstrations."""
+def human_lags(
+    demos: Sequence[Mapping], lag: LagDefinitions, analysis: pd.Series | None = None
+) -> dict[str, float]:
+    """Mean and sd of both lags over the human demonstrations. ``analysis``: the analysis lag
+    per trial id as the analyze stage measures it (with the margins of the clean trials), used
+    instead of the demos' own for the analysis definition."""
     conv, ana = zip(*(lag_pair(d["t"], d["xi_e"], d["xi_a"], lag) for d in demos), strict=True)
+    if analysis is not None:
+        ana = tuple(float(analysis.get(d["trial_id"], np.nan)) for d in demos)
     return {
         "lag_conv_pct_mean": mean(conv),
         "lag_conv_pct_sd": float(np.nanstd(conv)),

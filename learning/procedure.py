@@ -28,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from analysis import paper_values as pv
+from analysis.lag import trial_lags
 from learning.config import TrainConfig
 from learning.demos import PARTS, build_demos, part_demos, rest_xy, stack
 from learning.evaluation import (
@@ -253,8 +254,11 @@ def model_metrics(
     folds_res: Sequence[Mapping[str, Any]],
     final: Mapping[str, Any],
     lag: LagDefinitions,
+    human_analysis: pd.Series | None = None,
 ) -> dict[str, Any]:
-    """Step 4: the figures of the three DS, the couplings and the CDS, lags beside the human's."""
+    """Step 4: the figures of the three DS, the couplings and the CDS, lags beside the human's.
+    ``human_analysis``: the analyze stage's lag per demo trial (%), when the clean tables are at
+    hand; otherwise the demos' own lag is used."""
     per_model = _ds_metrics(model, demos, selection, final["rollouts"])
     for name, key in (("coupling_ea", "eye_arm"), ("coupling_ah", "arm_hand")):
         per_model[name] = {
@@ -263,7 +267,7 @@ def model_metrics(
             "held_out": {"rmse": mean(r["coupling_test"][key] for r in folds_res)},
         }
     held = [r for res in folds_res for r in res["rollouts"]]
-    human = human_lags(demos, lag)
+    human = human_lags(demos, lag, human_analysis)
     cds = {
         "tolerances": {"eye": model.eye_tol_, "arm": model.arm_tol_, "hand": model.hand_tol_},
         "fit_time_s": final["fit_time_s"],
@@ -294,8 +298,11 @@ def learn(
     cfg: TrainConfig,
     lag: LagDefinitions,
     map_fn: MapFn | None = None,
+    margins: pd.DataFrame | None = None,
 ) -> LearnedModels:
-    """Select, fit and evaluate every model from the clean tables (steps 1-4)."""
+    """Select, fit and evaluate every model from the clean tables (steps 1-4). ``margins``
+    (``margins.parquet``) give the human lag the hand at rest after the grasp, as in the
+    analyze stage."""
     t_start = time.perf_counter()
     map_fn = map_fn or _serial
     demos_all = build_demos(samples, trials)
@@ -313,7 +320,11 @@ def learn(
     cds_time = time.perf_counter() - t0
     model: CDS = final["model"]
     rest, rest_metrics = fit_rest_posture(rest_demos, cfg)
-    metrics = model_metrics(model, demos, selection, folds_res, final, lag)
+    ids = {d["trial_id"] for d in demos}
+    human_analysis = trial_lags(
+        samples[samples["trial_id"].isin(ids)], trials, lag.analysis, margins
+    ).set_index("trial_id")["lag_target"]
+    metrics = model_metrics(model, demos, selection, folds_res, final, lag, human_analysis)
     metrics["models"]["rest_posture"] = rest_metrics
     metrics = {
         "n_trials": {"cds": len(demos), "rest_posture": len(rest_demos), "all": len(demos_all)},

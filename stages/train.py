@@ -27,7 +27,7 @@ from learning.config import TrainConfig
 from learning.evaluation import LagDefinitions
 from learning.procedure import LearnedModels, learn
 from models.model_io import save_model
-from preprocessing.cohort import read_tables
+from preprocessing.cohort import read_margins, read_tables
 from stages import StageError
 
 HELP = "fit SEDS, the CDS, the rest-posture model; model selection"
@@ -90,7 +90,7 @@ def run(
     evaluation. Wall-clock times go to ``timing_dir`` (default: ``<models_dir>/timing``)."""
     trials, samples = read_tables(clean_dir)
     try:
-        learned = learn(samples, trials, cfg, lag, map_fn)
+        learned = learn(samples, trials, cfg, lag, map_fn, margins=read_margins(clean_dir))
     except ValueError as exc:
         raise StageError(str(exc)) from None
     files = save_models(learned, models_dir)

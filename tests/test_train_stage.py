@@ -25,6 +25,7 @@ from models.rest_posture import RestPostureModel
 from models.seds import SEDS
 from models.selection import kfold
 from pipeline.config import ConfigError
+from preprocessing.cohort import read_margins
 from stages.train import run
 from tests.rrd import rrd_has_blueprint, rrd_summary
 
@@ -128,11 +129,12 @@ def test_metrics_keys_and_lag_reported(trained, clean_dir):
     assert rp["frame"] == "target" and len(rp["held_out"]["rmse_per_joint_rad"]) == 4
     assert 0 < rp["train"]["rmse_rad"] < 0.2
     lag = m["cds"]["lag"]
-    # the human lag of train is the analyze stage's, on the same free trials
-    trials = pd.read_parquet(clean_dir / "trials.parquet")
-    lags = trial_lags(pd.read_parquet(clean_dir / "samples.parquet"), trials, LAGS.analysis)
+    # the human lag of train is the analyze stage's (with the margins), on the same free trials
+    trials, samples = (pd.read_parquet(clean_dir / f) for f in ("trials.parquet",
+                                                                 "samples.parquet"))  # fmt: skip
+    lags = trial_lags(samples, trials, LAGS.analysis, read_margins(clean_dir))
     free = lags.loc[lags.condition == "free", "lag_target"]
-    assert lag["human_analysis_pct"] == pytest.approx(free.mean(), abs=1.0)
+    assert lag["human_analysis_pct"] == pytest.approx(free.mean(), abs=1e-9)
     assert np.isfinite(lag["rollout_held_out_conv_pct"]) and lag["rollout_held_out_conv_pct"] > 0
     print(
         f"\n[train] lag: rollout {lag['rollout_held_out_conv_pct']:.1f} %, "
