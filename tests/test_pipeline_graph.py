@@ -21,129 +21,34 @@ from __future__ import annotations
 import ast
 import hashlib
 import json
-import os
-import re
-import resource
-import shutil
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
 import yaml
+from dvc_repo import (
+    BELOW_RECORD,
+    ROOT,
+    TIMINGS,
+    TINY,
+    commit,
+    copy_repo,
+    init_git,
+    run,
+    set_params,
+    stages_of,
+)
 
-from pipeline.config import get_dotted, set_dotted
+from pipeline.config import get_dotted
 
 pytestmark = pytest.mark.slow
 
-ROOT = Path(__file__).resolve().parents[1]
-BIN = Path(sys.executable).parent
-
-# counts and durations only: every key stays (the loader is strict)
-TINY = {
-    "record.n_subjects": 2,
-    "record.n_trials": 2,
-    "preprocess.rerun_trials": 1,
-    "analysis.stats.n_boot": 100,
-    "train.selection.n_folds": 2,
-    "train.selection.grid": {"n_components": [2], "objective": ["mse"], "max_iter": [30]},
-    "train.cds.coupling_ea_components": 2,
-    "train.cds.coupling_ah_components": 2,
-    "train.rest_posture.n_components": 2,
-    "train.rollout_factor": 1.0,
-    "validate.n_trials": 1,
-    "validate.trial.timeout_s": 2.0,
-    "validate_dmp.scenes.n_scenes": 1,
-    "validate_dmp.ablation_scenes": 1,
-    "validate_dmp.rerun_scenes": [0],
-    "validate_dmp.trial.timeout_s": 2.0,
-    "report.rollout_demos": 1,
-    "report.field_grid_points": 10,
-}
 PREPROCESS_CHANGE = ("preprocess.outliers.threshold", 3.3)
 ANALYSIS_CHANGE = ("analysis.stats.alpha", 0.1)
 
 RECORD = "record@synthetic"
-BELOW_PREPROCESS = {"preprocess", "analyze", "train", "train_dmp", "validate", "validate_dmp",
-                    "report"}  # fmt: skip
+BELOW_PREPROCESS = BELOW_RECORD
 ALL_STAGES = {RECORD} | BELOW_PREPROCESS
 MAX_METRIC_COLUMNS = 200
-
-
-def _env(repo: Path, workers: int) -> dict[str, str]:
-    return {
-        "PIPELINE_WORKERS": str(workers),
-        **os.environ,
-        "PATH": f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}",
-        "PYTHONPATH": str(repo),  # the copy's code, not the installed checkout's
-        "DVC_NO_ANALYTICS": "1",
-        "DVC_SITE_CACHE_DIR": str(repo.parent / "dvc-site-cache"),
-        "CI": "true",
-        "RERUN_ANALYTICS": "0",
-        "GIT_AUTHOR_NAME": "test",
-        "GIT_AUTHOR_EMAIL": "test@example.invalid",
-        "GIT_COMMITTER_NAME": "test",
-        "GIT_COMMITTER_EMAIL": "test@example.invalid",
-    }
-
-
-TIMINGS: list[tuple[str, float, float]] = []
-"""(command, wall s, CPU s) of every command the fixture ran (printed by the first test)."""
-
-
-def _children_cpu() -> float:
-    r = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return r.ru_utime + r.ru_stime
-
-
-def _run(repo: Path, *cmd: str, stdout_only: bool = False, workers: int = 2) -> str:
-    exe = shutil.which(cmd[0], path=str(BIN)) or cmd[0]
-    t0, cpu0 = time.perf_counter(), _children_cpu()
-    res = subprocess.run(
-        [exe, *cmd[1:]],
-        cwd=repo,
-        env=_env(repo, workers),
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    TIMINGS.append((" ".join(cmd), time.perf_counter() - t0, _children_cpu() - cpu0))
-    assert res.returncode == 0, f"{' '.join(cmd)}:\n{res.stdout[-4000:]}\n{res.stderr[-4000:]}"
-    return res.stdout if stdout_only else res.stdout + res.stderr
-
-
-def _copy_repo(dest: Path) -> Path:
-    """The working tree's files that git knows or would add (tracked and untracked, not
-    ignored), without the lock of the default run."""
-    listed = subprocess.run(
-        ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
-        cwd=ROOT, capture_output=True, check=True,
-    ).stdout.decode().split("\0")  # fmt: skip
-    for name in filter(None, listed):
-        src = ROOT / name
-        if src.is_file() and name != "dvc.lock":
-            (dest / name).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, dest / name)
-    assert (dest / ".dvc" / "config").is_file(), "the repository must hold .dvc/config"
-    return dest
-
-
-def _tiny_params(repo: Path) -> None:
-    path = repo / "params.yaml"
-    data = yaml.safe_load(path.read_text())
-    for key, value in TINY.items():
-        get_dotted(data, key)  # the key exists: only values change
-        set_dotted(data, key, value)
-    path.write_text(yaml.safe_dump(data, sort_keys=False))
-
-
-def _stages(output: str) -> tuple[set[str], set[str]]:
-    """(ran, skipped) stages of a ``dvc repro`` / ``dvc exp run`` output."""
-    ran = set(re.findall(r"Running stage '([^']+)'", output))
-    restored = set(re.findall(r"Stage '([^']+)' is cached - skipping run", output))
-    skipped = set(re.findall(r"Stage '([^']+)' didn't change, skipping", output))
-    return ran | restored, skipped
 
 
 def _digests(repo: Path) -> dict[str, str]:
@@ -165,11 +70,10 @@ def _digests(repo: Path) -> dict[str, str]:
 def _experiment(repo: Path, key: str, value) -> dict:
     before = _digests(repo)
     raw_mtimes = {p: p.stat().st_mtime_ns for p in (repo / "data" / "raw").iterdir()}
-    output = _run(repo, "dvc", "exp", "run", "-S", f"{key}={value}")
-    ran, skipped = _stages(output)
-    status = _run(repo, "dvc", "status", "--json", stdout_only=True)
-    _run(repo, "git", "add", "-A")
-    _run(repo, "git", "commit", "-q", "-m", f"{key}={value}")
+    output = run(repo, "dvc", "exp", "run", "-S", f"{key}={value}")
+    ran, skipped = stages_of(output)
+    status = run(repo, "dvc", "status", "--json", stdout_only=True)
+    commit(repo, f"{key}={value}")
     after = _digests(repo)
     return {
         "output": output,
@@ -198,23 +102,19 @@ def _result_hashes(repo: Path) -> dict[str, str]:
 
 
 def _fresh_copy(tmp_path_factory, name: str) -> Path:
-    repo = _copy_repo(tmp_path_factory.mktemp(name) / "repo")
-    _tiny_params(repo)
-    _run(repo, "git", "init", "-q")
-    _run(repo, "dvc", "config", "--local", "core.analytics", "false")
-    _run(repo, "git", "add", "-A")
-    _run(repo, "git", "commit", "-q", "-m", "tiny configuration")
+    repo = copy_repo(tmp_path_factory.mktemp(name) / "repo")
+    set_params(repo, TINY)
+    init_git(repo, "tiny configuration")
     return repo
 
 
 @pytest.fixture(scope="module")
 def graph(tmp_path_factory):
     repo = _fresh_copy(tmp_path_factory, "graph")
-    first, _ = _stages(_run(repo, "dvc", "repro", workers=2))
+    first, _ = stages_of(run(repo, "dvc", "repro", workers=2))
     hashes = _result_hashes(repo)
-    metrics = json.loads(_run(repo, "dvc", "metrics", "show", "--json", stdout_only=True))
-    _run(repo, "git", "add", "-A")
-    _run(repo, "git", "commit", "-q", "-m", "tiny run")
+    metrics = json.loads(run(repo, "dvc", "metrics", "show", "--json", stdout_only=True))
+    commit(repo, "tiny run")
     return {
         "repo": repo,
         "first": first,
@@ -238,7 +138,7 @@ def test_the_whole_graph_is_deterministic_with_one_worker_or_two(graph, tmp_path
     """A second copy of the repository, run from scratch on one worker, computes the same bytes
     in data/raw, data/clean, out/models and out/trials as the first on two."""
     repo = _fresh_copy(tmp_path_factory, "graph_again")
-    ran, _ = _stages(_run(repo, "dvc", "repro", workers=1))
+    ran, _ = stages_of(run(repo, "dvc", "repro", workers=1))
     assert ran == ALL_STAGES
     again = _result_hashes(repo)
     first = graph["hashes"]
