@@ -35,6 +35,47 @@ def _stat(s: pd.Series, fn: str) -> float | None:
     return _f(getattr(v, fn)()) if len(v) else None
 
 
+#: per method and scenario: (key, column, aggregate); an aggregate is a pandas reduction of the
+#: column's finite values, or one of :data:`_AGGREGATES`
+_SCENARIO_STATS: tuple[tuple[str, str, str], ...] = (
+    ("min_clearance_m_mean", "min_obstacle_clearance_m", "mean"),
+    ("min_clearance_m_min", "min_obstacle_clearance_m", "min"),
+    ("gaze_arm_lag_pct_mean", "gaze_arm_lag_pct", "mean"),
+    ("gaze_arm_lag_pct_sd", "gaze_arm_lag_pct", "std"),
+    ("ctrl_ms_mean", "ctrl_ms_mean", "mean"),
+    ("ctrl_ms_max", "ctrl_ms_max", "max"),
+    ("replan_latency_steps_mean", "replan_latency_steps", "mean"),
+    ("replan_latency_steps_max", "replan_latency_steps", "max"),
+    ("replan_after_detection_steps_max", "replan_after_detection_steps", "max"),
+    ("plan_clearance_m_min", "plan_clearance_m", "min"),
+    ("n_plans_not_clear", "plan_clear", "n_false"),
+    ("completion_time_s_mean", "completion_time_s", "mean"),
+    ("final_arm_error_m_mean", "final_arm_error_m", "mean"),
+    ("final_eye_error_px_mean", "final_eye_error_px", "mean"),
+    ("final_hand_error_mean", "final_hand_error", "mean"),
+    ("wall_time_s_mean", "wall_time_s", "mean"),
+    ("max_penetration_m_mean", "max_penetration_m", "mean"),
+    ("max_penetration_m_max", "max_penetration_m", "max"),
+    ("min_clearance_m_quantiles", "min_obstacle_clearance_m", "quantiles"),
+    ("realtime_factor_median", "realtime_factor", "median"),
+    ("realtime_factor_min", "realtime_factor", "min"),
+    ("realtime_factor_cpu_median", "realtime_factor_cpu", "median"),
+    ("n_perturbed", "jump_time_s", "n_valid"),
+    ("plan_ms_max", "plan_ms_max", "max"),
+    ("plan_ms_median", "plan_ms_max", "median"),
+    ("replan_ms_max", "replan_ms_max", "max"),
+)
+_AGGREGATES = {
+    "quantiles": _quantiles,
+    "n_false": lambda s: int((s == False).sum()),  # noqa: E712
+    "n_valid": lambda s: int(pd.to_numeric(s, errors="coerce").notna().sum()),
+}
+
+
+def _aggregate(s: pd.Series, how: str) -> Any:
+    return _AGGREGATES[how](s) if how in _AGGREGATES else _stat(s, how)
+
+
 def summarise(
     table: pd.DataFrame, failure_classes: tuple[str, ...], control_period_s: float
 ) -> dict[str, Any]:
@@ -42,7 +83,11 @@ def summarise(
     timing, re-plan latency and compute; the real-time factor; and the done criteria of the CDS
     validation. ``control_period_s``: the controller's period, the budget of a re-plan."""
     out: dict[str, Any] = {"scenarios": {}}
-    for (method, scenario), g in table.groupby(["method", "scenario"], sort=False):
+    derived = table.assign(
+        realtime_factor=_ratio(table["sim_time_s"], table["wall_time_s"]),
+        realtime_factor_cpu=_ratio(table["sim_time_s"], table["cpu_time_s"]),
+    )
+    for (method, scenario), g in derived.groupby(["method", "scenario"], sort=False):
         fails = g["failure"].dropna()
         key = scenario if method == "cds" else f"{method}/{scenario}"
         out["scenarios"][key] = {
@@ -50,40 +95,14 @@ def summarise(
             "n": len(g),
             "success_rate": float(g["success"].mean()),
             "failures": {c: int((fails == c).sum()) for c in failure_classes},
-            "min_clearance_m_mean": _stat(g["min_obstacle_clearance_m"], "mean"),
-            "min_clearance_m_min": _stat(g["min_obstacle_clearance_m"], "min"),
-            "gaze_arm_lag_pct_mean": _stat(g["gaze_arm_lag_pct"], "mean"),
-            "gaze_arm_lag_pct_sd": _stat(g["gaze_arm_lag_pct"], "std"),
-            "ctrl_ms_mean": _stat(g["ctrl_ms_mean"], "mean"),
-            "ctrl_ms_max": _stat(g["ctrl_ms_max"], "max"),
-            "replan_latency_steps_mean": _stat(g["replan_latency_steps"], "mean"),
-            "replan_latency_steps_max": _stat(g["replan_latency_steps"], "max"),
-            "replan_after_detection_steps_max": _stat(g["replan_after_detection_steps"], "max"),
-            "plan_clearance_m_min": _stat(g["plan_clearance_m"], "min"),
-            "n_plans_not_clear": int((g["plan_clear"] == False).sum()),  # noqa: E712
-            "completion_time_s_mean": _stat(g["completion_time_s"], "mean"),
-            "final_arm_error_m_mean": _stat(g["final_arm_error_m"], "mean"),
-            "final_eye_error_px_mean": _stat(g["final_eye_error_px"], "mean"),
-            "final_hand_error_mean": _stat(g["final_hand_error"], "mean"),
-            "wall_time_s_mean": _stat(g["wall_time_s"], "mean"),
-            "max_penetration_m_mean": _stat(g["max_penetration_m"], "mean"),
-            "max_penetration_m_max": _stat(g["max_penetration_m"], "max"),
-            "min_clearance_m_quantiles": _quantiles(g["min_obstacle_clearance_m"]),
-            "realtime_factor_median": _stat(_ratio(g["sim_time_s"], g["wall_time_s"]), "median"),
-            "realtime_factor_min": _stat(_ratio(g["sim_time_s"], g["wall_time_s"]), "min"),
-            "realtime_factor_cpu_median": _stat(_ratio(g["sim_time_s"], g["cpu_time_s"]), "median"),
-            "n_perturbed": int(pd.to_numeric(g["jump_time_s"], errors="coerce").notna().sum()),
-            "plan_ms_max": _stat(g["plan_ms_max"], "max"),
-            "plan_ms_median": _stat(g["plan_ms_max"], "median"),
-            "replan_ms_max": _stat(g["replan_ms_max"], "max"),
+            **{name: _aggregate(g[col], how) for name, col, how in _SCENARIO_STATS},
         }
     ours = table[table["method"] == "cds"]
     per = [v for v in out["scenarios"].values() if v["method"] == "cds"]
     perturbed = ours[ours["scenario"].isin(PERTURBED)]
     latency = pd.to_numeric(perturbed["replan_after_detection_steps"], errors="coerce")
     jumped = pd.to_numeric(perturbed["jump_time_s"], errors="coerce").notna()
-    rt = _ratio(table["sim_time_s"], table["wall_time_s"])
-    rt_cpu = _ratio(table["sim_time_s"], table["cpu_time_s"])
+    rt, rt_cpu = derived["realtime_factor"], derived["realtime_factor_cpu"]
     # compute (CPU ms) of the re-plans during the reach (the perturbations), and of the first
     # plans, made before the motion starts (they include the via-point search)
     out["plan_compute_ms"] = {
