@@ -40,92 +40,82 @@ def _vec(n: int, description: str, minimum: float | None = None, maximum: float 
 
 _SEQ = {"type": "integer", "minimum": 0, "description": "device sample counter"}
 
-SCHEMAS: dict[str, dict[str, Any]] = {
-    "reach_grasp.Gaze": {
-        "$schema": _DRAFT,
-        "title": "reach_grasp.Gaze",
-        "description": "Head-mounted eye tracker sample: gaze and object positions in the scene "
-        "camera image (px, u right, v down). Blinks are gaps in the stream.",
-        "type": "object",
-        "properties": {
-            "seq": _SEQ,
-            "gaze_px": _vec(2, "gaze point (u, v) in px"),
-            "target_px": _vec(2, "target object centre (u, v) in px"),
-            "obstacle_px": {
-                "oneOf": [_vec(2, "obstacle centre (u, v) in px"), {"type": "null"}],
-                "description": "null when no obstacle is on the table",
-            },
-        },
-        "required": ["seq", "gaze_px", "target_px", "obstacle_px"],
-        "additionalProperties": False,
-    },
-    "reach_grasp.ImuJoints": {
-        "$schema": _DRAFT,
-        "title": "reach_grasp.ImuJoints",
-        "description": "IMU suit joint angles (rad), right arm and trunk, order: "
-        + ", ".join(IMU_JOINTS),
-        "type": "object",
-        "properties": {"seq": _SEQ, "angles": _vec(len(IMU_JOINTS), "joint angles (rad)")},
-        "required": ["seq", "angles"],
-        "additionalProperties": False,
-    },
-    "reach_grasp.Glove": {
-        "$schema": _DRAFT,
-        "title": "reach_grasp.Glove",
-        "description": "Data glove raw sensor counts (0..4095), order: " + ", ".join(GLOVE_SENSORS),
-        "type": "object",
-        "properties": {
-            "seq": _SEQ,
-            "counts": {
-                "type": "array",
-                "items": {"type": "integer", "minimum": 0, "maximum": GLOVE_MAX_COUNT},
-                "minItems": len(GLOVE_SENSORS),
-                "maxItems": len(GLOVE_SENSORS),
-            },
-        },
-        "required": ["seq", "counts"],
-        "additionalProperties": False,
-    },
-    "reach_grasp.StereoPoints": {
-        "$schema": _DRAFT,
-        "title": "reach_grasp.StereoPoints",
-        "description": "Stereo tracker 3D points in the table frame (m).",
-        "type": "object",
-        "properties": {
-            "seq": _SEQ,
-            "hand": _vec(3, "hand centre (m)"),
-            "target": _vec(3, "target object centre (m)"),
-            "obstacle": {
-                "oneOf": [_vec(3, "obstacle centre (m)"), {"type": "null"}],
-                "description": "null when no obstacle is on the table",
-            },
-        },
-        "required": ["seq", "hand", "target", "obstacle"],
-        "additionalProperties": False,
-    },
-    "reach_grasp.SyncPulse": {
-        "$schema": _DRAFT,
-        "title": "reach_grasp.SyncPulse",
-        "description": "A sync-box pulse as seen by one device, stamped on that device's clock.",
-        "type": "object",
-        "properties": {
-            "pulse": {"type": "integer", "minimum": 0},
-            "device": {"enum": list(DEVICES)},
-        },
-        "required": ["pulse", "device"],
-        "additionalProperties": False,
-    },
-    "reach_grasp.Event": {
-        "$schema": _DRAFT,
-        "title": "reach_grasp.Event",
-        "description": "Experiment-control event, stamped on the master clock.",
-        "type": "object",
-        "properties": {"event": {"enum": list(EVENTS)}},
-        "required": ["event"],
-        "additionalProperties": False,
-    },
-}
 
+def _or_null(schema: dict[str, Any]) -> dict[str, Any]:
+    """``schema``, or null when no obstacle is on the table."""
+    return {
+        "oneOf": [schema, {"type": "null"}],
+        "description": "null when no obstacle is on the table",
+    }
+
+
+def _message(name: str, description: str, properties: dict[str, Any]) -> dict[str, Any]:
+    """The schema of one message type: an object with exactly ``properties``, all required."""
+    return {
+        "$schema": _DRAFT,
+        "title": name,
+        "description": description,
+        "type": "object",
+        "properties": properties,
+        "required": list(properties),
+        "additionalProperties": False,
+    }
+
+
+SCHEMAS: dict[str, dict[str, Any]] = {
+    schema["title"]: schema
+    for schema in (
+        _message(
+            "reach_grasp.Gaze",
+            "Head-mounted eye tracker sample: gaze and object positions in the scene camera image "
+            "(px, u right, v down). Blinks are gaps in the stream.",
+            {
+                "seq": _SEQ,
+                "gaze_px": _vec(2, "gaze point (u, v) in px"),
+                "target_px": _vec(2, "target object centre (u, v) in px"),
+                "obstacle_px": _or_null(_vec(2, "obstacle centre (u, v) in px")),
+            },
+        ),
+        _message(
+            "reach_grasp.ImuJoints",
+            "IMU suit joint angles (rad), right arm and trunk, order: " + ", ".join(IMU_JOINTS),
+            {"seq": _SEQ, "angles": _vec(len(IMU_JOINTS), "joint angles (rad)")},
+        ),
+        _message(
+            "reach_grasp.Glove",
+            "Data glove raw sensor counts (0..4095), order: " + ", ".join(GLOVE_SENSORS),
+            {
+                "seq": _SEQ,
+                "counts": {
+                    "type": "array",
+                    "items": {"type": "integer", "minimum": 0, "maximum": GLOVE_MAX_COUNT},
+                    "minItems": len(GLOVE_SENSORS),
+                    "maxItems": len(GLOVE_SENSORS),
+                },
+            },
+        ),
+        _message(
+            "reach_grasp.StereoPoints",
+            "Stereo tracker 3D points in the table frame (m).",
+            {
+                "seq": _SEQ,
+                "hand": _vec(3, "hand centre (m)"),
+                "target": _vec(3, "target object centre (m)"),
+                "obstacle": _or_null(_vec(3, "obstacle centre (m)")),
+            },
+        ),
+        _message(
+            "reach_grasp.SyncPulse",
+            "A sync-box pulse as seen by one device, stamped on that device's clock.",
+            {"pulse": {"type": "integer", "minimum": 0}, "device": {"enum": list(DEVICES)}},
+        ),
+        _message(
+            "reach_grasp.Event",
+            "Experiment-control event, stamped on the master clock.",
+            {"event": {"enum": list(EVENTS)}},
+        ),
+    )
+}
 
 _NUMBER = {"type": "number"}
 _TIMES = {"type": "array", "items": _NUMBER}
