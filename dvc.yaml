@@ -11,6 +11,8 @@ stages:
         - views/record.py
         - sim/__init__.py
         - stages/__init__.py
+        - models/__init__.py
+        - models/min_jerk.py
       params:
         - ${item}
       outs:
@@ -28,6 +30,8 @@ stages:
       - stages/preprocess.py
       - views/preprocess.py
       - stages/__init__.py
+      - models/__init__.py
+      - models/min_jerk.py
     params:
       - preprocess
     outs:
@@ -66,6 +70,8 @@ stages:
       - recording/schemas.py
       - recording/vocabulary.py
       - stages/__init__.py
+      - models/__init__.py
+      - models/min_jerk.py
     params:
       - analysis.lag
       - analysis.stats
@@ -128,6 +134,7 @@ stages:
       - sim/__init__.py
       - sim/human
       - stages/__init__.py
+      - models/min_jerk.py
     params:
       - report
       - source
@@ -165,6 +172,7 @@ stages:
       - recording/schemas.py
       - recording/vocabulary.py
       - stages/__init__.py
+      - models/min_jerk.py
     params:
       - train
       - analysis.lag
@@ -272,6 +280,7 @@ stages:
       - sim/robot/collision_shapes.py
       - sim/robot/icub_model.py
       - stages/__init__.py
+      - models/min_jerk.py
     params:
       - train_dmp
     outs:

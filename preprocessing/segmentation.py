@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from models.min_jerk import min_jerk, min_jerk_inverse
+
 
 class SegmentationError(ValueError):
     """No motion onset or grasp could be found."""
@@ -140,12 +142,6 @@ def phase(t: np.ndarray, t_onset: float, t_grasp: float) -> np.ndarray:
     return np.clip((np.asarray(t, dtype=float) - t_onset) / (t_grasp - t_onset), 0.0, 1.0)
 
 
-def min_jerk(u: np.ndarray) -> np.ndarray:
-    """Minimum-jerk progress h(u) = 10 u^3 - 15 u^4 + 6 u^5 on u clipped to [0, 1]."""
-    u = np.clip(u, 0.0, 1.0)
-    return u**3 * (10.0 + u * (-15.0 + 6.0 * u))
-
-
 def via_shape(u: np.ndarray, u_v: float) -> np.ndarray:
     """The via-point correction g(u) of a minimum-jerk path through a via-point at ``u_v``.
 
@@ -162,17 +158,10 @@ def via_shape(u: np.ndarray, u_v: float) -> np.ndarray:
     return c3 * u**3 + c4 * u**4 + c5 * u**5 + np.maximum(u - u_v, 0.0) ** 5
 
 
-def min_jerk_inverse(h: np.ndarray) -> np.ndarray:
-    """The u in [0, 1] with ``min_jerk(u) = h`` (h clipped to [0, 1]): Newton's method from a
-    dense table."""
-    h = np.clip(np.asarray(h, dtype=float), 0.0, 1.0)
-    grid = np.linspace(0.0, 1.0, 2001)
-    u = np.interp(h, min_jerk(grid), grid)
-    for _ in range(3):
-        d = 30.0 * u**2 * (1.0 - u) ** 2
-        step = np.divide(min_jerk(u) - h, d, out=np.zeros_like(u), where=d > 1e-9)
-        u = np.clip(u - step, 0.0, 1.0)
-    return u
+def _min_jerk_time(h: np.ndarray) -> np.ndarray:
+    """:func:`models.min_jerk.min_jerk_inverse` with the fits' table (2001 points, 3 Newton
+    steps: about 1e-12 from the exact inverse)."""
+    return min_jerk_inverse(h, n_table=2001, n_newton=3, min_slope=1e-9)
 
 
 SHAPE_BOUNDS = (1.0, 8.0)
@@ -201,7 +190,7 @@ def _reach_sse(theta, t, xyz, via: bool, a_start: float | None):
     h = reach_progress(u, shape)
     cols = [np.ones_like(t), h]
     if via:  # the via-point path in minimum-jerk time, visited with the profile's timing
-        cols.append(via_shape(u if shape is None else min_jerk_inverse(h), u_v))
+        cols.append(via_shape(u if shape is None else _min_jerk_time(h), u_v))
     design = np.column_stack(cols)
     coef, *_ = np.linalg.lstsq(design, xyz, rcond=None)
     r = xyz - design @ coef

@@ -18,8 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
+from models.min_jerk import min_jerk
+
 from .config import CameraConfig
-from .reach import min_jerk_phase
 
 
 @dataclass(frozen=True)
@@ -90,7 +91,7 @@ def saccade_landing(
             "move the markers apart or reduce record.gaze.fixation_radius_px"
         )
     u = brentq(
-        lambda s: float(min_jerk_phase(np.array(s))) - (1.0 - radius_px / amp), 0.0, 1.0, xtol=1e-14
+        lambda s: float(min_jerk(np.array(s))) - (1.0 - radius_px / amp), 0.0, 1.0, xtol=1e-14
     )
     return Saccade(p_from, p_to, t_land - u * duration, duration)
 
@@ -100,7 +101,7 @@ def gaze_path(t: np.ndarray, p_initial: np.ndarray, saccades: list[Saccade]) -> 
     t = np.asarray(t, float)
     g = np.broadcast_to(p_initial, (t.shape[0], 2)).copy()
     for sac in saccades:
-        h = min_jerk_phase((t - sac.t_start) / sac.duration)[:, None]
+        h = min_jerk((t - sac.t_start) / sac.duration)[:, None]
         moving = (t >= sac.t_start)[:, None]
         g = np.where(moving, sac.p_from + (sac.p_to - sac.p_from) * h, g)
     return g

@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from models.min_jerk import min_jerk
 from recording.vocabulary import GLOVE_MAX_COUNT, GLOVE_SENSORS, HAND_DOF
 
 from .config import HandConfig
-from .reach import min_jerk_phase
 
 # Nominal gains (counts/rad): sensor -> {dof: gain}.
 _NOMINAL: dict[str, dict[str, float]] = {
@@ -91,8 +91,8 @@ def preshape(
     q_peak = q_rest + peak_scale * (np.asarray(cfg.open, float) - q_rest)
     q_grasp = np.asarray(cfg.grasp, float)
     t = np.asarray(t, float)
-    h_open = min_jerk_phase((t - t_onset) / (t_peak - t_onset))[:, None]
-    h_close = min_jerk_phase((t - t_peak) / (t_grasp - t_peak))[:, None]
+    h_open = min_jerk((t - t_onset) / (t_peak - t_onset))[:, None]
+    h_close = min_jerk((t - t_peak) / (t_grasp - t_peak))[:, None]
     opening = q_rest + (q_peak - q_rest) * h_open
     closing = q_peak + (q_grasp - q_peak) * h_close
     return np.where((t <= t_peak)[:, None], opening, closing)

@@ -26,26 +26,9 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 from scipy.special import betainc, betaincinv, ndtr, ndtri
 
+from models.min_jerk import min_jerk, min_jerk_inverse
+
 from .config import ReachConfig
-
-
-def min_jerk_phase(s: np.ndarray) -> np.ndarray:
-    """Minimum-jerk progress h(s) = 10 s^3 - 15 s^4 + 6 s^5, s clipped to [0, 1]."""
-    s = np.clip(s, 0.0, 1.0)
-    return s**3 * (10.0 + s * (-15.0 + 6.0 * s))
-
-
-def min_jerk_inverse(h: np.ndarray) -> np.ndarray:
-    """The s in [0, 1] with ``min_jerk_phase(s) = h`` (h clipped to [0, 1]); Newton's method from
-    a dense table, to machine precision."""
-    h = np.clip(np.asarray(h, dtype=float), 0.0, 1.0)
-    grid = np.linspace(0.0, 1.0, 4001)
-    s = np.interp(h, min_jerk_phase(grid), grid)
-    for _ in range(4):
-        d = 30.0 * s**2 * (1.0 - s) ** 2
-        step = np.divide(min_jerk_phase(s) - h, d, out=np.zeros_like(s), where=d > 1e-12)
-        s = np.clip(s - step, 0.0, 1.0)
-    return s
 
 
 def profile_progress(u: np.ndarray, cfg: ReachConfig) -> np.ndarray:
@@ -53,7 +36,7 @@ def profile_progress(u: np.ndarray, cfg: ReachConfig) -> np.ndarray:
     [0, 1]) for the speed profile of ``cfg`` (:class:`sim.human.config.ReachConfig`)."""
     u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
     if cfg.profile == "minimum_jerk":
-        return min_jerk_phase(u)
+        return min_jerk(u)
     if cfg.profile == "beta":
         return betainc(*cfg.beta_shape, u)
     q0, q1, z0, c = _lognormal_span(cfg)
@@ -86,7 +69,7 @@ def profile_inverse(p: np.ndarray, cfg: ReachConfig) -> np.ndarray:
 
 def path_parameter(u: np.ndarray, cfg: ReachConfig) -> np.ndarray:
     """The path parameter s of a :class:`ReachPath` (built in minimum-jerk time) at normalised
-    time u: ``min_jerk_phase(s) = profile_progress(u)``, so a straight path follows the profile
+    time u: ``min_jerk(s) = profile_progress(u)``, so a straight path follows the profile
     exactly and a via-point path keeps its shape with the profile's timing. Identity for the
     minimum-jerk profile."""
     if cfg.profile == "minimum_jerk":
@@ -99,7 +82,7 @@ def path_time(s: float, cfg: ReachConfig) -> float:
     :func:`path_parameter`)."""
     if cfg.profile == "minimum_jerk":
         return float(s)
-    return float(profile_inverse(min_jerk_phase(np.array([s])), cfg)[0])
+    return float(profile_inverse(min_jerk(np.array([s])), cfg)[0])
 
 
 def _deriv_row(s: float, order: int) -> np.ndarray:
