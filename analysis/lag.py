@@ -214,19 +214,6 @@ def arm_arrival(
     return fit.t, ""
 
 
-def arm_arrival_time(
-    t: np.ndarray,
-    xi_a: np.ndarray,
-    method: str = "tail",
-    tail_fraction: float = 0.4,
-    speed_fraction: float = 0.05,
-    orders: tuple[int, ...] = (3,),
-    order_margin: float = 0.0,
-) -> float:
-    """The time of :func:`arm_arrival` alone (NaN where it found none)."""
-    return arm_arrival(t, xi_a, method, tail_fraction, speed_fraction, orders, order_margin)[0]
-
-
 def _fit_end_time(t: np.ndarray, r: np.ndarray, margin: float) -> float:
     """End time of the quintic-tail model fitted to ``r`` (n, n_dims) at times ``t`` (n,),
     searched in ``[t[0] + 0.02, t[-1] + margin]`` (s)."""

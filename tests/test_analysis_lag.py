@@ -7,7 +7,7 @@ from analysis_fixture import FixtureCohort, make_clean_tables
 
 from analysis.lag import (
     LagParams,
-    arm_arrival_time,
+    arm_arrival,
     closest_approach_time,
     first_entry_time,
     summarise_lags,
@@ -62,11 +62,11 @@ def test_tail_fit_finds_the_end_of_a_minimum_jerk_reach(T):
     t = np.arange(0, T + 0.1, 0.04)  # 25 Hz; the end is between samples
     x0, xf = np.array([0.0, 0.0, 0.03]), np.array([0.05, 0.32, 0.08])
     x = x0 + (xf - x0) * _min_jerk(t / T)[:, None] + 0.0003 * rng.standard_normal((len(t), 3))
-    t_end = arm_arrival_time(t, x - xf, method="tail")
+    t_end = arm_arrival(t, x - xf, method="tail")[0]
     assert t_end == pytest.approx(T, abs=0.02)
     # the speed threshold ends early, the trial end (grasp) late
-    assert arm_arrival_time(t, x - xf, method="speed") < T - 0.03
-    assert arm_arrival_time(t, x - xf, method="grasp") == pytest.approx(t[-1])
+    assert arm_arrival(t, x - xf, method="speed")[0] < T - 0.03
+    assert arm_arrival(t, x - xf, method="grasp")[0] == pytest.approx(t[-1])
 
 
 def test_closest_approach_refines_between_samples():
