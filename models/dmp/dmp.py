@@ -13,6 +13,7 @@ All dimensions share one canonical system; the maths lives in pure functions
 thin scikit-learn style wrapper.
 """
 
+import inspect
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -356,3 +357,16 @@ class DMP:
         T = np.arange(round(run_time / dt) + 1) * dt
         out = self.predict(T, y0, g, tau=tau, **kwargs)
         return (T, *out) if isinstance(out, tuple) else (T, out)
+
+
+class DMPBuilder:
+    """Base of the estimators that fit :class:`DMP` s with their own DMP hyper-parameters.
+
+    :meth:`_dmp` builds an unfitted :class:`DMP` from those of the estimator's constructor
+    arguments that are DMP hyper-parameters (same name); the others keep the DMP's defaults.
+    """
+
+    def _dmp(self) -> DMP:
+        own = inspect.signature(type(self)).parameters
+        shared = [k for k in inspect.signature(DMP).parameters if k in own]
+        return DMP(**{k: getattr(self, k) for k in shared})

@@ -27,11 +27,11 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from models.dmp.dmp import DMP, Coupling
+from models.dmp.dmp import Coupling, DMPBuilder
 from models.dmp.task_frame import TaskFrames
 
 
-class GraspPrimitives:
+class GraspPrimitives(DMPBuilder):
     """Transport (3-D) and finger (``n_fingers``) DMPs sharing one canonical system.
 
     Parameters
@@ -70,16 +70,6 @@ class GraspPrimitives:
         self.n_fingers = n_fingers
         self.regression = regression
         self.min_amplitude = min_amplitude
-
-    def _dmp(self) -> DMP:
-        return DMP(
-            n_weights_per_dim=self.n_weights_per_dim,
-            alpha_z=self.alpha_z,
-            alpha_x=self.alpha_x,
-            eta=self.eta,
-            regression=self.regression,
-            min_amplitude=self.min_amplitude,
-        )
 
     def fit(
         self,

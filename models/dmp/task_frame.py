@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from models.dmp.dmp import DMP, Coupling
+from models.dmp.dmp import Coupling, DMPBuilder
 
 
 def _unit(v: NDArray[np.float64], name: str) -> NDArray[np.float64]:
@@ -91,7 +91,7 @@ class TaskFrames:
         return np.einsum("bij,b...j->b...i", self.rotation, np.asarray(v, dtype=float))
 
 
-class SupervisedReach:
+class SupervisedReach(DMPBuilder):
     """Transport DMPs in the task frame of section 2.3, mapped to the world frame.
 
     Parameters are those of :class:`models.dmp.DMP`; ``eta`` defaults to the paper's 0.25
@@ -117,15 +117,6 @@ class SupervisedReach:
         self.alpha_x = alpha_x
         self.eta = eta
         self.regression = regression
-
-    def _dmp(self) -> DMP:
-        return DMP(
-            n_weights_per_dim=self.n_weights_per_dim,
-            alpha_z=self.alpha_z,
-            alpha_x=self.alpha_x,
-            eta=self.eta,
-            regression=self.regression,
-        )
 
     def fit(self, T: ArrayLike, Y: ArrayLike, approach: ArrayLike) -> "SupervisedReach":
         """Imitate a world-frame demonstration ``Y`` (n_steps, 3) with approach direction (3,)."""
