@@ -24,6 +24,7 @@ underflowed sum far from all descriptors (where the forces ``c_i`` vanish anyway
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -147,17 +148,15 @@ class HandDetractor:
         self._v = descriptors.positions
         self._e = descriptors.directions
 
+    def replace(self, **changes: Any) -> "HandDetractor":
+        """An unbound copy on the same descriptors, with ``changes`` to the keyword arguments."""
+        kwargs = {k: getattr(self, k) for k in ("strength", "rho", "sigma_d", "h", "axis")}
+        return HandDetractor(self.descriptors, **{**kwargs, **changes})
+
     def bind(self, frames) -> "HandDetractor":
         """A copy acting in task coordinates of ``frames`` (a :class:`models.dmp.TaskFrames`)."""
         n = len(frames.rotation)
-        bound = HandDetractor(
-            self.descriptors,
-            strength=self.strength,
-            rho=self.rho,
-            sigma_d=self.sigma_d,
-            h=self.h,
-            axis=self.axis,
-        )
+        bound = self.replace()
         bound._v = frames.to_task(np.broadcast_to(self.descriptors.positions, (n, len(self._v), 3)))
         bound._e = frames.vectors_to_task(
             np.broadcast_to(self.descriptors.directions, (n, len(self._e), 3))

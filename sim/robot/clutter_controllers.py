@@ -409,14 +409,7 @@ def ecvd_dmp_plan(
     field = _hand_field(descriptors, cfg.hand_field, alpha_x) if parts.fields else None
     if field is not None and not parts.supervisor and cfg.hand_field.component == "Y":
         # without the supervisor there is no task frame whose Y_p the paper's force keeps
-        field = HandDetractor(
-            field.descriptors,
-            strength=field.strength,
-            rho=field.rho,
-            sigma_d=field.sigma_d,
-            h=field.h,
-            axis=None,
-        )
+        field = field.replace(axis=None)
     palm, frames = model.transport(
         t,
         start,
