@@ -22,7 +22,7 @@ import numpy as np
 import pybullet as pb
 from numpy.typing import ArrayLike, NDArray
 
-from sim.robot.icub_model import JointInfo
+from sim.robot.icub_model import JointInfo, joint_columns
 
 #: Joints the gaze controller moves, in the order of its velocity vector.
 GAZE_JOINTS: tuple[str, ...] = ("eyes_tilt", "r_eye_pan_joint", "neck_pitch", "neck_yaw")
@@ -96,12 +96,7 @@ class EyeCamera:
         self.client = client
         self.eye_link = eye_link
         self.config = config
-        movable = sorted(joints.values(), key=lambda j: j.index)
-        self._dof_indices = [j.index for j in movable]
-        col = {j.name: k for k, j in enumerate(movable)}
-        self.columns = np.array([col[n] for n in GAZE_JOINTS])
-        self.lower = np.array([joints[n].lower for n in GAZE_JOINTS])
-        self.upper = np.array([joints[n].upper for n in GAZE_JOINTS])
+        self._dof_indices, self.columns, self.lower, self.upper = joint_columns(joints, GAZE_JOINTS)
         c = self.config
         self.weights = np.array([c.eye_weight, c.eye_weight, c.neck_weight, c.neck_weight])
 

@@ -36,6 +36,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pybullet as pb
 
 from artifacts import write_text
@@ -214,6 +215,22 @@ class JointInfo:
     lower: float
     upper: float
     link: str
+
+
+def joint_columns(
+    joints: dict[str, JointInfo], names: tuple[str, ...]
+) -> tuple[list[int], np.ndarray, np.ndarray, np.ndarray]:
+    """For a controller of the joints ``names``: the PyBullet indices of all movable ``joints``
+    in index order (the order of ``getJointStates`` and of the Jacobian's columns), the columns
+    of ``names`` in that order, and their lower and upper limits (rad)."""
+    movable = sorted(joints.values(), key=lambda j: j.index)
+    col = {j.name: k for k, j in enumerate(movable)}
+    return (
+        [j.index for j in movable],
+        np.array([col[n] for n in names]),
+        np.array([joints[n].lower for n in names]),
+        np.array([joints[n].upper for n in names]),
+    )
 
 
 def joint_origin(joint_name: str) -> tuple[str, tuple[float, ...], tuple[float, ...]]:

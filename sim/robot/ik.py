@@ -26,7 +26,7 @@ import numpy as np
 import pybullet as pb
 from numpy.typing import ArrayLike, NDArray
 
-from sim.robot.icub_model import REACH_JOINTS, REST_JOINTS, JointInfo
+from sim.robot.icub_model import REACH_JOINTS, REST_JOINTS, JointInfo, joint_columns
 
 #: Palm centre in the ``r_hand`` link frame (m): on the palm surface, between the finger bases
 #: and the wrist.
@@ -92,13 +92,10 @@ class PalmIK:
         self.client = client
         self.config = config
         self.hand_link = hand_link
-        movable = sorted(joints.values(), key=lambda j: j.index)
-        self._dof_indices = [j.index for j in movable]
-        col = {j.name: k for k, j in enumerate(movable)}
-        self.columns = np.array([col[n] for n in REACH_JOINTS])
+        self._dof_indices, self.columns, self.lower, self.upper = joint_columns(
+            joints, REACH_JOINTS
+        )
         self.joint_indices = [joints[n].index for n in REACH_JOINTS]
-        self.lower = np.array([joints[n].lower for n in REACH_JOINTS])
-        self.upper = np.array([joints[n].upper for n in REACH_JOINTS])
         self.rest_select = np.array([REACH_JOINTS.index(n) for n in REST_JOINTS])
 
     # -- kinematics at the current simulated state --------------------------------------------
