@@ -7,31 +7,17 @@ margins (samples before the onset and after the grasp) that the stage writes.
 """
 
 import pytest
+from _chain import record_and_analyze
 from _params import config
 
-from analysis.cohort_analysis import StatsConfig, analyze
-from analysis.lag import LagParams
-from analysis.truth import read_truths
-from preprocessing import PreprocessConfig, preprocess_trial
-from preprocessing.cohort import margin_table, tables
-from recording.reader import read_recording
 from sim.human import CohortConfig
-from stages.record import record_cohort
 
 pytestmark = pytest.mark.slow
 
 
 def _chain(tmp_path, cohort: CohortConfig):
-    raw = tmp_path / "raw"
-    paths = record_cohort(cohort, raw)
-    cfg = config("preprocess", PreprocessConfig)
-    results = [preprocess_trial(read_recording(p), cfg) for p in paths]
-    trials, samples = tables(results)
-    lag, stats = config("analysis.lag", LagParams), config("analysis.stats", StatsConfig)
-    res, lags = analyze(
-        trials, samples, lag, stats, read_truths(trials, raw), margins=margin_table(results)
-    )
-    return res, lags
+    c = record_and_analyze(cohort, tmp_path / "raw")
+    return c.res, c.lags
 
 
 @pytest.fixture(scope="module")

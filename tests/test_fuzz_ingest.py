@@ -156,31 +156,24 @@ def _memory_stays_bounded():
     assert grown < 200, f"the memory grew by {grown:.0f} MB while reading corrupted files"
 
 
-def test_fuzz_byte_damage(work):
-    @_settings(N_BYTES)
-    @given(recipe=byte_recipes)
+@pytest.mark.parametrize(
+    ("n_examples", "recipes", "corpus"),
+    [
+        (N_BYTES, byte_recipes, "bytes"),
+        (N_MESSAGES, message_recipes, "parts"),
+        (N_METADATA, metadata_recipes, None),
+    ],
+    ids=["byte_damage", "messages", "metadata"],
+)
+def test_fuzz(work, n_examples, recipes, corpus):
+    """Damage of one level (``corpus``: the level of the saved corpus cases to replay first)."""
+
+    @_settings(n_examples)
+    @given(recipe=recipes)
     def run(recipe):
         _exercise(recipe, work)
 
-    _with_corpus(run, "bytes")()
-
-
-def test_fuzz_messages(work):
-    @_settings(N_MESSAGES)
-    @given(recipe=message_recipes)
-    def run(recipe):
-        _exercise(recipe, work)
-
-    _with_corpus(run, "parts")()
-
-
-def test_fuzz_metadata(work):
-    @_settings(N_METADATA)
-    @given(recipe=metadata_recipes)
-    def run(recipe):
-        _exercise(recipe, work)
-
-    run()
+    (run if corpus is None else _with_corpus(run, corpus))()
 
 
 def test_fuzz_ran_over_1000_distinct_cases():

@@ -78,6 +78,21 @@ def test_run_writes_outputs(raw_dir, tmp_path):
     assert any(k.endswith("hand_x/cleaned") for k in summary)
 
 
+def _keep(stream, keep):
+    for k in stream:
+        stream[k] = stream[k][keep]
+
+
+def _without_pulses(device):
+    """A change of a trial: every sync pulse of ``device`` removed."""
+
+    def drop(trial):
+        s = trial.streams["/sync"]
+        _keep(s, s["device"] != device)
+
+    return drop
+
+
 def _modified(tmp_path, change, cfg=CFG):
     spec = trial_specs(COHORT)[0]
     trial = generate_trial(COHORT, spec)
@@ -90,9 +105,7 @@ def test_long_dropout_rejects(tmp_path):
     def cut(trial):
         s = trial.streams["/imu/joints"]
         t = s["log_time_ns"] * 1e-9
-        keep = ~((t > t[0] + 1.0) & (t < t[0] + 1.8))
-        for k in s:
-            s[k] = s[k][keep]
+        _keep(s, ~((t > t[0] + 1.0) & (t < t[0] + 1.8)))
 
     r = _modified(tmp_path, cut)
     assert r.row["rejected"] and "gap" in r.row["reason"]
@@ -104,12 +117,7 @@ def test_missing_sync_rejects(tmp_path):
 
 
 def test_missing_imu_pulses_uses_xcorr(tmp_path):
-    def drop_imu(trial):
-        s = trial.streams["/sync"]
-        keep = s["device"] != "imu"
-        for k in s:
-            s[k] = s[k][keep]
-
+    drop_imu = _without_pulses("imu")
     # by default a device without pulses rejects the trial, and says so
     r = _modified(tmp_path, drop_imu)
     assert r.row["rejected"] and "imu: no sync pulses" in r.row["reason"]
@@ -139,12 +147,7 @@ def test_late_pulse_is_left_out_and_flagged(tmp_path):
 
 
 def test_gaze_without_pulses_names_the_reason(tmp_path):
-    def drop_gaze(trial):
-        s = trial.streams["/sync"]
-        keep = s["device"] != "gaze"
-        for k in s:
-            s[k] = s[k][keep]
-
+    drop_gaze = _without_pulses("gaze")
     r = _modified(tmp_path, drop_gaze)
     assert r.row["rejected"]
     assert r.row["reason"].startswith("gaze: no sync pulses")

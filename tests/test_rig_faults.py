@@ -16,16 +16,11 @@ per-subject lag error of these profiles (see the reasons).
 
 import numpy as np
 import pytest
+from _chain import record_and_analyze
 from _params import config
 
-from analysis.cohort_analysis import StatsConfig, analyze
-from analysis.lag import LagParams
-from analysis.truth import read_truths
-from preprocessing import PreprocessConfig, preprocess_trial
-from preprocessing.cohort import margin_table, metrics, tables
-from recording.reader import read_recording
+from preprocessing.cohort import metrics
 from sim.human import CohortConfig
-from stages.record import record_cohort
 
 pytestmark = pytest.mark.slow
 
@@ -52,15 +47,8 @@ def faulty_cohort(profile: str, **more) -> CohortConfig:
 @pytest.fixture(scope="module", params=PROFILES)
 def chain(request, tmp_path_factory):
     raw = tmp_path_factory.mktemp(f"faults_{request.param}")
-    paths = record_cohort(faulty_cohort(request.param), raw)
-    cfg = config("preprocess", PreprocessConfig)
-    results = [preprocess_trial(read_recording(p), cfg) for p in paths]
-    trials, samples = tables(results)
-    lag, stats = config("analysis.lag", LagParams), config("analysis.stats", StatsConfig)
-    res, lags = analyze(
-        trials, samples, lag, stats, read_truths(trials, raw), margins=margin_table(results)
-    )
-    return request.param, cfg, metrics(results), trials, res, lags
+    c = record_and_analyze(faulty_cohort(request.param), raw)
+    return request.param, c.cfg, metrics(c.results), c.trials, c.res, c.lags
 
 
 def test_the_faults_are_there(chain):

@@ -58,18 +58,29 @@ def test_obstacle_on_the_approach_path_is_a_collision(world):
     assert result.failure == "obstacle_collision", result.cause
 
 
+def _step_until_outcome(world, monitor, n_steps, before_step=None):
+    """Step the world up to ``n_steps`` times (calling ``before_step(k)`` first) until the
+    monitor gives an outcome; the outcome, or None."""
+    for k in range(n_steps):
+        if before_step is not None:
+            before_step(k)
+        world.step()
+        result = monitor.update()
+        if result is not None:
+            return result
+    return None
+
+
 def test_sweeping_through_the_target_knocks_it(world):
     world.reset((0.30, -0.05))
     monitor = GraspMonitor(world, grasp_criteria())
     rot = world.grasp_rotation(0.0)  # palm facing forward: the back of the fingers hits it
-    result = None
-    for k in range(150):
+
+    def sweep(k):
         a = min(1.0, k / 60)
         world.set_palm_target((0.22 + 0.16 * a, -0.05, 0.70), None, rot)
-        world.step()
-        result = monitor.update()
-        if result is not None:
-            break
+
+    result = _step_until_outcome(world, monitor, 150, sweep)
     assert result is not None and result.failure == "target_knocked", result
 
 
@@ -83,12 +94,7 @@ def test_losing_the_target_after_a_lift_is_a_drop(world):
     monitor = GraspMonitor(world, grasp_criteria(), rest_position=rest)
     assert monitor.update() is None  # still held up
     world.place_object("target", (0.36, 0.02))
-    result = None
-    for _ in range(30):
-        world.step()
-        result = monitor.update()
-        if result is not None:
-            break
+    result = _step_until_outcome(world, monitor, 30)
     assert result is not None and result.failure == "dropped", result
 
 

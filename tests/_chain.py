@@ -1,0 +1,39 @@
+"""The chain record -> preprocess -> analyze on a synthetic cohort, trial by trial, with the
+``params.yaml`` settings and the margins (samples before the onset and after the grasp) that the
+preprocess stage writes."""
+
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import pandas as pd
+from _params import config
+
+from analysis.cohort_analysis import StatsConfig, analyze
+from analysis.lag import LagParams
+from analysis.truth import read_truths
+from preprocessing import PreprocessConfig, preprocess_trial
+from preprocessing.cohort import margin_table, tables
+from recording.reader import read_recording
+from sim.human import CohortConfig
+from stages.record import record_cohort
+
+
+class Chain(NamedTuple):
+    cfg: PreprocessConfig
+    results: list[Any]
+    trials: pd.DataFrame
+    res: dict[str, Any]
+    lags: pd.DataFrame
+
+
+def record_and_analyze(cohort: CohortConfig, raw: Path) -> Chain:
+    """Record ``cohort`` into ``raw``, preprocess each recording and analyze the tables."""
+    paths = record_cohort(cohort, raw)
+    cfg = config("preprocess", PreprocessConfig)
+    results = [preprocess_trial(read_recording(p), cfg) for p in paths]
+    trials, samples = tables(results)
+    lag, stats = config("analysis.lag", LagParams), config("analysis.stats", StatsConfig)
+    res, lags = analyze(
+        trials, samples, lag, stats, read_truths(trials, raw), margins=margin_table(results)
+    )
+    return Chain(cfg, results, trials, res, lags)
