@@ -91,9 +91,7 @@ def plot_field(
     ax.plot(0, 0, "*", color="#e7298a", ms=14, mec="k", mew=0.6, zorder=4)
     ax.set_xlim(field["u"][0], field["u"][-1])
     ax.set_ylim(field["v"][0], field["v"][-1])
-    ax.set_xlabel(axes[0])
-    ax.set_ylabel(axes[1])
-    ax.set_title(title, fontsize=10)
+    _label(ax, axes, title, grid=False)
 
 
 def plot_cv_curves(ax, results: Sequence[Mapping[str, Any]], best: Mapping[str, Any], title: str):
@@ -115,11 +113,7 @@ def plot_cv_curves(ax, results: Sequence[Mapping[str, Any]], best: Mapping[str, 
         p = r.get("params", {})
         if all(p.get(x) == best.get(x) for x in ("n_components", "objective", "max_iter")):
             ax.plot([bk], [_f(r.get("mean_rmse"))], "o", ms=12, mfc="none", mec="k", mew=1.5)
-    ax.set_xlabel("number of Gaussians K")
-    ax.set_ylabel("held-out trajectory RMSE")
-    ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
+    _label(ax, ("number of Gaussians K", "held-out trajectory RMSE"), title, legend=True)
 
 
 def plot_rollout_paths(
@@ -145,12 +139,8 @@ def plot_rollout_paths(
         )
         seen.add(g)
     ax.plot(0, 0, "*", color="#e7298a", ms=12, mec="k", mew=0.6)
-    ax.set_xlabel(axes[0])
-    ax.set_ylabel(axes[1])
-    ax.set_title(title, fontsize=10)
     ax.set_aspect("equal", adjustable="datalim")
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
+    _label(ax, axes, title, legend=True)
 
 
 def plot_rollout_norms(
@@ -173,10 +163,20 @@ def plot_rollout_norms(
         if len(n) and n[0] > 0:
             top = max(top, float(np.nanmax(n / n[0])))
     ax.set_ylim(-0.05, min(1.05 * top, 5.0))
-    ax.set_xlabel("time since onset (s)")
-    ax.set_ylabel("‖ξ‖ / ‖ξ(0)‖")
+    _label(ax, ("time since onset (s)", "‖ξ‖ / ‖ξ(0)‖"), title)
+
+
+def _label(
+    ax, axes: tuple[str, str], title: str, *, legend: bool = False, grid: bool = True
+) -> None:
+    """The figures' common dress: axis labels, title, and optionally the legend and a grid."""
+    ax.set_xlabel(axes[0])
+    ax.set_ylabel(axes[1])
     ax.set_title(title, fontsize=10)
-    ax.grid(alpha=0.3)
+    if legend:
+        ax.legend(fontsize=7)
+    if grid:
+        ax.grid(alpha=0.3)
 
 
 def _f(x: Any) -> float:

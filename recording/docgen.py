@@ -92,26 +92,16 @@ def _schemas() -> list[str]:
         "",
     ]
     for name, schema in SCHEMAS.items():
-        out += [
-            f"#### `{name}`",
-            "",
-            f"SHA-256 `{schema_sha256(name)}`",
-            "",
-            "```json",
-            json.dumps(schema, indent=2, sort_keys=True),
-            "```",
-            "",
-        ]
+        out += [f"#### `{name}`", "", f"SHA-256 `{schema_sha256(name)}`", *_json_block(schema)]
     for name, schema in METADATA_SCHEMAS.items():
-        out += [
-            f"#### `{name}` (metadata record `{fmt.METADATA_TRUTH}`, not registered in files)",
-            "",
-            "```json",
-            json.dumps(schema, indent=2, sort_keys=True),
-            "```",
-            "",
-        ]
+        heading = f"#### `{name}` (metadata record `{fmt.METADATA_TRUTH}`, not registered in files)"
+        out += [heading, *_json_block(schema)]
     return out
+
+
+def _json_block(schema: dict) -> list[str]:
+    """A schema as a fenced JSON block (indented, key-sorted), between blank lines."""
+    return ["", "```json", json.dumps(schema, indent=2, sort_keys=True), "```", ""]
 
 
 def _csv() -> list[str]:

@@ -65,29 +65,25 @@ def variance_rows(mm: Mapping[str, Any]) -> list[list[str]]:
 
 def bootstrap_rows(bs: Mapping[str, Any]) -> list[list[str]]:
     lvl = f"{100 * bs.get('ci_level', 0.95):g}%"
+
+    def row(label: str, r: Mapping[str, Any], paper: str) -> list[str]:
+        ci = interval(r.get("ci_low"), r.get("ci_high"))
+        return [
+            label,
+            num(r.get("mean")),
+            f"{lvl} {ci}",
+            num(r.get("se")),
+            num(r.get("n"), "d"),
+            paper,
+        ]
+
     rows = []
     for cond, r in (bs.get("conditions") or {}).items():
         paper = PAPER_LAG.get(cond)
-        rows.append(
-            [
-                f"mean lag, {cond}",
-                num(r.get("mean")),
-                f"{lvl} {interval(r.get('ci_low'), r.get('ci_high'))}",
-                num(r.get("se")),
-                num(r.get("n"), "d"),
-                pm(paper.mean, paper.sd) if paper else "",
-            ]
-        )
+        rows.append(row(f"mean lag, {cond}", r, pm(paper.mean, paper.sd) if paper else ""))
     for name, r in (bs.get("differences") or {}).items():
         rows.append(
-            [
-                f"difference, {name}",
-                num(r.get("mean")),
-                f"{lvl} {interval(r.get('ci_low'), r.get('ci_high'))}",
-                num(r.get("se")),
-                num(r.get("n"), "d"),
-                _PAPER_EFFECT if name == "obstacle - free" else "",
-            ]
+            row(f"difference, {name}", r, _PAPER_EFFECT if name == "obstacle - free" else "")
         )
     return rows
 

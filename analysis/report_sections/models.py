@@ -30,6 +30,15 @@ def _rmse(r: Mapping[str, Any], f: float, unit: str) -> str:
     return f"{pm(scale(r.get('mean_rmse'), f), scale(r.get('std_rmse'), f), '.3g')} {unit}"
 
 
+def _grid_point(params: Mapping[str, Any]) -> list[str]:
+    """The cells of a grid point: K, objective, max_iter."""
+    return [
+        num(params.get("n_components"), "d"),
+        num(params.get("objective")),
+        num(params.get("max_iter"), "d"),
+    ]
+
+
 def _parts(sel: Mapping[str, Any]) -> list[tuple[str, Mapping[str, Any]]]:
     """The DS of a selection in the order eye, arm, hand (then any other)."""
     given = sel.get("parts") or {}
@@ -47,9 +56,7 @@ def chosen_rows(sel: Mapping[str, Any]) -> list[list[str]]:
         rows.append(
             [
                 part,
-                num(best.get("n_components"), "d"),
-                num(best.get("objective")),
-                num(best.get("max_iter"), "d"),
+                *_grid_point(best),
                 _rmse(r, f, unit),
                 num(r.get("test_direction_error"), ".3f"),
                 num(r.get("all_stable")),
@@ -69,9 +76,7 @@ def cv_rows(sel: Mapping[str, Any]) -> list[list[str]]:
             rows.append(
                 [
                     part,
-                    num(p.get("n_components"), "d"),
-                    num(p.get("objective")),
-                    num(p.get("max_iter"), "d"),
+                    *_grid_point(p),
                     _rmse(r, f, unit),
                     num(r.get("test_velocity_rmse"), ".3g"),
                     num(r.get("test_direction_error"), ".3f"),
