@@ -25,7 +25,6 @@ from sim.robot.planning import (
     forearm_slice_hits,
     objects_moved,
     predict_arm_path,
-    predict_arm_path_multirate,
     reach_rotation,
     robot_d_safety,
     via_point,
@@ -232,7 +231,7 @@ def test_multirate_forward_model_stays_near_the_euler_path(cds):
     for _ in range(4):
         xi_e = rng.normal(size=2) * 120.0
         ref, _ = predict_arm_path(cds, xi_e, xi_a, 0.04, 8.0)
-        fast, _ = predict_arm_path_multirate(cds, xi_e, xi_a, 0.04, 8.0)
+        fast, _ = predict_arm_path(cds, xi_e, xi_a, 0.04, 8.0, integrator="multirate")
         n = min(len(ref), len(fast))
         err = np.linalg.norm(ref[:n] - fast[:n], axis=1).max()
         assert err <= 0.12 * np.linalg.norm(xi_a), err

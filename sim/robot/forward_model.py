@@ -216,19 +216,12 @@ def _lean_predict(cond) -> callable:
 _CACHE: weakref.WeakKeyDictionary[CDS, dict[tuple, EyeArmLookup]] = weakref.WeakKeyDictionary()
 
 
-def lookup_for(
-    cds: CDS,
-    arm_ref: ArrayLike,
-    dt: float,
-    horizon_s: float,
-    eye_grid_px: float,
-    eye_grid_n: int,
-) -> EyeArmLookup:
-    """The :class:`EyeArmLookup` of ``cds`` with these settings, built once per process and
-    model (about 0.5 s; every trial of a worker reuses it)."""
+def lookup_for(cds: CDS, arm_ref: ArrayLike, **settings: float) -> EyeArmLookup:
+    """``EyeArmLookup(cds, arm_ref, **settings)``, built once per process, model and settings
+    (about 0.5 s; every trial of a worker reuses it)."""
     ref = tuple(float(v) for v in np.asarray(arm_ref, dtype=float))
-    key = (ref, float(dt), float(horizon_s), float(eye_grid_px), int(eye_grid_n))
+    key = (ref, *sorted((k, float(v)) for k, v in settings.items()))
     per = _CACHE.setdefault(cds, {})
     if key not in per:
-        per[key] = EyeArmLookup(cds, arm_ref, dt, horizon_s, eye_grid_px, eye_grid_n)
+        per[key] = EyeArmLookup(cds, arm_ref, **settings)
     return per[key]

@@ -195,50 +195,23 @@ def stable_substeps(cds: CDS, dt: float, parts: tuple[str, ...] = ("eye", "arm",
     return max(1, math.ceil(dt / cds.stable_dt(parts)))
 
 
-def predict_arm_path(
-    cds: CDS,
-    xi_e: ArrayLike,
-    xi_a: ArrayLike,
-    dt: float,
-    horizon_s: float,
-    stop_fraction: float = 0.005,
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Integrate the eye-arm part of the CDS (Algorithm 1 without the hand) from model states
-    ``xi_e`` (2,) and ``xi_a`` (3,) until the arm is within its tolerance (or ``stop_fraction``
-    of its start distance) or ``horizon_s`` (samples every ``dt``, Euler sub-steps from
-    :func:`stable_substeps`).
-
-    Returns the predicted model arm states (n, 3) (first row = the start) and eye states (n, 2).
-    """
-    e = np.asarray(xi_e, dtype=float).copy()
-    a = np.asarray(xi_a, dtype=float).copy()
+def _euler_sampler(cds: CDS, dt: float, e: NDArray, a: NDArray):
+    """One sample ``dt`` of Algorithm 1 without the hand: Euler sub-steps at the stiffest
+    eye-arm DS's stable step (:func:`stable_substeps`)."""
     h = np.zeros(9)  # norm 0 <= hand tolerance: the hand DS is skipped
-    n_max = max(1, math.ceil(horizon_s / dt))
-    arm = [a]
-    eye = [e]
-    # the last 0.5 % of the way to the attractor cannot change a collision check
-    tol = max(cds.arm_tol_, stop_fraction * math.sqrt(float(a @ a)))
     n_sub = stable_substeps(cds, dt, ("eye", "arm"))
     h_dt = dt / n_sub
-    for _ in range(n_max):
+
+    def sample(e, a):
         for _ in range(n_sub):
             e, a, _ = cds.step((e, a, h), h_dt)
-        arm.append(a)
-        eye.append(e)
-        if math.sqrt(float(a @ a)) <= tol:
-            break
-    return np.asarray(arm), np.asarray(eye)
+        return e, a
+
+    return sample
 
 
-def predict_arm_path_multirate(
-    cds: CDS,
-    xi_e: ArrayLike,
-    xi_a: ArrayLike,
-    dt: float,
-    horizon_s: float,
-    stop_fraction: float = 0.005,
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """:func:`predict_arm_path` with each DS at its own stable Euler step (multirate).
+def _multirate_sampler(cds: CDS, dt: float, e: NDArray, a: NDArray):
+    """One sample ``dt`` with each DS at its own stable Euler step (multirate).
 
     Algorithm 1's sub-steps are set by the stiffest DS, the eye (about 3.5 ms against the
     arm's 21 ms). Here the eye DS, a master that no slave feeds back into, is integrated alone
@@ -252,33 +225,63 @@ def predict_arm_path_multirate(
     beta = float(cfg["beta_a"])
     f_e, f_a = cds.eye_.conditional_.predict_one, cds.arm_.conditional_.predict_one
     c_ea = cds.coupling_ea_.conditional_.predict_one
-    e = np.asarray(xi_e, dtype=float).copy()
-    a = np.asarray(xi_a, dtype=float).copy()
     h_e = dt / stable_substeps(cds, dt, ("eye",))
     n_arm = stable_substeps(cds, dt, ("arm",))
     h_a = dt / n_arm
-    n_max = max(1, math.ceil(horizon_s / dt))
-    arms, eyes = [a], [e]
-    tol = max(cds.arm_tol_, stop_fraction * math.sqrt(float(a @ a)))
-    t_eye = 0.0  # the eye state is integrated up to this time
-    eye_done = math.sqrt(float(e @ e)) <= cds.eye_tol_
-    t = 0.0
-    for _ in range(n_max):
+    # the eye state is integrated up to time t_eye; the arm up to t
+    clock = {"t": 0.0, "t_eye": 0.0, "eye_done": math.sqrt(float(e @ e)) <= cds.eye_tol_}
+
+    def sample(e, a):
         for _ in range(n_arm):
-            t += h_a
-            while not eye_done and t_eye < t - 1e-12:
+            clock["t"] += h_a
+            while not clock["eye_done"] and clock["t_eye"] < clock["t"] - 1e-12:
                 e = e + h_e * f_e(e)
-                t_eye += h_e
-                eye_done = math.sqrt(float(e @ e)) <= cds.eye_tol_
-            psi = 0.0 if eye_done else math.sqrt(float(e @ e))
+                clock["t_eye"] += h_e
+                clock["eye_done"] = math.sqrt(float(e @ e)) <= cds.eye_tol_
+            psi = 0.0 if clock["eye_done"] else math.sqrt(float(e @ e))
             if math.sqrt(float(a @ a)) > cds.arm_tol_:
                 des = c_ea(np.array([psi])) - cds.offset_a_
                 a = a + (gain * h_a) * f_a(beta * (a - des))
-        arms.append(a)
-        eyes.append(e)
+        return e, a
+
+    return sample
+
+
+#: the eye-arm forward integrators of :func:`predict_arm_path`
+INTEGRATORS = {"euler": _euler_sampler, "multirate": _multirate_sampler}
+
+
+def predict_arm_path(
+    cds: CDS,
+    xi_e: ArrayLike,
+    xi_a: ArrayLike,
+    dt: float,
+    horizon_s: float,
+    stop_fraction: float = 0.005,
+    integrator: str = "euler",
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Integrate the eye-arm part of the CDS (Algorithm 1 without the hand) from model states
+    ``xi_e`` (2,) and ``xi_a`` (3,) until the arm is within its tolerance (or ``stop_fraction``
+    of its start distance) or ``horizon_s`` (samples every ``dt``, by the ``integrator`` of
+    :data:`INTEGRATORS`: Euler sub-steps from :func:`stable_substeps`, or multirate).
+
+    Returns the predicted model arm states (n, 3) (first row = the start) and eye states (n, 2).
+    """
+    e = np.asarray(xi_e, dtype=float).copy()
+    a = np.asarray(xi_a, dtype=float).copy()
+    sample = INTEGRATORS[integrator](cds, dt, e, a)
+    n_max = max(1, math.ceil(horizon_s / dt))
+    arm = [a]
+    eye = [e]
+    # the last 0.5 % of the way to the attractor cannot change a collision check
+    tol = max(cds.arm_tol_, stop_fraction * math.sqrt(float(a @ a)))
+    for _ in range(n_max):
+        e, a = sample(e, a)
+        arm.append(a)
+        eye.append(e)
         if math.sqrt(float(a @ a)) <= tol:
             break
-    return np.asarray(arms), np.asarray(eyes)
+    return np.asarray(arm), np.asarray(eye)
 
 
 def densify(path: ArrayLike, step: float = 0.005) -> NDArray[np.float64]:

@@ -50,7 +50,6 @@ from sim.robot.planning import (
     _allowed,
     forearm_slice_hits,
     predict_arm_path,
-    predict_arm_path_multirate,
     reach_rotation,
     table_axes,
 )
@@ -196,7 +195,12 @@ class ReachPlanner:
         self.cfg = cfg
         if cfg.forward_model == "lookup":
             self.lookup = lookup_for(
-                cds, self.arm_ref, cfg.dt, cfg.horizon_s, cfg.eye_grid_px, cfg.eye_grid_n
+                cds,
+                self.arm_ref,
+                dt=cfg.dt,
+                horizon_s=cfg.horizon_s,
+                eye_grid_px=cfg.eye_grid_px,
+                eye_grid_n=cfg.eye_grid_n,
             )
         elif cfg.forward_model in ("euler", "multirate"):
             self.lookup = None
@@ -221,8 +225,11 @@ class ReachPlanner:
                 return self.lookup.segment_paths(e)
             return self.lookup.rollout(e, np.atleast_2d(np.asarray(xi_a, dtype=float)))
         a = np.repeat(self.arm_ref[None], len(e), 0) if xi_a is None else np.atleast_2d(xi_a)
-        fn = predict_arm_path if cfg.forward_model == "euler" else predict_arm_path_multirate
-        return [fn(self.cds, ei, ai, cfg.dt, cfg.horizon_s)[0] for ei, ai in zip(e, a, strict=True)]
+        how = cfg.forward_model  # "euler" or "multirate" (the lookup is above)
+        return [
+            predict_arm_path(self.cds, ei, ai, cfg.dt, cfg.horizon_s, integrator=how)[0]
+            for ei, ai in zip(e, a, strict=True)
+        ]
 
     def segment_paths(
         self, starts: NDArray[np.float64], ends: NDArray[np.float64], xi_e: NDArray[np.float64]
