@@ -415,21 +415,27 @@ class _Streams:
         self.channels[topic] = [f"{k}[{i}]" for k, v in fields.items() for i in range(v.shape[1])]
 
 
-def _emit_streams(
-    cfg: CohortConfig,
-    sub: dict[str, Any],
-    tl: _Timeline,
-    scene: _Scene,
-    plan: _GazePlan,
-    sig: _Signals,
-    obstacle_trial: bool,
-    rng: np.random.Generator,
-    faults: np.random.Generator,
-) -> _Streams:
+@dataclass(frozen=True)
+class _Drawn:
+    """What a trial has drawn before its streams: the subject, time line, scene, gaze plan and
+    noise-free signals (with the config and the condition)."""
+
+    cfg: CohortConfig
+    sub: dict[str, Any]
+    obstacle_trial: bool
+    tl: _Timeline
+    scene: _Scene
+    plan: _GazePlan
+    sig: _Signals
+
+
+def _emit_streams(d: _Drawn, rng: np.random.Generator, faults: np.random.Generator) -> _Streams:
     """The four device streams through the sensor models, the sync pulses (one message per
     pulse per device, pulse-major, with latency jitter and the sync-line faults of
     :func:`_sync_faults`) and the events (the ``grasped`` event lost with probability
     ``timing.grasp_event_drop_fraction``)."""
+    cfg, sub, tl, scene, plan, sig = d.cfg, d.sub, d.tl, d.scene, d.plan, d.sig
+    obstacle_trial = d.obstacle_trial
     sn = cfg.sensors
     out = _Streams()
     n_gz, n_st = sig.t_gz.shape[0], sig.t_st.shape[0]
@@ -497,17 +503,10 @@ def _sync_faults(
     return late, kept
 
 
-def _truth(
-    cfg: CohortConfig,
-    sub: dict[str, Any],
-    tl: _Timeline,
-    scene: _Scene,
-    plan: _GazePlan,
-    sig: _Signals,
-    st: _Streams,
-    obstacle_trial: bool,
-) -> dict[str, Any]:
+def _truth(d: _Drawn, st: _Streams) -> dict[str, Any]:
     """The generator's ground truth of one trial (JSON-ready)."""
+    cfg, sub, tl, scene, plan, sig = d.cfg, d.sub, d.tl, d.scene, d.plan, d.sig
+    obstacle_trial = d.obstacle_trial
     g, T = cfg.gaze, tl.T
     truth: dict[str, Any] = {
         "generator": "sim.human",
@@ -632,7 +631,8 @@ def generate_trial(cfg: CohortConfig, spec: TrialSpec) -> SyntheticTrial:
     plan = _gaze_plan(cfg, sub, tl, scene, obstacle_trial, rng)
     sig = _signals(cfg, tl, scene, plan, obstacle_trial, rng)
     faults = np.random.default_rng(np.random.SeedSequence(spec.seed, spawn_key=(_TRIAL_FAULTS,)))
-    st = _emit_streams(cfg, sub, tl, scene, plan, sig, obstacle_trial, rng, faults)
+    drawn = _Drawn(cfg, sub, obstacle_trial, tl, scene, plan, sig)
+    st = _emit_streams(drawn, rng, faults)
     metadata = {
         "subject": spec.subject,
         "trial": spec.trial,
@@ -653,6 +653,6 @@ def generate_trial(cfg: CohortConfig, spec: TrialSpec) -> SyntheticTrial:
             "gain": sub["glove_gain"].tolist(),
         },
         camera_intrinsics=plan.cam.intrinsics(),
-        truth=_truth(cfg, sub, tl, scene, plan, sig, st, obstacle_trial),
+        truth=_truth(drawn, st),
         streams=st.streams,
     )
