@@ -14,7 +14,7 @@ thin scikit-learn style wrapper.
 """
 
 import inspect
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from typing import Protocol
 
 import numpy as np
@@ -171,6 +171,7 @@ def _demonstrations(T, Y) -> list[tuple[NDArray[np.float64], NDArray[np.float64]
     return demos
 
 
+@dataclass(eq=False)
 class DMP:
     """Discrete DMPs for ``n_dims`` dimensions sharing one canonical system (appendix eq. 1).
 
@@ -200,28 +201,16 @@ class DMP:
     primitive_ : :class:`Primitive` bundling the above for :func:`dmp_integrate`.
     """
 
-    def __init__(
-        self,
-        *,
-        n_weights_per_dim: int = 10,
-        alpha_z: float = 25.0,
-        beta_z: float | None = None,
-        alpha_x: float | None = None,
-        overlap: float = 0.8,
-        eta: float | None = None,
-        regression: str = "lwr",
-        regularization: float = 0.0,
-        min_amplitude: float = 1e-6,
-    ) -> None:
-        self.n_weights_per_dim = n_weights_per_dim
-        self.alpha_z = alpha_z
-        self.beta_z = beta_z
-        self.alpha_x = alpha_x
-        self.overlap = overlap
-        self.eta = eta
-        self.regression = regression
-        self.regularization = regularization
-        self.min_amplitude = min_amplitude
+    _: KW_ONLY
+    n_weights_per_dim: int = 10
+    alpha_z: float = 25.0
+    beta_z: float | None = None
+    alpha_x: float | None = None
+    overlap: float = 0.8
+    eta: float | None = None
+    regression: str = "lwr"
+    regularization: float = 0.0
+    min_amplitude: float = 1e-6
 
     # -- amplitude -------------------------------------------------------------------------
     def _raw_amplitude(self, g: NDArray[np.float64], y0: NDArray[np.float64]):

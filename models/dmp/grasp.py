@@ -23,6 +23,7 @@ and the same duration ``tau``, rolled out on the same time grid, so they run on 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import KW_ONLY, dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -31,6 +32,7 @@ from models.dmp.dmp import Coupling, DMPBuilder
 from models.dmp.task_frame import TaskFrames
 
 
+@dataclass(eq=False)
 class GraspPrimitives(DMPBuilder):
     """Transport (3-D) and finger (``n_fingers``) DMPs sharing one canonical system.
 
@@ -50,26 +52,15 @@ class GraspPrimitives(DMPBuilder):
     n_demos_ : number of demonstrations.
     """
 
-    def __init__(
-        self,
-        *,
-        n_weights_per_dim: int = 15,
-        alpha_z: float = 25.0,
-        alpha_x: float | None = None,
-        eta: float | None = None,
-        task_frame: bool = False,
-        n_fingers: int = 3,
-        regression: str = "lwr",
-        min_amplitude: float = 1e-3,
-    ) -> None:
-        self.n_weights_per_dim = n_weights_per_dim
-        self.alpha_z = alpha_z
-        self.alpha_x = alpha_x
-        self.eta = eta
-        self.task_frame = task_frame
-        self.n_fingers = n_fingers
-        self.regression = regression
-        self.min_amplitude = min_amplitude
+    _: KW_ONLY
+    n_weights_per_dim: int = 15
+    alpha_z: float = 25.0
+    alpha_x: float | None = None
+    eta: float | None = None
+    task_frame: bool = False
+    n_fingers: int = 3
+    regression: str = "lwr"
+    min_amplitude: float = 1e-3
 
     def fit(
         self,

@@ -16,7 +16,7 @@ invariant only ``R`` matters; we put the origin at the start. The approach direc
 when the demonstration's ``Y_p``, ``Z_p`` components reach their goal before ``X_p``.
 """
 
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -91,6 +91,7 @@ class TaskFrames:
         return np.einsum("bij,b...j->b...i", self.rotation, np.asarray(v, dtype=float))
 
 
+@dataclass(eq=False)
 class SupervisedReach(DMPBuilder):
     """Transport DMPs in the task frame of section 2.3, mapped to the world frame.
 
@@ -103,20 +104,12 @@ class SupervisedReach(DMPBuilder):
     frame_ : :class:`TaskFrames` of the demonstration (batch of one).
     """
 
-    def __init__(
-        self,
-        *,
-        n_weights_per_dim: int = 10,
-        alpha_z: float = 25.0,
-        alpha_x: float | None = None,
-        eta: float | None = 0.25,
-        regression: str = "lwr",
-    ) -> None:
-        self.n_weights_per_dim = n_weights_per_dim
-        self.alpha_z = alpha_z
-        self.alpha_x = alpha_x
-        self.eta = eta
-        self.regression = regression
+    _: KW_ONLY
+    n_weights_per_dim: int = 10
+    alpha_z: float = 25.0
+    alpha_x: float | None = None
+    eta: float | None = 0.25
+    regression: str = "lwr"
 
     def fit(self, T: ArrayLike, Y: ArrayLike, approach: ArrayLike) -> "SupervisedReach":
         """Imitate a world-frame demonstration ``Y`` (n_steps, 3) with approach direction (3,)."""

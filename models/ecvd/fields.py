@@ -23,7 +23,7 @@ underflowed sum far from all descriptors (where the forces ``c_i`` vanish anyway
 """
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
 from typing import Any
 
 import numpy as np
@@ -121,6 +121,7 @@ def _as_batch(a: NDArray, n_batch: int) -> NDArray:
     return np.broadcast_to(a, (n_batch, *a.shape[-2:])) if a.ndim == 2 else a
 
 
+@dataclass(eq=False)
 class HandDetractor:
     """Hand detractor ``u(x, q)`` of section 2.2 as a DMP coupling (positions in m).
 
@@ -129,24 +130,17 @@ class HandDetractor:
     in the coordinates of the DMP state; :meth:`bind` re-expresses them per task frame.
     """
 
-    def __init__(
-        self,
-        descriptors: ECVDs,
-        *,
-        strength: StrengthProfile,
-        rho: float = 1.0,
-        sigma_d: float = 0.03,
-        h: ArrayLike = (400.0, 400.0, 400.0),
-        axis: int | None = 1,
-    ) -> None:
-        self.descriptors = descriptors
-        self.strength = strength
-        self.rho = rho
-        self.sigma_d = sigma_d
-        self.h = h
-        self.axis = axis
-        self._v = descriptors.positions
-        self._e = descriptors.directions
+    descriptors: ECVDs
+    _: KW_ONLY
+    strength: StrengthProfile
+    rho: float = 1.0
+    sigma_d: float = 0.03
+    h: ArrayLike = (400.0, 400.0, 400.0)
+    axis: int | None = 1
+
+    def __post_init__(self) -> None:
+        self._v = self.descriptors.positions
+        self._e = self.descriptors.directions
 
     def replace(self, **changes: Any) -> "HandDetractor":
         """An unbound copy on the same descriptors, with ``changes`` to the keyword arguments."""
