@@ -174,6 +174,7 @@ class HandDetractor:
         return -self.force(y, x)
 
 
+@dataclass(eq=False)
 class FingerDetractor:
     """Finger detractor of section 2.2 as a coupling on finger DMPs (one per dimension).
 
@@ -182,22 +183,13 @@ class FingerDetractor:
     when a finger opens, so the non-negative force can only open the fingers further.
     """
 
-    def __init__(
-        self,
-        descriptors: ECVDs,
-        fingertip: Callable[[NDArray], NDArray],
-        *,
-        strength: StrengthProfile,
-        rho: float = 1.0,
-        sigma_c: float = 0.1,
-        h: ArrayLike = (400.0, 400.0, 400.0),
-    ) -> None:
-        self.descriptors = descriptors
-        self.fingertip = fingertip
-        self.strength = strength
-        self.rho = rho
-        self.sigma_c = sigma_c
-        self.h = h
+    descriptors: ECVDs
+    fingertip: Callable[[NDArray], NDArray]
+    _: KW_ONLY
+    strength: StrengthProfile
+    rho: float = 1.0
+    sigma_c: float = 0.1
+    h: ArrayLike = (400.0, 400.0, 400.0)
 
     def force(self, y: NDArray, x: ArrayLike) -> NDArray[np.float64]:
         """Opening push ``-u >= 0`` (n_batch, n_fingers) for finger states ``y``."""
