@@ -15,6 +15,29 @@ A stage raises :class:`StageError` for inputs it cannot use (a missing file, too
 the CLI prints the message and exits with 2.
 """
 
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+#: the path options that several stages share: name -> (default, help); the default layout of
+#: ``dvc.yaml``'s deps and outs
+PATHS: dict[str, tuple[Path | None, str]] = {
+    "raw": (Path("data/raw"), "folder of recordings"),
+    "clean": (Path("data/clean"), "clean tables folder"),
+    "models": (Path("out/models"), "model files folder"),
+    "trials": (Path("out/trials"), "robot trials folder"),
+    "plots": (None, "folder of the plot tables"),
+    "timing": (Path("out/timing"), "folder of the wall-clock timings"),
+}
+
+
+def add_paths(p: argparse.ArgumentParser, *names: str) -> None:
+    """Add the shared path options ``names`` of :data:`PATHS` (``--clean``, ``--models``, ...)."""
+    for name in names:
+        default, help_ = PATHS[name]
+        p.add_argument(f"--{name}", type=Path, default=default, help=help_)
+
 
 class StageError(Exception):
     """Inputs a stage cannot use; the message says what and what to run first."""

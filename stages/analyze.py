@@ -23,7 +23,7 @@ from analysis.lag import LagParams
 from analysis.truth import read_truths
 from artifacts import headline, json_ready, write_csv, write_json, write_parquet
 from preprocessing.cohort import read_margins, read_tables
-from stages import StageError
+from stages import StageError, add_paths
 
 HELP = "eye-arm lag, two-way ANOVA, joint effort, safety distance"
 PARAMS = {"lag": ("analysis.lag", LagParams), "stats": ("analysis.stats", StatsConfig)}
@@ -102,13 +102,13 @@ def summary_lines(result: Mapping[str, Any]) -> list[str]:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--clean", type=Path, default=Path("data/clean"), help="clean tables folder")
+    add_paths(p, "clean")
     p.add_argument(
         "--raw", type=Path, default=None, help="raw MCAP folder (truth of synthetic cohorts)"
     )
     p.add_argument("--out", type=Path, default=Path("out/report"), help="output folder")
     p.add_argument("--metrics", type=Path, default=None, help="headline figures (DVC metrics)")
-    p.add_argument("--plots", type=Path, default=None, help="folder of the plot tables")
+    add_paths(p, "plots")
 
 
 def main(

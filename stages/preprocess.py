@@ -18,7 +18,7 @@ from typing import Any
 from artifacts import write_json, write_parquet
 from preprocessing import PreprocessConfig
 from preprocessing.cohort import margin_table, metrics, process_paths, tables
-from stages import StageError
+from stages import StageError, add_paths
 
 HELP = "clean, synchronise, segment and resample trials"
 PARAMS = {"cfg": ("preprocess", PreprocessConfig)}
@@ -63,7 +63,7 @@ def run(
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--raw", type=Path, default=Path("data/raw"), help="folder of recordings")
+    add_paths(p, "raw")
     p.add_argument("--out", type=Path, default=Path("data/clean"), help="clean tables folder")
     p.add_argument("--metrics", type=Path, default=Path("out/metrics/preprocess.json"))
     p.add_argument("--rerun", type=Path, default=None, help="write raw-vs-clean .rrd here")

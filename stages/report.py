@@ -25,6 +25,7 @@ from analysis.report_inputs import ReportInputs, ReportPaths, read_inputs
 from analysis.report_sections import ReportConfig, build_report
 from artifacts import write_text
 from sim.human import CohortConfig
+from stages import add_paths
 
 
 @dataclass(frozen=True)
@@ -92,10 +93,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=Path("out/report/analysis.json"),
         help="analysis.json (lags.parquet beside it)",
     )
-    p.add_argument("--clean", type=Path, default=Path("data/clean"), help="clean tables folder")
+    add_paths(p, "clean")
     p.add_argument("--preprocess-metrics", type=Path, default=Path("out/metrics/preprocess.json"))
-    p.add_argument("--models", type=Path, default=Path("out/models"), help="model files folder")
-    p.add_argument("--trials", type=Path, default=Path("out/trials"), help="robot trials folder")
+    add_paths(p, "models", "trials")
     p.add_argument(
         "--bench",
         type=Path,

@@ -26,7 +26,7 @@ from learning.dmp_demos import TrainDmpConfig, fit_primitives, grasp_demos, repr
 from models.model_io import save_model
 from preprocessing.cohort import read_tables
 from sim.robot.hand import MOTOR_RANGES
-from stages import StageError
+from stages import StageError, add_paths
 
 HELP = "learn the transport and finger DMPs of the grasping experiment from the cohort"
 PARAMS = {"cfg": ("train_dmp", TrainDmpConfig)}
@@ -69,8 +69,7 @@ def run(
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--clean", type=Path, default=Path("data/clean"), help="clean tables folder")
-    p.add_argument("--models", type=Path, default=Path("out/models"), help="model files folder")
+    add_paths(p, "clean", "models")
     p.add_argument("--metrics", type=Path, default=Path("out/metrics/train_dmp.json"))
 
 

@@ -43,7 +43,7 @@ from sim.robot.clutter_trials import (
 from sim.robot.trials import ROW_COLUMNS
 from sim.robot.world import WorldConfig
 from sim.vision.observe import VisionConfig
-from stages import StageError
+from stages import StageError, add_paths
 
 MapFn = Callable[..., list]
 
@@ -219,14 +219,12 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--models", type=Path, default=Path("out/models"))
-    p.add_argument("--out", type=Path, default=Path("out/trials"))
+    add_paths(p, "models")
+    p.add_argument("--out", type=Path, default=Path("out/trials"), help="trials table folder")
     p.add_argument("--metrics", type=Path, default=Path("out/metrics/validate_dmp.json"))
     p.add_argument("--rerun", type=Path, default=None)
     p.add_argument("--seed", type=int, default=None, help="the scenes' seed")
-    p.add_argument(
-        "--timing", type=Path, default=Path("out/timing"), help="folder of the wall-clock timings"
-    )
+    add_paths(p, "timing")
 
 
 def main(
