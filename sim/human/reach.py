@@ -31,19 +31,6 @@ from models.min_jerk import min_jerk, min_jerk_inverse
 from .config import ReachConfig
 
 
-def profile_progress(u: np.ndarray, cfg: ReachConfig) -> np.ndarray:
-    """Fraction of the reach covered at normalised time u = (t - t_onset) / T (clipped to
-    [0, 1]) for the speed profile of ``cfg`` (:class:`sim.human.config.ReachConfig`)."""
-    u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
-    if cfg.profile == "minimum_jerk":
-        return min_jerk(u)
-    if cfg.profile == "beta":
-        return betainc(*cfg.beta_shape, u)
-    q0, q1, z0, c = _lognormal_span(cfg)
-    z = np.log1p(u / c) / cfg.lognormal_sigma + z0
-    return np.clip((ndtr(z) - q0) / (q1 - q0), 0.0, 1.0)
-
-
 def _lognormal_span(cfg: ReachConfig) -> tuple[float, float, float, float]:
     """(q0, q1, z0, c): the cut quantiles, the start's standard score and the lognormal's time
     origin before the onset (units of T): t - t0 = T (c + u), so that the distance quantiles q0
@@ -54,17 +41,41 @@ def _lognormal_span(cfg: ReachConfig) -> tuple[float, float, float, float]:
     return q0, q1, z0, float(c)
 
 
-def profile_inverse(p: np.ndarray, cfg: ReachConfig) -> np.ndarray:
-    """Normalised time u at which the reach has covered the fraction ``p`` (inverse of
-    :func:`profile_progress`)."""
-    p = np.clip(np.asarray(p, dtype=float), 0.0, 1.0)
-    if cfg.profile == "minimum_jerk":
-        return min_jerk_inverse(p)
-    if cfg.profile == "beta":
-        return betaincinv(*cfg.beta_shape, p)
+def _lognormal_progress(u: np.ndarray, cfg: ReachConfig) -> np.ndarray:
+    q0, q1, z0, c = _lognormal_span(cfg)
+    z = np.log1p(u / c) / cfg.lognormal_sigma + z0
+    return np.clip((ndtr(z) - q0) / (q1 - q0), 0.0, 1.0)
+
+
+def _lognormal_inverse(p: np.ndarray, cfg: ReachConfig) -> np.ndarray:
     q0, q1, z0, c = _lognormal_span(cfg)
     z = ndtri(q0 + p * (q1 - q0))
     return np.clip(c * np.expm1(cfg.lognormal_sigma * (z - z0)), 0.0, 1.0)
+
+
+#: speed profile -> (progress p(u), its inverse u(p)), on u and p in [0, 1]
+_PROFILES = {
+    "minimum_jerk": (lambda u, cfg: min_jerk(u), lambda p, cfg: min_jerk_inverse(p)),
+    "beta": (
+        lambda u, cfg: betainc(*cfg.beta_shape, u),
+        lambda p, cfg: betaincinv(*cfg.beta_shape, p),
+    ),
+    "lognormal": (_lognormal_progress, _lognormal_inverse),
+}
+
+
+def profile_progress(u: np.ndarray, cfg: ReachConfig) -> np.ndarray:
+    """Fraction of the reach covered at normalised time u = (t - t_onset) / T (clipped to
+    [0, 1]) for the speed profile of ``cfg`` (:class:`sim.human.config.ReachConfig`)."""
+    progress, _ = _PROFILES[cfg.profile]
+    return progress(np.clip(np.asarray(u, dtype=float), 0.0, 1.0), cfg)
+
+
+def profile_inverse(p: np.ndarray, cfg: ReachConfig) -> np.ndarray:
+    """Normalised time u at which the reach has covered the fraction ``p`` (inverse of
+    :func:`profile_progress`)."""
+    _, inverse = _PROFILES[cfg.profile]
+    return inverse(np.clip(np.asarray(p, dtype=float), 0.0, 1.0), cfg)
 
 
 def path_parameter(u: np.ndarray, cfg: ReachConfig) -> np.ndarray:
