@@ -196,44 +196,37 @@ def test_stats_section_draws_the_intervals():
 
 
 # -------------------------------------------------------------------------------- models
+def _grid(k: int, objective: str) -> dict:
+    return {"n_components": k, "objective": objective, "max_iter": 300}
+
+
+def _scores(params: dict, rmse, sd, stable, velocity, direction) -> dict:
+    """One grid point's cross-validation result, as model selection writes it."""
+    return {
+        "params": params,
+        "mean_rmse": rmse,
+        "std_rmse": sd,
+        "all_stable": stable,
+        "test_velocity_rmse": velocity,
+        "test_direction_error": direction,
+    }
+
+
 SELECTION = {
     "metric": "trajectory_rmse",
     "n_folds": 2,
     "grid": {"n_components": [2, 4]},
     "parts": {
         "arm": {
-            "best_params": {"n_components": 4, "objective": "mse", "max_iter": 300},
+            "best_params": _grid(4, "mse"),
             "results": [
-                {
-                    "params": {"n_components": 2, "objective": "mse", "max_iter": 300},
-                    "mean_rmse": 0.03,
-                    "std_rmse": 0.004,
-                    "all_stable": True,
-                    "test_velocity_rmse": 0.1,
-                    "test_direction_error": 0.19,
-                },
-                {
-                    "params": {"n_components": 4, "objective": "mse", "max_iter": 300},
-                    "mean_rmse": 0.02,
-                    "std_rmse": 0.002,
-                    "all_stable": True,
-                    "test_velocity_rmse": 0.08,
-                    "test_direction_error": 0.15,
-                },
+                _scores(_grid(2, "mse"), 0.03, 0.004, True, 0.1, 0.19),
+                _scores(_grid(4, "mse"), 0.02, 0.002, True, 0.08, 0.15),
             ],
         },
         "eye": {
-            "best_params": {"n_components": 2, "objective": "likelihood", "max_iter": 300},
-            "results": [
-                {
-                    "params": {"n_components": 2, "objective": "likelihood", "max_iter": 300},
-                    "mean_rmse": 29.8,
-                    "std_rmse": 19.6,
-                    "all_stable": False,
-                    "test_velocity_rmse": 88.0,
-                    "test_direction_error": 0.87,
-                },
-            ],
+            "best_params": _grid(2, "likelihood"),
+            "results": [_scores(_grid(2, "likelihood"), 29.8, 19.6, False, 88.0, 0.87)],
         },
     },
 }
