@@ -22,7 +22,7 @@ import numpy as np
 import pybullet as pb
 from numpy.typing import ArrayLike, NDArray
 
-from sim.robot.icub_model import JointInfo, joint_columns
+from sim.robot.icub_model import JointInfo, LinkJoints
 
 #: Joints the gaze controller moves, in the order of its velocity vector.
 GAZE_JOINTS: tuple[str, ...] = ("eyes_tilt", "r_eye_pan_joint", "neck_pitch", "neck_yaw")
@@ -81,7 +81,7 @@ def _smallest_rotation(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArra
     return np.eye(3) + k + k @ k / (1.0 + c)
 
 
-class EyeCamera:
+class EyeCamera(LinkJoints):
     """Camera at the eye link of one body, with the gaze controller (see module docstring)."""
 
     def __init__(
@@ -92,19 +92,14 @@ class EyeCamera:
         eye_link: int,
         config: CameraConfig,
     ) -> None:
-        self.body = body
-        self.client = client
-        self.eye_link = eye_link
+        super().__init__(body, client, joints, GAZE_JOINTS, eye_link)
         self.config = config
-        self._dof_indices, self.columns, self.lower, self.upper = joint_columns(joints, GAZE_JOINTS)
         c = self.config
         self.weights = np.array([c.eye_weight, c.eye_weight, c.neck_weight, c.neck_weight])
 
     def pose(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Camera position (3,) and axes (3, 3, columns) in the world frame."""
-        s = pb.getLinkState(
-            self.body, self.eye_link, computeForwardKinematics=True, physicsClientId=self.client
-        )
+        s = self.link_state()
         return np.asarray(s[4]), np.array(pb.getMatrixFromQuaternion(s[5])).reshape(3, 3)
 
     def project(self, points_world: ArrayLike) -> tuple[NDArray, NDArray]:
@@ -133,23 +128,10 @@ class EyeCamera:
 
     def image_jacobian(self, point_world: ArrayLike) -> NDArray[np.float64]:
         """d xi_e / d q_gaze (2, 4) for a static world point, q_gaze in GAZE_JOINTS order."""
-        s = pb.getLinkState(
-            self.body, self.eye_link, computeForwardKinematics=True, physicsClientId=self.client
-        )
+        s = self.link_state()
         pos = np.asarray(s[4])
         rot = np.array(pb.getMatrixFromQuaternion(s[5])).reshape(3, 3)
-        com_rot = np.array(pb.getMatrixFromQuaternion(s[1])).reshape(3, 3)
-        local = com_rot.T @ (pos - np.asarray(s[0]))
-        states = pb.getJointStates(self.body, self._dof_indices, physicsClientId=self.client)
-        q = [st[0] for st in states]
-        zeros = [0.0] * len(q)
-        lin, ang = pb.calculateJacobian(
-            self.body, self.eye_link, local.tolist(), q, zeros, zeros, physicsClientId=self.client
-        )
-        _, quat = pb.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
-        r_base = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)  # Jacobian: base frame
-        twist_world = np.vstack([r_base @ np.asarray(lin), r_base @ np.asarray(ang)])
-        twist_world = twist_world[:, self.columns]
+        twist_world = np.vstack(self.point_jacobian(pos, s))
         twist_cam = np.vstack([rot.T @ twist_world[:3], rot.T @ twist_world[3:]])
         p_cam = rot.T @ (np.asarray(point_world, dtype=float) - pos)
         return interaction_matrix(p_cam, self.config.focal_px) @ twist_cam

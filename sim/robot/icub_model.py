@@ -217,20 +217,63 @@ class JointInfo:
     link: str
 
 
-def joint_columns(
-    joints: dict[str, JointInfo], names: tuple[str, ...]
-) -> tuple[list[int], np.ndarray, np.ndarray, np.ndarray]:
-    """For a controller of the joints ``names``: the PyBullet indices of all movable ``joints``
-    in index order (the order of ``getJointStates`` and of the Jacobian's columns), the columns
-    of ``names`` in that order, and their lower and upper limits (rad)."""
-    movable = sorted(joints.values(), key=lambda j: j.index)
-    col = {j.name: k for k, j in enumerate(movable)}
-    return (
-        [j.index for j in movable],
-        np.array([col[n] for n in names]),
-        np.array([joints[n].lower for n in names]),
-        np.array([joints[n].upper for n in names]),
-    )
+class LinkJoints:
+    """A group of joints ``names`` of one PyBullet body, driven through one of its links: the
+    base of the gaze controller and of the palm IK.
+
+    ``dof_indices``: the PyBullet indices of all movable ``joints`` in index order (the order
+    of ``getJointStates`` and of the Jacobian's columns); ``columns``: those of ``names`` in
+    that order; ``lower``, ``upper``: their limits (rad).
+    """
+
+    def __init__(
+        self,
+        body: int,
+        client: int,
+        joints: dict[str, JointInfo],
+        names: tuple[str, ...],
+        link: int,
+    ) -> None:
+        self.body = body
+        self.client = client
+        self.link = link
+        movable = sorted(joints.values(), key=lambda j: j.index)
+        col = {j.name: k for k, j in enumerate(movable)}
+        self.dof_indices = [j.index for j in movable]
+        self.columns = np.array([col[n] for n in names])
+        self.lower = np.array([joints[n].lower for n in names])
+        self.upper = np.array([joints[n].upper for n in names])
+
+    def all_positions(self) -> list[float]:
+        """Positions of all movable joints (rad or m), in ``dof_indices`` order."""
+        states = pb.getJointStates(self.body, self.dof_indices, physicsClientId=self.client)
+        return [s[0] for s in states]
+
+    def link_state(self):
+        """``getLinkState`` of the link, with forward kinematics."""
+        return pb.getLinkState(
+            self.body, self.link, computeForwardKinematics=True, physicsClientId=self.client
+        )
+
+    def point_jacobian(
+        self, point: np.ndarray, state=None, q: list[float] | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Linear and angular Jacobians (3, n_joints), world frame, of the world ``point`` (3,)
+        fixed to the link w.r.t. the group's joints (``state``, ``q``: the link's state and
+        all joint positions, to reuse)."""
+        s = self.link_state() if state is None else state
+        com_rot = np.array(pb.getMatrixFromQuaternion(s[1])).reshape(3, 3)
+        local = com_rot.T @ (point - np.asarray(s[0]))  # calculateJacobian wants the COM frame
+        q = self.all_positions() if q is None else q
+        zeros = [0.0] * len(q)
+        lin, ang = pb.calculateJacobian(
+            self.body, self.link, local.tolist(), q, zeros, zeros, physicsClientId=self.client
+        )
+        _, quat = pb.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+        r_base = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)  # Jacobian: base frame
+        return (r_base @ np.asarray(lin))[:, self.columns], (r_base @ np.asarray(ang))[
+            :, self.columns
+        ]
 
 
 def joint_origin(joint_name: str) -> tuple[str, tuple[float, ...], tuple[float, ...]]:

@@ -26,7 +26,7 @@ import numpy as np
 import pybullet as pb
 from numpy.typing import ArrayLike, NDArray
 
-from sim.robot.icub_model import REACH_JOINTS, REST_JOINTS, JointInfo, joint_columns
+from sim.robot.icub_model import REACH_JOINTS, REST_JOINTS, JointInfo, LinkJoints
 
 #: Palm centre in the ``r_hand`` link frame (m): on the palm surface, between the finger bases
 #: and the wrist.
@@ -64,12 +64,7 @@ def rotation_error(r_current: NDArray[np.float64], r_target: NDArray[np.float64]
     return angle * axis / s
 
 
-def _base_rotation(body: int, client: int) -> NDArray[np.float64]:
-    _, quat = pb.getBasePositionAndOrientation(body, physicsClientId=client)
-    return np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
-
-
-class PalmIK:
+class PalmIK(LinkJoints):
     """Damped-least-squares palm controller on torso + right arm for one PyBullet body.
 
     Parameters
@@ -88,30 +83,16 @@ class PalmIK:
         hand_link: int,
         config: IKConfig,
     ) -> None:
-        self.body = body
-        self.client = client
+        super().__init__(body, client, joints, REACH_JOINTS, hand_link)
         self.config = config
-        self.hand_link = hand_link
-        self._dof_indices, self.columns, self.lower, self.upper = joint_columns(
-            joints, REACH_JOINTS
-        )
         self.joint_indices = [joints[n].index for n in REACH_JOINTS]
         self.rest_select = np.array([REACH_JOINTS.index(n) for n in REST_JOINTS])
 
     # -- kinematics at the current simulated state --------------------------------------------
-    def all_positions(self) -> list[float]:
-        states = pb.getJointStates(self.body, self._dof_indices, physicsClientId=self.client)
-        return [s[0] for s in states]
-
-    def _link_state(self):
-        return pb.getLinkState(
-            self.body, self.hand_link, computeForwardKinematics=True, physicsClientId=self.client
-        )
-
     def palm_pose(self, state=None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Palm centre (3,) in world frame (m) and the ``r_hand`` rotation matrix (3, 3);
         ``state``: a ``getLinkState`` result of the hand link to reuse."""
-        s = self._link_state() if state is None else state
+        s = self.link_state() if state is None else state
         rot = np.array(pb.getMatrixFromQuaternion(s[5])).reshape(3, 3)
         return np.asarray(s[4]) + rot @ PALM_OFFSET, rot
 
@@ -120,19 +101,9 @@ class PalmIK:
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Linear (3, 10) and angular (3, 10) Jacobians of the palm centre w.r.t. REACH_JOINTS
         (``state``, ``q``: the hand link's state and all joint positions, to reuse)."""
-        s = self._link_state() if state is None else state
-        com_rot = np.array(pb.getMatrixFromQuaternion(s[1])).reshape(3, 3)
+        s = self.link_state() if state is None else state
         palm, _ = self.palm_pose(s)
-        local = com_rot.T @ (palm - np.asarray(s[0]))  # calculateJacobian wants the COM frame
-        q = self.all_positions() if q is None else q
-        zeros = [0.0] * len(q)
-        lin, ang = pb.calculateJacobian(
-            self.body, self.hand_link, local.tolist(), q, zeros, zeros, physicsClientId=self.client
-        )
-        r_base = _base_rotation(self.body, self.client)  # calculateJacobian: base frame
-        return (r_base @ np.asarray(lin))[:, self.columns], (r_base @ np.asarray(ang))[
-            :, self.columns
-        ]
+        return self.point_jacobian(palm, s, q)
 
     def measured(self) -> NDArray[np.float64]:
         states = pb.getJointStates(self.body, self.joint_indices, physicsClientId=self.client)
@@ -154,7 +125,7 @@ class PalmIK:
         """
         cfg = self.config
         q_cmd = np.asarray(q_cmd, dtype=float)
-        state = self._link_state()
+        state = self.link_state()
         q_all = self.all_positions()
         q_meas = np.asarray(q_all)[self.columns]  # REACH_JOINTS, measured
         palm, rot = self.palm_pose(state)
