@@ -21,6 +21,7 @@ from analysis.lag import LagParams, summarise_lags, trial_lags
 from analysis.mixed_model import mixed_model
 from analysis.safety import min_obstacle_distance, safety_summary
 from analysis.truth import compare_with_truth, truth_table
+from artifacts.checks import check_fields
 from recording.vocabulary import IMU_JOINTS
 
 
@@ -39,14 +40,13 @@ class StatsConfig:
     bootstrap_seed: int
 
     def __post_init__(self) -> None:
-        if not 0 < self.alpha < 0.5:
-            raise ValueError(f"alpha: must be in (0, 0.5), got {self.alpha}")
-        if not 0.5 <= self.ci_level < 1:
-            raise ValueError(f"ci_level: must be in [0.5, 1), got {self.ci_level}")
-        if not 100 <= self.n_boot <= 1_000_000:
-            raise ValueError(f"n_boot: must be in [100, 1000000], got {self.n_boot}")
-        if self.bootstrap_seed < 0:
-            raise ValueError(f"bootstrap_seed: must be >= 0, got {self.bootstrap_seed}")
+        checks = (
+            (0 < self.alpha < 0.5, "alpha", "must be in (0, 0.5)"),
+            (0.5 <= self.ci_level < 1, "ci_level", "must be in [0.5, 1)"),
+            (100 <= self.n_boot <= 1_000_000, "n_boot", "must be in [100, 1000000]"),
+            (self.bootstrap_seed >= 0, "bootstrap_seed", "must be >= 0"),
+        )
+        check_fields(self, checks)
 
 
 def _anova_section(res: Mapping[str, Any], alpha: float) -> dict[str, Any]:

@@ -38,6 +38,7 @@ import pandas as pd
 from scipy.optimize import minimize_scalar
 
 from analysis.transitions import fit_transition
+from artifacts.checks import check, check_fields
 
 ARM_METHODS = ("tail", "speed", "grasp")
 ONSET_METHODS = ("fit", "clean")
@@ -89,9 +90,7 @@ class LagParams:
             ),
             (self.arm_order_margin >= 0, "arm_order_margin", "must be >= 0"),
         )
-        for ok, key, what in checks:
-            if not ok:
-                raise ValueError(f"{key}: {what}, got {getattr(self, key)!r}")
+        check_fields(self, checks)
 
 
 @dataclass(frozen=True)
@@ -103,8 +102,7 @@ class ConvergenceLag:
     fraction: float
 
     def __post_init__(self) -> None:
-        if not 0 < self.fraction < 1:
-            raise ValueError(f"fraction: must be in (0, 1), got {self.fraction!r}")
+        check(0 < self.fraction < 1, "fraction", "must be in (0, 1)", self.fraction)
 
 
 def first_entry_time(

@@ -3,7 +3,8 @@
 Every output goes to a temporary name beside its target and is renamed when complete, so a
 crashed or interrupted stage never leaves a half-written file under an output's real name (which
 DVC would take for a finished output). This package is a bottom layer: every other package of the
-project may use it, and it imports none of them.
+project may use it, and it imports none of them. :mod:`artifacts.checks` holds the range checks
+of the typed configs (one message format, which the params loader prefixes with the file).
 """
 
 from artifacts.atomic import (

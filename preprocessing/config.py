@@ -8,24 +8,18 @@ exactly ``gaze``, ``imu``, ``glove``, ``stereo``. Units: seconds, Hz, metres, ra
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Literal
 
+from artifacts.checks import check
 from recording.vocabulary import Device
 
 PerDevice = dict[Device, float]
 
 
-def _check(cond: bool, key: str, what: str, value: Any) -> None:
-    """Range check of a config field: ``ValueError("key: what, got value")`` (the params loader
-    prefixes the file and the section)."""
-    if not cond:
-        raise ValueError(f"{key}: {what}, got {value!r}")
-
-
 def _per_device(key: str, values: PerDevice, lo: float, lo_open: bool = False) -> None:
     for d, v in values.items():
         ok = v > lo if lo_open else v >= lo
-        _check(ok, f"{key}.{d}", f"must be {'>' if lo_open else '>='} {lo}", v)
+        check(ok, f"{key}.{d}", f"must be {'>' if lo_open else '>='} {lo}", v)
 
 
 @dataclass(frozen=True)
@@ -48,10 +42,10 @@ class OutlierConfig:
     def __post_init__(self) -> None:
         _per_device("window_s", self.window_s, 0.0, lo_open=True)
         _per_device("min_scale", self.min_scale, 0.0, lo_open=True)
-        _check(self.threshold > 0, "threshold", "must be > 0", self.threshold)
-        _check(1 <= self.n_passes <= 10, "n_passes", "must be in [1, 10]", self.n_passes)
+        check(self.threshold > 0, "threshold", "must be > 0", self.threshold)
+        check(1 <= self.n_passes <= 10, "n_passes", "must be in [1, 10]", self.n_passes)
         _per_device("bandwidth_s", self.bandwidth_s, 0.0, lo_open=True)
-        _check(
+        check(
             self.prepass_threshold > 0,
             "prepass_threshold",
             "must be > 0",
@@ -70,9 +64,9 @@ class GapConfig:
     margin_s: float
 
     def __post_init__(self) -> None:
-        _check(self.gap_factor > 1.0, "gap_factor", "must be > 1", self.gap_factor)
+        check(self.gap_factor > 1.0, "gap_factor", "must be > 1", self.gap_factor)
         _per_device("max_gap_s", self.max_gap_s, 0.0, lo_open=True)
-        _check(self.margin_s >= 0, "margin_s", "must be >= 0", self.margin_s)
+        check(self.margin_s >= 0, "margin_s", "must be >= 0", self.margin_s)
 
 
 @dataclass(frozen=True)
@@ -133,30 +127,30 @@ class ClockSyncConfig:
     xcorr_onset_fraction: float
 
     def __post_init__(self) -> None:
-        _check(self.pulse_period_s > 0, "pulse_period_s", "must be > 0", self.pulse_period_s)
-        _check(self.min_pulses >= 1, "min_pulses", "must be >= 1", self.min_pulses)
-        _check(self.min_stamps >= 1, "min_stamps", "must be >= 1", self.min_stamps)
-        _check(self.outlier_ms > 0, "outlier_ms", "must be > 0", self.outlier_ms)
-        _check(self.max_drift_ppm > 0, "max_drift_ppm", "must be > 0", self.max_drift_ppm)
-        _check(
+        check(self.pulse_period_s > 0, "pulse_period_s", "must be > 0", self.pulse_period_s)
+        check(self.min_pulses >= 1, "min_pulses", "must be >= 1", self.min_pulses)
+        check(self.min_stamps >= 1, "min_stamps", "must be >= 1", self.min_stamps)
+        check(self.outlier_ms > 0, "outlier_ms", "must be > 0", self.outlier_ms)
+        check(self.max_drift_ppm > 0, "max_drift_ppm", "must be > 0", self.max_drift_ppm)
+        check(
             self.max_residual_ms >= self.outlier_ms,
             "max_residual_ms",
             "must be >= outlier_ms",
             self.max_residual_ms,
         )
-        _check(
+        check(
             0 < self.xcorr_onset_fraction < 1,
             "xcorr_onset_fraction",
             "must be in (0, 1)",
             self.xcorr_onset_fraction,
         )
-        _check(
+        check(
             self.xcorr_rate_hz >= 50,
             "xcorr_rate_hz",
             "must be >= 50 Hz",
             self.xcorr_rate_hz,
         )
-        _check(
+        check(
             self.xcorr_max_lag_s > 0,
             "xcorr_max_lag_s",
             "must be > 0",
@@ -202,46 +196,46 @@ class SegmentationConfig:
     grasp_fit_orders: tuple[int, ...]
 
     def __post_init__(self) -> None:
-        _check(
+        check(
             self.onset_speed_mps > 0,
             "onset_speed_mps",
             "must be > 0",
             self.onset_speed_mps,
         )
-        _check(self.min_motion_s >= 0, "min_motion_s", "must be >= 0", self.min_motion_s)
+        check(self.min_motion_s >= 0, "min_motion_s", "must be >= 0", self.min_motion_s)
         lo, hi = self.fit_fractions
-        _check(
+        check(
             0 < lo < hi < 1,
             "fit_fractions",
             "must be 0 < low < high < 1",
             self.fit_fractions,
         )
-        _check(self.at_target_m > 0, "at_target_m", "must be > 0", self.at_target_m)
-        _check(
+        check(self.at_target_m > 0, "at_target_m", "must be > 0", self.at_target_m)
+        check(
             0 < self.closed_fraction <= 1,
             "closed_fraction",
             "must be in (0, 1]",
             self.closed_fraction,
         )
-        _check(
+        check(
             self.speed_rate_hz >= 50,
             "speed_rate_hz",
             "must be >= 50 Hz",
             self.speed_rate_hz,
         )
-        _check(
+        check(
             self.reach_fit_max_misfit >= 1,
             "reach_fit_max_misfit",
             "must be >= 1",
             self.reach_fit_max_misfit,
         )
-        _check(
+        check(
             len(self.grasp_fit_orders) >= 1 and all(1 <= p <= 5 for p in self.grasp_fit_orders),
             "grasp_fit_orders",
             "must be a non-empty list of powers in 1..5",
             self.grasp_fit_orders,
         )
-        _check(
+        check(
             0.2 <= self.onset_fit_fraction <= 1.0,
             "onset_fit_fraction",
             "must be in [0.2, 1]",
@@ -261,14 +255,14 @@ class GloveConfig:
     max_condition: float
 
     def __post_init__(self) -> None:
-        _check(self.dead_sd_counts >= 0, "dead_sd_counts", "must be >= 0", self.dead_sd_counts)
-        _check(
+        check(self.dead_sd_counts >= 0, "dead_sd_counts", "must be >= 0", self.dead_sd_counts)
+        check(
             0 < self.saturated_fraction <= 1,
             "saturated_fraction",
             "must be in (0, 1]",
             self.saturated_fraction,
         )
-        _check(self.max_condition > 1, "max_condition", "must be > 1", self.max_condition)
+        check(self.max_condition > 1, "max_condition", "must be > 1", self.max_condition)
 
 
 @dataclass(frozen=True)
@@ -289,9 +283,9 @@ class PreprocessConfig:
     glove: GloveConfig
 
     def __post_init__(self) -> None:
-        _check(1 <= self.grid_hz <= 1000, "grid_hz", "must be in [1, 1000] Hz", self.grid_hz)
-        _check(self.rerun_trials >= 0, "rerun_trials", "must be >= 0", self.rerun_trials)
-        _check(
+        check(1 <= self.grid_hz <= 1000, "grid_hz", "must be in [1, 1000] Hz", self.grid_hz)
+        check(self.rerun_trials >= 0, "rerun_trials", "must be >= 0", self.rerun_trials)
+        check(
             all(0 <= v <= 5 for v in self.margins_s),
             "margins_s",
             "must be [before, after] with 0 <= each <= 5 s",

@@ -20,6 +20,7 @@ from analysis.report_sections.human import human_section
 from analysis.report_sections.human_stats import human_stats_section
 from analysis.report_sections.models import models_section
 from analysis.report_sections.robot import robot_section
+from artifacts.checks import check_fields
 
 
 @dataclass(frozen=True)
@@ -40,20 +41,18 @@ class ReportConfig:
 
     def __post_init__(self) -> None:
         checks = (
-            ("profile_points", 11 <= self.profile_points <= 2001, "must be in [11, 2001]"),
-            ("field_grid_points", 5 <= self.field_grid_points <= 200, "must be in [5, 200]"),
-            ("rollout_demos", 0 <= self.rollout_demos <= 50, "must be in [0, 50]"),
+            (11 <= self.profile_points <= 2001, "profile_points", "must be in [11, 2001]"),
+            (5 <= self.field_grid_points <= 200, "field_grid_points", "must be in [5, 200]"),
+            (0 <= self.rollout_demos <= 50, "rollout_demos", "must be in [0, 50]"),
             (
-                "rollout_duration_factor",
                 0.1 <= self.rollout_duration_factor <= 100,
+                "rollout_duration_factor",
                 "must be in [0.1, 100]",
             ),
-            ("success_ci_level", 0.5 <= self.success_ci_level < 1, "must be in [0.5, 1)"),
-            ("max_listed_failures", self.max_listed_failures >= 0, "must be >= 0"),
+            (0.5 <= self.success_ci_level < 1, "success_ci_level", "must be in [0.5, 1)"),
+            (self.max_listed_failures >= 0, "max_listed_failures", "must be >= 0"),
         )
-        for name, ok, what in checks:
-            if not ok:
-                raise ValueError(f"{name}: {what}, got {getattr(self, name)}")
+        check_fields(self, checks)
 
 
 def inputs_section(inp: ReportInputs) -> Section:

@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Literal
 
+from artifacts.checks import check
 from recording.vocabulary import (
     CONDITIONS,
     DEVICES,
@@ -30,20 +31,13 @@ N_GLOVE = len(GLOVE_SENSORS)
 N_HAND_DOF = len(HAND_DOF)
 
 
-def _check(cond: bool, key: str, what: str, value: Any) -> None:
-    """Range check of a config field: ``ValueError("key: what, got value")`` (the params loader
-    prefixes the file and the section)."""
-    if not cond:
-        raise ValueError(f"{key}: {what}, got {value!r}")
-
-
 def _interval(v: tuple[float, float], key: str, lo: float = -math.inf) -> None:
-    _check(len(v) == 2 and v[0] <= v[1], key, "must be [low, high] with low <= high", v)
-    _check(v[0] >= lo, key, f"low end must be >= {lo}", v)
+    check(len(v) == 2 and v[0] <= v[1], key, "must be [low, high] with low <= high", v)
+    check(v[0] >= lo, key, f"low end must be >= {lo}", v)
 
 
 def _length(v: tuple, n: int, key: str) -> None:
-    _check(len(v) == n, key, f"must have {n} entries", v)
+    check(len(v) == n, key, f"must have {n} entries", v)
 
 
 # ------------------------------------------------------------------------------------ sections
@@ -76,13 +70,13 @@ class TimingConfig:
         _interval(self.pre_cue_s, "pre_cue_s", lo=0.1)
         _interval(self.reaction_time_s, "reaction_time_s", lo=0.0)
         for name in ("movement_time_free_s", "movement_time_obstacle_s"):
-            _check(getattr(self, name) > 0.2, name, "must be > 0.2 s", getattr(self, name))
+            check(getattr(self, name) > 0.2, name, "must be > 0.2 s", getattr(self, name))
         for name in ("movement_time_cv_free", "movement_time_cv_obstacle", "subject_speed_sd"):
             v = getattr(self, name)
-            _check(0.0 <= v < 0.5, name, "must be in [0, 0.5)", v)
+            check(0.0 <= v < 0.5, name, "must be in [0, 0.5)", v)
         _interval(self.grasp_delay_s, "grasp_delay_s", lo=0.0)
-        _check(self.post_grasp_s >= 0.1, "post_grasp_s", "must be >= 0.1 s", self.post_grasp_s)
-        _check(
+        check(self.post_grasp_s >= 0.1, "post_grasp_s", "must be >= 0.1 s", self.post_grasp_s)
+        check(
             0 <= self.grasp_event_drop_fraction <= 1,
             "grasp_event_drop_fraction",
             "must be in [0, 1]",
@@ -113,26 +107,26 @@ class ReachConfig:
     lognormal_quantiles: tuple[float, float]
 
     def __post_init__(self) -> None:
-        _check(
+        check(
             self.profile in REACH_PROFILES,
             "profile",
             f"must be one of {REACH_PROFILES}",
             self.profile,
         )
-        _check(
+        check(
             len(self.beta_shape) == 2 and all(1.0 <= v <= 8.0 for v in self.beta_shape),
             "beta_shape",
             "must be [a, b] with 1 <= a, b <= 8",
             self.beta_shape,
         )
-        _check(
+        check(
             0.1 <= self.lognormal_sigma <= 1.0,
             "lognormal_sigma",
             "must be in [0.1, 1]",
             self.lognormal_sigma,
         )
         q0, q1 = self.lognormal_quantiles
-        _check(
+        check(
             0 < q0 < 0.05 and 0.9 <= q1 < 1,
             "lognormal_quantiles",
             "must be [q0, q1] with 0 < q0 < 0.05 and 0.9 <= q1 < 1",
@@ -154,17 +148,17 @@ class CameraConfig:
     look_at: tuple[float, float, float]
 
     def __post_init__(self) -> None:
-        _check(
+        check(
             self.width > 0 and self.height > 0,
             "width/height",
             "must be > 0",
             (self.width, self.height),
         )
-        _check(self.fx > 0 and self.fy > 0, "fx/fy", "must be > 0", (self.fx, self.fy))
+        check(self.fx > 0 and self.fy > 0, "fx/fy", "must be > 0", (self.fx, self.fy))
         _length(self.position, 3, "position")
         _length(self.look_at, 3, "look_at")
         d = [a - b for a, b in zip(self.look_at, self.position, strict=True)]
-        _check(math.hypot(*d) > 1e-6, "look_at", "must differ from position", self.look_at)
+        check(math.hypot(*d) > 1e-6, "look_at", "must differ from position", self.look_at)
 
 
 @dataclass(frozen=True)
@@ -183,20 +177,20 @@ class SceneConfig:
     def __post_init__(self) -> None:
         for name in ("hand_start", "target", "obstacle"):
             _length(getattr(self, name), 3, name)
-        _check(self.placement_sd_m >= 0, "placement_sd_m", "must be >= 0", self.placement_sd_m)
-        _check(
+        check(self.placement_sd_m >= 0, "placement_sd_m", "must be >= 0", self.placement_sd_m)
+        check(
             0.03 < self.d_safety_mean_m < 0.4,
             "d_safety_mean_m",
             "must be in (0.03, 0.4) m",
             self.d_safety_mean_m,
         )
-        _check(
+        check(
             0 <= self.d_safety_sd_m < self.d_safety_mean_m / 3,
             "d_safety_sd_m",
             "must be in [0, d_safety_mean_m / 3)",
             self.d_safety_sd_m,
         )
-        _check(
+        check(
             0 <= self.via_elevation_deg <= 60,
             "via_elevation_deg",
             "must be in [0, 60] deg",
@@ -238,22 +232,22 @@ class GazeConfig:
 
     def __post_init__(self) -> None:
         _interval(self.lag_bounds, "lag_bounds", lo=0.02)
-        _check(self.lag_bounds[1] < 1.0, "lag_bounds", "high end must be < 1", self.lag_bounds)
+        check(self.lag_bounds[1] < 1.0, "lag_bounds", "high end must be < 1", self.lag_bounds)
         _interval(self.obstacle_lag_bounds, "obstacle_lag_bounds", lo=-0.5)
-        _check(
+        check(
             self.obstacle_lag_bounds[1] < 1.0,
             "obstacle_lag_bounds",
             "high end must be < 1",
             self.obstacle_lag_bounds,
         )
         for i, m in enumerate(self.subject_lag_means):
-            _check(
+            check(
                 self.lag_bounds[0] <= m <= self.lag_bounds[1],
                 f"subject_lag_means[{i}]",
                 "must lie within lag_bounds",
                 m,
             )
-        _check(
+        check(
             self.lag_bounds[0] <= self.lag_mean <= self.lag_bounds[1],
             "lag_mean",
             "must lie within lag_bounds",
@@ -261,42 +255,42 @@ class GazeConfig:
         )
         for name in ("subject_lag_sd", "lag_sd_free", "lag_sd_obstacle", "lag_sd_to_obstacle"):
             v = getattr(self, name)
-            _check(0 <= v < 0.5, name, "must be in [0, 0.5)", v)
-        _check(
+            check(0 <= v < 0.5, name, "must be in [0, 0.5)", v)
+        check(
             abs(self.obstacle_lag_effect) < 0.5,
             "obstacle_lag_effect",
             "must be in (-0.5, 0.5)",
             self.obstacle_lag_effect,
         )
-        _check(
+        check(
             -1 <= self.lag_correlation <= 1,
             "lag_correlation",
             "must be in [-1, 1]",
             self.lag_correlation,
         )
-        _check(
+        check(
             self.fixation_radius_px > 0,
             "fixation_radius_px",
             "must be > 0",
             self.fixation_radius_px,
         )
-        _check(
+        check(
             self.saccade_base_s > 0 and self.saccade_per_deg_s >= 0,
             "saccade_*",
             "base must be > 0 and slope >= 0",
             (self.saccade_base_s, self.saccade_per_deg_s),
         )
-        _check(self.min_dwell_s >= 0, "min_dwell_s", "must be >= 0", self.min_dwell_s)
-        _check(self.blink_rate >= 0, "blink_rate", "must be >= 0", self.blink_rate)
-        _check(self.blink_max >= 0, "blink_max", "must be >= 0", self.blink_max)
+        check(self.min_dwell_s >= 0, "min_dwell_s", "must be >= 0", self.min_dwell_s)
+        check(self.blink_rate >= 0, "blink_rate", "must be >= 0", self.blink_rate)
+        check(self.blink_max >= 0, "blink_max", "must be >= 0", self.blink_max)
         _interval(self.blink_duration_s, "blink_duration_s", lo=0.02)
-        _check(
+        check(
             self.blink_duration_s[1] <= 0.5,
             "blink_duration_s",
             "blinks longer than 0.5 s are not blinks",
             self.blink_duration_s,
         )
-        _check(self.blink_margin_s >= 0, "blink_margin_s", "must be >= 0", self.blink_margin_s)
+        check(self.blink_margin_s >= 0, "blink_margin_s", "must be >= 0", self.blink_margin_s)
 
 
 @dataclass(frozen=True)
@@ -342,33 +336,33 @@ class ArmConfig:
             "rest_via_obstacle",
         ):
             _length(getattr(self, name), N_JOINTS, name)
-        _check(
+        check(
             min(self.joint_weights) > 0,
             "joint_weights",
             "must all be > 0",
             self.joint_weights,
         )
-        _check(
+        check(
             self.upper_arm_m > 0.1 and self.forearm_m > 0.1,
             "upper_arm_m/forearm_m",
             "must be > 0.1 m",
             (self.upper_arm_m, self.forearm_m),
         )
-        _check(
+        check(
             0 <= self.posture_trial_sd < 0.5,
             "posture_trial_sd",
             "must be in [0, 0.5)",
             self.posture_trial_sd,
         )
-        _check(0 < self.ik_damping < 0.1, "ik_damping", "must be in (0, 0.1)", self.ik_damping)
-        _check(
+        check(0 < self.ik_damping < 0.1, "ik_damping", "must be in (0, 0.1)", self.ik_damping)
+        check(
             0 < self.ik_null_gain <= 1,
             "ik_null_gain",
             "must be in (0, 1]",
             self.ik_null_gain,
         )
-        _check(self.ik_max_iter >= 10, "ik_max_iter", "must be >= 10", self.ik_max_iter)
-        _check(0 < self.ik_tol_m < 1e-3, "ik_tol_m", "must be in (0, 1e-3)", self.ik_tol_m)
+        check(self.ik_max_iter >= 10, "ik_max_iter", "must be >= 10", self.ik_max_iter)
+        check(0 < self.ik_tol_m < 1e-3, "ik_tol_m", "must be in (0, 1e-3)", self.ik_tol_m)
 
 
 @dataclass(frozen=True)
@@ -395,32 +389,32 @@ class HandConfig:
         for name in ("rest", "open", "grasp"):
             _length(getattr(self, name), N_HAND_DOF, name)
         _interval(self.peak_fraction, "peak_fraction", lo=0.05)
-        _check(
+        check(
             self.peak_fraction[1] < 1.0,
             "peak_fraction",
             "must end before 1",
             self.peak_fraction,
         )
-        _check(
+        check(
             0 <= self.peak_scale_sd < 0.3,
             "peak_scale_sd",
             "must be in [0, 0.3)",
             self.peak_scale_sd,
         )
-        _check(
+        check(
             0 <= self.glove_gain_sd < 0.3,
             "glove_gain_sd",
             "must be in [0, 0.3)",
             self.glove_gain_sd,
         )
-        _check(
+        check(
             self.glove_crosstalk_sd >= 0,
             "glove_crosstalk_sd",
             "must be >= 0",
             self.glove_crosstalk_sd,
         )
         _interval(self.glove_offset_range, "glove_offset_range", lo=0.0)
-        _check(
+        check(
             self.glove_offset_range[1] < GLOVE_MAX_COUNT / 2,
             "glove_offset_range",
             "must stay below half the count range",
@@ -451,28 +445,28 @@ class ClockConfig:
     unsynced_fraction: float
 
     def __post_init__(self) -> None:
-        _check(self.master_t0_s >= 0, "master_t0_s", "must be >= 0", self.master_t0_s)
+        check(self.master_t0_s >= 0, "master_t0_s", "must be >= 0", self.master_t0_s)
         _interval(self.offset_range_s, "offset_range_s")
-        _check(
+        check(
             self.master_t0_s + self.offset_range_s[0] >= 0.005,
             "offset_range_s",
             "device clocks must stay positive: master_t0_s + low end must be >= 0.005 s",
             self.offset_range_s,
         )
-        _check(0 <= self.drift_sd < 1e-3, "drift_sd", "must be in [0, 1e-3)", self.drift_sd)
-        _check(
+        check(0 <= self.drift_sd < 1e-3, "drift_sd", "must be in [0, 1e-3)", self.drift_sd)
+        check(
             0 <= self.sample_jitter_s < 0.002,
             "sample_jitter_s",
             "must be in [0, 0.002) s",
             self.sample_jitter_s,
         )
-        _check(
+        check(
             0.1 <= self.sync_period_s <= 5,
             "sync_period_s",
             "must be in [0.1, 5] s",
             self.sync_period_s,
         )
-        _check(
+        check(
             0 <= self.sync_jitter_s < 0.002,
             "sync_jitter_s",
             "must be in [0, 2 ms)",
@@ -480,9 +474,9 @@ class ClockConfig:
         )
         for name in ("late_pulse_fraction", "missing_pulse_fraction", "unsynced_fraction"):
             v = getattr(self, name)
-            _check(0 <= v <= 1, name, "must be in [0, 1]", v)
+            check(0 <= v <= 1, name, "must be in [0, 1]", v)
         _interval(self.late_pulse_s, "late_pulse_s", lo=0.0)
-        _check(self.late_pulse_s[1] <= 0.5, "late_pulse_s", "must be <= 0.5 s", self.late_pulse_s)
+        check(self.late_pulse_s[1] <= 0.5, "late_pulse_s", "must be <= 0.5 s", self.late_pulse_s)
 
 
 @dataclass(frozen=True)
@@ -497,7 +491,7 @@ class RatesConfig:
     def __post_init__(self) -> None:
         for name in DEVICES:
             v = getattr(self, name)
-            _check(5 <= v <= 1000, name, "must be in [5, 1000] Hz", v)
+            check(5 <= v <= 1000, name, "must be in [5, 1000] Hz", v)
 
 
 @dataclass(frozen=True)
@@ -530,10 +524,10 @@ class SensorConfig:
             "stereo_object_m",
         ):
             v = getattr(self, name)
-            _check(v > 0, name, "must be > 0", v)
+            check(v > 0, name, "must be > 0", v)
         for name in ("spike_fraction", "drop_fraction", "duplicate_fraction"):
             v = getattr(self, name)
-            _check(0 <= v <= 0.05, name, "must be in [0, 0.05]", v)
+            check(0 <= v <= 0.05, name, "must be in [0, 0.05]", v)
         _interval(self.spike_sigma, "spike_sigma", lo=3.0)
 
 
@@ -561,10 +555,10 @@ class CohortConfig:
     sensors: SensorConfig
 
     def __post_init__(self) -> None:
-        _check(self.seed >= 0, "seed", "must be an integer >= 0", self.seed)
-        _check(1 <= self.n_subjects <= 99, "n_subjects", "must be in [1, 99]", self.n_subjects)
-        _check(1 <= self.n_trials <= 999, "n_trials", "must be in [1, 999]", self.n_trials)
-        _check(
+        check(self.seed >= 0, "seed", "must be an integer >= 0", self.seed)
+        check(1 <= self.n_subjects <= 99, "n_subjects", "must be in [1, 99]", self.n_subjects)
+        check(1 <= self.n_trials <= 999, "n_trials", "must be in [1, 999]", self.n_trials)
+        check(
             len(self.conditions) >= 1 and len(set(self.conditions)) == len(self.conditions),
             "conditions",
             f"must be distinct values of {list(CONDITIONS)}",
