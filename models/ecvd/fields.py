@@ -23,7 +23,8 @@ underflowed sum far from all descriptors (where the forces ``c_i`` vanish anyway
 """
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import KW_ONLY, dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -120,6 +121,7 @@ def _as_batch(a: NDArray, n_batch: int) -> NDArray:
     return np.broadcast_to(a, (n_batch, *a.shape[-2:])) if a.ndim == 2 else a
 
 
+@dataclass(eq=False)
 class HandDetractor:
     """Hand detractor ``u(x, q)`` of section 2.2 as a DMP coupling (positions in m).
 
@@ -128,36 +130,27 @@ class HandDetractor:
     in the coordinates of the DMP state; :meth:`bind` re-expresses them per task frame.
     """
 
-    def __init__(
-        self,
-        descriptors: ECVDs,
-        *,
-        strength: StrengthProfile,
-        rho: float = 1.0,
-        sigma_d: float = 0.03,
-        h: ArrayLike = (400.0, 400.0, 400.0),
-        axis: int | None = 1,
-    ) -> None:
-        self.descriptors = descriptors
-        self.strength = strength
-        self.rho = rho
-        self.sigma_d = sigma_d
-        self.h = h
-        self.axis = axis
-        self._v = descriptors.positions
-        self._e = descriptors.directions
+    descriptors: ECVDs
+    _: KW_ONLY
+    strength: StrengthProfile
+    rho: float = 1.0
+    sigma_d: float = 0.03
+    h: ArrayLike = (400.0, 400.0, 400.0)
+    axis: int | None = 1
+
+    def __post_init__(self) -> None:
+        self._v = self.descriptors.positions
+        self._e = self.descriptors.directions
+
+    def replace(self, **changes: Any) -> "HandDetractor":
+        """An unbound copy on the same descriptors, with ``changes`` to the keyword arguments."""
+        kwargs = {k: getattr(self, k) for k in ("strength", "rho", "sigma_d", "h", "axis")}
+        return HandDetractor(self.descriptors, **{**kwargs, **changes})
 
     def bind(self, frames) -> "HandDetractor":
         """A copy acting in task coordinates of ``frames`` (a :class:`models.dmp.TaskFrames`)."""
         n = len(frames.rotation)
-        bound = HandDetractor(
-            self.descriptors,
-            strength=self.strength,
-            rho=self.rho,
-            sigma_d=self.sigma_d,
-            h=self.h,
-            axis=self.axis,
-        )
+        bound = self.replace()
         bound._v = frames.to_task(np.broadcast_to(self.descriptors.positions, (n, len(self._v), 3)))
         bound._e = frames.vectors_to_task(
             np.broadcast_to(self.descriptors.directions, (n, len(self._e), 3))
@@ -181,6 +174,7 @@ class HandDetractor:
         return -self.force(y, x)
 
 
+@dataclass(eq=False)
 class FingerDetractor:
     """Finger detractor of section 2.2 as a coupling on finger DMPs (one per dimension).
 
@@ -189,22 +183,13 @@ class FingerDetractor:
     when a finger opens, so the non-negative force can only open the fingers further.
     """
 
-    def __init__(
-        self,
-        descriptors: ECVDs,
-        fingertip: Callable[[NDArray], NDArray],
-        *,
-        strength: StrengthProfile,
-        rho: float = 1.0,
-        sigma_c: float = 0.1,
-        h: ArrayLike = (400.0, 400.0, 400.0),
-    ) -> None:
-        self.descriptors = descriptors
-        self.fingertip = fingertip
-        self.strength = strength
-        self.rho = rho
-        self.sigma_c = sigma_c
-        self.h = h
+    descriptors: ECVDs
+    fingertip: Callable[[NDArray], NDArray]
+    _: KW_ONLY
+    strength: StrengthProfile
+    rho: float = 1.0
+    sigma_c: float = 0.1
+    h: ArrayLike = (400.0, 400.0, 400.0)
 
     def force(self, y: NDArray, x: ArrayLike) -> NDArray[np.float64]:
         """Opening push ``-u >= 0`` (n_batch, n_fingers) for finger states ``y``."""
