@@ -33,6 +33,8 @@ TINY = {
     "train.rollout_factor": 1.0,
     "validate.n_trials": 1,
     "validate.trial.timeout_s": 2.0,
+    "validate.trial.controller.planning.horizon_s": 2.0,  # the forward model's table
+    "validate.trial.controller.planning.eye_grid_n": 9,
     "validate_dmp.scenes.n_scenes": 1,
     "validate_dmp.ablation_scenes": 1,
     "validate_dmp.rerun_scenes": [0],
