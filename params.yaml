@@ -474,7 +474,13 @@ validate_dmp:
       squeeze: 0.06             # closure a motor's command may lead its measured one (a gentle grip)
       close_fingers_s: 0.5
       close_thumb_s: 0.6
-      hand_fingers: [0.0, 0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
+      # the thumb's distal phalanges (motor 2) curl with the fingers: the open thumb's tip is
+      # 9.3 cm above the palm centre, 1.2 cm in front of the palm, so with the palm below
+      # ~1 cm over the target centre it lands on the target's side (not over its top) and,
+      # stuck there, would press the side 8-9 cm above the fingertips, a couple that topples
+      # the target once the lift leaves the stand; curled, it presses the target's front face
+      # toward the fingertips
+      hand_fingers: [0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
       hand_grasp: [0.9, 0.6, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
       lift_m: 0.22
       lift_speed: 0.25

@@ -12,10 +12,10 @@ A work item is one scene (:class:`SceneItem`). In a worker process it
 
 A trial: the method's approach plan (:mod:`sim.robot.clutter_controllers`) from the palm's start
 to the grasp point, then the same grasp for every method (settle at the grasp point, close the
-fingers, then the thumb, lift ``lift_m``, hold). The World is stepped one physics step at a
-time (``control_substeps = 1``); the controller (palm IK step and hand command) runs every
-``control_substeps`` physics steps of the configured world, the controller period of the CDS
-trials, and after *every* physics step the contacts are logged
+fingers and curl the thumb's tip, then close the thumb, lift ``lift_m``, hold). The World is
+stepped one physics step at a time (``control_substeps = 1``); the controller (palm IK step
+and hand command) runs every ``control_substeps`` physics steps of the configured world, the
+controller period of the CDS trials, and after *every* physics step the contacts are logged
 (:class:`sim.robot.clutter_check.ContactLog`) and the grasp monitor updated; an obstacle contact
 ends the trial. The outcome comes from :func:`sim.robot.clutter_check.classify`.
 
@@ -77,11 +77,14 @@ class GraspPhaseConfig:
     """The grasp after the approach, the same for every method (m, s, closures in [0, 1]).
 
     ``settle_tol``: the palm within this of the grasp point ends the settle, at most
-    ``settle_s``; the fingers close to ``hand_fingers`` over ``close_fingers_s``, then the
-    thumb to ``hand_grasp`` over ``close_thumb_s``; a motor's command never leads its measured
-    closure by more than ``squeeze``, so a finger that the target stops presses on it with the
-    force of that lead instead of the motor's full force (and keeps it through the lift); the
-    palm rises ``lift_m`` in ``lift_m / lift_speed`` (minimum jerk) and holds for ``hold_s``.
+    ``settle_s``; the fingers close to ``hand_fingers`` over ``close_fingers_s`` (with the
+    thumb's distal phalanges, so a thumb that the approach left on the target's side, when
+    the palm is low on it, presses the target toward the fingertips instead of pinning its side
+    far above them), then the thumb to ``hand_grasp`` over ``close_thumb_s``; a motor's
+    command never leads its measured closure by more than ``squeeze``, so a finger that the
+    target stops presses on it with the force of that lead instead of the motor's full force
+    (and keeps it through the lift); the palm rises ``lift_m`` in ``lift_m / lift_speed``
+    (minimum jerk) and holds for ``hold_s``.
     ``rest_q``: the IK's null-space posture of (torso pitch, torso yaw, shoulder roll, shoulder
     pitch), rad.
     """
