@@ -73,17 +73,18 @@ def test_an_obstacle_on_the_path_is_an_obstacle_collision_from_its_contact(block
 
 
 def test_a_lifted_target_reports_its_sustained_penetration(models_dir):
-    """The scene without its obstacles: the via points reach, close and lift; the row holds
-    the deepest sustained hand-target penetration while held, which a success keeps under the
-    criterion's limit."""
+    """The scene without its obstacles, a grasp of the lowest height level (the palm 2 cm
+    below the target centre, where the open thumb lands on the target's side): the via points
+    reach, close and lift, and the grasp holds; the row holds the deepest sustained
+    hand-target penetration while held, under the criterion's limit."""
     scene = clutter_scene(0, 30)
+    assert scene.grasp.height < -0.015
     bodies = tuple(b for b in scene.bodies if b.label < FIRST_OBSTACLE_LABEL)
     res = run_scene(_item(replace(scene, bodies=bodies), ["via_points"], models_dir, keep=True))
     (row,) = res.rows
     assert "lift" in res.logs["via_points"]["phase"], row["cause"]
-    assert np.isfinite(row["max_penetration_m"]) and row["max_penetration_m"] >= 0.0
-    if row["success"]:
-        assert row["max_penetration_m"] <= TRIAL.criteria.max_penetration
+    assert row["success"], row["cause"]
+    assert 0.0 <= row["max_penetration_m"] <= TRIAL.criteria.max_penetration
 
 
 def test_the_same_scene_gives_the_same_outcome(models_dir):
