@@ -16,6 +16,7 @@ move more than the neck).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +27,18 @@ from sim.robot.icub_model import JointInfo, LinkJoints
 
 #: Joints the gaze controller moves, in the order of its velocity vector.
 GAZE_JOINTS: tuple[str, ...] = ("eyes_tilt", "r_eye_pan_joint", "neck_pitch", "neck_yaw")
+
+
+_MINUS_EYE3 = -np.eye(3)
+_MINUS_EYE3.flags.writeable = False
+
+
+@functools.lru_cache(maxsize=8)
+def _half_image(width: int, height: int) -> NDArray[np.float64]:
+    """The image centre (2,), px (read only)."""
+    c = np.array([width / 2.0, height / 2.0])
+    c.flags.writeable = False
+    return c
 
 
 @dataclass(frozen=True)
@@ -50,11 +63,13 @@ def project(
 
     ``cam_rot`` (3, 3) has the camera axes as columns (world frame).
     """
-    p = np.atleast_2d(np.asarray(points_world, dtype=float))
+    p = np.asarray(points_world, dtype=float)
+    if p.ndim < 2:
+        p = p.reshape(1, -1)
     local = (p - np.asarray(cam_pos, dtype=float)) @ np.asarray(cam_rot, dtype=float)
     z = local[:, 2]
     uv = config.focal_px * local[:, :2] / z[:, None]
-    uv = uv + np.array([config.width / 2.0, config.height / 2.0])
+    uv = uv + _half_image(config.width, config.height)
     return uv, z
 
 
@@ -68,7 +83,7 @@ def interaction_matrix(point_cam: ArrayLike, focal_px: float) -> NDArray[np.floa
     d_uv_dp = focal_px * np.array([[1.0 / z, 0.0, -x / z**2], [0.0, 1.0 / z, -y / z**2]])
     skew = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])  # [P]x
     # P_dot = -v + [P]x w
-    return d_uv_dp @ np.hstack([-np.eye(3), skew])
+    return d_uv_dp @ np.hstack([_MINUS_EYE3, skew])
 
 
 def _smallest_rotation(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -96,6 +111,10 @@ class EyeCamera(LinkJoints):
         self.config = config
         c = self.config
         self.weights = np.array([c.eye_weight, c.eye_weight, c.neck_weight, c.neck_weight])
+        # the gaze solve's constant matrices, built once
+        self._w = np.diag(self.weights)
+        self._damping2 = c.damping**2 * np.eye(2)
+        self._centre = np.array([c.width / 2.0, c.height / 2.0])
 
     def pose(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Camera position (3,) and axes (3, 3, columns) in the world frame."""
@@ -110,7 +129,7 @@ class EyeCamera(LinkJoints):
     def retinal_error(self, point_world: ArrayLike) -> NDArray[np.float64]:
         """``xi_e`` (2,): projection of the point minus the image centre (px)."""
         uv, _ = self.project(point_world)
-        return uv[0] - np.array([self.config.width / 2.0, self.config.height / 2.0])
+        return uv[0] - self._centre
 
     def retinal_error_fixating(
         self, point_world: ArrayLike, fixation_world: ArrayLike
@@ -124,7 +143,7 @@ class EyeCamera(LinkJoints):
         f = f / np.linalg.norm(f)
         turn = _smallest_rotation(z, f)
         uv, _ = project(point_world, pos, turn @ rot, self.config)
-        return uv[0] - np.array([self.config.width / 2.0, self.config.height / 2.0])
+        return uv[0] - self._centre
 
     def image_jacobian(self, point_world: ArrayLike) -> NDArray[np.float64]:
         """d xi_e / d q_gaze (2, 4) for a static world point, q_gaze in GAZE_JOINTS order."""
@@ -140,6 +159,6 @@ class EyeCamera(LinkJoints):
         """Joint velocities (4,) in GAZE_JOINTS order (rad/s) giving retinal-error rate
         ``xi_e_dot`` (2,) (px/s) for the point, by weighted damped least squares."""
         jac = self.image_jacobian(point_world)
-        w = np.diag(self.weights)
-        a = jac @ w @ jac.T + self.config.damping**2 * np.eye(2)
+        w = self._w
+        a = jac @ w @ jac.T + self._damping2
         return w @ jac.T @ np.linalg.solve(a, np.asarray(xi_e_dot, dtype=float))

@@ -410,7 +410,8 @@ class CDSController:
         o = min(cfg.max_opening, _norm(self.xi_h) / self.hand_unit_)
         if not self.hand_released:
             o = min(o, cfg.obstacle_max_opening)
-        self.q9_cmd = np.clip(self.hand_attr + o * (self._open - self.hand_attr), 0.0, 1.0)
+        q9 = self.hand_attr + o * (self._open - self.hand_attr)
+        self.q9_cmd = np.minimum(np.maximum(q9, 0.0), 1.0)
         if self.segment == 2:
             err = _norm(w.palm_position() - self.grasp_goal)
             at_goal = _norm(xi_a) <= cds.arm_tol_ or err <= cfg.grasp_tol

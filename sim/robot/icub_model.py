@@ -249,6 +249,14 @@ class LinkJoints:
         states = pb.getJointStates(self.body, self.dof_indices, physicsClientId=self.client)
         return [s[0] for s in states]
 
+    def base_rotation(self) -> np.ndarray:
+        """The body's base orientation (3, 3), read once: the iCub's base is fixed."""
+        r = self.__dict__.get("_r_base")
+        if r is None:
+            _, quat = pb.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+            r = self._r_base = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
+        return r
+
     def link_state(self):
         """``getLinkState`` of the link, with forward kinematics."""
         return pb.getLinkState(
@@ -269,8 +277,7 @@ class LinkJoints:
         lin, ang = pb.calculateJacobian(
             self.body, self.link, local.tolist(), q, zeros, zeros, physicsClientId=self.client
         )
-        _, quat = pb.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
-        r_base = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)  # Jacobian: base frame
+        r_base = self.base_rotation()  # calculateJacobian works in the base frame
         return (r_base @ np.asarray(lin))[:, self.columns], (r_base @ np.asarray(ang))[
             :, self.columns
         ]

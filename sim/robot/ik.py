@@ -20,6 +20,7 @@ Frames: world frame, metres; the palm centre is a fixed point of the ``r_hand`` 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +32,11 @@ from sim.robot.icub_model import REACH_JOINTS, REST_JOINTS, JointInfo, LinkJoint
 #: Palm centre in the ``r_hand`` link frame (m): on the palm surface, between the finger bases
 #: and the wrist.
 PALM_OFFSET: NDArray[np.float64] = np.array([-0.070, -0.009, 0.015])
+
+#: identity matrices by size (read only), built once instead of at every control step
+_EYE: dict[int, NDArray[np.float64]] = {n: np.eye(n) for n in (3, 6, len(REACH_JOINTS))}
+for _m in _EYE.values():
+    _m.flags.writeable = False
 
 
 @dataclass(frozen=True)
@@ -49,12 +55,11 @@ class IKConfig:
 def rotation_error(r_current: NDArray[np.float64], r_target: NDArray[np.float64]) -> NDArray:
     """Axis-angle vector (rad, world frame) rotating ``r_current`` onto ``r_target`` (3x3 each)."""
     r_err = r_target @ r_current.T
-    cos_angle = np.clip((np.trace(r_err) - 1.0) / 2.0, -1.0, 1.0)
+    cos_angle = min(max((float(np.trace(r_err)) - 1.0) / 2.0, -1.0), 1.0)
     angle = float(np.arccos(cos_angle))
-    axis = np.array(
-        [r_err[2, 1] - r_err[1, 2], r_err[0, 2] - r_err[2, 0], r_err[1, 0] - r_err[0, 1]]
-    )
-    s = np.linalg.norm(axis)
+    e = r_err.tolist()
+    axis = np.array([e[2][1] - e[1][2], e[0][2] - e[2][0], e[1][0] - e[0][1]])
+    s = math.sqrt(float(axis @ axis))  # np.linalg.norm of a vector, without its overhead
     if s < 1e-9:
         if angle < 1e-6:
             return np.zeros(3)
@@ -137,14 +142,17 @@ class PalmIK(LinkJoints):
             e_rot = cfg.orientation_gain * rotation_error(rot, np.asarray(target_rot, dtype=float))
             err = np.concatenate([err, w * e_rot])
             jac = np.vstack([jl, w * ja])
-        jjt = jac @ jac.T + cfg.damping**2 * np.eye(jac.shape[0])
-        j_pinv = jac.T @ np.linalg.solve(jjt, np.eye(jac.shape[0]))
+        eye = _EYE[jac.shape[0]]
+        jjt = jac @ jac.T + cfg.damping**2 * eye
+        j_pinv = jac.T @ np.linalg.solve(jjt, eye)
         dq = j_pinv @ err
         if rest_q is not None:
             pull = np.zeros(len(q_meas))
             pull[self.rest_select] = np.asarray(rest_q, dtype=float) - q_meas[self.rest_select]
-            dq = dq + (np.eye(len(q_meas)) - j_pinv @ jac) @ (cfg.null_gain * pull)
-        dq = np.clip(dq, -cfg.max_dq, cfg.max_dq)
+            dq = dq + (_EYE[len(q_meas)] - j_pinv @ jac) @ (cfg.null_gain * pull)
+        # np.minimum / np.maximum: np.clip's result without its Python overhead
+        dq = np.minimum(np.maximum(dq, -cfg.max_dq), cfg.max_dq)
         # anti wind-up: the command never leads the measured joints by more than max_lead
-        q_new = np.clip(q_cmd + dq, q_meas - cfg.max_lead, q_meas + cfg.max_lead)
-        return np.clip(q_new, self.lower, self.upper)
+        q_new = q_cmd + dq
+        q_new = np.minimum(np.maximum(q_new, q_meas - cfg.max_lead), q_meas + cfg.max_lead)
+        return np.minimum(np.maximum(q_new, self.lower), self.upper)

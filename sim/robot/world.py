@@ -23,6 +23,7 @@ No constraint or weld ever holds an object: grasps are by contact friction only.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import os
 import sys
@@ -162,6 +163,16 @@ class WorldConfig:
     #: Bullet's 0.2 lets the phalanges sink 3-6 mm into a held glass at 20 solver iterations,
     #: 0.8 keeps them mostly under 1 mm
     contact_erp: float
+
+
+@functools.lru_cache(maxsize=64)
+def _grasp_rotation(approach_yaw: float) -> NDArray[np.float64]:
+    """:meth:`World.grasp_rotation`, computed once per yaw (every control step asks for it)."""
+    n = np.array([np.cos(approach_yaw), np.sin(approach_yaw), 0.0])
+    y_l = -n
+    z_l = np.array([0.0, 0.0, 1.0])
+    x_l = np.cross(y_l, z_l)
+    return np.column_stack([x_l, y_l, z_l])
 
 
 class World:
@@ -341,6 +352,7 @@ class World:
         self.n_steps = 0
         self._hand_q = self._hand_targets()
         self._hand_goal = self._hand_q
+        self._hand_sent: list[float] | None = None  # the finger targets last sent to the motors
         self.step_contacts = StepContacts()
         for k, n in zip(self._hand_cols, HAND_DRIVEN_JOINTS, strict=True):
             pb.resetJointState(self.robot, self._idx[n], self._hand_q[k], 0.0, physicsClientId=c)
@@ -389,20 +401,21 @@ class World:
                 raise ValueError(
                     f"rotation must be a 3x3 matrix, 'grasp' or None, not {rotation!r}"
                 )
-            rotation = self.grasp_rotation(self.config.approach_yaw)
+            rotation = _grasp_rotation(float(self.config.approach_yaw))  # read only: no copy
         self.q_reach = self.ik.update(self.q_reach, xyz, rest_q, rotation)
 
     def set_hand(self, q9: ArrayLike, closure: bool = True) -> None:
         """Command the 9 hand motors: closures in [0, 1] (default) or motor angles (rad)."""
         q = np.asarray(q9, dtype=float)
-        self.q9 = np.clip(q, 0.0, 1.0) if closure else hand_map.motor_to_closure(q)
+        self.q9 = np.minimum(np.maximum(q, 0.0), 1.0) if closure else hand_map.motor_to_closure(q)
 
     def gaze_step(self, xi_e_dot: ArrayLike, point: ArrayLike | None = None) -> None:
         """Move eyes + neck so that the retinal error of ``point`` (default: the target
         centre) changes at ``xi_e_dot`` (2,) px/s during the next control step."""
         p = self.object_position("target") if point is None else np.asarray(point, dtype=float)
         qd = self.camera.gaze_velocity(p, xi_e_dot)
-        self.q_gaze = np.clip(self.q_gaze + qd * self.dt, self._gaze_lower, self._gaze_upper)
+        q = np.maximum(self.q_gaze + qd * self.dt, self._gaze_lower)
+        self.q_gaze = np.minimum(q, self._gaze_upper)
 
     # -- stepping -------------------------------------------------------------------------------
     def _hand_targets(self) -> NDArray[np.float64]:
@@ -435,13 +448,19 @@ class World:
             )
             self._hand_goal = self._hand_targets()
         # fingers: a rate-limited target so that closing is slow and contacts stop it
+        # (np.minimum / np.maximum: np.clip's result without its Python overhead)
         step = cfg.hand_max_velocity / cfg.physics_hz
-        self._hand_q = self._hand_q + np.clip(self._hand_goal - self._hand_q, -step, step)
+        d = np.minimum(np.maximum(self._hand_goal - self._hand_q, -step), step)
+        self._hand_q = self._hand_q + d
+        targets = self._hand_q[self._hand_cols].tolist()
+        if targets == self._hand_sent:  # the motors hold these targets already
+            return
+        self._hand_sent = targets
         pb.setJointMotorControlArray(
             self.robot,
             self._hand_idx,
             pb.POSITION_CONTROL,
-            targetPositions=self._hand_q[self._hand_cols].tolist(),
+            targetPositions=targets,
             forces=self._hand_forces,
             positionGains=self._hand_gains,
             physicsClientId=c,
@@ -566,11 +585,7 @@ class World:
         Palm normal horizontal at yaw ``approach_yaw`` (rad, from +x toward +y), index finger
         on top (hand ``+z`` = world up), fingers pointing along palm-normal x up.
         """
-        n = np.array([np.cos(approach_yaw), np.sin(approach_yaw), 0.0])
-        y_l = -n
-        z_l = np.array([0.0, 0.0, 1.0])
-        x_l = np.cross(y_l, z_l)
-        return np.column_stack([x_l, y_l, z_l])
+        return _grasp_rotation(float(approach_yaw)).copy()
 
     def grasp_point(
         self,
