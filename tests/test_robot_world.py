@@ -140,6 +140,25 @@ def test_reset_with_3d_target_moves_the_table(world):
     assert world.object_position("target")[2] == pytest.approx(0.72, abs=2e-3)
 
 
+def test_reset_without_rebuild_gives_the_rebuilt_home_posture(world):
+    """The trial layouts read the home posture of a reset without a rebuild: after any motion
+    it must be the rebuilt world's, bit for bit."""
+    rng = np.random.default_rng(3)
+    for target in rng.uniform((0.20, -0.13, 0.62), (0.35, 0.02, 0.77), size=(3, 3)):
+        world.reset((0.30, -0.05, 0.70))
+        world.set_hand(np.full(9, 0.7))
+        for _ in range(30):  # move the arm, gaze and fingers away from home
+            world.set_palm_target(world.palm_position() + np.array([0.004, 0.003, 0.002]))
+            world.gaze_step(np.array([20.0, -10.0]))
+            world.step()
+        world.reset(target, rebuild=False)
+        kept = (world.palm_position(), world.grasp_point(), world.reach_positions())
+        world.reset(target, rebuild=True)
+        fresh = (world.palm_position(), world.grasp_point(), world.reach_positions())
+        for a, b in zip(kept, fresh, strict=True):
+            assert a.tobytes() == b.tobytes()
+
+
 def test_two_worlds_do_not_share_state(world):
     other = World(world_config())
     try:

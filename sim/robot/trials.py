@@ -21,6 +21,11 @@ A jump that cannot land as drawn (outside the workspace, onto the hand or the ta
 redrawn. The controller sees objects only through the eye camera (:mod:`sim.robot.perception`),
 so a jump reaches it one frame period and one frame of detection delay later.
 
+Layout draws read only the home posture of a reset world (palm, grasp point), which is the
+same bit for bit with or without a rebuild of the simulation (checked in
+``tests/test_robot_world.py``), so they skip the rebuild; every plan and every trial runs in a
+freshly built simulation.
+
 Success: grasped and lifted by physics alone (:class:`sim.robot.grasp_check.GraspMonitor`:
 thumb and another hand link on the target, lifted ``lift_height``, held ``hold_time``, no
 constraint). Failures: ``obstacle_collision``, ``target_knocked``, ``missed_grasp``, ``dropped``,
@@ -225,7 +230,7 @@ def layout(
         raise ValueError(f"obstacle_layout {cfg.obstacle_layout!r}: 'segment' or 'predicted_path'")
     lo = np.asarray(cfg.workspace_lo, dtype=float)
     target = rng.uniform(lo, lo + cfg.workspace_size)
-    world.reset(target, rebuild=True)
+    world.reset(target, rebuild=False)  # the home posture only is read (module docstring)
     if scenario == "free":
         return Layout(target)
     if scenario == "target_perturbed":
@@ -254,7 +259,7 @@ def _layout_on_predicted_path(
     lateral = float(rng.uniform(*cfg.obstacle_lateral)) if need_obstacle else 0.0
     for _ in range(cfg.max_layout_draws):
         target = rng.uniform(lo, lo + cfg.workspace_size)
-        world.reset(target, rebuild=True)
+        world.reset(target, rebuild=False)  # the home posture only is read (module docstring)
         palm = world.palm_position()
         goal = world.grasp_point()
         if not need_obstacle:
@@ -270,7 +275,9 @@ def _layout_on_predicted_path(
         return Layout(target)
     if scenario == "target_perturbed":
         return Layout(target, jump_progress=float(rng.uniform(*cfg.jump_progress)))
-    # the obstacle: beside the predicted free path, in front of it (anterior)
+    # the obstacle: beside the predicted free path, in front of it (anterior); the plan is
+    # made in a fresh simulation, as the trial's own
+    world.reset(target, rebuild=True)
     ctl = CDSController(world, models.cds, models.rest, cfg.controller)
     ctl.start()
     path = ctl.plan.path
