@@ -10,6 +10,7 @@ link's centre of mass, so the inertial offset is composed in. Links merged by
 from __future__ import annotations
 
 import functools
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -60,12 +61,36 @@ def link_visuals(body: int, client: int) -> list[LinkVisual]:
     return out
 
 
+#: an OBJ vertex line of three coordinates, and a triangle of positive vertex indices (no
+#: texture or normal indices): the lines of the fast path of :func:`load_obj`
+_VERTEX = re.compile(r"^v[ \t]+(\S+[ \t]+\S+[ \t]+\S+)[ \t]*$", re.M)
+_TRIANGLE = re.compile(r"^f[ \t]+(\d+[ \t]+\d+[ \t]+\d+)[ \t]*$", re.M)
+
+
 @functools.lru_cache(maxsize=256)
 def load_obj(path: Path) -> tuple[NDArray[np.float32], NDArray[np.int32]]:
     """(vertices (n, 3), triangles (m, 3), 0-based) of a triangulated Wavefront OBJ mesh, in the
-    file's units (polygons are split into fans; texture and normal indices are dropped)."""
+    file's units (polygons are split into fans; texture and normal indices are dropped).
+
+    A file of plain ``v x y z`` lines and ``f i j k`` triangles (the iCub's meshes) is parsed
+    by numpy's C text reader; any other goes line by line (:func:`_load_obj_lines`)."""
+    text = Path(path).read_text()
+    verts, tris = _VERTEX.findall(text), _TRIANGLE.findall(text)
+    n_v = len(re.findall(r"^v\s", text, re.M))
+    n_f = len(re.findall(r"^f\s", text, re.M))
+    if len(verts) != n_v or len(tris) != n_f:
+        return _load_obj_lines(text)
+    v = np.fromstring("\n".join(verts), dtype=np.float64, sep=" ").astype(np.float32)
+    f = np.fromstring("\n".join(tris), dtype=np.int64, sep=" ")
+    if v.size != 3 * n_v or f.size != 3 * n_f:  # a token numpy could not read
+        return _load_obj_lines(text)
+    return v.reshape(-1, 3), (f.reshape(-1, 3) - 1).astype(np.int32)
+
+
+def _load_obj_lines(text: str) -> tuple[NDArray[np.float32], NDArray[np.int32]]:
+    """:func:`load_obj` of any OBJ text, line by line: polygons as fans, negative indices."""
     vertices, triangles = [], []
-    for line in Path(path).read_text().splitlines():
+    for line in text.splitlines():
         if line.startswith("v "):
             vertices.append(line.split()[1:4])
         elif line.startswith("f "):
