@@ -211,7 +211,8 @@ def layout(
     cfg: TrialConfig,
     models: TrialModels | None = None,
 ) -> Layout:
-    """Draw the trial's layout (seeded); the world is reset with the target in place.
+    """Draw the trial's layout (seeded); the world is reset with the target in place when an
+    obstacle is placed (its draws read the home posture).
 
     The target is uniform in the workspace cube. Obstacles (``cfg.obstacle_layout``):
     ``"segment"`` places the obstacle by a rule that consults no learned model, on the straight
@@ -230,11 +231,11 @@ def layout(
         raise ValueError(f"obstacle_layout {cfg.obstacle_layout!r}: 'segment' or 'predicted_path'")
     lo = np.asarray(cfg.workspace_lo, dtype=float)
     target = rng.uniform(lo, lo + cfg.workspace_size)
-    world.reset(target, rebuild=False)  # the home posture only is read (module docstring)
     if scenario == "free":
         return Layout(target)
     if scenario == "target_perturbed":
         return Layout(target, jump_progress=float(rng.uniform(*cfg.jump_progress)))
+    world.reset(target, rebuild=False)  # the home posture only is read (module docstring)
     start, goal = world.palm_position(), world.grasp_point()
     fraction = float(rng.uniform(*cfg.obstacle_fraction))
     side = float(rng.uniform(*cfg.obstacle_side_offset))
@@ -259,11 +260,11 @@ def _layout_on_predicted_path(
     lateral = float(rng.uniform(*cfg.obstacle_lateral)) if need_obstacle else 0.0
     for _ in range(cfg.max_layout_draws):
         target = rng.uniform(lo, lo + cfg.workspace_size)
+        if not need_obstacle:  # one draw, nothing to check in the world
+            break
         world.reset(target, rebuild=False)  # the home posture only is read (module docstring)
         palm = world.palm_position()
         goal = world.grasp_point()
-        if not need_obstacle:
-            break
         if (
             goal[1] - palm[1] >= lateral + cfg.obstacle_to_target
             and goal[0] - palm[0] <= cfg.max_obstacle_depth
