@@ -241,7 +241,8 @@ validate:
     world:
       physics_hz: 240.0
       control_substeps: 4
-      solver_iterations: 20    # each costs ~17 us per 34 motor rows plus the contacts
+      solver_iterations: 20    # each costs ~17 us per 34 motor rows plus the contacts; 10 saves
+                               # ~22 % of the physics but drops grasps (60-85 % success per scenario)
       robot_base_xyz: [0.0, 0.0, 0.64]
       table_center_xy: [0.33, -0.05]
       table_size: [0.4, 0.7, 0.04]
