@@ -22,7 +22,7 @@ from _common import best_of, row, write
 from gmr import GMM as PeerGMM
 from threadpoolctl import threadpool_limits
 
-from models.cds import CDS
+from models.cds import CDS, HUMAN_TIMING, CDSConfig
 from models.gmr import GMR
 from models.seds import SEDS
 from tests._shapes import SHAPES, make_cds_demos, make_demos, split, stack
@@ -93,8 +93,11 @@ def bench_cds() -> list[dict]:
     d = demos[0]
     state = (d["xi_e"][0].copy(), d["xi_a"][0].copy(), d["xi_h"][0].copy())
     step = _per_call(lambda: model.step(state, 0.01), 5000)
+    gated = CDS(CDSConfig(**HUMAN_TIMING)).fit(make_cds_demos(saccade_s=0.06))
+    step_g = _per_call(lambda: gated.step((*state, 0.3), 0.01), 5000)
     return [
         row("cds_step_latency", "us", step * 1e6, higher_is_better=False),
+        row("cds_gated_step_latency", "us", step_g * 1e6, higher_is_better=False),
         row("cds_fit_10_demos", "s", fit_s, higher_is_better=False),
     ]
 

@@ -228,7 +228,9 @@ def _ds_metrics(
             "fit_time_s": float(ds.fit_time_),
             "n_iter": int(ds.n_iter_),
             "stable": ds.is_stable(),
-            "max_eig_sym_A": ds.max_eig_sym_A(),
+            "lyapunov": ds.lyapunov,
+            "max_eig_lyapunov": ds.max_eig_lyapunov(),  # of P A_k + A_k^T P: the condition in use
+            "max_eig_sym_A": ds.max_eig_sym_A(),  # Euclidean V; may be > 0 with a learned P
             "train": {
                 **velocity_metrics(ds.predict(stack(demos, state)), stack(demos, state + "_dot")),
                 "trajectory_rmse": mean(r[f"rmse_{part}"] for r in train_rows),

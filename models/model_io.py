@@ -18,6 +18,7 @@ import numpy as np
 from models.cds import CDS, CDSConfig
 from models.dmp import DMP, GraspPrimitives
 from models.dmp.dmp import Primitive
+from models.gated import GatedDS
 from models.gmr import GMR
 from models.rest_posture import RestPostureModel
 from models.seds import SEDS
@@ -25,8 +26,10 @@ from models.seds import SEDS
 __all__ = ["FORMAT", "FORMAT_VERSION", "ModelFileError", "load_model", "read_header", "save_model"]
 
 FORMAT = "reach-grasp-model"
-FORMAT_VERSION = 1
-_SUPPORTED_VERSIONS = (1,)
+FORMAT_VERSION = 2
+_SUPPORTED_VERSIONS = (1, 2)
+"""Version 2 adds the SEDS Lyapunov matrix, the gated eye (:class:`~models.gated.GatedDS`) and
+the CDS's fitted coupling and speed constants; version 1 files load with their old meaning."""
 _HEADER_KEY = "__header__"
 
 
@@ -70,6 +73,26 @@ _SEDS_FITTED = (
     "objective_value_",
     "length_scale_",
     "time_scale_",
+    "stability_margin_",
+)
+_SEDS_HYPER = (
+    "n_components",
+    "objective",
+    "max_iter",
+    "tol",
+    "random_state",
+    "stability_margin",
+    "max_samples",
+    "max_auto_components",
+    "reg_covar",
+    "direction_weight",
+    "lyapunov",
+    "auto_criterion",
+    "n_init",
+    "min_convergence_rate",
+    "speed_profile",
+    "speed_bins",
+    "speed_range",
 )
 
 
@@ -80,22 +103,11 @@ def _seds_dump(m: SEDS, prefix: str = "") -> tuple[dict, dict]:
         f"{prefix}covariances": m.covariances_,
         f"{prefix}A": m.A_,
         f"{prefix}attractor": m.attractor_,
+        f"{prefix}lyapunov_matrix": m.lyapunov_matrix_,
     }
-    hyper = {
-        k: getattr(m, k)
-        for k in (
-            "n_components",
-            "objective",
-            "max_iter",
-            "tol",
-            "random_state",
-            "stability_margin",
-            "max_samples",
-            "max_auto_components",
-            "reg_covar",
-        )
-        if hasattr(m, k)
-    }
+    if m.speed_knots_ is not None:
+        arrays[f"{prefix}speed_knots"] = m.speed_knots_
+    hyper = {k: getattr(m, k) for k in _SEDS_HYPER if hasattr(m, k)}
     fitted = {"n_dims": int(m.n_dims_), "n_components": int(m.n_components_)}
     for k in _SEDS_FITTED:
         if hasattr(m, k):
@@ -104,20 +116,52 @@ def _seds_dump(m: SEDS, prefix: str = "") -> tuple[dict, dict]:
     return {"hyper_parameters": hyper, "fitted": fitted}, arrays
 
 
+def _tuples(params: dict) -> dict:
+    """JSON lists back to the tuples of the constructor arguments and config fields."""
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in params.items()}
+
+
 def _seds_load(head: dict, arrays: dict, prefix: str = "") -> SEDS:
-    m = SEDS(**head["hyper_parameters"])
+    m = SEDS(**_tuples(head["hyper_parameters"]))
     m._set_params(
         arrays[f"{prefix}priors"],
         arrays[f"{prefix}means"],
         arrays[f"{prefix}covariances"],
         arrays[f"{prefix}A"],
         arrays[f"{prefix}attractor"],
+        arrays.get(f"{prefix}lyapunov_matrix"),
+        arrays.get(f"{prefix}speed_knots"),
     )
     for k in _SEDS_FITTED:
         if k in head["fitted"]:
             setattr(m, k, head["fitted"][k])
     if "n_iter_" in head["fitted"]:
         m.n_iter_ = int(m.n_iter_)
+    return m
+
+
+_GATED_FITTED = ("rate_", "threshold_", "width_")
+
+
+def _gated_dump(m: GatedDS, prefix: str = "") -> tuple[dict, dict]:
+    ds_head, arrays = _seds_dump(m.ds_, f"{prefix}ds.")
+    arrays[f"{prefix}onset_times"] = m.onset_times_
+    fitted = {k.rstrip("_"): float(getattr(m, k)) for k in _GATED_FITTED}
+    fitted.update(n_dims=int(m.n_dims_), ds=ds_head)
+    return {"hyper_parameters": m.get_params(), "fitted": fitted}, arrays
+
+
+def _gated_load(head: dict, arrays: dict, prefix: str = "") -> GatedDS:
+    hyper = dict(head["hyper_parameters"])
+    m = GatedDS(
+        **{k: v for k, v in hyper.items() if k != "seds_params"}, **_tuples(hyper["seds_params"])
+    )
+    m.ds_ = _seds_load(head["fitted"]["ds"], arrays, f"{prefix}ds.")
+    for k in _GATED_FITTED:
+        setattr(m, k, float(head["fitted"][k.rstrip("_")]))
+    m.onset_times_ = arrays[f"{prefix}onset_times"]
+    m.n_dims_ = m.ds_.n_dims_
+    m.attractor_ = m.ds_.attractor_
     return m
 
 
@@ -139,12 +183,17 @@ def _rest_load(head: dict, arrays: dict) -> RestPostureModel:
 
 
 _CDS_PARTS = {
-    "eye_": (_seds_dump, _seds_load),
+    "eye_": (None, None),  # SEDS or GatedDS: see _EYE_CLASSES
     "arm_": (_seds_dump, _seds_load),
     "hand_": (_seds_dump, _seds_load),
     "coupling_ea_": (_gmr_dump, _gmr_load),
     "coupling_ah_": (_gmr_dump, _gmr_load),
 }
+
+
+_EYE_CLASSES = {"SEDS": (_seds_dump, _seds_load), "GatedDS": (_gated_dump, _gated_load)}
+_CDS_FITTED = {"speed_a_": 1.0, "eye_deadzone_": 0.0}
+"""Fitted CDS scalars and their values for version-1 files (which had none of them)."""
 
 
 def _cds_dump(m: CDS) -> tuple[dict, dict]:
@@ -153,9 +202,13 @@ def _cds_dump(m: CDS) -> tuple[dict, dict]:
         "eye_tol": m.eye_tol_,
         "arm_tol": m.arm_tol_,
         "hand_tol": m.hand_tol_,
+        "eye_class": type(m.eye_).__name__,
+        **{k.rstrip("_"): float(getattr(m, k)) for k in _CDS_FITTED},
     }
     arrays: dict = {}
     for name, (dump, _) in _CDS_PARTS.items():
+        if name == "eye_":
+            dump = _EYE_CLASSES[type(m.eye_).__name__][0]
         part_head, part_arrays = dump(getattr(m, name), f"{name.rstrip('_')}.")
         fitted[name.rstrip("_")] = part_head
         arrays.update(part_arrays)
@@ -165,13 +218,21 @@ def _cds_dump(m: CDS) -> tuple[dict, dict]:
 
 def _cds_load(head: dict, arrays: dict) -> CDS:
     hyper = head["hyper_parameters"]
-    m = CDS(CDSConfig(**hyper["config"]), random_state=hyper["random_state"])
+    fitted = head["fitted"]
+    config = _tuples(hyper["config"])
+    if "eye_model" not in config:  # version 1: a first-order eye and Psi_e = ||xi_e||
+        config.update(eye_model="seds", coupling_deadzone=0.0, coupling_phase_gain=0.0)
+    m = CDS(CDSConfig(**config), random_state=hyper["random_state"])
     for name, (_, load) in _CDS_PARTS.items():
         key = name.rstrip("_")
-        setattr(m, name, load(head["fitted"][key], arrays, f"{key}."))
-    m.eye_tol_ = head["fitted"]["eye_tol"]
-    m.arm_tol_ = head["fitted"]["arm_tol"]
-    m.hand_tol_ = head["fitted"]["hand_tol"]
+        if name == "eye_":
+            load = _EYE_CLASSES[fitted.get("eye_class", "SEDS")][1]
+        setattr(m, name, load(fitted[key], arrays, f"{key}."))
+    m.eye_tol_ = fitted["eye_tol"]
+    m.arm_tol_ = fitted["arm_tol"]
+    m.hand_tol_ = fitted["hand_tol"]
+    for k, default in _CDS_FITTED.items():
+        setattr(m, k, float(fitted.get(k.rstrip("_"), default)))
     m._finalize()
     return m
 
@@ -192,6 +253,8 @@ _DMP_ARRAYS = ("weights_", "centres_", "widths_", "y0_", "g_", "amplitude_T_", "
 
 def _dmp_dump(m: DMP, prefix: str = "") -> tuple[dict, dict]:
     arrays = {f"{prefix}{k.rstrip('_')}": np.asarray(getattr(m, k)) for k in _DMP_ARRAYS}
+    # model arrays hold numbers (load_model checks it): the boolean mask goes as uint8
+    arrays[f"{prefix}unscaled_dims"] = arrays[f"{prefix}unscaled_dims"].astype(np.uint8)
     fitted = {
         "n_dims": int(m.n_dims_),
         "n_demos": int(getattr(m, "n_demos_", 1)),
@@ -256,6 +319,7 @@ _REGISTRY: dict[str, tuple[type, Callable, Callable]] = {
     "GraspPrimitives": (GraspPrimitives, _grasp_dump, _grasp_load),
     "GMR": (GMR, _gmr_dump, _gmr_load),
     "SEDS": (SEDS, _seds_dump, _seds_load),
+    "GatedDS": (GatedDS, _gated_dump, _gated_load),
     "RestPostureModel": (RestPostureModel, _rest_dump, _rest_load),
     "CDS": (CDS, _cds_dump, _cds_load),
 }
@@ -263,8 +327,8 @@ _REGISTRY: dict[str, tuple[type, Callable, Callable]] = {
 
 # ------------------------------------------------------------------------------- public API
 def save_model(path: str | Path, model, *, created_by: str = "models.model_io") -> Path:
-    """Write a fitted GMR, SEDS, RestPostureModel, CDS, DMP or GraspPrimitives to ``path``
-    (.npz); returns the path."""
+    """Write a fitted GMR, SEDS, GatedDS, RestPostureModel, CDS, DMP or GraspPrimitives to
+    ``path`` (.npz); returns the path."""
     name = type(model).__name__
     if name not in _REGISTRY or not isinstance(model, _REGISTRY[name][0]):
         raise TypeError(f"cannot save {name}; supported: {sorted(_REGISTRY)}")

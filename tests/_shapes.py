@@ -1,10 +1,13 @@
-"""Synthetic curved demonstrations (LASA-like 2D shapes, 3D spirals) for the model tests.
+"""Synthetic curved demonstrations (LASA-like 2D shapes, 3D curves) for the model tests.
 
-Each shape is a path ``P(s)``, s in [0, 1], in polar/cylindrical coordinates with a radius that
-decreases monotonically to the attractor at the origin (a quadratic-Lyapunov-compatible motion,
-as SEDS requires), timed with an ease-out profile ``s(tau) = 1 - (1 - tau)^3`` so that each demo
-ends at the attractor with zero velocity. Demos vary in start angle, scale, shape parameter and
-duration. 2D shapes are in LASA-like units (mm, r ~ 40), 3D shapes in metres (r ~ 0.3).
+Each shape is a path ``P(s)``, s in [0, 1], ending at the attractor at the origin, timed with an
+ease-out profile ``s(tau) = 1 - (1 - tau)^3`` so that each demo ends at the attractor with zero
+velocity. Demos vary in start angle, scale, shape parameter and duration. 2D shapes are in
+LASA-like units (mm, r ~ 40), 3D shapes in metres (r ~ 0.3). The original five
+(:data:`SHAPES_EUCLIDEAN`) have a radius that decreases monotonically (``||xi||^2`` is a Lyapunov
+function of the demos, as the original SEDS requires); the others move away from the attractor
+for a while (``n_shape``, ``hook``, ``arch``, ``swing``), wiggle (``worm``) or turn around it
+(``loop``, ``corkscrew``), as many LASA shapes do.
 """
 
 from __future__ import annotations
@@ -39,6 +42,21 @@ def _polar_2d(name: str, s: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     elif name == "s_shape":  # curvature changes sign
         r = r0 * (1.0 - s)
         th = th0 + 2.0 + 0.9 * np.sin(2.0 * np.pi * s + rng.normal(0, 0.05)) * (1.0 - s)
+    elif name == "n_shape":  # first away from the attractor, then around and in
+        r = r0 * (1.0 - s) * (1.0 + (1.4 + rng.normal(0, 0.08)) * s)
+        th = th0 + 0.5 + (2.2 + rng.normal(0, 0.08)) * s
+    elif name == "worm":  # three lateral wiggles of decaying amplitude
+        r = r0 * (1.0 - s)
+        th = th0 - 1.0 + 0.55 * np.sin(3.0 * np.pi * s + rng.normal(0, 0.05)) * (1.0 - s) ** 0.5
+    elif name == "loop":  # one full turn, tightening
+        r = r0 * (1.0 - s) ** 1.2
+        th = th0 + (2.2 * np.pi + rng.normal(0, 0.1)) * s
+    elif name == "hook":  # J: down past the attractor's level, then curls back up into it
+        x0, y0 = r0 * np.array([0.25 + rng.normal(0, 0.04), 1.0])
+        bend = 0.55 + rng.normal(0, 0.04)
+        x = x0 * (1.0 - s) ** 2 - bend * r0 * np.sin(np.pi * s**0.8) * (1.0 - s) ** 0.5
+        y = y0 * (1.0 - s) ** 2.5 - 0.8 * r0 * np.sin(np.pi * s**0.7) * (1.0 - s) ** 0.7
+        return np.stack([x, y], axis=1)
     else:
         raise ValueError(name)
     return np.stack([r * np.cos(th), r * np.sin(th)], axis=1)
@@ -56,21 +74,38 @@ def _cyl_3d(name: str, s: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         r = r0 * (1.0 - s) ** 0.9
         th = th0 + 1.5 * np.sin(np.pi * s) + 0.8 * s
         z = z0 * (1.0 - s) ** 2
+    elif name == "arch":  # up over an obstacle first, then down onto the attractor
+        r = r0 * (1.0 - s)
+        th = th0 + 0.6 * s
+        z = (1.0 - s) * (z0 + (0.5 + rng.normal(0, 0.03)) * np.sin(np.pi * s))
+    elif name == "corkscrew":  # two turns of a helix of constant radius, then in
+        r = r0 * (1.0 - s**2)
+        th = th0 + (4.0 * np.pi + rng.normal(0, 0.1)) * s
+        z = z0 * (1.0 - s)
+    elif name == "swing":  # out sideways and up, then back in from the other side
+        r = r0 * (1.0 - s) * (1.0 + (1.0 + rng.normal(0, 0.05)) * s)
+        th = th0 + (1.8 + rng.normal(0, 0.05)) * s
+        z = z0 * (1.0 - s) * (1.0 + 0.8 * np.sin(np.pi * s))
     else:
         raise ValueError(name)
     return np.stack([r * np.cos(th), r * np.sin(th), z], axis=1)
 
 
-SHAPES_2D = ("angle", "c_shape", "s_shape")
-SHAPES_3D = ("spiral", "bent")
+SHAPES_2D = ("angle", "c_shape", "s_shape", "n_shape", "worm", "loop", "hook")
+SHAPES_3D = ("spiral", "bent", "arch", "corkscrew", "swing")
 SHAPES = SHAPES_2D + SHAPES_3D
+SHAPES_EUCLIDEAN = ("angle", "c_shape", "s_shape", "spiral", "bent")
+"""The original shapes: radius monotone, so ``||xi||^2`` is a Lyapunov function of the demos."""
+
+_SEED_ID = {name: i for i, name in enumerate(("angle", "c_shape", "s_shape", "spiral", "bent"))}
+_SEED_ID.update({name: 5 + i for i, name in enumerate(SHAPES) if name not in _SEED_ID})
 
 
 def make_demos(
     name: str, n_demos: int = N_DEMOS, n_samples: int = N_SAMPLES, seed: int = 0
 ) -> list[ShapeDemo]:
     """``n_demos`` demonstrations of shape ``name`` with ``n_samples`` samples each."""
-    rng = np.random.default_rng([seed, SHAPES.index(name)])
+    rng = np.random.default_rng([seed, _SEED_ID[name]])
     demos = []
     for _ in range(n_demos):
         duration = rng.uniform(2.5, 3.5)
@@ -95,12 +130,18 @@ def stack(demos: list[ShapeDemo]) -> tuple[np.ndarray, np.ndarray]:
 
 
 def make_cds_demos(
-    n_demos: int = 10, dt: float = 0.01, gaze_fraction: float = 0.45, seed: int = 0
+    n_demos: int = 10,
+    dt: float = 0.01,
+    gaze_fraction: float = 0.45,
+    seed: int = 0,
+    saccade_s: float | None = None,
 ) -> list[dict]:
     """Synthetic eye/arm/hand reaches in the target frame (attractors at 0).
 
-    The gaze (retinal error, px) converges at ``gaze_fraction`` of the reach duration, the arm
-    (palm - target, m) follows a curved path, the hand (9 joints - grasp, rad) closes as a
+    The gaze (retinal error, px) converges at ``gaze_fraction`` of the reach duration: with
+    ``saccade_s=None`` along an eased approach from the start, else it holds still and then jumps
+    in a minimum-jerk saccade of ``saccade_s`` seconds (human-like fixation, then saccade). The
+    arm (palm - target, m) follows a curved path, the hand (9 joints - grasp, rad) closes as a
     function of the arm's distance with a small pre-shape opening. All end at rest at zero.
     """
     rng = np.random.default_rng([seed, 99])
@@ -109,9 +150,12 @@ def make_cds_demos(
         duration = rng.uniform(1.2, 1.8)
         n = round(duration / dt) + 1
         tau = np.linspace(0.0, 1.0, n)
-        # gaze: eased saccade-like approach, done at gaze_fraction of the reach
-        tau_e = np.minimum(tau / gaze_fraction, 1.0)
-        s_e = 1.0 - (1.0 - tau_e) ** 3
+        if saccade_s is None:  # gaze: eased saccade-like approach, done at gaze_fraction
+            tau_e = np.minimum(tau / gaze_fraction, 1.0)
+            s_e = 1.0 - (1.0 - tau_e) ** 3
+        else:  # hold, then a minimum-jerk saccade that ends at gaze_fraction
+            u = np.clip((tau * duration - (gaze_fraction * duration - saccade_s)) / saccade_s, 0, 1)
+            s_e = 10 * u**3 - 15 * u**4 + 6 * u**5
         ang = rng.uniform(0, 2 * np.pi)
         e0 = rng.uniform(120.0, 180.0) * np.array([np.cos(ang), np.sin(ang)])
         bend = 0.3 * np.sin(np.pi * s_e) * rng.choice([-1.0, 1.0])

@@ -6,7 +6,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from models.cds import CDS, CDSConfig, convergence_lag, convergence_time
+from models.cds import CDS, HUMAN_TIMING, CDSConfig, convergence_lag, convergence_time
 from tests._shapes import make_cds_demos
 
 HUMAN_LAG_PCT = 45.0  # Lukic et al. section III.B: 44.45 % (obstacle), 46.69 % (free)
@@ -22,14 +22,27 @@ def model(demos):
     return CDS(CDSConfig(max_iter=300), random_state=0).fit(demos)
 
 
+@pytest.fixture(scope="module")
+def saccade_demos():
+    return make_cds_demos(n_demos=8, dt=0.01, gaze_fraction=0.45, seed=1, saccade_s=0.06)
+
+
+@pytest.fixture(scope="module")
+def gated(saccade_demos):
+    """The CDS with HUMAN_TIMING (gated eye, phase-aware coupling) on fixate-then-saccade demos."""
+    return CDS(CDSConfig(max_iter=300, **HUMAN_TIMING), random_state=0).fit(saccade_demos)
+
+
 def _roll(model, demo, factor=10):
     n = factor * len(demo["xi_e"])
     return model.rollout(demo["xi_e"][0], demo["xi_a"][0], demo["xi_h"][0], demo["dt"], n)
 
 
 def test_sub_models_are_stable(model):
-    for ds in (model.eye_, model.arm_, model.hand_):
-        assert np.all(np.linalg.eigvalsh(ds.A_ + ds.A_.transpose(0, 2, 1)) < 0)
+    for ds in (model.eye_field_, model.arm_, model.hand_):
+        assert ds.is_stable()  # every P A_k + A_k^T P negative definite
+        PA = ds.lyapunov_matrix_ @ ds.A_
+        assert np.all(np.linalg.eigvalsh(PA + PA.transpose(0, 2, 1)) < 0)
 
 
 def test_rollouts_reach_all_three_attractors(model, demos):
@@ -66,17 +79,44 @@ def test_step_is_algorithm_1(model, demos):
     d = demos[3]
     state = (d["xi_e"][0], d["xi_a"][0], d["xi_h"][0])
     dt = 0.02
-    xe, xa, xh = model.step(state, dt)
-    xe_ref = state[0] + dt * model.eye_.predict(state[0][None])[0]
-    psi_e = np.array([[np.linalg.norm(xe_ref)]])
+    xe, xa, xh = model.step(state, dt)  # no phase: the eye's gate is open
+    xe_ref = state[0] + dt * model.eye_field_.predict(state[0][None])[0]
+    psi_e = np.array([[max(np.linalg.norm(xe_ref) - model.eye_deadzone_, 0.0)]])
     xa_des = model.coupling_ea_.predict(psi_e)[0] - model.offset_a_
-    xa_ref = state[1] + dt * model.arm_.predict((state[1] - xa_des)[None])[0]
+    v_a = model.arm_.predict((state[1] - xa_des)[None])[0]
+    xa_ref = state[1] + dt * model.speed_a_ * v_a
     psi_a = np.array([[np.linalg.norm(xa_ref)]])
     xh_des = model.coupling_ah_.predict(psi_a)[0] - model.offset_h_
     xh_ref = state[2] + dt * model.hand_.predict((state[2] - xh_des)[None])[0]
     np.testing.assert_allclose(xe, xe_ref, atol=1e-12)
     np.testing.assert_allclose(xa, xa_ref, atol=1e-12)
     np.testing.assert_allclose(xh, xh_ref, atol=1e-12)
+
+
+def test_step_with_phase_gates_the_eye(gated, saccade_demos):
+    d = saccade_demos[3]
+    dt = 0.02
+    assert gated.gated
+    xe, _, _, a = gated.step((d["xi_e"][0], d["xi_a"][0], d["xi_h"][0], 0.0), dt)
+    g = gated.eye_gate(0.0)
+    xe_ref = d["xi_e"][0] + dt * g * gated.eye_field_.predict(d["xi_e"][0][None])[0]
+    np.testing.assert_allclose(xe, xe_ref, rtol=1e-10, atol=1e-12)
+    assert g < 0.05  # the gaze holds at motion onset
+    assert a == pytest.approx(1.0 - np.exp(-gated.eye_.rate_ * dt))
+
+
+def test_gated_rollouts_hold_the_gaze_and_reach_all_three(gated, saccade_demos):
+    lags, demo_lags = [], []
+    for d in saccade_demos:
+        r = _roll(gated, d)
+        assert np.linalg.norm(r.xi_e[-1]) <= gated.eye_tol_
+        assert np.linalg.norm(r.xi_a[-1]) <= gated.arm_tol_
+        assert np.linalg.norm(r.xi_h[-1]) <= gated.hand_tol_
+        assert np.all(np.diff(r.phase) >= 0) and r.phase[0] == 0.0
+        lags.append(gated.lag(r))
+        demo_lags.append(convergence_lag(d["xi_e"], d["xi_a"], d["dt"]))
+    print(f"\n[cds gated] lag: rollouts {np.mean(lags):.1f} %, demos {np.mean(demo_lags):.1f} %")
+    assert abs(np.mean(lags) - np.mean(demo_lags)) < 15.0
 
 
 def test_step_does_not_modify_inputs(model, demos):

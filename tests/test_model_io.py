@@ -5,9 +5,16 @@ import json
 import numpy as np
 import pytest
 
-from models.cds import CDS, CDSConfig
+from models.cds import CDS, HUMAN_TIMING, CDSConfig
 from models.gmr import GMR
-from models.model_io import FORMAT, ModelFileError, load_model, read_header, save_model
+from models.model_io import (
+    FORMAT,
+    FORMAT_VERSION,
+    ModelFileError,
+    load_model,
+    read_header,
+    save_model,
+)
 from models.rest_posture import RestPostureModel
 from models.seds import SEDS
 from tests._shapes import make_cds_demos, make_demos, split, stack
@@ -42,7 +49,8 @@ def test_seds_round_trip_and_header(tmp_path, seds):
     np.testing.assert_array_equal(back.A_, m.A_)
     assert back.n_iter_ == m.n_iter_ and back.objective == m.objective
     head = read_header(path)
-    assert head["format"] == FORMAT and head["version"] == 1 and head["class"] == "SEDS"
+    assert head["format"] == FORMAT and head["version"] == FORMAT_VERSION
+    assert head["class"] == "SEDS"
     assert head["fitted"]["n_dims"] == 3 and head["hyper_parameters"]["n_components"] == 3
     assert head["arrays"]["A"]["shape"] == [3, 3, 3]
     with np.load(path, allow_pickle=False) as npz:  # no object arrays inside
@@ -67,6 +75,18 @@ def test_cds_round_trip(tmp_path, cds):
     for key in ("xi_e", "xi_a", "xi_h"):
         np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
     assert back.config == m.config and back.arm_tol_ == m.arm_tol_
+
+
+def test_gated_cds_round_trip(tmp_path):
+    demos = make_cds_demos(n_demos=4, dt=0.02, seed=2, saccade_s=0.06)
+    m = CDS(CDSConfig(max_iter=40, **HUMAN_TIMING), random_state=1).fit(demos)
+    back = load_model(save_model(tmp_path / "gated_cds.npz", m))
+    assert back.gated and back.config == m.config and back.speed_a_ == m.speed_a_
+    d = demos[0]
+    a = m.rollout(d["xi_e"][0], d["xi_a"][0], d["xi_h"][0], 0.02, 100)
+    b = back.rollout(d["xi_e"][0], d["xi_a"][0], d["xi_h"][0], 0.02, 100)
+    for key in ("xi_e", "xi_a", "xi_h", "phase"):
+        np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
 
 
 def test_atomic_write_leaves_no_temporaries(tmp_path, seds):

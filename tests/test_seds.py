@@ -7,7 +7,8 @@ from scipy.optimize import check_grad
 from models.gmr import condition
 from models.seds import SEDS, SedsShapes, likelihood_objective, mse_objective, unpack
 from models.selection import velocity_metrics
-from tests._shapes import SHAPES, make_demos, split, stack
+from tests._shapes import SHAPES_EUCLIDEAN as SHAPES
+from tests._shapes import make_demos, split, stack
 
 # Thresholds (measured with K=6, max_iter=500 and set with margin): velocity RMSE relative to
 # the mean demonstrated speed of the shape, and mean |1 - cos|.
@@ -92,8 +93,10 @@ def test_accuracy_per_shape(fits, name, objective):
 )
 def test_stability_conditions_and_random_starts(fits, name, objective):
     model, train, _ = fits[(name, objective)]
-    sym = model.A_ + model.A_.transpose(0, 2, 1)
-    assert np.all(np.linalg.eigvalsh(sym) < 0)
+    P = model.lyapunov_matrix_  # learned quadratic Lyapunov function (identity if Euclidean)
+    assert np.all(np.linalg.eigvalsh(P) > 0)
+    PA = P @ model.A_
+    assert np.all(np.linalg.eigvalsh(PA + PA.transpose(0, 2, 1)) < 0)
     assert model.is_stable()
     np.testing.assert_allclose(model.b_, -np.einsum("kij,j->ki", model.A_, model.attractor_))
     X, _ = stack(train)
@@ -105,9 +108,9 @@ def test_stability_conditions_and_random_starts(fits, name, objective):
     final = np.linalg.norm(traj[-1] - model.attractor_, axis=1)
     assert np.all(np.isfinite(traj))
     assert final.max() < 1e-3 * np.linalg.norm(extent)
-    # continuous-time Lyapunov derivative dV/dt = 2 (x - x*) . f(x) < 0 over the whole box
+    # continuous-time Lyapunov derivative dV/dt = 2 (x - x*)^T P f(x) < 0 over the whole box
     pts = (lo + hi) / 2 + rng.uniform(-1.5, 1.5, size=(5000, X.shape[1])) * extent
-    assert np.all(np.sum((pts - model.attractor_) * model.predict(pts), axis=1) < 0)
+    assert np.all(np.sum(((pts - model.attractor_) @ P) * model.predict(pts), axis=1) < 0)
 
 
 def test_joint_gmm_is_consistent_with_regression(fits):

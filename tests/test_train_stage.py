@@ -115,7 +115,7 @@ def test_metrics_keys_and_lag_reported(trained, clean_dir):
     for part in PARTS:
         pm = m["models"][part]
         assert pm["K"] in GRID["n_components"]
-        assert pm["stable"] and pm["max_eig_sym_A"] < 0
+        assert pm["stable"] and pm["max_eig_lyapunov"] < 0
         assert pm["fit_time_s"] > 0
         for split in ("train", "held_out"):
             assert np.isfinite(pm[split]["velocity_rmse"]) and pm[split]["velocity_rmse"] > 0
