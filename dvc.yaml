@@ -89,6 +89,7 @@ stages:
       --preprocess-metrics out/metrics/preprocess.json --models out/models --trials out/trials
       --timing out/timing --out out/report
     deps:
+      - models/gated.py
       - out/report/analysis.json
       - out/report/lags.parquet
       - data/clean/trials.parquet
@@ -139,6 +140,7 @@ stages:
     cmd: pipeline train --params params.yaml --clean data/clean --models out/models --metrics out/metrics/train.json --rerun out/rerun/train.rrd --plots out/plots --timing out/timing
     deps:
       - analysis/transitions.py
+      - models/gated.py
       - data/clean/trials.parquet
       - data/clean/samples.parquet
       - stages/train.py
@@ -196,6 +198,7 @@ stages:
     cmd: pipeline validate --params params.yaml --models out/models --d-safety out/report/d_safety.json --out out/trials --metrics out/metrics/validate_cds.json --rerun out/rerun/validate_cds.rrd --experiment cds --plots out/plots --timing out/timing
     deps:
       - analysis/transitions.py
+      - models/gated.py
       - recording/__init__.py
       - recording/vocabulary.py
       - out/models/cds.npz
@@ -245,6 +248,7 @@ stages:
       - analysis/__init__.py
       - analysis/transitions.py
       - learning/demos.py
+      - models/gated.py
       - data/clean/trials.parquet
       - data/clean/samples.parquet
       - stages/train_dmp.py
@@ -283,6 +287,7 @@ stages:
   validate_dmp:
     cmd: pipeline validate_dmp --params params.yaml --models out/models --out out/trials --metrics out/metrics/validate_dmp.json --rerun out/rerun/validate_dmp.rrd --timing out/timing
     deps:
+      - models/gated.py
       - recording/__init__.py
       - recording/vocabulary.py
       - out/models/dmp_standard.npz
