@@ -29,8 +29,13 @@ What this adds to the paper, each a :class:`CDSConfig` option measured on the hu
   ``E[slave | 0]`` (the mean of the rest of the reach), not the target. A master "at target"
   (norm under its tolerance) feeds ``Psi = 0``.
 * time constants from the data: every SEDS is guaranteed to converge at a rate of at least
-  ``<part>_min_rate`` over the mean demonstration duration (the fixation noise and the resting
-  hand at the end of a demonstration would otherwise teach slow tails), the arm's speed follows
+  ``<part>_min_rate`` over the mean demonstration duration (on by default, ``min_rate = 1``; [0]
+  is the bare SEDS margin). Without it the fixation samples (zero velocity at the start error)
+  and the resting hand teach components whose ``A_k`` is only ``stability_margin`` (0.01 / tau)
+  from zero in some direction; ``seds_reg_covar = 0.1`` widens such a fixation component from a
+  few px to about 30 px, and on the robot the eye then crawls at ~0.02/s at 150-350 px, the
+  coupling holds the arm 14-30 cm short (the eye of main, ``reg_covar = 1e-6``, escaped them by
+  chance). The arm's speed follows
   the demonstrations' as a function of its distance (``speed_profile``, :class:`SEDS`'s
   ``speed_profile``), and its overall speed ``s_a = speed_a_`` is calibrated
   (``calibrate_speed``) so that a rollout from the mean start comes within
@@ -125,7 +130,7 @@ class CDSConfig:
     coupling_phase_gain: float = 0.0
     calibrate_speed: bool = False
     calibration_fraction: float = 0.05
-    min_rate: float = 0.0
+    min_rate: float = 1.0
     eye_min_rate: float | None = None
     arm_min_rate: float | None = None
     hand_min_rate: float | None = None
