@@ -45,6 +45,7 @@ from models.selection import (
     fold_jobs,
     grid_points,
     kfold,
+    moving_mask,
     score_fold,
     summarise_grid,
     velocity_metrics,
@@ -60,7 +61,7 @@ def _serial(fn: Callable, items: Sequence, **_: Any) -> list:
 
 def _failed_fold(job: Any, failure: Any) -> dict[str, Any]:
     """The score of a SEDS fold fit that gave no result: NaN everywhere, never chosen."""
-    nan = {"velocity_rmse": float("nan"), "direction_error": float("nan")}
+    nan = {k: float("nan") for k in ("velocity_rmse", "direction_error", "direction_error_moving")}
     return {
         "tag": job.tag,
         "params": job.params,
@@ -209,6 +210,17 @@ def fit_rest_posture(
     }
 
 
+def _train_velocity_metrics(ds: Any, demos: Sequence[dict], state: str) -> dict[str, float]:
+    """The final DS's velocity figures on its training demos, all samples and moving ones
+    (:func:`models.selection.moving_mask`)."""
+    vel = [d[state + "_dot"] for d in demos]
+    pred, v = ds.predict(stack(demos, state)), np.vstack(vel)
+    mov = moving_mask(vel)
+    out = velocity_metrics(pred, v)
+    out["direction_error_moving"] = velocity_metrics(pred[mov], v[mov])["direction_error"]
+    return out
+
+
 def _ds_metrics(
     model: CDS, demos: Sequence[dict], selection: Mapping, train_rows: Sequence[Mapping]
 ) -> dict[str, Any]:
@@ -232,17 +244,19 @@ def _ds_metrics(
             "max_eig_lyapunov": ds.max_eig_lyapunov(),  # of P A_k + A_k^T P: the condition in use
             "max_eig_sym_A": ds.max_eig_sym_A(),  # Euclidean V; may be > 0 with a learned P
             "train": {
-                **velocity_metrics(ds.predict(stack(demos, state)), stack(demos, state + "_dot")),
+                **_train_velocity_metrics(ds, demos, state),
                 "trajectory_rmse": mean(r[f"rmse_{part}"] for r in train_rows),
             },
             "held_out": {
                 "velocity_rmse": best["test_velocity_rmse"],
                 "direction_error": best["test_direction_error"],
+                "direction_error_moving": best["test_direction_error_moving"],
                 "trajectory_rmse": best["mean_rmse"],
             },
             "cv_train": {
                 "velocity_rmse": best["train_velocity_rmse"],
                 "direction_error": best["train_direction_error"],
+                "direction_error_moving": best["train_direction_error_moving"],
             },
         }
     return out

@@ -41,6 +41,7 @@ __all__ = [
     "grid_points",
     "grid_search",
     "kfold",
+    "moving_mask",
     "score_fold",
     "summarise_grid",
     "trajectory_rmse",
@@ -119,11 +120,34 @@ class FoldJob:
     tag: Any = None
 
 
+MOVING_FRACTION = 0.2
+"""A moving sample: speed over this fraction of its demonstration's peak speed (issue 13)."""
+
+
+def moving_mask(velocities: Sequence[np.ndarray], fraction: float = MOVING_FRACTION) -> np.ndarray:
+    """The moving samples of demonstrations, stacked: ``||v|| > fraction * max ||v||`` within
+    each demo's velocities (T_i, d) -> bool (sum T_i,). Fixations, whose measured velocity is
+    noise, drop out, so the direction error over these is the one that says how the DS moves."""
+    out = []
+    for v in velocities:
+        speed = np.linalg.norm(np.asarray(v, dtype=float), axis=1)
+        out.append(speed > fraction * speed.max())
+    return np.concatenate(out) if out else np.zeros(0, dtype=bool)
+
+
 def _velocity_scores(model: SEDS, demos: Sequence[Demo]) -> dict[str, float]:
+    """Velocity RMSE and direction error over all samples, and the direction error over the
+    moving samples (:func:`moving_mask`) as ``direction_error_moving``."""
     if not demos:
-        return {"velocity_rmse": math.nan, "direction_error": math.nan}
+        return {"velocity_rmse": math.nan, "direction_error": math.nan,
+                "direction_error_moving": math.nan}  # fmt: skip
     pos = np.vstack([d[0] for d in demos])
-    return velocity_metrics(model.predict(pos), np.vstack([d[1] for d in demos]))
+    vel = np.vstack([d[1] for d in demos])
+    pred = model.predict(pos)
+    mov = moving_mask([d[1] for d in demos])
+    out = velocity_metrics(pred, vel)
+    out["direction_error_moving"] = velocity_metrics(pred[mov], vel[mov])["direction_error"]
+    return out
 
 
 def reproduce(model: SEDS, x0: np.ndarray, dt: float, n_steps: int) -> np.ndarray:
@@ -232,6 +256,12 @@ def summarise_grid(
                 "train_direction_error": _mean(r["train"]["direction_error"] for r in res),
                 "test_velocity_rmse": _mean(r["test"]["velocity_rmse"] for r in res),
                 "test_direction_error": _mean(r["test"]["direction_error"] for r in res),
+                "train_direction_error_moving": _mean(
+                    r["train"].get("direction_error_moving") for r in res
+                ),
+                "test_direction_error_moving": _mean(
+                    r["test"].get("direction_error_moving") for r in res
+                ),
                 "mean_fit_time_s": _mean(r["fit_time_s"] for r in res),
                 "all_stable": all(r["stable"] for r in res),
             }

@@ -6,6 +6,7 @@ import pytest
 from models.selection import (
     cross_validate,
     grid_search,
+    moving_mask,
     trajectory_rmse,
     velocity_metrics,
 )
@@ -29,6 +30,13 @@ def test_metrics_closed_form():
     m = velocity_metrics(np.array([[1.0, 0.0], [0.0, 2.0]]), np.array([[2.0, 0.0], [1.0, 0.0]]))
     assert m["direction_error"] == pytest.approx(0.5)  # |1 - 1| and |1 - 0|
     assert m["velocity_rmse"] == pytest.approx(np.mean([np.sqrt(0.5), np.sqrt(2.5)]))
+
+
+def test_moving_samples_are_over_a_fifth_of_each_demos_peak_speed():
+    slow = np.array([[0.0, 0.1], [3.0, 4.0], [0.5, 0.0], [1.1, 0.0]])  # peak 5: over 1 moves
+    fast = 10.0 * slow  # its own peak: the same samples move
+    mask = moving_mask([slow, fast])
+    assert mask.tolist() == [False, True, False, True] * 2
 
 
 def test_cross_validation_holds_out_every_demo_once(demos):

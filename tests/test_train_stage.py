@@ -119,6 +119,8 @@ def test_metrics_keys_and_lag_reported(trained, clean_dir):
         assert pm["fit_time_s"] > 0
         for split in ("train", "held_out"):
             assert np.isfinite(pm[split]["velocity_rmse"]) and pm[split]["velocity_rmse"] > 0
+            # beside the all-samples figure, the one over moving samples (issue 13)
+            assert 0.0 <= pm[split]["direction_error_moving"] < 2.0, (part, split)
         # mean |1 - cos| is 1 for directions at random: every model does better on its own
         # demonstrations, and the arm (smooth, no fixations) much better on held-out ones too
         assert pm["train"]["direction_error"] < 1.0, part
