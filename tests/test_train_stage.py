@@ -259,3 +259,30 @@ def test_the_trained_models_grasp_on_the_robot(trained, tmp_path):
         assert rows.loc[scenario, "final_arm_error_m"] < 0.03
     assert rows.loc["obstacle", "min_obstacle_clearance_m"] > 0.0
     assert m["n_trials"] == 2
+
+
+def test_every_trained_ds_converges_from_starts_off_the_demos(trained, clean_dir):
+    """Each DS of the trained CDS alone, from starts at 1.5 times its demos' mean start distance
+    in seeded random directions, is within 5 % of its attractor (in its Lyapunov metric) after
+    5 mean demonstration durations. The robot starts off the demos (another retinal error, a
+    via-point); a DS that crawls there holds the arm short through the coupling (the eye of
+    the models merge did, at ~0.02/s)."""
+    out, _ = trained
+    cds = load_model(out / "models" / "cds.npz")
+    trials = pd.read_parquet(clean_dir / "trials.parquet")
+    demos = [
+        d
+        for d in build_demos(pd.read_parquet(clean_dir / "samples.parquet"), trials)
+        if d["condition"] == "free"
+    ]
+    duration = float(np.mean([d["t"][-1] - d["t"][0] for d in demos]))
+    rng = np.random.default_rng(0)
+    for part, (state, _) in PARTS.items():
+        ds = cds.eye_field_ if part == "eye" else getattr(cds, f"{part}_")
+        r0 = 1.5 * float(np.mean([np.linalg.norm(d[state][0]) for d in demos]))
+        x0 = rng.normal(size=(16, ds.n_dims_))
+        x0 *= r0 / np.linalg.norm(x0, axis=1, keepdims=True)
+        h = ds.stable_dt()
+        end = ds.rollout(x0, h, int(np.ceil(5.0 * duration / h)))[-1]
+        ratio = np.sqrt(ds.lyapunov_value(end) / ds.lyapunov_value(x0))
+        assert ratio.max() < 0.05, (part, ratio.max())
