@@ -30,12 +30,14 @@ What this adds to the paper, each a :class:`CDSConfig` option measured on the hu
   (norm under its tolerance) feeds ``Psi = 0``.
 * time constants from the data: every SEDS is guaranteed to converge at a rate of at least
   ``<part>_min_rate`` over the mean demonstration duration (on by default, ``min_rate = 1``; [0]
-  is the bare SEDS margin). Without it the fixation samples (zero velocity at the start error)
-  and the resting hand teach components whose ``A_k`` is only ``stability_margin`` (0.01 / tau)
-  from zero in some direction; ``seds_reg_covar = 0.1`` widens such a fixation component from a
-  few px to about 30 px, and on the robot the eye then crawls at ~0.02/s at 150-350 px, the
-  coupling holds the arm 14-30 cm short (the eye of main, ``reg_covar = 1e-6``, escaped them by
-  chance). The arm's speed follows
+  is the bare SEDS margin). The eye's fixation samples (zero velocity at the start error) and
+  the resting hand teach components whose ``A_k`` is only ``stability_margin`` (0.01 / tau) from
+  zero in some direction; without the guarantee a state outside the demonstrations can crawl
+  there (on the robot the eye did, at ~0.02/s at 150-350 px, and the coupling held the arm
+  14-30 cm short). The eye's SEDS keeps a small ``reg_covar`` (``eye_seds_reg_covar = 1e-6``;
+  the arm and hand use ``seds_reg_covar = 0.1``): 0.1 widens its fixation component from a few
+  px to about 30 px, and the robot then knocks the target over in 3 of 20 free reaches.
+  The arm's speed follows
   the demonstrations' as a function of its distance (``speed_profile``, :class:`SEDS`'s
   ``speed_profile``), and its overall speed ``s_a = speed_a_`` is calibrated
   (``calibrate_speed``) so that a rollout from the mean start comes within
@@ -92,8 +94,9 @@ class CDSConfig:
     ``"seds"`` (a first-order field of the retinal error alone, as in the paper).
     ``coupling_deadzone`` (fraction of the mean start ``||xi_e||``) and ``coupling_phase_gain``:
     ``Psi_e`` (module docstring). ``min_rate`` / ``<part>_min_rate``: guaranteed convergence rate
-    of each SEDS in units of 1 / (mean demonstration duration); ``seds_reg_covar``: the SEDS
-    ``reg_covar`` (normalised units; ``reg_covar`` is that of the couplings, in state units);
+    of each SEDS in units of 1 / (mean demonstration duration); ``seds_reg_covar`` (with
+    ``<part>_seds_reg_covar`` overrides): the SEDS ``reg_covar`` (normalised units; ``reg_covar``
+    is that of the couplings, in state units);
     ``speed_profile``: the DS that get a :class:`SEDS` speed profile; ``calibrate_speed`` and
     ``calibration_fraction``: the arm's speed calibration. ``direction_weight`` and ``lyapunov``
     (with ``<part>_`` overrides) are the SEDS options of the same names.
@@ -135,6 +138,9 @@ class CDSConfig:
     arm_min_rate: float | None = None
     hand_min_rate: float | None = None
     seds_reg_covar: float = 0.1
+    eye_seds_reg_covar: float | None = 1e-6
+    arm_seds_reg_covar: float | None = None
+    hand_seds_reg_covar: float | None = None
     speed_profile: tuple[str, ...] = ()
     gate_phase_horizon: float = 1.0
     gate_onset_fraction: float = 0.2
@@ -358,7 +364,7 @@ class CDS:
             "direction_weight": _override(cfg, part, "direction_weight"),
             "lyapunov": cfg.lyapunov if lyapunov is None else lyapunov,
             "min_convergence_rate": self._min_rate_for(part),
-            "reg_covar": cfg.seds_reg_covar,
+            "reg_covar": _override(cfg, part, "seds_reg_covar"),
             "speed_profile": part in cfg.speed_profile,
         }
 
