@@ -3,8 +3,10 @@
 Every shape of ``tests/_shapes.py`` (7 demos: 4 train / 3 test, every 2nd sample) is fitted by
 
 * ``ours``: :class:`models.seds.SEDS` with its defaults (K = 6, and ``n_components="auto"``);
-* ``main``: the SEDS of commit 96f29cb (``benchmarks/_seds_main.py``, K = 6 and "auto", 500
-  iterations): "today";
+* ``main``: the SEDS of main before issue 13 (commit 86b8e0b, K = 6 and "auto", 500 iterations):
+  "today". Its figures are recorded in ``benchmarks/baselines/seds_shapes_main.json`` (no copy of
+  the old code is kept); ``--record-baseline DIR`` measures them again from ``DIR/models``, an
+  export of that commit's package (``git archive 86b8e0b models | tar -x -C DIR``);
 * ``gmr``: an unconstrained GMR of ``xi_dot`` on ``xi`` (K = 6; not stable, the ceiling).
 
 Figures per model, on the 3 test demos of every shape: velocity RMSE (in units of the shape's
@@ -29,16 +31,27 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+# --record-baseline DIR: the old commit's ``models`` package shadows ours (``tests`` stays ours)
+sys.path.insert(
+    0,
+    str(Path(sys.argv[sys.argv.index("--record-baseline") + 1]).resolve())
+    if "--record-baseline" in sys.argv
+    else str(Path(__file__).resolve().parents[1]),
+)
 
 import numpy as np
 from _common import OUT, row, write
-from _seds_main import SEDS as MainSEDS
 from threadpoolctl import threadpool_limits
 
 from models.gmr import GMR
 from models.seds import SEDS
 from models.selection import velocity_metrics
 from tests._shapes import SHAPES, ShapeDemo, make_demos, split, stack
+
+BASELINE = Path(__file__).resolve().parent / "baselines" / "seds_shapes_main.json"
+BASELINE_COMMIT = "86b8e0b"
+PEER = f"seds@{BASELINE_COMMIT} (recorded)"
+_RECORD = "--record-baseline" in sys.argv
 
 
 class _GMRField:
@@ -124,16 +137,8 @@ def summary(rows: list[dict]) -> dict:
     }
 
 
-def main() -> None:
-    quick = "--quick" in sys.argv
-    models = {
-        "ours_k6": lambda: SEDS(n_components=6),
-        "main_k6": lambda: MainSEDS(n_components=6, max_iter=500),
-        "gmr_k6": lambda: _GMRField(6),
-    }
-    if not quick:
-        models["ours_auto"] = lambda: SEDS(n_components="auto")
-        models["main_auto"] = lambda: MainSEDS(n_components="auto", max_iter=500)
+def run_models(models: dict) -> dict[str, list[dict]]:
+    """Every model on every shape, one core; per-shape rows by model key."""
     per_shape: dict[str, list[dict]] = {}
     with threadpool_limits(limits=1):
         for key, make in models.items():
@@ -147,6 +152,47 @@ def main() -> None:
                     f"{r['n_iter']} conv {r['converged']} {r['fit_s']:.1f} s",
                     flush=True,
                 )
+    return per_shape
+
+
+def record_baseline() -> None:
+    """Measure the SEDS of ``--record-baseline DIR`` (main before issue 13) into BASELINE."""
+    per_shape = run_models(
+        {
+            "main_k6": lambda: SEDS(n_components=6, max_iter=500),
+            "main_auto": lambda: SEDS(n_components="auto", max_iter=500),
+        }
+    )
+    BASELINE.parent.mkdir(parents=True, exist_ok=True)
+    record = {
+        "commit": BASELINE_COMMIT,
+        "models": "models/seds.py of that commit, SEDS(n_components=6 | 'auto', max_iter=500)",
+        "measured": time.strftime("%Y-%m-%d"),
+        "summary": {k: summary(v) for k, v in per_shape.items()},
+        "per_shape": per_shape,
+    }
+    BASELINE.write_text(json.dumps(record, indent=1, default=str) + "\n")
+    print(f"-> {BASELINE}")
+
+
+def main() -> None:
+    if _RECORD:
+        record_baseline()
+        return
+    quick = "--quick" in sys.argv
+    models = {"ours_k6": lambda: SEDS(n_components=6), "gmr_k6": lambda: _GMRField(6)}
+    if not quick:
+        models["ours_auto"] = lambda: SEDS(n_components="auto")
+    if not BASELINE.is_file():
+        raise SystemExit(
+            f"{BASELINE}: missing; record main's figures first: git archive {BASELINE_COMMIT} "
+            "models | tar -x -C /tmp/base && python benchmarks/bench_seds_shapes.py "
+            "--record-baseline /tmp/base"
+        )
+    per_shape = run_models(models)
+    base = json.loads(BASELINE.read_text())
+    for key in ("main_k6",) if quick else ("main_k6", "main_auto"):
+        per_shape[key] = base["per_shape"][key]
     S = {k: summary(v) for k, v in per_shape.items()}
     for k, s in S.items():
         print(
@@ -159,15 +205,15 @@ def main() -> None:
         o, p = S[f"ours_{variant}"], S[f"main_{variant}"]
         rows += [
             row(f"seds_{variant}_test_direction_error", "1-cos", o["direction_error"],
-                p["direction_error"], "seds@96f29cb", higher_is_better=False),
+                p["direction_error"], PEER, higher_is_better=False),
             row(f"seds_{variant}_test_rel_velocity_rmse", "1/speed", o["rel_rmse"], p["rel_rmse"],
-                "seds@96f29cb", higher_is_better=False),
+                PEER, higher_is_better=False),
             row(f"seds_{variant}_worst_end_after_3_durations", "% workspace",
-                o["worst_end_pct"], p["worst_end_pct"], "seds@96f29cb", higher_is_better=False),
+                o["worst_end_pct"], p["worst_end_pct"], PEER, higher_is_better=False),
             row(f"seds_{variant}_fit_time_all_shapes", "s", o["fit_s"], p["fit_s"],
-                "seds@96f29cb", higher_is_better=False),
+                PEER, higher_is_better=False),
             row(f"seds_{variant}_converged_fraction", "1", o["converged"], p["converged"],
-                "seds@96f29cb"),
+                PEER),
         ]  # fmt: skip
     g = S["gmr_k6"]
     rows += [
@@ -180,7 +226,7 @@ def main() -> None:
         top = max(SEDS().max_auto_components, 1)
         rows.append(row("seds_auto_picks_top_of_range", "shapes",
                         sum(k == top for k in S["ours_auto"]["K"]),
-                        sum(k == top for k in S["main_auto"]["K"]), "seds@96f29cb",
+                        sum(k == top for k in S["main_auto"]["K"]), PEER,
                         higher_is_better=False))  # fmt: skip
     write("seds_shapes", rows)
     OUT.mkdir(parents=True, exist_ok=True)

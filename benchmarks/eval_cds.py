@@ -1,14 +1,15 @@
-"""Held-out evaluation of the CDS on a clean cohort (issue 13, items 1-2): ours beside today's.
+"""Held-out evaluation of the CDS on a clean cohort (issue 13, items 1-2): ours beside the paper's.
 
 Standalone, so that the train stage can be rewritten around it. On the free trials of
 ``<clean>/samples.parquet`` (kept trials of ``trials.parquet``), with the train stage's folds
 (seeded k-fold over trials), each model is fitted once per fold and rolled out from each held-out
 trial's first sample (Algorithm 1, ``factor`` times the trial's duration); one more fit on all
 trials gives the training rollouts. Models: ``ours`` (:class:`models.cds.CDS` with
-``HUMAN_TIMING``: gated eye, phase-aware coupling, data time constants), ``paper`` (the same
-library with the :class:`~models.cds.CDSConfig` defaults: the paper's first-order eye) and
-``main`` (the CDS and SEDS of commit 96f29cb, ``_cds_main.py``, with the train stage's selected
-options of the default cohort: eye K 6 MSE, arm K 6 likelihood, hand K 2 MSE, 300 iterations).
+``HUMAN_TIMING``: gated eye, phase-aware coupling, data time constants) and ``paper`` (the same
+library with the :class:`~models.cds.CDSConfig` defaults: the paper's first-order eye, the
+peer). Main's CDS before issue 13 is not kept as code; its figures on the default cohort are
+those of its ``out/metrics/train.json`` (held-out lag 11.9 % by the analysis definition, 23.1 %
+by convergence, against 45.8 % / 60.3 % for the humans; see the issue).
 
 Figures (mean over trials unless said):
 
@@ -24,11 +25,11 @@ Figures (mean over trials unless said):
 * rollouts that reach all three attractors (norm under the model's tolerances at the end);
 * numerical warnings raised while fitting and rolling out.
 
-Printed, and written to ``out/bench/eval_cds.json`` (ours / main rows, DESIGN.md format) and
+Printed, and written to ``out/bench/eval_cds.json`` (ours / paper rows, DESIGN.md format) and
 ``out/bench/eval_cds_details.json``. Run:
 
     .venv/bin/python benchmarks/eval_cds.py [--clean data/clean] [--folds 10] [--quick]
-        [--models ours,main] [--set KEY=VALUE ...] [--name eval_cds]
+        [--models ours,paper] [--set KEY=VALUE ...] [--name eval_cds]
 """
 
 from __future__ import annotations
@@ -226,17 +227,6 @@ def human(demos, lag, u) -> dict:
     }
 
 
-def main_cds():
-    from _cds_main import CDS as MainCDS
-    from _cds_main import CDSConfig as MainConfig
-
-    cfg = MainConfig(
-        eye_components=6, arm_components=6, hand_components=2, arm_objective="likelihood",
-        max_iter=300,
-    )  # fmt: skip
-    return lambda: MainCDS(cfg)
-
-
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--clean", type=Path, default=ROOT / "data" / "clean")
@@ -244,7 +234,7 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--factor", type=float, default=30.0)
     p.add_argument("--moving-fraction", type=float, default=0.2)
-    p.add_argument("--models", default="ours,main")
+    p.add_argument("--models", default="ours,paper")
     p.add_argument("--name", default="eval_cds")
     p.add_argument("--quick", action="store_true", help="4 folds")
     p.add_argument(
@@ -259,8 +249,10 @@ def main() -> None:
     lag = LagParams(**yaml.safe_load((ROOT / "params.yaml").read_text())["analysis"]["lag"])
     u = aperture_direction()
     ours = {**HUMAN_TIMING, **overrides}
-    makers = {"ours": lambda: CDS(CDSConfig(**ours)), "main": main_cds(),
-              "paper": lambda: CDS(CDSConfig(**overrides))}  # fmt: skip
+    makers = {
+        "ours": lambda: CDS(CDSConfig(**ours)),
+        "paper": lambda: CDS(CDSConfig(**overrides)),
+    }
     results = {"human": human(demos, lag, u), "n_trials": len(demos), "n_folds": len(folds),
                "ours_config": {**CDSConfig().__dict__, **ours}}  # fmt: skip
     with threadpool_limits(limits=1):
@@ -269,15 +261,15 @@ def main() -> None:
                                       a.moving_fraction)  # fmt: skip
             show(name, results[name], results["human"])
     rows = []
-    peer = results.get("main")
+    peer = results.get("paper")
     h = results["human"]
-    for split in ("held_out", "train") if "ours" in results else ():  # rows: ours vs main
+    for split in ("held_out", "train") if "ours" in results else ():  # rows: ours vs paper
         o = results["ours"][split]
         q = peer[split] if peer else None
 
         def r(metric, unit, f, hib=False, o=o, q=q, split=split):
             rows.append(row(f"cds_{split}_{metric}", unit, f(o), f(q) if q else None,
-                            "cds@96f29cb" if q else None, higher_is_better=hib))  # fmt: skip
+                            "cds paper defaults" if q else None, higher_is_better=hib))  # fmt: skip
 
         r(
             "lag_analysis_gap_to_human",
