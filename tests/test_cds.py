@@ -175,3 +175,17 @@ def test_bad_demos():
         CDS().fit([{**good, "dt": -1.0}])
     with pytest.raises(RuntimeError, match="not fitted"):
         CDS().step((np.zeros(2), np.zeros(3), np.zeros(9)), 0.01)
+
+
+def test_default_seds_options_per_part(model):
+    """Every DS is guaranteed a rate of min_rate over the mean demo duration (the default 1); the
+    eye keeps a small reg_covar, the arm and hand the shared one (see the module docstring)."""
+    cfg = CDSConfig()
+    assert cfg.min_rate == 1.0
+    for part in ("eye", "arm", "hand"):
+        ds = model.seds_for(part)
+        assert ds.min_convergence_rate == pytest.approx(1.0 / model._duration)
+        expected = cfg.eye_seds_reg_covar if part == "eye" else cfg.seds_reg_covar
+        assert ds.reg_covar == expected, part
+    for ds in (model.eye_field_, model.arm_, model.hand_):  # the eps in use holds the rate
+        assert ds.stability_margin_ / ds.time_scale_ >= 1.0 / model._duration - 1e-12
