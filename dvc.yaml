@@ -1,3 +1,8 @@
+# What DVC hashes (outs, metrics, plots) is a function of the code and params.yaml alone, byte
+# for byte, so that dvc.lock is the same after `make reproduce` on any machine. What a run measures
+# of its machine or of the moment is written beside them and not declared: the wall-clock timings
+# (out/timing/), the Rerun recordings (out/rerun/*.rrd: chunk ids and log times are new on every
+# run) and the report, which shows both (out/report/report.html, report.md).
 stages:
   record:
     foreach: ${source.generate}
@@ -17,7 +22,6 @@ stages:
         - ${item}
       outs:
         - ${source.raw}
-        - out/rerun/record.rrd
   preprocess:
     cmd: pipeline preprocess --params params.yaml --raw ${source.raw} --out data/clean --metrics out/metrics/preprocess.json --rerun out/rerun/preprocess.rrd
     deps:
@@ -38,7 +42,6 @@ stages:
       - data/clean/trials.parquet
       - data/clean/samples.parquet
       - data/clean/margins.parquet
-      - out/rerun/preprocess.rrd
     metrics:
       - out/metrics/preprocess.json:
           cache: false
@@ -108,7 +111,6 @@ stages:
       - out/models/hand.npz
       - out/models/cds.npz
       - out/trials
-      - out/timing
       - stages/report.py
       - analysis/report.py
       - analysis/report_inputs.py
@@ -140,9 +142,6 @@ stages:
       - report
       - source
       - record
-    outs:
-      - out/report/report.html
-      - out/report/report.md
   train:
     cmd: pipeline train --params params.yaml --clean data/clean --models out/models --metrics out/metrics/train.json --rerun out/rerun/train.rrd --plots out/plots --timing out/timing
     deps:
@@ -190,9 +189,6 @@ stages:
       - out/models/rest_posture.npz
       - out/models/selection.json
       - out/models/evaluation.json
-      - out/rerun/train.rrd
-      - out/timing/train.json:
-          cache: false
     metrics:
       - out/metrics/train.json:
           cache: false
@@ -236,11 +232,6 @@ stages:
     outs:
       - out/trials/cds.parquet
       - out/trials/cds_summary.json
-      - out/timing/cds.parquet:
-          cache: false
-      - out/timing/cds_summary.json:
-          cache: false
-      - out/rerun/validate_cds.rrd
     metrics:
       - out/metrics/validate_cds.json:
           cache: false
@@ -327,11 +318,6 @@ stages:
     outs:
       - out/trials/dmp.parquet
       - out/trials/dmp_summary.json
-      - out/timing/dmp.parquet:
-          cache: false
-      - out/timing/dmp_summary.json:
-          cache: false
-      - out/rerun/validate_dmp.rrd
     metrics:
       - out/metrics/validate_dmp.json:
           cache: false

@@ -50,10 +50,10 @@ HEADLINE = (
     "cds.lag.rollout_held_out_analysis_pct", "cds.lag.human_analysis_pct",
     "cds.lag.rollout_held_out_conv_pct", "cds.lag.human_conv_pct",
     "cds.aperture.rollout_peak_fraction", "cds.aperture.human_peak_fraction",
-    "timing_s.total",
 )  # fmt: skip
 """The figures of the full evaluation (``evaluation.json`` beside the models) that go to the
-DVC metrics."""
+DVC metrics: results only, so that ``dvc.lock`` is the same on every machine (the fit times are
+in ``<timing>/train.json``)."""
 
 
 def save_models(learned: LearnedModels, models_dir: Path | str) -> dict[str, Path]:
@@ -104,7 +104,7 @@ def run(
     timing_dir = Path(models_dir) / "timing" if timing_dir is None else Path(timing_dir)
     timing = {"evaluation": timed, "selection": split_timing(learned.selection)[1]}
     write_json(timing_dir / "train.json", timing)
-    write_json(metrics_path, headline(metrics, HEADLINE), sort_keys=False)
+    write_json(metrics_path, headline(kept, HEADLINE), sort_keys=False)
     if plots_dir is not None:
         write_csv(cv_curves(learned.selection), Path(plots_dir) / "cv_curves.csv")
     if rerun_path is not None:

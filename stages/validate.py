@@ -132,7 +132,7 @@ def run(
     kept, timed = split_timing(metrics)
     write_json(Path(out_dir) / f"{experiment}_summary.json", kept)
     write_json(timing_dir / f"{experiment}_summary.json", timed)
-    write_json(metrics_path, headline(metrics, headline_keys(metrics)), sort_keys=False)
+    write_json(metrics_path, headline(kept, headline_keys(kept)), sort_keys=False)
     if plots_dir is not None:
         write_csv(success_table(metrics), Path(plots_dir) / f"validate_{experiment}.csv")
     if rerun_path is not None:

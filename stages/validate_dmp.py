@@ -157,7 +157,7 @@ def run(
     kept, timed = split_timing(metrics)
     write_json(Path(out_dir) / "dmp_summary.json", kept)
     write_json(timing_dir / "dmp_summary.json", timed)
-    write_json(metrics_path, headline(metrics, headline_keys(metrics)), sort_keys=False)
+    write_json(metrics_path, headline(kept, headline_keys(kept)), sort_keys=False)
     if rerun_path is not None:
         from views.validate_dmp import write_validate_dmp_view
 
@@ -168,7 +168,8 @@ def run(
 
 def headline_keys(metrics: dict[str, Any]) -> list[str]:
     """The DVC metrics: success and obstacle collisions per seed and method, the ablations'
-    success, the done criteria, vision errors and the real-time factor."""
+    success, the done criteria and the vision errors: results only (the real-time factor is in
+    ``<timing>/dmp_summary.json``), so that ``dvc.lock`` is the same on every machine."""
     keys = [
         f"seeds.{seed}.{m}.{k}"
         for seed, methods in metrics["seeds"].items()
@@ -180,7 +181,7 @@ def headline_keys(metrics: dict[str, Any]) -> list[str]:
     ]
     return [
         *keys, "done.target_success_rate", "done.all_seeds_ok", "vision.p90_error_m_max",
-        "vision.median_error_m_mean", "timing.real_time_factor", "timing.n_trials",
+        "vision.median_error_m_mean",
     ]  # fmt: skip
 
 

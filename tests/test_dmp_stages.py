@@ -143,6 +143,7 @@ def test_validate_dmp_writes_rows_metrics_and_view(tmp_path):
         == m["seeds"]["0"]["ecvd_dmp"]["success_rate"]
     )
     assert "paper" not in head and len(json.dumps(head)) < len(json.dumps(m)) / 3
+    assert "timing" not in head  # machine figures stay out of what dvc.lock hashes
     summary = json.loads((tmp_path / "trials" / "dmp_summary.json").read_text())
     assert "timing" not in summary and summary["paper"] == m["paper"]
     ents = rrd_summary(tmp_path / "v.rrd")

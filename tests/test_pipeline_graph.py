@@ -113,12 +113,14 @@ def graph(tmp_path_factory):
     repo = _fresh_copy(tmp_path_factory, "graph")
     first, _ = stages_of(run(repo, "dvc", "repro", workers=2))
     hashes = _result_hashes(repo)
+    lock = (repo / "dvc.lock").read_text()
     metrics = json.loads(run(repo, "dvc", "metrics", "show", "--json", stdout_only=True))
     commit(repo, "tiny run")
     return {
         "repo": repo,
         "first": first,
         "hashes": hashes,
+        "lock": lock,
         "metrics": metrics,
         "preprocess": _experiment(repo, *PREPROCESS_CHANGE),
         "analysis": _experiment(repo, *ANALYSIS_CHANGE),
@@ -145,6 +147,22 @@ def test_the_whole_graph_is_deterministic_with_one_worker_or_two(graph, tmp_path
     assert {p.split("/")[0] + "/" + p.split("/")[1] for p in first} >= set(RESULTS)
     assert sorted(again) == sorted(first)
     assert {p for p in first if first[p] != again[p]} == set()
+    # what DVC hashes is results only: a fresh run leaves a committed dvc.lock as it was, so
+    # `git status` is clean after `make reproduce`
+    lock = (repo / "dvc.lock").read_text()
+    assert lock == graph["lock"], _lock_changes(graph["lock"], lock)
+
+
+def _lock_changes(before: str, after: str) -> list[str]:
+    """The dvc.lock paths whose md5 differs between two runs (the failure message)."""
+
+    def md5s(text: str) -> dict[str, str]:
+        stages = yaml.safe_load(text)["stages"].values()
+        return {e["path"]: e.get("md5") for st in stages for k in ("deps", "outs")
+                for e in st.get(k, [])}  # fmt: skip
+
+    a, b = md5s(before), md5s(after)
+    return sorted(p for p in a.keys() | b.keys() if a.get(p) != b.get(p))
 
 
 def test_a_preprocessing_parameter_reruns_exactly_the_stages_below_preprocess(graph):

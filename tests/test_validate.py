@@ -13,7 +13,7 @@ from _params import config
 
 from analysis.lag import ConvergenceLag
 from analysis.robot_trials import summarise
-from artifacts.timing import is_timing, merge_timing
+from artifacts.timing import is_timing, merge_timing, split_timing
 from models.cds import CDS, CDSConfig
 from models.model_io import save_model
 from pipeline.config import ConfigError
@@ -235,7 +235,9 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
     assert not any(is_timing(k) for k in metrics["scenarios"]["free"])
     assert merge_timing(metrics, timed) == m
     head = json.loads((tmp_path / "metrics" / "validate_cds.json").read_text())
-    assert head["scenarios"]["free"]["success_rate"] == 1.0 and head["done"] == m["done"]
+    assert head["scenarios"]["free"]["success_rate"] == 1.0
+    assert head["done"] == {k: v for k, v in m["done"].items() if not is_timing(k)}
+    assert split_timing(head)[1] == {}  # what dvc.lock hashes: results only
     assert metrics["d_safety_m"] == pytest.approx(0.071)
     timings = ("realtime_factor_median_ge_3", "plan_compute_within_control_period")
     done = {k: v for k, v in m["done"].items() if k not in timings}
