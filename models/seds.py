@@ -351,7 +351,10 @@ def likelihood_objective(
     Rinv = np.linalg.inv(R)
     Ninv = Rinv.transpose(0, 2, 1) @ Rinv
     Ye = Ek @ Rinv.transpose(0, 2, 1)
-    maha_e = np.sum(Ye * Ye, axis=2)
+    # a line-search probe with a near-singular noise factor R overflows here: that component's
+    # density is then exactly 0 (t = -inf), which logsumexp handles
+    with np.errstate(over="ignore"):
+        maha_e = np.sum(Ye * Ye, axis=2)
     logdet_n = 2.0 * np.log(R[:, np.arange(d), np.arange(d)]).sum(axis=1)
     t = (
         p["log_pi"][:, None]

@@ -43,10 +43,18 @@ def user(tmp_path_factory):
     imported = run(repo, "pipeline", "import", str(root / "csv"), "--out", USER_RAW)
     checked = run(repo, "pipeline", "check", USER_RAW)
     init_git(repo, "own recordings")
-    ran, _ = stages_of(run(repo, "dvc", "repro"))
+    output = run(repo, "dvc", "repro")
+    ran, _ = stages_of(output)
     for cmd, wall, cpu in TIMINGS:
         print(f"{wall:7.1f} s wall {cpu:7.1f} s CPU  {cmd}")
-    return {"repo": repo, "truth": truth, "imported": imported, "checked": checked, "ran": ran}
+    return {
+        "repo": repo,
+        "truth": truth,
+        "imported": imported,
+        "checked": checked,
+        "ran": ran,
+        "output": output,
+    }
 
 
 def test_the_csv_import_and_the_check_accept_the_recordings(user):
@@ -58,6 +66,8 @@ def test_the_csv_import_and_the_check_accept_the_recordings(user):
 
 def test_every_stage_but_record_runs(user):
     assert user["ran"] == BELOW_RECORD
+    warned = [line for line in user["output"].splitlines() if "Warning:" in line]
+    assert warned == []  # no numerical (or other) warning from any stage on another writer's data
     assert not (user["repo"] / "data" / "raw").exists()
     assert run(user["repo"], "dvc", "status", "--json", stdout_only=True).strip() == "{}"
 
