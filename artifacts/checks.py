@@ -7,7 +7,7 @@ section (``preprocess.outliers.threshold: must be > 0, got -1``).
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 
@@ -21,3 +21,10 @@ def check_fields(obj: Any, checks: Iterable[tuple[bool, str, str]]) -> None:
     """:func:`check` of each ``(cond, field, what)``, with the value of ``obj``'s field."""
     for cond, key, what in checks:
         check(cond, key, what, getattr(obj, key))
+
+
+def check_each(obj: Any, keys: Iterable[str], ok: Callable[[Any], bool], what: str) -> None:
+    """:func:`check` that each of ``obj``'s fields ``keys`` is ``ok``, in order."""
+    for key in keys:
+        value = getattr(obj, key)
+        check(ok(value), key, what, value)

@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-from artifacts.checks import check
+from artifacts.checks import check, check_each
 from recording.vocabulary import (
     CONDITIONS,
     DEVICES,
@@ -36,8 +36,12 @@ def _interval(v: tuple[float, float], key: str, lo: float = -math.inf) -> None:
     check(v[0] >= lo, key, f"low end must be >= {lo}", v)
 
 
-def _length(v: tuple, n: int, key: str) -> None:
-    check(len(v) == n, key, f"must have {n} entries", v)
+def _lengths(obj: object, n: int, keys: tuple[str, ...]) -> None:
+    check_each(obj, keys, lambda v: len(v) == n, f"must have {n} entries")
+
+
+def _below_half(v: float) -> bool:
+    return 0 <= v < 0.5
 
 
 # ------------------------------------------------------------------------------------ sections
@@ -69,11 +73,10 @@ class TimingConfig:
     def __post_init__(self) -> None:
         _interval(self.pre_cue_s, "pre_cue_s", lo=0.1)
         _interval(self.reaction_time_s, "reaction_time_s", lo=0.0)
-        for name in ("movement_time_free_s", "movement_time_obstacle_s"):
-            check(getattr(self, name) > 0.2, name, "must be > 0.2 s", getattr(self, name))
-        for name in ("movement_time_cv_free", "movement_time_cv_obstacle", "subject_speed_sd"):
-            v = getattr(self, name)
-            check(0.0 <= v < 0.5, name, "must be in [0, 0.5)", v)
+        durations = ("movement_time_free_s", "movement_time_obstacle_s")
+        check_each(self, durations, lambda v: v > 0.2, "must be > 0.2 s")
+        spreads = ("movement_time_cv_free", "movement_time_cv_obstacle", "subject_speed_sd")
+        check_each(self, spreads, _below_half, "must be in [0, 0.5)")
         _interval(self.grasp_delay_s, "grasp_delay_s", lo=0.0)
         check(self.post_grasp_s >= 0.1, "post_grasp_s", "must be >= 0.1 s", self.post_grasp_s)
         check(
@@ -155,8 +158,7 @@ class CameraConfig:
             (self.width, self.height),
         )
         check(self.fx > 0 and self.fy > 0, "fx/fy", "must be > 0", (self.fx, self.fy))
-        _length(self.position, 3, "position")
-        _length(self.look_at, 3, "look_at")
+        _lengths(self, 3, ("position", "look_at"))
         d = [a - b for a, b in zip(self.look_at, self.position, strict=True)]
         check(math.hypot(*d) > 1e-6, "look_at", "must differ from position", self.look_at)
 
@@ -175,8 +177,7 @@ class SceneConfig:
     camera: CameraConfig
 
     def __post_init__(self) -> None:
-        for name in ("hand_start", "target", "obstacle"):
-            _length(getattr(self, name), 3, name)
+        _lengths(self, 3, ("hand_start", "target", "obstacle"))
         check(self.placement_sd_m >= 0, "placement_sd_m", "must be >= 0", self.placement_sd_m)
         check(
             0.03 < self.d_safety_mean_m < 0.4,
@@ -253,9 +254,8 @@ class GazeConfig:
             "must lie within lag_bounds",
             self.lag_mean,
         )
-        for name in ("subject_lag_sd", "lag_sd_free", "lag_sd_obstacle", "lag_sd_to_obstacle"):
-            v = getattr(self, name)
-            check(0 <= v < 0.5, name, "must be in [0, 0.5)", v)
+        spreads = ("subject_lag_sd", "lag_sd_free", "lag_sd_obstacle", "lag_sd_to_obstacle")
+        check_each(self, spreads, _below_half, "must be in [0, 0.5)")
         check(
             abs(self.obstacle_lag_effect) < 0.5,
             "obstacle_lag_effect",
@@ -326,16 +326,9 @@ class ArmConfig:
     ik_tol_m: float
 
     def __post_init__(self) -> None:
-        for name in ("trunk_base", "shoulder_offset", "hand_offset"):
-            _length(getattr(self, name), 3, name)
-        for name in (
-            "joint_weights",
-            "rest_start",
-            "rest_goal_free",
-            "rest_goal_obstacle",
-            "rest_via_obstacle",
-        ):
-            _length(getattr(self, name), N_JOINTS, name)
+        _lengths(self, 3, ("trunk_base", "shoulder_offset", "hand_offset"))
+        postures = ("rest_start", "rest_goal_free", "rest_goal_obstacle", "rest_via_obstacle")
+        _lengths(self, N_JOINTS, ("joint_weights", *postures))
         check(
             min(self.joint_weights) > 0,
             "joint_weights",
@@ -386,8 +379,7 @@ class HandConfig:
     glove_offset_range: tuple[float, float]
 
     def __post_init__(self) -> None:
-        for name in ("rest", "open", "grasp"):
-            _length(getattr(self, name), N_HAND_DOF, name)
+        _lengths(self, N_HAND_DOF, ("rest", "open", "grasp"))
         _interval(self.peak_fraction, "peak_fraction", lo=0.05)
         check(
             self.peak_fraction[1] < 1.0,
@@ -472,9 +464,8 @@ class ClockConfig:
             "must be in [0, 2 ms)",
             self.sync_jitter_s,
         )
-        for name in ("late_pulse_fraction", "missing_pulse_fraction", "unsynced_fraction"):
-            v = getattr(self, name)
-            check(0 <= v <= 1, name, "must be in [0, 1]", v)
+        faults = ("late_pulse_fraction", "missing_pulse_fraction", "unsynced_fraction")
+        check_each(self, faults, lambda v: 0 <= v <= 1, "must be in [0, 1]")
         _interval(self.late_pulse_s, "late_pulse_s", lo=0.0)
         check(self.late_pulse_s[1] <= 0.5, "late_pulse_s", "must be <= 0.5 s", self.late_pulse_s)
 
@@ -489,9 +480,7 @@ class RatesConfig:
     stereo: float
 
     def __post_init__(self) -> None:
-        for name in DEVICES:
-            v = getattr(self, name)
-            check(5 <= v <= 1000, name, "must be in [5, 1000] Hz", v)
+        check_each(self, DEVICES, lambda v: 5 <= v <= 1000, "must be in [5, 1000] Hz")
 
 
 @dataclass(frozen=True)
@@ -515,19 +504,17 @@ class SensorConfig:
     duplicate_fraction: float
 
     def __post_init__(self) -> None:
-        for name in (
+        noise = (
             "gaze_px",
             "object_px",
             "imu_rad",
             "glove_counts",
             "stereo_hand_m",
             "stereo_object_m",
-        ):
-            v = getattr(self, name)
-            check(v > 0, name, "must be > 0", v)
-        for name in ("spike_fraction", "drop_fraction", "duplicate_fraction"):
-            v = getattr(self, name)
-            check(0 <= v <= 0.05, name, "must be in [0, 0.05]", v)
+        )
+        check_each(self, noise, lambda v: v > 0, "must be > 0")
+        faults = ("spike_fraction", "drop_fraction", "duplicate_fraction")
+        check_each(self, faults, lambda v: 0 <= v <= 0.05, "must be in [0, 0.05]")
         _interval(self.spike_sigma, "spike_sigma", lo=3.0)
 
 
