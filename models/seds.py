@@ -283,29 +283,64 @@ def _sample_weights(weights: np.ndarray | None, n: int) -> np.ndarray:
     return np.asarray(weights, dtype=float)
 
 
-def mse_objective(
-    theta: np.ndarray,
-    Z: np.ndarray,
-    U: np.ndarray,
-    shapes: SedsShapes,
-    eps: float,
-    direction_weight: float = 0.0,
-    weights: np.ndarray | None = None,
-    reg_covar: float = 0.0,
-) -> tuple[float, np.ndarray]:
+@dataclass(frozen=True)
+class _Batch:
+    """What a SEDS objective sees of one evaluation: normalised samples ``Z``, ``U`` (N, d),
+    sample weights ``w`` (N,), the direction weight, and the gating's Gaussian terms of the
+    current parameters (``logdet`` (K,), ``maha`` (K, N): ``_gauss_terms``)."""
+
+    Z: np.ndarray
+    U: np.ndarray
+    w: np.ndarray
+    direction_weight: float
+    logdet: np.ndarray
+    maha: np.ndarray
+
+
+def _seds_objective(terms):
+    """An objective ``(theta, Z, U, shapes, eps, direction_weight=0, weights=None, reg_covar=0)
+    -> (J, dJ/dtheta)`` from ``terms(p, batch, shapes) -> (J, g, rest)``: ``g`` (K, N) is dJ/ds_kn
+    for the scores ``s_kn = log pi_k - 0.5 log det Sigma_xx^k - 0.5 maha_kn + ...``, whose chain
+    rule through the logits, ``mu`` and ``L`` is common to the objectives; ``rest`` the
+    gradients of the blocks after ``L``, in ``theta``'s order. ``Sigma_xx^k = L_k L_k^T +
+    reg_covar I``; ``weights`` default 1."""
+
+    def objective(
+        theta: np.ndarray,
+        Z: np.ndarray,
+        U: np.ndarray,
+        shapes: SedsShapes,
+        eps: float,
+        direction_weight: float = 0.0,
+        weights: np.ndarray | None = None,
+        reg_covar: float = 0.0,
+    ) -> tuple[float, np.ndarray]:
+        p = unpack(theta, shapes, eps)
+        w = _sample_weights(weights, Z.shape[0])
+        D, Sinv, logdet, maha = _gauss_terms(Z, p["mu"], p["L"], reg_covar)
+        J, g, rest = terms(p, _Batch(Z, U, w, direction_weight, logdet, maha), shapes)
+        g_logits = g.sum(axis=1) - p["pi"] * g.sum()
+        g_mu = np.einsum("kij,kj->ki", Sinv, np.sum(g[:, :, None] * D, axis=1))
+        gL = _tril_grad_to_flat(2.0 * _cov_grad(g, D, Sinv) @ p["L"], p["L"])
+        return J, np.concatenate([g_logits, g_mu.ravel(), gL.ravel(), *rest])
+
+    objective.__name__ = objective.__qualname__ = terms.__name__
+    objective.__doc__ = terms.__doc__
+    return objective
+
+
+@_seds_objective
+def mse_objective(p: dict, b: _Batch, shapes: SedsShapes) -> tuple[float, np.ndarray, list]:
     """SEDS-MSE with a direction term, and its gradient (normalised units):
 
     ``J = 1/N sum_n w_n (0.5 ||f(z_n) - u_n||^2 + direction_weight (1 - cos(f(z_n), u_n)))``,
     the cosine term over samples with non-zero f and u; ``w_n`` sample weights (default 1);
     ``Sigma_xx^k = L_k L_k^T + reg_covar I``.
     """
-    p = unpack(theta, shapes, eps)
-    pi, mu, L, A = p["pi"], p["mu"], p["L"], p["A"]
+    Z, U, w, direction_weight = b.Z, b.U, b.w, b.direction_weight
     n = Z.shape[0]
-    w = _sample_weights(weights, n)
-    D, Sinv, logdet, maha = _gauss_terms(Z, mu, L, reg_covar)
-    h = _softmax_cols(p["log_pi"][:, None] - 0.5 * logdet[:, None] - 0.5 * maha)  # (K, N)
-    Yk = Z[None] @ A.transpose(0, 2, 1)  # (K, N, d): A_k z_n
+    h = _softmax_cols(p["log_pi"][:, None] - 0.5 * b.logdet[:, None] - 0.5 * b.maha)  # (K, N)
+    Yk = Z[None] @ p["A"].transpose(0, 2, 1)  # (K, N, d): A_k z_n
     f = np.sum(h[:, :, None] * Yk, axis=0)
     r = f - U
     J = 0.5 * float(np.sum(w * np.sum(r * r, axis=1))) / n
@@ -321,32 +356,16 @@ def mse_objective(
         G -= (direction_weight * w / n)[:, None] * dcos
     gA = (h[:, :, None] * G[None]).transpose(0, 2, 1) @ Z
     g = h * np.sum((Yk - f[None]) * G[None], axis=2)  # dJ/ds_kn
-    g_logits = g.sum(axis=1) - pi * g.sum()
-    g_mu = np.einsum("kij,kj->ki", Sinv, np.sum(g[:, :, None] * D, axis=1))
-    gL = _tril_grad_to_flat(2.0 * _cov_grad(g, D, Sinv) @ L, L)
-    grads = [g_logits, g_mu.ravel(), gL.ravel(), *_chain_A(gA, p, shapes)]
-    return J, np.concatenate(grads)
+    return J, g, _chain_A(gA, p, shapes)
 
 
-def likelihood_objective(
-    theta: np.ndarray,
-    Z: np.ndarray,
-    U: np.ndarray,
-    shapes: SedsShapes,
-    eps: float,
-    direction_weight: float = 0.0,
-    weights: np.ndarray | None = None,
-    reg_covar: float = 0.0,
-) -> tuple[float, np.ndarray]:
+@_seds_objective
+def likelihood_objective(p: dict, b: _Batch, shapes: SedsShapes) -> tuple[float, np.ndarray, list]:
     """SEDS-likelihood: ``J = -1/N sum_n w_n log p(z_n, u_n)`` (eq. 2-4 with the SEDS
     constraints, ``Sigma_xx^k = L_k L_k^T + reg_covar I``); ``direction_weight`` is not used by
     this objective."""
-    del direction_weight
-    p = unpack(theta, shapes, eps)
-    pi, mu, L, A, R = p["pi"], p["mu"], p["L"], p["A"], p["R"]
+    Z, U, w, A, R = b.Z, b.U, b.w, p["A"], p["R"]
     n, d = Z.shape
-    w = _sample_weights(weights, n)
-    D, Sinv, logdet, maha = _gauss_terms(Z, mu, L, reg_covar)
     Ek = U[None] - Z[None] @ A.transpose(0, 2, 1)  # velocity residuals e_kn
     Rinv = np.linalg.inv(R)
     Ninv = Rinv.transpose(0, 2, 1) @ Rinv
@@ -355,20 +374,17 @@ def likelihood_objective(
     logdet_n = 2.0 * np.log(R[:, np.arange(d), np.arange(d)]).sum(axis=1)
     t = (
         p["log_pi"][:, None]
-        - 0.5 * (logdet + logdet_n)[:, None]
-        - 0.5 * (maha + maha_e)
+        - 0.5 * (b.logdet + logdet_n)[:, None]
+        - 0.5 * (b.maha + maha_e)
         - d * _LOG_2PI
     )
     lse = logsumexp(t, axis=0)
     J = -float(np.sum(w * lse)) / n
     g = -(w / n)[None] * np.exp(t - lse[None])  # dJ/dt_kn
-    g_logits = g.sum(axis=1) - pi * g.sum()
-    g_mu = np.einsum("kij,kj->ki", Sinv, np.sum(g[:, :, None] * D, axis=1))
-    gL = _tril_grad_to_flat(2.0 * _cov_grad(g, D, Sinv) @ L, L)
     gR = _tril_grad_to_flat(2.0 * _cov_grad(g, Ek, Ninv) @ R, R)
     gA = (g[:, :, None] * (Ek @ Ninv)).transpose(0, 2, 1) @ Z
     gM, gW, *gQ = _chain_A(gA, p, shapes)
-    return J, np.concatenate([g_logits, g_mu.ravel(), gL.ravel(), gM, gW, gR.ravel(), *gQ])
+    return J, g, [gM, gW, gR.ravel(), *gQ]
 
 
 _OBJECTIVES = {"mse": mse_objective, "likelihood": likelihood_objective}
