@@ -113,6 +113,22 @@ class Body:
         return min(p.bottom for p in self.parts)
 
 
+def bottle_parts(
+    base: tuple[float, float, float],
+    radius: float,
+    body_height: float,
+    neck_radius: float,
+    neck_height: float,
+) -> tuple[Part, Part]:
+    """A bottle standing with its bottom centre at ``base`` (world, m): a body cylinder of
+    ``radius`` and ``body_height`` and, on top of it, a neck of ``neck_radius`` and
+    ``neck_height``."""
+    x, y, z0 = base
+    body = Part("cylinder", (x, y, z0 + body_height / 2), (radius, radius, body_height))
+    neck_z = z0 + body_height + neck_height / 2
+    return body, Part("cylinder", (x, y, neck_z), (neck_radius, neck_radius, neck_height))
+
+
 def horizontal_gap(a: Body, b: Body) -> float:
     """Distance (m) between the footprint circles of two bodies (negative: they may overlap)."""
     d = float(np.hypot(*(a.position[:2] - b.position[:2])))

@@ -20,7 +20,7 @@ from sim.robot.clutter_scene import (
     forearm_keepout_distance,
     keepout_distance,
 )
-from sim.shapes import Body, Part, horizontal_gap
+from sim.shapes import Body, Part, bottle_parts, horizontal_gap
 
 
 @pytest.fixture(scope="module")
@@ -231,16 +231,7 @@ def test_shapes_footprint_and_box_corners():
     np.testing.assert_allclose(corners.mean(axis=0), box.centre, atol=1e-12)
     r = np.linalg.norm(corners[:, :2], axis=1)
     np.testing.assert_allclose(r, box.footprint_radius)
-    bottle = Body(
-        "b",
-        "bottle",
-        3,
-        (
-            Part("cylinder", (0, 0, 0.1), (0.03, 0.03, 0.2)),
-            Part("cylinder", (0, 0, 0.25), (0.01, 0.01, 0.1)),
-        ),
-        (1, 1, 1, 1),
-    )
+    bottle = Body("b", "bottle", 3, bottle_parts((0, 0, 0), 0.03, 0.2, 0.01, 0.1), (1, 1, 1, 1))
     assert bottle.footprint_radius == pytest.approx(0.03)
     assert bottle.top == pytest.approx(0.30) and bottle.bottom == pytest.approx(0.0)
     with pytest.raises(ValueError):

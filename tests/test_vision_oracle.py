@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from models.ecvd import ECVDs
-from sim.shapes import Body, Part
+from sim.shapes import Body, Part, bottle_parts
 from sim.vision.evaluation import error_table, summarise
 from sim.vision.oracle import body_edges, coverage, nearest_errors, part_edges, scene_edges
 
@@ -44,16 +44,8 @@ def test_cylinder_rims_and_silhouettes_from_a_viewpoint():
 
 
 def test_body_edges_carry_the_label_and_normalised_directions():
-    bottle = Body(
-        "b",
-        "bottle",
-        5,
-        (
-            Part("cylinder", (0.3, 0.1, 0.65), (0.03, 0.03, 0.14)),
-            Part("cylinder", (0.3, 0.1, 0.76), (0.012, 0.012, 0.08)),
-        ),
-        (1, 1, 1, 1),
-    )
+    parts = bottle_parts((0.3, 0.1, 0.58), 0.03, 0.14, 0.012, 0.08)
+    bottle = Body("b", "bottle", 5, parts, (1, 1, 1, 1))
     d = body_edges(bottle, 0.005, viewpoint=(0.0, 0.0, 1.0))
     assert set(d.labels) == {5}
     np.testing.assert_allclose(np.linalg.norm(d.directions, axis=1), 1.0)
