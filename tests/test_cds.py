@@ -38,6 +38,24 @@ def _roll(model, demo, factor=10):
     return model.rollout(demo["xi_e"][0], demo["xi_a"][0], demo["xi_h"][0], demo["dt"], n)
 
 
+def _assert_at_attractors(model, r):
+    """The rollout ``r`` ends within each sub-model's tolerance of its attractor."""
+    assert np.linalg.norm(r.xi_e[-1]) <= model.eye_tol_
+    assert np.linalg.norm(r.xi_a[-1]) <= model.arm_tol_
+    assert np.linalg.norm(r.xi_h[-1]) <= model.hand_tol_
+
+
+def _rollouts_and_lags(model, demos):
+    """Rollouts from the demos' starts (each checked to end at the three attractors), their
+    gaze-arm lags (%) and those of the demos."""
+    rollouts = [_roll(model, demo) for demo in demos]
+    for r in rollouts:
+        _assert_at_attractors(model, r)
+    lags = [model.lag(r) for r in rollouts]
+    demo_lags = [convergence_lag(d["xi_e"], d["xi_a"], d["dt"]) for d in demos]
+    return rollouts, lags, demo_lags
+
+
 def test_sub_models_are_stable(model):
     for ds in (model.eye_field_, model.arm_, model.hand_):
         assert ds.is_stable()  # every P A_k + A_k^T P negative definite
@@ -46,14 +64,7 @@ def test_sub_models_are_stable(model):
 
 
 def test_rollouts_reach_all_three_attractors(model, demos):
-    lags, demo_lags = [], []
-    for demo in demos:
-        r = _roll(model, demo)
-        assert np.linalg.norm(r.xi_e[-1]) <= model.eye_tol_
-        assert np.linalg.norm(r.xi_a[-1]) <= model.arm_tol_
-        assert np.linalg.norm(r.xi_h[-1]) <= model.hand_tol_
-        lags.append(model.lag(r))
-        demo_lags.append(convergence_lag(demo["xi_e"], demo["xi_a"], demo["dt"]))
+    _, lags, demo_lags = _rollouts_and_lags(model, demos)
     print(
         f"\n[cds] gaze-arm lag (5 % thresholds): rollouts {np.mean(lags):.1f} +- "
         f"{np.std(lags):.1f} %, demos {np.mean(demo_lags):.1f} %, human ~{HUMAN_LAG_PCT:.0f} %"
@@ -69,10 +80,7 @@ def test_perturbed_starts_converge(model, demos):
         xe0 = d["xi_e"][0] * rng.uniform(0.3, 2.0) + rng.normal(0, 30.0, 2)
         xa0 = d["xi_a"][0] * rng.uniform(0.5, 1.5) + rng.normal(0, 0.05, 3)
         xh0 = d["xi_h"][0] + rng.normal(0, 0.2, 9)
-        r = model.rollout(xe0, xa0, xh0, 0.01, 3000)
-        assert np.linalg.norm(r.xi_e[-1]) <= model.eye_tol_
-        assert np.linalg.norm(r.xi_a[-1]) <= model.arm_tol_
-        assert np.linalg.norm(r.xi_h[-1]) <= model.hand_tol_
+        _assert_at_attractors(model, model.rollout(xe0, xa0, xh0, 0.01, 3000))
 
 
 def test_step_is_algorithm_1(model, demos):
@@ -106,15 +114,9 @@ def test_step_with_phase_gates_the_eye(gated, saccade_demos):
 
 
 def test_gated_rollouts_hold_the_gaze_and_reach_all_three(gated, saccade_demos):
-    lags, demo_lags = [], []
-    for d in saccade_demos:
-        r = _roll(gated, d)
-        assert np.linalg.norm(r.xi_e[-1]) <= gated.eye_tol_
-        assert np.linalg.norm(r.xi_a[-1]) <= gated.arm_tol_
-        assert np.linalg.norm(r.xi_h[-1]) <= gated.hand_tol_
+    rollouts, lags, demo_lags = _rollouts_and_lags(gated, saccade_demos)
+    for r in rollouts:
         assert np.all(np.diff(r.phase) >= 0) and r.phase[0] == 0.0
-        lags.append(gated.lag(r))
-        demo_lags.append(convergence_lag(d["xi_e"], d["xi_a"], d["dt"]))
     print(f"\n[cds gated] lag: rollouts {np.mean(lags):.1f} %, demos {np.mean(demo_lags):.1f} %")
     assert abs(np.mean(lags) - np.mean(demo_lags)) < 15.0
 
