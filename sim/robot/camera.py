@@ -99,16 +99,10 @@ def _smallest_rotation(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArra
 class EyeCamera(LinkJoints):
     """Camera at the eye link of one body, with the gaze controller (see module docstring)."""
 
-    def __init__(
-        self,
-        body: int,
-        client: int,
-        joints: dict[str, JointInfo],
-        eye_link: int,
-        config: CameraConfig,
-    ) -> None:
-        super().__init__(body, client, joints, GAZE_JOINTS, eye_link)
-        self.config = config
+    names = GAZE_JOINTS
+    config: CameraConfig
+
+    def _prepare(self, joints: dict[str, JointInfo]) -> None:
         c = self.config
         self.weights = np.array([c.eye_weight, c.eye_weight, c.neck_weight, c.neck_weight])
         # the gaze solve's constant matrices, built once

@@ -35,6 +35,7 @@ import sys
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pybullet as pb
@@ -218,31 +219,37 @@ class JointInfo:
 
 
 class LinkJoints:
-    """A group of joints ``names`` of one PyBullet body, driven through one of its links: the
-    base of the gaze controller and of the palm IK.
+    """A group of joints (the class's ``names``) of one PyBullet body, driven through one of its
+    links with the gains ``config``: the base of the gaze controller and of the palm IK.
+
+    Parameters: PyBullet ``body`` and physics ``client`` ids, the movable ``joints`` by name
+    (:func:`joint_table`), the ``link`` index and the subclass's ``config``.
 
     ``dof_indices``: the PyBullet indices of all movable ``joints`` in index order (the order
     of ``getJointStates`` and of the Jacobian's columns); ``columns``: those of ``names`` in
-    that order; ``lower``, ``upper``: their limits (rad).
+    that order; ``lower``, ``upper``: their limits (rad). A subclass sets ``names`` and builds
+    what else it needs once in :meth:`_prepare`.
     """
 
+    names: tuple[str, ...] = ()
+
     def __init__(
-        self,
-        body: int,
-        client: int,
-        joints: dict[str, JointInfo],
-        names: tuple[str, ...],
-        link: int,
+        self, body: int, client: int, joints: dict[str, JointInfo], link: int, config: Any
     ) -> None:
         self.body = body
         self.client = client
         self.link = link
+        self.config = config
         movable = sorted(joints.values(), key=lambda j: j.index)
         col = {j.name: k for k, j in enumerate(movable)}
         self.dof_indices = [j.index for j in movable]
-        self.columns = np.array([col[n] for n in names])
-        self.lower = np.array([joints[n].lower for n in names])
-        self.upper = np.array([joints[n].upper for n in names])
+        self.columns = np.array([col[n] for n in self.names])
+        self.lower = np.array([joints[n].lower for n in self.names])
+        self.upper = np.array([joints[n].upper for n in self.names])
+        self._prepare(joints)
+
+    def _prepare(self, joints: dict[str, JointInfo]) -> None:
+        """The subclass's constant matrices and indices, built once (nothing here)."""
 
     def all_positions(self) -> list[float]:
         """Positions of all movable joints (rad or m), in ``dof_indices`` order."""

@@ -76,20 +76,14 @@ class PalmIK(LinkJoints):
     ----------
     body, client : PyBullet body and physics client ids.
     joints : movable joints by name (from :func:`sim.robot.icub_model.joint_table`).
-    hand_link : link index of ``r_hand``.
+    link : link index of ``r_hand``.
     config : gains.
     """
 
-    def __init__(
-        self,
-        body: int,
-        client: int,
-        joints: dict[str, JointInfo],
-        hand_link: int,
-        config: IKConfig,
-    ) -> None:
-        super().__init__(body, client, joints, REACH_JOINTS, hand_link)
-        self.config = config
+    names = REACH_JOINTS
+    config: IKConfig
+
+    def _prepare(self, joints: dict[str, JointInfo]) -> None:
         self.joint_indices = [joints[n].index for n in REACH_JOINTS]
         self.rest_select = np.array([REACH_JOINTS.index(n) for n in REST_JOINTS])
 
