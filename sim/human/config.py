@@ -44,6 +44,10 @@ def _below_half(v: float) -> bool:
     return 0 <= v < 0.5
 
 
+def _non_negative(v: float) -> bool:
+    return v >= 0
+
+
 # ------------------------------------------------------------------------------------ sections
 
 
@@ -280,9 +284,7 @@ class GazeConfig:
             "base must be > 0 and slope >= 0",
             (self.saccade_base_s, self.saccade_per_deg_s),
         )
-        check(self.min_dwell_s >= 0, "min_dwell_s", "must be >= 0", self.min_dwell_s)
-        check(self.blink_rate >= 0, "blink_rate", "must be >= 0", self.blink_rate)
-        check(self.blink_max >= 0, "blink_max", "must be >= 0", self.blink_max)
+        check_each(self, ("min_dwell_s", "blink_rate", "blink_max"), _non_negative, "must be >= 0")
         _interval(self.blink_duration_s, "blink_duration_s", lo=0.02)
         check(
             self.blink_duration_s[1] <= 0.5,
@@ -387,18 +389,8 @@ class HandConfig:
             "must end before 1",
             self.peak_fraction,
         )
-        check(
-            0 <= self.peak_scale_sd < 0.3,
-            "peak_scale_sd",
-            "must be in [0, 0.3)",
-            self.peak_scale_sd,
-        )
-        check(
-            0 <= self.glove_gain_sd < 0.3,
-            "glove_gain_sd",
-            "must be in [0, 0.3)",
-            self.glove_gain_sd,
-        )
+        spreads = ("peak_scale_sd", "glove_gain_sd")
+        check_each(self, spreads, lambda v: 0 <= v < 0.3, "must be in [0, 0.3)")
         check(
             self.glove_crosstalk_sd >= 0,
             "glove_crosstalk_sd",
