@@ -28,3 +28,25 @@ def check_each(obj: Any, keys: Iterable[str], ok: Callable[[Any], bool], what: s
     for key in keys:
         value = getattr(obj, key)
         check(ok(value), key, what, value)
+
+
+def check_in(
+    obj: Any,
+    keys: str | Iterable[str],
+    lo: float,
+    hi: float,
+    *,
+    lo_open: bool = False,
+    hi_open: bool = False,
+    unit: str = "",
+) -> None:
+    """:func:`check_each` that each of ``obj``'s fields ``keys`` (one name or several) lies in
+    the interval from ``lo`` to ``hi``, closed unless ``lo_open`` / ``hi_open``; the message
+    states the interval once from the same bounds (``must be in [0, 0.5) s``)."""
+    left, right = "(" if lo_open else "[", ")" if hi_open else "]"
+    what = f"must be in {left}{lo:g}, {hi:g}{right}" + (f" {unit}" if unit else "")
+
+    def ok(v: Any) -> bool:
+        return (lo < v if lo_open else lo <= v) and (v < hi if hi_open else v <= hi)
+
+    check_each(obj, (keys,) if isinstance(keys, str) else keys, ok, what)

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-from artifacts.checks import check
+from artifacts.checks import check, check_in
 from recording.vocabulary import Device
 
 PerDevice = dict[Device, float]
@@ -43,7 +43,7 @@ class OutlierConfig:
         _per_device("window_s", self.window_s, 0.0, lo_open=True)
         _per_device("min_scale", self.min_scale, 0.0, lo_open=True)
         check(self.threshold > 0, "threshold", "must be > 0", self.threshold)
-        check(1 <= self.n_passes <= 10, "n_passes", "must be in [1, 10]", self.n_passes)
+        check_in(self, "n_passes", 1, 10)
         _per_device("bandwidth_s", self.bandwidth_s, 0.0, lo_open=True)
         check(
             self.prepass_threshold > 0,
@@ -138,12 +138,7 @@ class ClockSyncConfig:
             "must be >= outlier_ms",
             self.max_residual_ms,
         )
-        check(
-            0 < self.xcorr_onset_fraction < 1,
-            "xcorr_onset_fraction",
-            "must be in (0, 1)",
-            self.xcorr_onset_fraction,
-        )
+        check_in(self, "xcorr_onset_fraction", 0, 1, lo_open=True, hi_open=True)
         check(
             self.xcorr_rate_hz >= 50,
             "xcorr_rate_hz",
@@ -211,12 +206,7 @@ class SegmentationConfig:
             self.fit_fractions,
         )
         check(self.at_target_m > 0, "at_target_m", "must be > 0", self.at_target_m)
-        check(
-            0 < self.closed_fraction <= 1,
-            "closed_fraction",
-            "must be in (0, 1]",
-            self.closed_fraction,
-        )
+        check_in(self, "closed_fraction", 0, 1, lo_open=True)
         check(
             self.speed_rate_hz >= 50,
             "speed_rate_hz",
@@ -235,12 +225,7 @@ class SegmentationConfig:
             "must be a non-empty list of powers in 1..5",
             self.grasp_fit_orders,
         )
-        check(
-            0.2 <= self.onset_fit_fraction <= 1.0,
-            "onset_fit_fraction",
-            "must be in [0.2, 1]",
-            self.onset_fit_fraction,
-        )
+        check_in(self, "onset_fit_fraction", 0.2, 1)
 
 
 @dataclass(frozen=True)
@@ -256,12 +241,7 @@ class GloveConfig:
 
     def __post_init__(self) -> None:
         check(self.dead_sd_counts >= 0, "dead_sd_counts", "must be >= 0", self.dead_sd_counts)
-        check(
-            0 < self.saturated_fraction <= 1,
-            "saturated_fraction",
-            "must be in (0, 1]",
-            self.saturated_fraction,
-        )
+        check_in(self, "saturated_fraction", 0, 1, lo_open=True)
         check(self.max_condition > 1, "max_condition", "must be > 1", self.max_condition)
 
 
@@ -283,7 +263,7 @@ class PreprocessConfig:
     glove: GloveConfig
 
     def __post_init__(self) -> None:
-        check(1 <= self.grid_hz <= 1000, "grid_hz", "must be in [1, 1000] Hz", self.grid_hz)
+        check_in(self, "grid_hz", 1, 1000, unit="Hz")
         check(self.rerun_trials >= 0, "rerun_trials", "must be >= 0", self.rerun_trials)
         check(
             all(0 <= v <= 5 for v in self.margins_s),

@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-from artifacts.checks import check, check_each
+from artifacts.checks import check, check_each, check_in
 from recording.vocabulary import (
     CONDITIONS,
     DEVICES,
@@ -38,10 +38,6 @@ def _interval(v: tuple[float, float], key: str, lo: float = -math.inf) -> None:
 
 def _lengths(obj: object, n: int, keys: tuple[str, ...]) -> None:
     check_each(obj, keys, lambda v: len(v) == n, f"must have {n} entries")
-
-
-def _below_half(v: float) -> bool:
-    return 0 <= v < 0.5
 
 
 def _non_negative(v: float) -> bool:
@@ -80,15 +76,10 @@ class TimingConfig:
         durations = ("movement_time_free_s", "movement_time_obstacle_s")
         check_each(self, durations, lambda v: v > 0.2, "must be > 0.2 s")
         spreads = ("movement_time_cv_free", "movement_time_cv_obstacle", "subject_speed_sd")
-        check_each(self, spreads, _below_half, "must be in [0, 0.5)")
+        check_in(self, spreads, 0, 0.5, hi_open=True)
         _interval(self.grasp_delay_s, "grasp_delay_s", lo=0.0)
         check(self.post_grasp_s >= 0.1, "post_grasp_s", "must be >= 0.1 s", self.post_grasp_s)
-        check(
-            0 <= self.grasp_event_drop_fraction <= 1,
-            "grasp_event_drop_fraction",
-            "must be in [0, 1]",
-            self.grasp_event_drop_fraction,
-        )
+        check_in(self, "grasp_event_drop_fraction", 0, 1)
 
 
 REACH_PROFILES = ("minimum_jerk", "beta", "lognormal")
@@ -126,12 +117,7 @@ class ReachConfig:
             "must be [a, b] with 1 <= a, b <= 8",
             self.beta_shape,
         )
-        check(
-            0.1 <= self.lognormal_sigma <= 1.0,
-            "lognormal_sigma",
-            "must be in [0.1, 1]",
-            self.lognormal_sigma,
-        )
+        check_in(self, "lognormal_sigma", 0.1, 1)
         q0, q1 = self.lognormal_quantiles
         check(
             0 < q0 < 0.05 and 0.9 <= q1 < 1,
@@ -183,24 +169,14 @@ class SceneConfig:
     def __post_init__(self) -> None:
         _lengths(self, 3, ("hand_start", "target", "obstacle"))
         check(self.placement_sd_m >= 0, "placement_sd_m", "must be >= 0", self.placement_sd_m)
-        check(
-            0.03 < self.d_safety_mean_m < 0.4,
-            "d_safety_mean_m",
-            "must be in (0.03, 0.4) m",
-            self.d_safety_mean_m,
-        )
+        check_in(self, "d_safety_mean_m", 0.03, 0.4, lo_open=True, hi_open=True, unit="m")
         check(
             0 <= self.d_safety_sd_m < self.d_safety_mean_m / 3,
             "d_safety_sd_m",
             "must be in [0, d_safety_mean_m / 3)",
             self.d_safety_sd_m,
         )
-        check(
-            0 <= self.via_elevation_deg <= 60,
-            "via_elevation_deg",
-            "must be in [0, 60] deg",
-            self.via_elevation_deg,
-        )
+        check_in(self, "via_elevation_deg", 0, 60, unit="deg")
 
 
 @dataclass(frozen=True)
@@ -259,19 +235,9 @@ class GazeConfig:
             self.lag_mean,
         )
         spreads = ("subject_lag_sd", "lag_sd_free", "lag_sd_obstacle", "lag_sd_to_obstacle")
-        check_each(self, spreads, _below_half, "must be in [0, 0.5)")
-        check(
-            abs(self.obstacle_lag_effect) < 0.5,
-            "obstacle_lag_effect",
-            "must be in (-0.5, 0.5)",
-            self.obstacle_lag_effect,
-        )
-        check(
-            -1 <= self.lag_correlation <= 1,
-            "lag_correlation",
-            "must be in [-1, 1]",
-            self.lag_correlation,
-        )
+        check_in(self, spreads, 0, 0.5, hi_open=True)
+        check_in(self, "obstacle_lag_effect", -0.5, 0.5, lo_open=True, hi_open=True)
+        check_in(self, "lag_correlation", -1, 1)
         check(
             self.fixation_radius_px > 0,
             "fixation_radius_px",
@@ -343,19 +309,9 @@ class ArmConfig:
             "must be > 0.1 m",
             (self.upper_arm_m, self.forearm_m),
         )
-        check(
-            0 <= self.posture_trial_sd < 0.5,
-            "posture_trial_sd",
-            "must be in [0, 0.5)",
-            self.posture_trial_sd,
-        )
-        check(0 < self.ik_damping < 0.1, "ik_damping", "must be in (0, 0.1)", self.ik_damping)
-        check(
-            0 < self.ik_null_gain <= 1,
-            "ik_null_gain",
-            "must be in (0, 1]",
-            self.ik_null_gain,
-        )
+        check_in(self, "posture_trial_sd", 0, 0.5, hi_open=True)
+        check_in(self, "ik_damping", 0, 0.1, lo_open=True, hi_open=True)
+        check_in(self, "ik_null_gain", 0, 1, lo_open=True)
         check(self.ik_max_iter >= 10, "ik_max_iter", "must be >= 10", self.ik_max_iter)
         check(0 < self.ik_tol_m < 1e-3, "ik_tol_m", "must be in (0, 1e-3)", self.ik_tol_m)
 
@@ -390,7 +346,7 @@ class HandConfig:
             self.peak_fraction,
         )
         spreads = ("peak_scale_sd", "glove_gain_sd")
-        check_each(self, spreads, lambda v: 0 <= v < 0.3, "must be in [0, 0.3)")
+        check_in(self, spreads, 0, 0.3, hi_open=True)
         check(
             self.glove_crosstalk_sd >= 0,
             "glove_crosstalk_sd",
@@ -438,18 +394,8 @@ class ClockConfig:
             self.offset_range_s,
         )
         check(0 <= self.drift_sd < 1e-3, "drift_sd", "must be in [0, 1e-3)", self.drift_sd)
-        check(
-            0 <= self.sample_jitter_s < 0.002,
-            "sample_jitter_s",
-            "must be in [0, 0.002) s",
-            self.sample_jitter_s,
-        )
-        check(
-            0.1 <= self.sync_period_s <= 5,
-            "sync_period_s",
-            "must be in [0.1, 5] s",
-            self.sync_period_s,
-        )
+        check_in(self, "sample_jitter_s", 0, 0.002, hi_open=True, unit="s")
+        check_in(self, "sync_period_s", 0.1, 5, unit="s")
         check(
             0 <= self.sync_jitter_s < 0.002,
             "sync_jitter_s",
@@ -457,7 +403,7 @@ class ClockConfig:
             self.sync_jitter_s,
         )
         faults = ("late_pulse_fraction", "missing_pulse_fraction", "unsynced_fraction")
-        check_each(self, faults, lambda v: 0 <= v <= 1, "must be in [0, 1]")
+        check_in(self, faults, 0, 1)
         _interval(self.late_pulse_s, "late_pulse_s", lo=0.0)
         check(self.late_pulse_s[1] <= 0.5, "late_pulse_s", "must be <= 0.5 s", self.late_pulse_s)
 
@@ -472,7 +418,7 @@ class RatesConfig:
     stereo: float
 
     def __post_init__(self) -> None:
-        check_each(self, DEVICES, lambda v: 5 <= v <= 1000, "must be in [5, 1000] Hz")
+        check_in(self, DEVICES, 5, 1000, unit="Hz")
 
 
 @dataclass(frozen=True)
@@ -506,7 +452,7 @@ class SensorConfig:
         )
         check_each(self, noise, lambda v: v > 0, "must be > 0")
         faults = ("spike_fraction", "drop_fraction", "duplicate_fraction")
-        check_each(self, faults, lambda v: 0 <= v <= 0.05, "must be in [0, 0.05]")
+        check_in(self, faults, 0, 0.05)
         _interval(self.spike_sigma, "spike_sigma", lo=3.0)
 
 
@@ -535,8 +481,8 @@ class CohortConfig:
 
     def __post_init__(self) -> None:
         check(self.seed >= 0, "seed", "must be an integer >= 0", self.seed)
-        check(1 <= self.n_subjects <= 99, "n_subjects", "must be in [1, 99]", self.n_subjects)
-        check(1 <= self.n_trials <= 999, "n_trials", "must be in [1, 999]", self.n_trials)
+        check_in(self, "n_subjects", 1, 99)
+        check_in(self, "n_trials", 1, 999)
         check(
             len(self.conditions) >= 1 and len(set(self.conditions)) == len(self.conditions),
             "conditions",
