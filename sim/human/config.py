@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-from artifacts.checks import check
+from artifacts.checks import check, check_each, check_in
 from recording.vocabulary import (
     CONDITIONS,
     DEVICES,
@@ -36,8 +36,12 @@ def _interval(v: tuple[float, float], key: str, lo: float = -math.inf) -> None:
     check(v[0] >= lo, key, f"low end must be >= {lo}", v)
 
 
-def _length(v: tuple, n: int, key: str) -> None:
-    check(len(v) == n, key, f"must have {n} entries", v)
+def _lengths(obj: object, n: int, keys: tuple[str, ...]) -> None:
+    check_each(obj, keys, lambda v: len(v) == n, f"must have {n} entries")
+
+
+def _non_negative(v: float) -> bool:
+    return v >= 0
 
 
 # ------------------------------------------------------------------------------------ sections
@@ -69,19 +73,13 @@ class TimingConfig:
     def __post_init__(self) -> None:
         _interval(self.pre_cue_s, "pre_cue_s", lo=0.1)
         _interval(self.reaction_time_s, "reaction_time_s", lo=0.0)
-        for name in ("movement_time_free_s", "movement_time_obstacle_s"):
-            check(getattr(self, name) > 0.2, name, "must be > 0.2 s", getattr(self, name))
-        for name in ("movement_time_cv_free", "movement_time_cv_obstacle", "subject_speed_sd"):
-            v = getattr(self, name)
-            check(0.0 <= v < 0.5, name, "must be in [0, 0.5)", v)
+        durations = ("movement_time_free_s", "movement_time_obstacle_s")
+        check_each(self, durations, lambda v: v > 0.2, "must be > 0.2 s")
+        spreads = ("movement_time_cv_free", "movement_time_cv_obstacle", "subject_speed_sd")
+        check_in(self, spreads, 0, 0.5, hi_open=True)
         _interval(self.grasp_delay_s, "grasp_delay_s", lo=0.0)
         check(self.post_grasp_s >= 0.1, "post_grasp_s", "must be >= 0.1 s", self.post_grasp_s)
-        check(
-            0 <= self.grasp_event_drop_fraction <= 1,
-            "grasp_event_drop_fraction",
-            "must be in [0, 1]",
-            self.grasp_event_drop_fraction,
-        )
+        check_in(self, "grasp_event_drop_fraction", 0, 1)
 
 
 REACH_PROFILES = ("minimum_jerk", "beta", "lognormal")
@@ -119,12 +117,7 @@ class ReachConfig:
             "must be [a, b] with 1 <= a, b <= 8",
             self.beta_shape,
         )
-        check(
-            0.1 <= self.lognormal_sigma <= 1.0,
-            "lognormal_sigma",
-            "must be in [0.1, 1]",
-            self.lognormal_sigma,
-        )
+        check_in(self, "lognormal_sigma", 0.1, 1)
         q0, q1 = self.lognormal_quantiles
         check(
             0 < q0 < 0.05 and 0.9 <= q1 < 1,
@@ -155,8 +148,7 @@ class CameraConfig:
             (self.width, self.height),
         )
         check(self.fx > 0 and self.fy > 0, "fx/fy", "must be > 0", (self.fx, self.fy))
-        _length(self.position, 3, "position")
-        _length(self.look_at, 3, "look_at")
+        _lengths(self, 3, ("position", "look_at"))
         d = [a - b for a, b in zip(self.look_at, self.position, strict=True)]
         check(math.hypot(*d) > 1e-6, "look_at", "must differ from position", self.look_at)
 
@@ -175,27 +167,16 @@ class SceneConfig:
     camera: CameraConfig
 
     def __post_init__(self) -> None:
-        for name in ("hand_start", "target", "obstacle"):
-            _length(getattr(self, name), 3, name)
+        _lengths(self, 3, ("hand_start", "target", "obstacle"))
         check(self.placement_sd_m >= 0, "placement_sd_m", "must be >= 0", self.placement_sd_m)
-        check(
-            0.03 < self.d_safety_mean_m < 0.4,
-            "d_safety_mean_m",
-            "must be in (0.03, 0.4) m",
-            self.d_safety_mean_m,
-        )
+        check_in(self, "d_safety_mean_m", 0.03, 0.4, lo_open=True, hi_open=True, unit="m")
         check(
             0 <= self.d_safety_sd_m < self.d_safety_mean_m / 3,
             "d_safety_sd_m",
             "must be in [0, d_safety_mean_m / 3)",
             self.d_safety_sd_m,
         )
-        check(
-            0 <= self.via_elevation_deg <= 60,
-            "via_elevation_deg",
-            "must be in [0, 60] deg",
-            self.via_elevation_deg,
-        )
+        check_in(self, "via_elevation_deg", 0, 60, unit="deg")
 
 
 @dataclass(frozen=True)
@@ -253,21 +234,10 @@ class GazeConfig:
             "must lie within lag_bounds",
             self.lag_mean,
         )
-        for name in ("subject_lag_sd", "lag_sd_free", "lag_sd_obstacle", "lag_sd_to_obstacle"):
-            v = getattr(self, name)
-            check(0 <= v < 0.5, name, "must be in [0, 0.5)", v)
-        check(
-            abs(self.obstacle_lag_effect) < 0.5,
-            "obstacle_lag_effect",
-            "must be in (-0.5, 0.5)",
-            self.obstacle_lag_effect,
-        )
-        check(
-            -1 <= self.lag_correlation <= 1,
-            "lag_correlation",
-            "must be in [-1, 1]",
-            self.lag_correlation,
-        )
+        spreads = ("subject_lag_sd", "lag_sd_free", "lag_sd_obstacle", "lag_sd_to_obstacle")
+        check_in(self, spreads, 0, 0.5, hi_open=True)
+        check_in(self, "obstacle_lag_effect", -0.5, 0.5, lo_open=True, hi_open=True)
+        check_in(self, "lag_correlation", -1, 1)
         check(
             self.fixation_radius_px > 0,
             "fixation_radius_px",
@@ -280,9 +250,7 @@ class GazeConfig:
             "base must be > 0 and slope >= 0",
             (self.saccade_base_s, self.saccade_per_deg_s),
         )
-        check(self.min_dwell_s >= 0, "min_dwell_s", "must be >= 0", self.min_dwell_s)
-        check(self.blink_rate >= 0, "blink_rate", "must be >= 0", self.blink_rate)
-        check(self.blink_max >= 0, "blink_max", "must be >= 0", self.blink_max)
+        check_each(self, ("min_dwell_s", "blink_rate", "blink_max"), _non_negative, "must be >= 0")
         _interval(self.blink_duration_s, "blink_duration_s", lo=0.02)
         check(
             self.blink_duration_s[1] <= 0.5,
@@ -326,16 +294,9 @@ class ArmConfig:
     ik_tol_m: float
 
     def __post_init__(self) -> None:
-        for name in ("trunk_base", "shoulder_offset", "hand_offset"):
-            _length(getattr(self, name), 3, name)
-        for name in (
-            "joint_weights",
-            "rest_start",
-            "rest_goal_free",
-            "rest_goal_obstacle",
-            "rest_via_obstacle",
-        ):
-            _length(getattr(self, name), N_JOINTS, name)
+        _lengths(self, 3, ("trunk_base", "shoulder_offset", "hand_offset"))
+        postures = ("rest_start", "rest_goal_free", "rest_goal_obstacle", "rest_via_obstacle")
+        _lengths(self, N_JOINTS, ("joint_weights", *postures))
         check(
             min(self.joint_weights) > 0,
             "joint_weights",
@@ -348,19 +309,9 @@ class ArmConfig:
             "must be > 0.1 m",
             (self.upper_arm_m, self.forearm_m),
         )
-        check(
-            0 <= self.posture_trial_sd < 0.5,
-            "posture_trial_sd",
-            "must be in [0, 0.5)",
-            self.posture_trial_sd,
-        )
-        check(0 < self.ik_damping < 0.1, "ik_damping", "must be in (0, 0.1)", self.ik_damping)
-        check(
-            0 < self.ik_null_gain <= 1,
-            "ik_null_gain",
-            "must be in (0, 1]",
-            self.ik_null_gain,
-        )
+        check_in(self, "posture_trial_sd", 0, 0.5, hi_open=True)
+        check_in(self, "ik_damping", 0, 0.1, lo_open=True, hi_open=True)
+        check_in(self, "ik_null_gain", 0, 1, lo_open=True)
         check(self.ik_max_iter >= 10, "ik_max_iter", "must be >= 10", self.ik_max_iter)
         check(0 < self.ik_tol_m < 1e-3, "ik_tol_m", "must be in (0, 1e-3)", self.ik_tol_m)
 
@@ -386,8 +337,7 @@ class HandConfig:
     glove_offset_range: tuple[float, float]
 
     def __post_init__(self) -> None:
-        for name in ("rest", "open", "grasp"):
-            _length(getattr(self, name), N_HAND_DOF, name)
+        _lengths(self, N_HAND_DOF, ("rest", "open", "grasp"))
         _interval(self.peak_fraction, "peak_fraction", lo=0.05)
         check(
             self.peak_fraction[1] < 1.0,
@@ -395,18 +345,8 @@ class HandConfig:
             "must end before 1",
             self.peak_fraction,
         )
-        check(
-            0 <= self.peak_scale_sd < 0.3,
-            "peak_scale_sd",
-            "must be in [0, 0.3)",
-            self.peak_scale_sd,
-        )
-        check(
-            0 <= self.glove_gain_sd < 0.3,
-            "glove_gain_sd",
-            "must be in [0, 0.3)",
-            self.glove_gain_sd,
-        )
+        spreads = ("peak_scale_sd", "glove_gain_sd")
+        check_in(self, spreads, 0, 0.3, hi_open=True)
         check(
             self.glove_crosstalk_sd >= 0,
             "glove_crosstalk_sd",
@@ -454,27 +394,16 @@ class ClockConfig:
             self.offset_range_s,
         )
         check(0 <= self.drift_sd < 1e-3, "drift_sd", "must be in [0, 1e-3)", self.drift_sd)
-        check(
-            0 <= self.sample_jitter_s < 0.002,
-            "sample_jitter_s",
-            "must be in [0, 0.002) s",
-            self.sample_jitter_s,
-        )
-        check(
-            0.1 <= self.sync_period_s <= 5,
-            "sync_period_s",
-            "must be in [0.1, 5] s",
-            self.sync_period_s,
-        )
+        check_in(self, "sample_jitter_s", 0, 0.002, hi_open=True, unit="s")
+        check_in(self, "sync_period_s", 0.1, 5, unit="s")
         check(
             0 <= self.sync_jitter_s < 0.002,
             "sync_jitter_s",
             "must be in [0, 2 ms)",
             self.sync_jitter_s,
         )
-        for name in ("late_pulse_fraction", "missing_pulse_fraction", "unsynced_fraction"):
-            v = getattr(self, name)
-            check(0 <= v <= 1, name, "must be in [0, 1]", v)
+        faults = ("late_pulse_fraction", "missing_pulse_fraction", "unsynced_fraction")
+        check_in(self, faults, 0, 1)
         _interval(self.late_pulse_s, "late_pulse_s", lo=0.0)
         check(self.late_pulse_s[1] <= 0.5, "late_pulse_s", "must be <= 0.5 s", self.late_pulse_s)
 
@@ -489,9 +418,7 @@ class RatesConfig:
     stereo: float
 
     def __post_init__(self) -> None:
-        for name in DEVICES:
-            v = getattr(self, name)
-            check(5 <= v <= 1000, name, "must be in [5, 1000] Hz", v)
+        check_in(self, DEVICES, 5, 1000, unit="Hz")
 
 
 @dataclass(frozen=True)
@@ -515,19 +442,17 @@ class SensorConfig:
     duplicate_fraction: float
 
     def __post_init__(self) -> None:
-        for name in (
+        noise = (
             "gaze_px",
             "object_px",
             "imu_rad",
             "glove_counts",
             "stereo_hand_m",
             "stereo_object_m",
-        ):
-            v = getattr(self, name)
-            check(v > 0, name, "must be > 0", v)
-        for name in ("spike_fraction", "drop_fraction", "duplicate_fraction"):
-            v = getattr(self, name)
-            check(0 <= v <= 0.05, name, "must be in [0, 0.05]", v)
+        )
+        check_each(self, noise, lambda v: v > 0, "must be > 0")
+        faults = ("spike_fraction", "drop_fraction", "duplicate_fraction")
+        check_in(self, faults, 0, 0.05)
         _interval(self.spike_sigma, "spike_sigma", lo=3.0)
 
 
@@ -556,8 +481,8 @@ class CohortConfig:
 
     def __post_init__(self) -> None:
         check(self.seed >= 0, "seed", "must be an integer >= 0", self.seed)
-        check(1 <= self.n_subjects <= 99, "n_subjects", "must be in [1, 99]", self.n_subjects)
-        check(1 <= self.n_trials <= 999, "n_trials", "must be in [1, 999]", self.n_trials)
+        check_in(self, "n_subjects", 1, 99)
+        check_in(self, "n_trials", 1, 999)
         check(
             len(self.conditions) >= 1 and len(set(self.conditions)) == len(self.conditions),
             "conditions",
