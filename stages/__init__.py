@@ -39,5 +39,13 @@ def add_paths(p: argparse.ArgumentParser, *names: str) -> None:
         p.add_argument(f"--{name}", type=Path, default=default, help=help_)
 
 
+def add_trial_outputs(p: argparse.ArgumentParser, metrics: str) -> None:
+    """The outputs of a robot-trials stage: ``--out`` (the trials tables' folder), ``--metrics``
+    (its DVC metrics, default ``metrics``) and ``--rerun`` (its recording; none by default)."""
+    p.add_argument("--out", type=Path, default=PATHS["trials"][0], help="trials table folder")
+    p.add_argument("--metrics", type=Path, default=Path(metrics), help="DVC metrics JSON")
+    p.add_argument("--rerun", type=Path, default=None, help="Rerun recording (.rrd) to write")
+
+
 class StageError(Exception):
     """Inputs a stage cannot use; the message says what and what to run first."""

@@ -35,7 +35,7 @@ from sim.robot.campaign import SWEEP_FAILURES, run_campaign, trial_specs
 from sim.robot.grasp_check import FAILURE_CLASSES
 from sim.robot.planning import robot_d_safety
 from sim.robot.trials import ROW_COLUMNS, Method, Scenario, TrialConfig
-from stages import StageError, add_paths
+from stages import StageError, add_paths, add_trial_outputs
 
 MapFn = Callable[[Callable, Sequence], list]
 
@@ -193,9 +193,7 @@ def summary_lines(metrics: dict[str, Any]) -> list[str]:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_paths(p, "models")
-    p.add_argument("--out", type=Path, default=Path("out/trials"), help="trials table folder")
-    p.add_argument("--metrics", type=Path, default=Path("out/metrics/validate_cds.json"))
-    p.add_argument("--rerun", type=Path, default=None)
+    add_trial_outputs(p, "out/metrics/validate_cds.json")
     p.add_argument("--experiment", default="cds", help="name of the trials table")
     p.add_argument("--d-safety", type=Path, default=None, help="the analyze stage's d_safety.json")
     p.add_argument("--trials", type=int, default=None, help="trials per scenario")

@@ -43,7 +43,7 @@ from sim.robot.clutter_trials import (
 from sim.robot.trials import ROW_COLUMNS
 from sim.robot.world import WorldConfig
 from sim.vision.observe import VisionConfig
-from stages import StageError, add_paths
+from stages import StageError, add_paths, add_trial_outputs
 
 MapFn = Callable[..., list]
 
@@ -221,9 +221,7 @@ def summary_lines(m: dict[str, Any]) -> list[str]:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_paths(p, "models")
-    p.add_argument("--out", type=Path, default=Path("out/trials"), help="trials table folder")
-    p.add_argument("--metrics", type=Path, default=Path("out/metrics/validate_dmp.json"))
-    p.add_argument("--rerun", type=Path, default=None)
+    add_trial_outputs(p, "out/metrics/validate_dmp.json")
     p.add_argument("--seed", type=int, default=None, help="the scenes' seed")
     add_paths(p, "timing")
 
