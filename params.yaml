@@ -228,9 +228,16 @@ validate:
     max_obstacle_depth: 0.02
     jump_progress: [0.3, 0.7]            # target_perturbed: jumps at this fraction of the way
     jump_distance: [0.04, 0.08]          # m
-    obstacle_jump_progress: [0.2, 0.6]   # obstacle_perturbed: fraction of the way to the via-point
-    obstacle_jump_distance: [0.10, 0.16] # m
-    obstacle_jump_angle: [-0.8, 0.8]     # rad from straight ahead (+x)
+    # obstacle_perturbed: at this fraction of the way to the grasp point the obstacle jumps onto
+    # the palm-to-grasp segment (then), at a seeded fraction of it and offset beside it (m, + =
+    # away from the body, where the open fingers sweep), redrawn until it stands this far from
+    # the robot, from the target axis and from its old place (m); no model is consulted
+    obstacle_jump_progress: [0.1, 0.3]
+    obstacle_jump_fraction: [0.45, 0.65]
+    obstacle_jump_side_offset: [0.0, 0.04]
+    obstacle_jump_clearance: 0.04
+    obstacle_jump_to_target: 0.08
+    obstacle_jump_min: 0.03
     max_layout_draws: 200
     # obstacle_layout segment (a rule that consults no model): the obstacle on the start-to-grasp
     # segment at a seeded fraction of it, displaced perpendicular by a seeded offset (m, + = away

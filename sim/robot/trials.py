@@ -13,9 +13,12 @@ Scenarios (the target at a seeded random position in a 15 cm cube of the workspa
 * ``target_perturbed``: the target jumps by ``jump_distance`` (seeded direction) once the palm
   has covered a seeded fraction ``jump_progress`` of its way (so always while it moves);
 * ``obstacle_perturbed``: the obstacle stands as in ``obstacle`` and, once the palm has covered
-  a seeded fraction ``obstacle_jump_progress`` of its way to the via-point (while the hand goes
-  around it), jumps ``obstacle_jump_distance`` roughly forward: the plan is made again for its
-  new place (usually out of the way: one segment straight to the target).
+  a seeded fraction ``obstacle_jump_progress`` of its start distance to the grasp point (the
+  same rule for every method, so early that the hand is still moving), jumps back onto the
+  path: by the layout rule that consults no model (:func:`obstacle_on_segment`), on the
+  straight horizontal segment from the palm's position at the jump to the grasp point, at a
+  seeded fraction ``obstacle_jump_fraction`` of it, a seeded ``obstacle_jump_side_offset``
+  beside it. The plan is made again for its new place, in the hand's way.
 
 A jump that cannot land as drawn (outside the workspace, onto the hand or the target) is
 redrawn. The controller sees objects only through the eye camera (:mod:`sim.robot.perception`),
@@ -124,14 +127,19 @@ class TrialConfig:
     #: a seeded fraction ``jump_progress`` of its start distance to the grasp point
     jump_progress: tuple[float, float]
     jump_distance: tuple[float, float]
-    #: obstacle_perturbed: the obstacle jumps by ``obstacle_jump_distance`` (m) in a seeded
-    #: direction within ``obstacle_jump_angle`` (rad) of straight ahead (+x), redrawn until it
-    #: lands on the table clear of the hand and the target, once the palm has covered a seeded
-    #: fraction ``obstacle_jump_progress`` of its start distance to its first attractor (the
-    #: via-point, or the grasp point when there is none)
+    #: obstacle_perturbed: once the palm has covered a seeded fraction ``obstacle_jump_progress``
+    #: of its start distance to the grasp point, the obstacle jumps onto the horizontal segment
+    #: from the palm (then) to the grasp point, at a seeded fraction ``obstacle_jump_fraction``
+    #: of it and ``obstacle_jump_side_offset`` (m) beside it (:func:`obstacle_on_segment`);
+    #: redrawn until it lands on the table, at least ``obstacle_jump_clearance`` (m) from every
+    #: robot link, ``obstacle_jump_to_target`` (m) from the target axis and
+    #: ``obstacle_jump_min`` (m) from where it stood
     obstacle_jump_progress: tuple[float, float]
-    obstacle_jump_distance: tuple[float, float]
-    obstacle_jump_angle: tuple[float, float]
+    obstacle_jump_fraction: tuple[float, float]
+    obstacle_jump_side_offset: tuple[float, float]
+    obstacle_jump_clearance: float
+    obstacle_jump_to_target: float
+    obstacle_jump_min: float
     max_layout_draws: int
     #: obstacle layouts (a rule that consults no model): the obstacle's axis stands on the
     #: horizontal segment from the start palm to the grasp point, at this fraction of its
@@ -175,7 +183,7 @@ class Layout:
 
     target: NDArray[np.float64]
     obstacle: NDArray[np.float64] | None = None
-    #: the fraction of the way (to the first attractor) at which the object jumps
+    #: the fraction of the way (to the grasp point) at which the object jumps
     jump_progress: float | None = None
 
 
@@ -318,26 +326,34 @@ def _target_jump(world: World, rng: np.random.Generator, cfg: TrialConfig) -> ND
 
 
 def _obstacle_jump(world: World, rng: np.random.Generator, cfg: TrialConfig) -> NDArray[np.float64]:
-    """A new obstacle centre (x, y) for a perturbation: ``obstacle_jump_distance`` away in a
-    direction within ``obstacle_jump_angle`` of +x, on the table, at least a hand's reach
-    (10 cm plus both radii) from the palm and 8 cm from the target axis (redrawn until it is;
-    a RuntimeError after ``max_layout_draws``)."""
+    """A new obstacle centre (x, y) for a perturbation, by the model-free layout rule
+    (:func:`obstacle_on_segment`) on the horizontal segment from the palm (now) to the grasp
+    point: at a seeded fraction ``obstacle_jump_fraction`` of it, ``obstacle_jump_side_offset``
+    beside it. Redrawn until it stands on the table, at least ``obstacle_jump_clearance`` from
+    every robot link (the obstacle is tried there), ``obstacle_jump_to_target`` from the target
+    axis and ``obstacle_jump_min`` from its old place; a RuntimeError after
+    ``max_layout_draws`` (the obstacle back where it stood)."""
     wc = world.config
-    p = world.object_position("obstacle")[:2]
-    palm = world.palm_position()[:2]
+    old = world.object_position("obstacle")[:2]
+    palm = world.palm_position()
+    goal = world.grasp_point()
     tgt = world.object_position("target")[:2]
     half = np.asarray(wc.table_size[:2]) / 2.0 - wc.obstacle.radius
     centre = np.asarray(wc.table_center_xy)
     for _ in range(cfg.max_layout_draws):
-        ang = rng.uniform(*cfg.obstacle_jump_angle)
-        d = rng.uniform(*cfg.obstacle_jump_distance)
-        new = p + d * np.array([math.cos(ang), math.sin(ang)])
+        fraction = float(rng.uniform(*cfg.obstacle_jump_fraction))
+        side = float(rng.uniform(*cfg.obstacle_jump_side_offset))
+        new = obstacle_on_segment(palm, goal, fraction, side)
         if np.any(np.abs(new - centre) > half):
             continue
-        if float(np.hypot(*(new - palm))) < 0.10 + wc.obstacle.radius:
+        if float(np.hypot(*(new - tgt))) < cfg.obstacle_jump_to_target:
             continue
-        if float(np.hypot(*(new - tgt))) >= 0.08:
+        if float(np.hypot(*(new - old))) < cfg.obstacle_jump_min:
+            continue
+        world.place_object("obstacle", new)
+        if world.min_distance("robot", "obstacle", 0.5) >= cfg.obstacle_jump_clearance:
             return new
+    world.place_object("obstacle", old)
     raise RuntimeError(f"no admissible obstacle jump in {cfg.max_layout_draws} draws")
 
 
@@ -415,10 +431,8 @@ def run_trial(
         lift_start = None
         result = None
         # the perturbation fires once the palm has covered a seeded fraction of its start
-        # distance to the first attractor (the grasp point, or the via-point)
-        jump_ref = np.asarray(ctl.attractor, dtype=float).copy()
-        if spec.scenario == "target_perturbed":
-            jump_ref = world.grasp_point()
+        # distance to the grasp point (the same rule with or without obstacle handling)
+        jump_ref = world.grasp_point()
         jump_d0 = float(np.linalg.norm(world.palm_position() - jump_ref))
         while result is None and world.time < cfg.timeout_s:
             if lay.jump_progress is not None and jump_tick is None and ctl.phase == "reach":
