@@ -1,0 +1,119 @@
+"""The obstacle_perturbed jump of :mod:`sim.robot.trials`: the obstacle lands back on the hand's
+way (on the straight palm-to-grasp segment at the jump, a rule that consults no model), so the
+ablation without obstacle handling meets it; checked geometrically, without the learned model
+for the placement."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from _params import config
+
+from analysis.lag import ConvergenceLag
+from models.cds import CDS, CDSConfig
+from sim.robot.trials import (
+    TrialModels,
+    TrialSpec,
+    _obstacle_jump,
+    obstacle_on_segment,
+    run_trial,
+)
+from sim.robot.world import World
+from stages.validate import ValidateConfig, trial_config
+from tests._shapes import make_cds_demos
+
+HUMAN = {"mean_m": 0.142, "sd_m": 0.01, "n_trials": 24}
+
+
+def _cfg():
+    lag = config("analysis.convergence", ConvergenceLag)
+    return trial_config(config("validate", ValidateConfig), lag, HUMAN)
+
+
+def _segment_coords(start, goal, point):
+    """(fraction along, signed offset to the right, m) of ``point`` for the horizontal segment
+    ``start`` -> ``goal``: the inverse of :func:`obstacle_on_segment`."""
+    seg = np.asarray(goal, float)[:2] - np.asarray(start, float)[:2]
+    length = float(np.hypot(*seg))
+    u = seg / length
+    right = np.array([u[1], -u[0]])
+    d = np.asarray(point, float)[:2] - np.asarray(start, float)[:2]
+    return float(d @ u) / length, float(d @ right)
+
+
+#: m, half the width of the corridor the hand sweeps along a straight reach: the obstacle's
+#: radius plus half the palm's width (the iCub palm is about 5 cm wide)
+CORRIDOR = 0.02 + 0.025
+
+
+def _assert_on_the_way(cfg, palm, goal, target, old, new, tol=1e-9):
+    frac, side = _segment_coords(palm, goal, new)
+    # between the hand and the grasp point, at a fraction and an offset of the seeded ranges
+    lo, hi = cfg.obstacle_jump_fraction
+    assert lo - tol <= frac <= hi + tol, frac
+    lo, hi = cfg.obstacle_jump_side_offset
+    assert lo - tol <= side <= hi + tol, side
+    # inside the corridor of the straight hand-to-target segment
+    assert abs(side) < CORRIDOR, side
+    # admissible: clear of the target and truly moved
+    assert np.hypot(*(new - np.asarray(target)[:2])) >= cfg.obstacle_jump_to_target - 1e-9
+    assert np.hypot(*(new - np.asarray(old)[:2])) >= cfg.obstacle_jump_min - 1e-9
+
+
+def test_segment_coords_invert_the_layout_rule():
+    start, goal = np.array([0.2, -0.25, 0.7]), np.array([0.25, 0.0, 0.7])
+    p = obstacle_on_segment(start, goal, 0.4, 0.03)
+    assert _segment_coords(start, goal, p) == pytest.approx((0.4, 0.03))
+
+
+def test_obstacle_jump_lands_on_the_palm_to_grasp_segment():
+    """From the home posture, for targets across the workspace: every jump lands on the
+    segment from the palm to the grasp point (seeded fraction and offset), on the table, clear
+    of the robot by ``obstacle_jump_clearance`` and of the target."""
+    cfg = _cfg()
+    rng = np.random.default_rng(3)
+    lo = np.asarray(cfg.workspace_lo)
+    with World(cfg.world) as world:
+        for _ in range(6):
+            target = rng.uniform(lo, lo + cfg.workspace_size)
+            world.reset(target, rebuild=False)
+            palm, goal = world.palm_position(), world.grasp_point()
+            # the obstacle first stands well off the way (beyond the target, away from the body)
+            old = np.asarray(target)[:2] + np.array([0.12, 0.05])
+            world.place_object("obstacle", old)
+            new = _obstacle_jump(world, rng, cfg)
+            _assert_on_the_way(cfg, palm, goal, target, old, new)
+            world.place_object("obstacle", new)
+            assert world.min_distance("robot", "obstacle") >= cfg.obstacle_jump_clearance - 1e-6
+
+
+@pytest.fixture(scope="module")
+def cds():
+    return CDS(CDSConfig(max_iter=200), random_state=0).fit(
+        make_cds_demos(n_demos=8, dt=0.02, seed=0)
+    )
+
+
+@pytest.mark.slow
+def test_obstacle_perturbed_trial_jumps_into_the_hand_s_way(cds):
+    """In a run trial (the ablation, which keeps the straight reach), the obstacle jumps while
+    the hand moves and lands on the segment from the palm at the jump to the grasp point."""
+    cfg = _cfg()
+    row, log = run_trial(
+        TrialSpec("cds", "cds_no_avoidance", "obstacle_perturbed", 1), TrialModels(cds), cfg
+    )
+    jumps = [e for e in log["events"] if e["kind"] == "obstacle_jump"]
+    assert len(jumps) == 1, json.dumps(row, default=str)
+    k = int(np.searchsorted(log["t"], jumps[0]["t"]))
+    palm, target = log["palm"][k], log["target"][k]
+    half = cfg.world.target.radius + cfg.world.grasp_gap
+    yaw = cfg.world.approach_yaw
+    goal = target - half * np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    old = np.array([row["obstacle_x"], row["obstacle_y"]])
+    new = np.asarray(jumps[0]["to"])[:2]
+    # the log's palm is one control step after the jump's: a millimetre off
+    _assert_on_the_way(cfg, palm, goal, target, old, new, tol=0.01)
+    speed = np.linalg.norm(log["palm"][k] - log["palm"][k - 2]) / (log["t"][k] - log["t"][k - 2])
+    assert speed > 0.02  # m/s: the hand is still moving
