@@ -98,12 +98,10 @@ def cds():
 
 @pytest.mark.slow
 def test_obstacle_perturbed_trial_jumps_into_the_hand_s_way(cds):
-    """In a run trial (the ablation, which keeps the straight reach), the obstacle jumps while
-    the hand moves and lands on the segment from the palm at the jump to the grasp point."""
+    """In a run trial the obstacle jumps while the hand moves and lands on the segment from the
+    palm at the jump to the grasp point (the toy CDS's ablation meets the obstacle before)."""
     cfg = _cfg()
-    row, log = run_trial(
-        TrialSpec("cds", "cds_no_avoidance", "obstacle_perturbed", 1), TrialModels(cds), cfg
-    )
+    row, log = run_trial(TrialSpec("cds", "cds", "obstacle_perturbed", 0), TrialModels(cds), cfg)
     jumps = [e for e in log["events"] if e["kind"] == "obstacle_jump"]
     assert len(jumps) == 1, json.dumps(row, default=str)
     k = int(np.searchsorted(log["t"], jumps[0]["t"]))
