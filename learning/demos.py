@@ -1,8 +1,10 @@
 """Demonstrations for learning, from the clean tables of the preprocess stage.
 
 One demonstration per kept trial (``data/clean/samples.parquet``, 25 Hz, motion onset to grasp):
-``xi_e`` (T, 2) gaze minus target (px), ``xi_a`` (T, 3) palm minus target (m, table frame),
-``xi_h`` (T, 9) hand DoF minus the grasp configuration (rad), each with its spline velocity
+``xi_e`` (T, 2) gaze minus target (px), ``xi_a`` (T, 3) palm minus its place at the grasp (m,
+table frame: the arm's attractor is where this hand grasped, not the target's centre, which a
+palm cannot reach), ``xi_h`` (T, 9) hand DoF minus the grasp configuration (rad), each with its
+spline velocity
 ``<state>_dot`` (per s); ``q`` (T, 4) the rest joints (rad,
 :data:`recording.vocabulary.REST_JOINTS`); ``hand`` and ``target`` (T, 3) positions (m).
 """
@@ -70,6 +72,7 @@ def build_demos(samples: pd.DataFrame, trials: pd.DataFrame) -> list[Demo]:
         demo["q"] = g[list(REST_JOINTS)].to_numpy(float)
         demo["hand"] = g[["hand_x", "hand_y", "hand_z"]].to_numpy(float)
         demo["target"] = g[["target_x", "target_y", "target_z"]].to_numpy(float)
+        demo["xi_a"] = demo["xi_a"] - demo["xi_a"][-1]
         arrays = [demo[k] for k in ("xi_e", "xi_e_dot", "xi_a", "xi_a_dot", "xi_h", "xi_h_dot")]
         if all(np.isfinite(a).all() for a in arrays) and np.isfinite(demo["q"]).all():
             demos.append(demo)
@@ -90,5 +93,6 @@ def part_demos(demos: Sequence[Mapping[str, Any]], part: str) -> list[dict[str, 
 def rest_xy(demos: Sequence[Mapping[str, Any]], frame: str) -> tuple[np.ndarray, np.ndarray]:
     """(x (n, 3), q (n, 4)) of the rest-posture model: x = palm - target (``frame="target"``)
     or the palm in the table frame (``"table"``)."""
-    x = stack(demos, "xi_a") if frame == "target" else stack(demos, "hand")
+    hand = stack(demos, "hand")
+    x = hand - stack(demos, "target") if frame == "target" else hand
     return x, stack(demos, "q")
