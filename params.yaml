@@ -458,6 +458,10 @@ validate_dmp:
         component: all          # Y: the paper's [.]_Y in the task frame; all: the full radial push
         strength: {start: 0.0, end: 0.7, peak: 1.0, n_basis: 20, overlap: 0.5}  # first 70 %
         include_target: true
+        # an ECVD is a small edge segment: its push comes from that segment (half the 1 cm
+        # spacing of the model's and the oracle's descriptors; an 8 px cell at the scene's
+        # 0.3-0.5 m is 1-1.5 cm), not from its edge line extended across the scene
+        segment_half_length: 0.005
       finger_field:             # ECVD finger detractor (section 2.2)
         rho: 1.0
         sigma_c: 0.1            # m

@@ -134,3 +134,34 @@ def test_rendered_descriptors_lie_near_the_oracle(models_dir):
         err = vision_errors(seen, scene, pair.centre)
         assert err["p90_m"] < VISION_P90_M and err["median_m"] < 0.004, err
         assert {b.label for b in scene.bodies} >= set(np.unique(seen.labels))
+
+
+def _with_hand_field(trial: ClutterTrialConfig, **changes) -> ClutterTrialConfig:
+    a = trial.approach
+    return replace(trial, approach=replace(a, hand_field=replace(a.hand_field, **changes)))
+
+
+def test_a_sparsely_seen_obstacle_beside_the_approach_is_not_touched(models_dir):
+    """Scene 26 of seed 0: the bottle (obstacle_2) beside the approach, 13 cm before the grasp
+    point, stands at the edge of the left eye's view, so vision sees a handful of its edges
+    (none on the neck). One rim descriptor's edge line runs from it to beside the hand's path;
+    the line's offset (segment_half_length None) pushed the palm sideways towards the bottle
+    and held it back, and when the field's strength faded the hand swept its fingers through
+    the bottle. Offsets to the descriptors' own segments push the palm away: ECVD-DMP passes
+    it, judged from the contacts at every physics step."""
+    scene = clutter_scene(0, 26)
+    res = run_scene(_item(scene, ["ecvd_dmp"], models_dir, keep=True))
+    seen, oracle = res.observation["seen"], res.observation["oracle"]
+    bottle = next(b for b in scene.obstacles if b.name == "obstacle_2")
+    assert bottle.kind == "bottle"
+    assert (seen.labels == bottle.label).sum() < 0.2 * (oracle.labels == bottle.label).sum()
+    (row,) = res.rows
+    assert row["failure"] != "obstacle_collision", row["cause"]
+    assert row["collision_kind"] is None or not row["collision_kind"].startswith("obstacle:")
+    assert row["min_obstacle_clearance_m"] > 0.002
+    # the paper's infinite edge lines: the same scene, the same vision, a collision
+    line = _with_hand_field(TRIAL, segment_half_length=None)
+    item = SceneItem(scene, ("ecvd_dmp",), models_dir, world_config(), vision_config(), line, False)
+    (old,) = run_scene(item).rows
+    assert old["failure"] == "obstacle_collision", old["cause"]
+    assert old["collision_kind"].startswith("obstacle:obstacle_2:r_hand_")

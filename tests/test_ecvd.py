@@ -65,6 +65,56 @@ def test_single_descriptor_forces_match_potential_gradients():
     assert np.all(finger_forces(np.zeros(3), v, e, rho, 1e-3) >= 0)  # no overflow at d/sigma^2
 
 
+def test_segment_offsets_match_the_line_within_and_are_radial_beyond():
+    """With a half-length the offset is to the descriptor's segment, and the force stays the
+    exact negative gradient of the potential."""
+    v, e = np.array([[0.0, 0, 0]]), np.array([[1.0, 0, 0]])
+    inside = np.array([0.004, 0.02, -0.01])
+    np.testing.assert_allclose(edge_offsets(inside, v, e, 0.005), edge_offsets(inside, v, e))
+    beyond = np.array([0.12, 0.03, 0.0])
+    np.testing.assert_allclose(edge_offsets(beyond, v, e, 0.005)[0], beyond - [0.005, 0, 0])
+    np.testing.assert_allclose(edge_offsets(beyond, v, e, 0.0)[0], beyond)
+    rho, sig, eps = 2.0, 0.04, 1e-7
+
+    def pot(p):
+        return rho * np.exp(-0.5 * np.sum(edge_offsets(p, v, e, 0.005) ** 2) / sig**2)
+
+    for q in (inside, beyond, np.array([-0.05, -0.01, 0.02])):
+        grad = np.array([(pot(q + eps * k) - pot(q - eps * k)) / (2 * eps) for k in np.eye(3)])
+        np.testing.assert_allclose(
+            hand_forces(q, v, e, rho, sig, 0.005)[0], -grad, rtol=1e-5, atol=1e-9
+        )
+    with pytest.raises(ValueError):
+        edge_offsets(inside, v, e, -0.001)
+
+
+def test_lone_descriptor_whose_line_runs_past_the_hand_pushes_it_away():
+    """The failure of scene 26 of seed 0 in miniature (world frame, m): an obstacle seen by
+    one rim descriptor (the rest out of the view) whose edge line runs from the obstacle to
+    beside the hand's approach, 12 cm away. The line's offset pushes the hand sideways
+    towards the obstacle's side of the approach; the segment's pushes it away from the
+    obstacle."""
+    n = np.array([0.2945, 0.9556, 0.0])  # approach direction
+    lateral = np.array([0.9556, -0.2945, 0.0])  # the obstacle's side of the approach
+    v = np.array([[0.387, -0.191, 0.722]])
+    e = np.array([[-1.0, -0.04, 0.02]])
+    q = np.array([0.281, -0.253, 0.730])  # the palm, 12 cm back and to the side
+    assert (v[0] - q) @ lateral > 0.08 and (v[0] - q) @ n > 0.03
+    line = HandDetractor(
+        ECVDs(v, e, [5]),
+        strength=StrengthProfile.window(0.0, 1.0, 1.0),
+        rho=3.0,
+        sigma_d=0.04,
+        axis=None,
+    )
+    seg = line.replace(half_length=0.005)
+    f_line, f_seg = line.force(q[None], 0.5)[0], seg.force(q[None], 0.5)[0]
+    assert f_line @ lateral > 0.0  # towards the obstacle's side
+    assert f_seg @ lateral < 0.0  # away from it
+    away = (q - v[0]) / np.linalg.norm(q - v[0])
+    assert f_seg @ away > 0.99 * np.linalg.norm(f_seg) > 0.0  # radial from the descriptor
+
+
 def test_strength_vanishes_with_phase_and_follows_window():
     st = StrengthProfile.window(0.0, 0.7, 1.0)
     a = -np.log(0.01)

@@ -17,6 +17,13 @@ basis, so ``s -> 0`` with ``x`` and the goal is always reached. ``u`` enters the
 - Hand: potential ``rho exp(-0.5 d_i^T d_i / sigma_d^2)`` of the offset vector ``d_i`` from the
   edge line to the end effector ``q``; radial force ``c_i = rho d_i sigma_d^-2 exp(...)``, of
   which the paper keeps the ``Y`` component (``Y_p`` of the task frame, ``axis=1``).
+  With a ``half_length`` the offset is to the descriptor's own segment (the edge within
+  ``half_length`` of ``v_i``, an ECVD being a *small* line segment) instead of its infinite
+  line: along the edge beyond the segment's end the push is radial from that end. Where
+  descriptors are dense along an edge the nearest ones (the weights') give the line's offset,
+  as in the paper; where they are sparse (an obstacle partly out of view, dropout) a lone
+  descriptor's line would otherwise reach far past the obstacle, and a hand near that line,
+  but well away from the obstacle, would be pushed across the line: towards the obstacle.
 
 The weights ``r_i / sum_j r_j`` are a softmax of the exponents, so they never divide by an
 underflowed sum far from all descriptors (where the forces ``c_i`` vanish anyway).
@@ -45,11 +52,20 @@ def nadaraya_watson_weights(v: NDArray, p: NDArray, h: ArrayLike) -> NDArray[np.
     return softmax(-np.einsum("...k,k,...k->...", diff, h, diff), axis=-1)
 
 
-def edge_offsets(q: NDArray, v: NDArray, e: NDArray) -> NDArray[np.float64]:
+def edge_offsets(
+    q: NDArray, v: NDArray, e: NDArray, half_length: float | None = None
+) -> NDArray[np.float64]:
     """Offset ``d_i = (q - v_i) - e_i (q - v_i)^T e_i`` from each edge line to ``q``,
-    (..., N, 3) for ``q`` (..., 3) and ``v, e`` (..., N, 3)."""
+    (..., N, 3) for ``q`` (..., 3) and ``v, e`` (..., N, 3). With ``half_length`` (m) the
+    offset is to the segment ``v_i + t e_i``, ``|t| <= half_length``: the along-edge part
+    ``(q - v_i)^T e_i`` is clipped to that range first."""
     diff = q[..., None, :] - v
-    return diff - e * np.sum(diff * e, axis=-1, keepdims=True)
+    along = np.sum(diff * e, axis=-1, keepdims=True)
+    if half_length is not None:
+        if half_length < 0.0:
+            raise ValueError(f"half_length must be >= 0, got {half_length}")
+        along = np.clip(along, -half_length, half_length)
+    return diff - e * along
 
 
 def finger_forces(p: NDArray, v: NDArray, e: NDArray, rho: float, sigma_c: float) -> NDArray:
@@ -62,11 +78,20 @@ def finger_forces(p: NDArray, v: NDArray, e: NDArray, rho: float, sigma_c: float
     return rho * sig * expit(-z)
 
 
-def hand_forces(q: NDArray, v: NDArray, e: NDArray, rho: float, sigma_d: float) -> NDArray:
-    """Hand force ``c_i = rho d_i sigma_d^-2 exp(-0.5 d_i^T d_i sigma_d^-2)`` (..., N, 3)."""
+def hand_forces(
+    q: NDArray,
+    v: NDArray,
+    e: NDArray,
+    rho: float,
+    sigma_d: float,
+    half_length: float | None = None,
+) -> NDArray:
+    """Hand force ``c_i = rho d_i sigma_d^-2 exp(-0.5 d_i^T d_i sigma_d^-2)`` (..., N, 3),
+    ``d_i`` the offset from the edge line (or, with ``half_length``, from the descriptor's
+    segment: :func:`edge_offsets`); either way the exact negative gradient of the potential."""
     if rho < 0.0 or sigma_d <= 0.0:
         raise ValueError("need rho >= 0 and sigma_d > 0")
-    d = edge_offsets(q, v, e)
+    d = edge_offsets(q, v, e, half_length)
     g = np.exp(-0.5 * np.sum(d * d, axis=-1, keepdims=True) / sigma_d**2)
     return rho * d / sigma_d**2 * g
 
@@ -126,8 +151,10 @@ class HandDetractor:
     """Hand detractor ``u(x, q)`` of section 2.2 as a DMP coupling (positions in m).
 
     ``axis``: keep only this component of the radial force (the paper's ``[.]_Y``; ``1`` is
-    ``Y_p`` once bound to task frames), ``None`` keeps the full 3-D force. The descriptors are
-    in the coordinates of the DMP state; :meth:`bind` re-expresses them per task frame.
+    ``Y_p`` once bound to task frames), ``None`` keeps the full 3-D force. ``half_length``:
+    offsets to each descriptor's segment of this half-length (m), ``None`` to its infinite
+    line (:func:`edge_offsets`). The descriptors are in the coordinates of the DMP state;
+    :meth:`bind` re-expresses them per task frame.
     """
 
     descriptors: ECVDs
@@ -137,6 +164,7 @@ class HandDetractor:
     sigma_d: float = 0.03
     h: ArrayLike = (400.0, 400.0, 400.0)
     axis: int | None = 1
+    half_length: float | None = None
 
     def __post_init__(self) -> None:
         self._v = self.descriptors.positions
@@ -144,7 +172,9 @@ class HandDetractor:
 
     def replace(self, **changes: Any) -> "HandDetractor":
         """An unbound copy on the same descriptors, with ``changes`` to the keyword arguments."""
-        kwargs = {k: getattr(self, k) for k in ("strength", "rho", "sigma_d", "h", "axis")}
+        kwargs = {
+            k: getattr(self, k) for k in ("strength", "rho", "sigma_d", "h", "axis", "half_length")
+        }
         return HandDetractor(self.descriptors, **{**kwargs, **changes})
 
     def bind(self, frames) -> "HandDetractor":
@@ -161,7 +191,7 @@ class HandDetractor:
         """Push ``-u`` (n_batch, 3) on end effectors ``q`` (n_batch, 3) at phase ``x``."""
         q = np.asarray(q, dtype=float)
         v, e = _as_batch(self._v, len(q)), _as_batch(self._e, len(q))
-        c = hand_forces(q, v, e, self.rho, self.sigma_d)
+        c = hand_forces(q, v, e, self.rho, self.sigma_d, self.half_length)
         if self.axis is not None:
             mask = np.zeros(3)
             mask[self.axis] = 1.0

@@ -105,8 +105,11 @@ class HandFieldConfig:
     """Hand detractor (section 2.2): scale ``rho`` (m^2), length ``sigma_d`` (m), the
     Nadaraya-Watson length scale ``length`` (m; ``h = 1 / length^2`` on every axis), which force
     component acts (``Y``: the in-plane ``Y_p`` of the task frame as in the paper, ``all``: the
-    full radial force), the strength window, and whether the target's and the stand's
-    descriptors repel the hand too (the table's never do)."""
+    full radial force), the strength window, whether the target's and the stand's
+    descriptors repel the hand too (the table's never do), and ``segment_half_length`` (m):
+    half the length of the edge one descriptor stands for, so that its push is from that
+    segment and not from its edge line extended through the scene (``None``: the line, as
+    printed in the paper; :func:`models.ecvd.edge_offsets`)."""
 
     rho: float
     sigma_d: float
@@ -114,6 +117,11 @@ class HandFieldConfig:
     component: Literal["Y", "all"]
     strength: StrengthWindow
     include_target: bool
+    segment_half_length: float | None
+
+    def __post_init__(self) -> None:
+        if self.segment_half_length is not None and self.segment_half_length < 0.0:
+            raise ValueError(f"segment_half_length: must be >= 0, got {self.segment_half_length}")
 
 
 @dataclass(frozen=True)
@@ -310,6 +318,7 @@ def _hand_field(descriptors: ECVDs, cfg: HandFieldConfig, alpha_x: float) -> Han
         sigma_d=cfg.sigma_d,
         h=np.full(3, 1.0 / cfg.length**2),
         axis=1 if cfg.component == "Y" else None,
+        half_length=cfg.segment_half_length,
     )
 
 
