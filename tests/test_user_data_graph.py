@@ -114,6 +114,10 @@ def test_the_models_are_trained_on_the_users_trials_and_drive_the_robot(user):
     lags = pd.read_parquet(repo / "out/report/lags.parquet")
     free = lags[lags.condition == "free"].lag_target
     assert human["human_analysis_pct"] == pytest.approx(free.mean(), abs=1e-9)  # analyze's
+    # the palm rests 3 cm before the target's centre: the arm's attractor is the grasp place,
+    # so the humans' convergence lag is defined too (the tiny configuration's rollouts last one
+    # demo duration and do not converge: the model's lags are measured at full size, README)
+    assert 30.0 < human["human_conv_pct"] < 100.0, human
     robot_faults = ["error", "worker_lost", "non_finite"]
     cds = pd.read_parquet(repo / "out/trials/cds.parquet")
     assert sorted(cds.scenario) == sorted(
