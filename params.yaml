@@ -320,6 +320,7 @@ validate:
         margin: 0.03            # m, the forearm's half-width in the forearm-slice check
         margin_z: 0.03          # m, above the cylinder top
         coronal_x: 0.05         # m, x of the body's coronal plane (forearm slice)
+        forearm_drop: 0.13      # m, the forearm's lowest point below the palm (elbow end)
         directions: [posterior, superior, anterior]
         horizon_s: 8.0
         dt: 0.04                # s, forward-model sample step
@@ -327,9 +328,11 @@ validate:
         via_tol: 0.02           # m, via-point reached
         hand_clearance: 0.015   # m, planned gap between the hand's shapes and the obstacle
         target_clearance: 0.01  # m, ... and between the flexed or opening hand and the target
-        via_step: 0.01          # m, via-point candidates: distances this far apart...
-        via_steps: 4            # ... this many per shift ...
+        target_approach: 0.04   # m, ... and the open hand, until the palm is this close to the goal
+        via_step: 0.015         # m, via-point candidates: distances this far apart...
+        via_steps: 8            # ... this many per shift ...
         via_shifts: [0.0, 0.02, 0.04, 0.06, 0.08]   # ... shifted this far (m) along the reach
+        replan_stride: 2        # re-plans in mid-reach: one side, pre-shape, every 2nd candidate
         transition_s: 0.6       # s, the fingers change closure within this time
         enabled: true           # obstacle handling (method cds_no_avoidance switches it off)
         forward_model: lookup   # lookup (tabulated, real time) | euler | multirate (peers)

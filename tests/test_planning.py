@@ -29,7 +29,7 @@ from sim.robot.planning import (
     robot_d_safety,
     via_point,
 )
-from sim.robot.via_planning import HandExtents, ReachPlanner, Scene
+from sim.robot.via_planning import HandExtents, ReachPlanner, Scene, segment_frame
 from tests._shapes import make_cds_demos
 
 CYL = Cylinder((0.30, -0.10, 0.70), radius=0.02, height=0.20)
@@ -75,6 +75,10 @@ def test_forearm_slice_between_body_and_path():
     # a path above the obstacle's top: the forearm passes over it
     high = path + np.array([0.0, 0.0, 0.30])
     assert not forearm_slice_hits(high, CYL, coronal_x=0.05).any()
+    # ... unless it hangs below the palm down to the obstacle's top
+    low = path + np.array([0.0, 0.0, 0.12])  # palm 4 cm above the top
+    assert not forearm_slice_hits(low, CYL, coronal_x=0.05).any()
+    assert forearm_slice_hits(low, CYL, coronal_x=0.05, drop=0.13).any()
 
 
 def test_classify_certain_and_likely_with_their_sides():
@@ -208,7 +212,8 @@ def test_plan_makes_a_via_point_and_replans_after_a_move(cds, forward_model):
     assert plan.collision is not None and plan.collision.kind == "certain"
     assert math.hypot(*(plan.via[:2] - cyl.c[:2])) >= 0.071 - 1e-9
     assert plan.clear and plan.clearance >= cfg.hand_clearance
-    assert plan.segments is not None and plan.release is not None
+    assert plan.segments is not None
+    assert plan.flexed == (plan.release is not None)  # the pre-shape needs no release
     # nothing moved: no re-plan needed; the obstacle moves: it is reported
     assert objects_moved(plan, scene.objects, 0.005) == []
     moved = dict(scene.objects, obstacle=cyl.c + np.array([0.25, 0.0, 0.0]))
@@ -252,3 +257,42 @@ def test_tabulated_hand_distance_is_a_tight_lower_bound():
     assert (exact - approx <= math.sqrt(2.0) * SDF_STEP + 1e-12).all()
     far = np.abs(q).max(axis=1) > 0.202
     np.testing.assert_array_equal(approx[far], exact[far])  # outside the table: exact
+
+
+def test_replan_search_fits_a_control_period(cds):
+    """A re-plan in mid-reach tries the side of the predicted collision only, with the
+    pre-shape, and every replan_stride-th candidate; the first plan searches them all."""
+    cfg = dataclasses.replace(_planning(forward_model="lookup"), d_safety=0.071)
+    planner = _planner(cds, cfg)
+    free = planner.plan(_scene([]), None)
+    mid = free.path[len(free.path) // 2]
+    scene = _scene([Cylinder((mid[0], mid[1], 0.70), 0.02, 0.20)])
+    first = planner.plan(scene, None)
+    smap = segment_frame(scene.palm, scene.goal, planner.arm_ref, None)
+    again = planner.plan(scene, (smap, smap.arm_to_model(scene.palm - scene.goal)))
+    st = cfg.replan_stride
+    budget = math.ceil(len(cfg.via_shifts) / st) * math.ceil(cfg.via_steps / st)
+    assert again.via is not None and again.n_candidates <= budget < first.n_candidates
+    assert not again.flexed and again.collision.side == first.collision.side
+
+
+def test_preshape_plan_keeps_the_hand_off_the_target(cds):
+    """A via-point candidate whose segment 1 sweeps the hand through the target scores below
+    the hand clearance, however clear of the obstacle it is."""
+    cfg = dataclasses.replace(_planning(forward_model="lookup"), d_safety=0.071)
+    planner = _planner(cds, cfg)
+    free = planner.plan(_scene([]), None)
+    mid = free.path[len(free.path) // 2]
+    cyl = Cylinder((mid[0], mid[1], 0.70), 0.02, 0.20)
+    plan = planner.plan(_scene([cyl]), None)
+    assert plan.clear and not plan.flexed
+    via = plan.via[None]
+    base = _scene([cyl])
+    clear, *_ = planner.evaluate(base, cyl, via, False)
+    assert clear[0] >= cfg.hand_clearance
+    # the target standing on segment 1 (its middle)
+    seg1 = plan.segments[0]
+    on = seg1[len(seg1) // 2]
+    tgt = Cylinder((on[0], on[1], 0.70), 0.02, 0.20, "target")
+    hit, *_ = planner.evaluate(dataclasses.replace(base, target=tgt), cyl, via, False)
+    assert hit[0] < cfg.hand_clearance

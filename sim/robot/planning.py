@@ -87,6 +87,9 @@ class PlanningConfig:
     margin: float
     margin_z: float
     coronal_x: float
+    #: how far (m) the forearm hangs below the palm centre (its elbow end): a path point counts
+    #: as above an obstacle, clear of the forearm check, only when this is above its top
+    forearm_drop: float
     directions: tuple[str, ...]
     horizon_s: float
     dt: float
@@ -97,12 +100,20 @@ class PlanningConfig:
     #: ... and between the flexed or opening hand and the target (m): the fingers must be
     #: open before the palm arrives
     target_clearance: float
+    #: ... which the hand in its reach pre-shape keeps in segment 2 too, until the palm is
+    #: this close (m) to the grasp point: the last part of the approach, where the target comes
+    #: between the thumb and the fingers, must not sweep them sideways into it
+    target_approach: float
     #: via-point candidates per side: ``via_steps`` distances from the first that keeps the
     #: hand clear (at least ``d_safety``), ``via_step`` (m) apart, each also shifted by
     #: ``via_shifts`` (m) along the reach past the obstacle
     via_step: float
     via_steps: int
     via_shifts: tuple[float, ...]
+    #: a re-plan in mid-reach (an object moved) tries the side of the predicted collision
+    #: only, with the reach pre-shape, and every ``replan_stride``-th shift and distance of it
+    #: (1: the whole search), so that it fits one control period
+    replan_stride: int
     #: the fingers take up to this long (s) to change between two closures; meanwhile the
     #: planner counts the hand as the union of both
     transition_s: float
@@ -317,11 +328,13 @@ def forearm_slice_hits(
     coronal_x: float,
     margin: float = 0.0,
     margin_z: float = 0.0,
+    drop: float = 0.0,
 ) -> NDArray[np.bool_]:
     """Very likely (forearm) collision, per path point (n,): the inflated cylinder meets the
     horizontal segment from the path point back to the coronal plane ``x = coronal_x`` (the
     slice swept between the end-effector path and the body), and the path point is not above
-    the cylinder top (the forearm hangs below the palm, so its height is the palm's or lower)."""
+    the cylinder top (the forearm hangs below the palm, so its height is the palm's or lower;
+    ``drop``: by this much at its lowest, m, which must be above the top too)."""
     p = np.atleast_2d(np.asarray(path, dtype=float))
     c = cyl.c
     r = cyl.radius + margin
@@ -332,7 +345,7 @@ def forearm_slice_hits(
     dy = p[:, 1] - c[1]
     in_slice = np.hypot(dx, dy) <= r
     top = c[2] + cyl.height / 2.0 + margin_z
-    return in_slice & (p[:, 2] <= top)
+    return in_slice & (p[:, 2] - drop <= top)
 
 
 def closest_approach(path: ArrayLike, cyl: Cylinder) -> tuple[int, float]:

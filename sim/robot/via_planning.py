@@ -23,8 +23,18 @@ footprint instead of a point:
    ``transition_s``), segment 2 with the flexed hand up to the *release point* and with the
    union of both hands after it, where the release point is the first point of segment 2 from
    which the opening hand stays clear to the end, at least ``transition_s`` before the end;
-   both segments also with the forearm check. The first candidate that passes is the plan;
-   when none does, the one of largest predicted clearance (``Plan.clear`` is then False).
+   both segments also with the forearm check (down to ``forearm_drop`` below the palm: over
+   the top the forearm hangs lower than the hand). With the hand in its reach pre-shape (tried
+   first: the flexed hand must open again between the obstacle and the target, which an
+   obstacle half-way to the target seldom leaves room for), segment 1 and segment 2 up to
+   ``target_approach`` from the grasp point must also keep ``target_clearance`` from the
+   target (a detour behind the obstacle otherwise ends in a sideways sweep of the thumb or
+   fingers into it). The first candidate that passes is the plan; when none does, the one of
+   largest predicted clearance (``Plan.clear`` is then False), those that fail the forearm
+   check last.
+4. A re-plan in mid-reach (an object moved) must fit one control period: it tries the side of
+   the predicted collision only, with the pre-shape, and every ``replan_stride``-th shift and
+   distance (a quarter of the candidates of a first plan, at most 16 with the defaults).
 
 The hand adaptation of the paper is the flexed obstacle configuration held from the start of
 segment 1 to the release point (the configuration at the predicted closest point; the
@@ -55,6 +65,10 @@ from sim.robot.planning import (
 )
 
 __all__ = ["HandExtents", "Plan", "ReachPlanner", "Scene", "segment_frame"]
+
+#: score offset (m) of a via-point candidate that fails the forearm check: below every one
+#: that passes it, and ranked by its hand clearance among those that fail it
+FOREARM_PENALTY = 2.0
 
 
 @dataclass(frozen=True)
@@ -250,7 +264,9 @@ class ReachPlanner:
 
     def _forearm(self, points: NDArray[np.float64], cyl: Cylinder) -> NDArray[np.bool_]:
         cfg = self.cfg
-        return forearm_slice_hits(points, cyl, cfg.coronal_x, cfg.margin, cfg.margin_z)
+        return forearm_slice_hits(
+            points, cyl, cfg.coronal_x, cfg.margin, cfg.margin_z, cfg.forearm_drop
+        )
 
     def check_free(self, path: NDArray[np.float64], cyl: Cylinder) -> Collision | None:
         """The predicted collision of the free reach ``path`` (n, 3) with ``cyl``, or None."""
@@ -320,10 +336,11 @@ class ReachPlanner:
         self, scene: Scene, cyl: Cylinder, vias: NDArray[np.float64], flexed: bool
     ) -> tuple[NDArray[np.float64], list, list, list]:
         """Predicted clearance (C,) of each via-point candidate's two segments (the smaller
-        of both; -inf where the forearm check fails; less than ``hand_clearance`` by 1 m where
-        the hand cannot open in time), the segments and the release points. ``flexed``: the
-        hand takes the obstacle configuration in segment 1 (else it keeps the reach
-        pre-shape throughout, and needs no release)."""
+        of both; less than ``hand_clearance`` by :data:`FOREARM_PENALTY` where the forearm
+        check fails, by 1 m where the hand cannot open in time: when no candidate passes, the
+        plan is the one of largest clearance among those that fail least), the segments and
+        the release points. ``flexed``: the hand takes the obstacle configuration in segment 1
+        (else it keeps the reach pre-shape throughout, and needs no release)."""
         cfg = self.cfg
         n = len(vias)
         e1 = np.repeat(scene.xi_e[cyl.name][None], n, 0)
@@ -335,11 +352,22 @@ class ReachPlanner:
         bounds1, bounds2 = np.append(s1, len(p1)), np.append(s2, len(p2))
         f1 = np.logical_or.reduceat(self._forearm(p1, cyl), s1)
         f2 = np.logical_or.reduceat(self._forearm(p2, cyl), s2)
+        tgt = scene.target
         if not flexed:
             fp = self.hands.reach
             c1 = np.minimum.reduceat(self._clearance(p1, fp, cyl), s1)
             c2 = np.minimum.reduceat(self._clearance(p2, fp, cyl), s2)
-            score = np.where(f1 | f2, -math.inf, np.minimum(c1, c2))
+            score = np.minimum(c1, c2)
+            if tgt is not None:  # nor sweep the hand into the target before the approach
+                t1 = np.minimum.reduceat(self._clearance(p1, fp, tgt), s1)
+                far = np.hypot(*(p2[:, :2] - scene.goal[None, :2]).T) > cfg.target_approach
+                t2 = np.where(far, self._clearance(p2, fp, tgt), math.inf)
+                t12 = np.minimum(t1, np.minimum.reduceat(t2, s2))
+                shifted = t12 - cfg.target_clearance + cfg.hand_clearance - 1e-6
+                score = np.where(t12 < cfg.target_clearance, np.minimum(score, shifted), score)
+            score = np.where(
+                f1 | f2, np.minimum(score, cfg.hand_clearance) - FOREARM_PENALTY, score
+            )
             return score, seg1, seg2, [None] * n
         # segment 1: the sweep of the flexing fingers first, then the flexed hand
         c1 = np.where(
@@ -350,7 +378,6 @@ class ReachPlanner:
         c1 = np.minimum.reduceat(c1, s1)
         c2_obst = self._clearance(p2, self.hands.obstacle, cyl)
         c2_both = self._clearance(p2, self._both, cyl)
-        tgt = scene.target
         if tgt is not None:  # the flexed and the opening hand against the target
             t1 = np.minimum.reduceat(
                 np.where(
@@ -366,10 +393,6 @@ class ReachPlanner:
         releases = []
         for k in range(n):
             a2, b2 = bounds2[k], bounds2[k + 1]
-            if f1[k] or f2[k]:
-                score[k] = -math.inf
-                releases.append(None)
-                continue
             # the release: the first point from which the opening hand stays clear to the end,
             # at least transition_s before the end of the segment
             suffix = np.minimum.accumulate(c2_both[a2:b2][::-1])[::-1]
@@ -393,6 +416,7 @@ class ReachPlanner:
                     clr2 = min(clr2, t_flex - cfg.target_clearance + cfg.hand_clearance - 1e-6)
             score[k] = min(float(c1[k]), clr2)
             releases.append(p2[a2 + r].copy())
+        score = np.where(f1 | f2, np.minimum(score, cfg.hand_clearance) - FOREARM_PENALTY, score)
         del bounds1
         return score, seg1, seg2, releases
 
@@ -423,15 +447,25 @@ class ReachPlanner:
         w = w / max(float(np.hypot(*w)), 1e-9)
         allowed = _allowed(cfg.directions)
         sides = [col.side] + [s for s in allowed if s != col.side]
+        # a re-plan in mid-reach must fit one control period: the side of the predicted
+        # collision only, the hand in its pre-shape, every replan_stride-th shift and distance
+        replan = reach is not None and cfg.replan_stride > 1
+        if replan:
+            sides = sides[:1]
         best = None
         n_cand = 0
         for side in sides:
             u = DIRECTIONS.get(side, np.zeros(2))
             ws = w - (w @ u) * u  # along the reach, across the side direction
             ws = ws / max(float(np.hypot(*ws)), 1e-9)
-            for flexed in (True, False):
+            # the pre-shape first: the flexed hand must open again between the obstacle and
+            # the target, which few layouts leave room for
+            for flexed in (False,) if replan else (False, True):
                 fp = self.hands.obstacle if flexed else self.hands.reach
                 vias = self.candidates(cyl, side, ws, height, fp)
+                if replan:
+                    st = cfg.replan_stride
+                    vias = vias.reshape(-1, cfg.via_steps, 3)[::st, ::st].reshape(-1, 3)
                 score, seg1, seg2, rel = self.evaluate(scene, cyl, vias, flexed)
                 n_cand += len(vias)
                 ok = np.flatnonzero(score >= cfg.hand_clearance)
