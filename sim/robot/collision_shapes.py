@@ -8,10 +8,8 @@ is much less (Lukic et al. model the hand as a point and the objects as cylinder
 * each finger phalanx (``r_hand_<finger>_1..3``, and the thumb's ``r_hand_thumb_0..3``): a capsule
   along the link's ``x`` axis (the phalanx axis), radius half the larger cross-section extent of
   the visual mesh, spanning its length;
-* the palm (``r_hand``): the 26-DOP of its mesh in the link frame (:func:`fit_kdop`: the
-  bounding box, whose ``-y`` face is the palm surface, the palm normal of :mod:`sim.robot.ik`,
-  with its edges and corners bevelled to the mesh: the box alone stuck out 3 cm behind the
-  knuckles, where the back of the hand, not the obstacle, was what the planner had to clear);
+* the palm (``r_hand``): the bounding box of its mesh in the link frame (the palm surface is the
+  box's ``-y`` face, the palm normal of :mod:`sim.robot.ik`);
 * the links of the right arm below the shoulder (wrist, forearm, elbow, upper arm), which do
   touch the table and pass beside obstacles: the convex hull of the mesh, one convex shape each
   (an oriented box over-approximates the chunky forearm by up to 2 cm at the wrist, enough to
@@ -33,7 +31,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import itertools
 import math
 import re
 from dataclasses import dataclass
@@ -41,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import ConvexHull, HalfspaceIntersection
+from scipy.spatial import ConvexHull
 
 FINGERS: tuple[str, ...] = ("thumb", "index", "middle", "ring", "little")
 
@@ -224,29 +221,7 @@ def fit_hull(link: str, v: NDArray[np.float64]) -> Primitive:
     return Primitive(link, "hull", (), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), verts, tuple(faces))
 
 
-#: outward normals of a 26-DOP: the faces, edges and corners of a cube
-KDOP_DIRECTIONS: NDArray[np.float64] = (
-    np.array([d for d in itertools.product((-1.0, 0.0, 1.0), repeat=3) if any(d)])
-    / np.linalg.norm(
-        np.array([d for d in itertools.product((-1.0, 0.0, 1.0), repeat=3) if any(d)]), axis=1
-    )[:, None]
-)
-
-
-def fit_kdop(link: str, v: NDArray[np.float64]) -> Primitive:
-    """The 26-DOP of ``v`` in the link frame: its bounding box with the edges and corners
-    bevelled by the tightest planes at 45 degrees (:data:`KDOP_DIRECTIONS`) that keep every
-    vertex inside, as a hull of at most 48 vertices. The box's faces are kept (the palm surface
-    stays flat); the bevels take off what the box adds beyond a tapering mesh (the palm's
-    back near the knuckles, 3 cm thinner than at the wrist)."""
-    h = (v @ KDOP_DIRECTIONS.T).max(axis=0)
-    inner = v.mean(axis=0)
-    cut = HalfspaceIntersection(np.column_stack([KDOP_DIRECTIONS, -h]), inner)
-    corners = np.unique(np.round(cut.intersections, 9), axis=0)
-    return fit_hull(link, corners)
-
-
-_FITS = {"capsule": fit_capsule, "palm": fit_kdop, "hull": fit_hull, "box": fit_oriented_box}
+_FITS = {"capsule": fit_capsule, "palm": fit_box, "hull": fit_hull, "box": fit_oriented_box}
 
 
 def _kind(link: str) -> str | None:
