@@ -234,7 +234,11 @@ validate:
     max_layout_draws: 200
     # obstacle_layout segment (a rule that consults no model): the obstacle on the start-to-grasp
     # segment at a seeded fraction of it, displaced perpendicular by a seeded offset (m, + = away
-    # from the body); predicted_path: the issue-7 layouts above, beside the model's predicted path
+    # from the body); predicted_path: the issue-7 layouts above, beside the model's predicted path.
+    # segment stays opt-in until it passes: seeds 0-19 / 1000-1019 at 57c5d68, obstacle 17 / 16
+    # of 20 (3 / 2 obstacle collisions: grasp poses that leave the hand or forearm < 3 mm from
+    # it), obstacle_perturbed 15 / 17 of 20 (jumps that land within the open fingers' reach at
+    # the grasp point); free 20 / 18, target_perturbed 19 / 20
     obstacle_fraction: [0.4, 0.6]
     obstacle_side_offset: [-0.03, 0.03]
     obstacle_layout: predicted_path
