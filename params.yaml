@@ -241,7 +241,11 @@ validate:
     max_layout_draws: 200
     # obstacle_layout segment (a rule that consults no model): the obstacle on the start-to-grasp
     # segment at a seeded fraction of it, displaced perpendicular by a seeded offset (m, + = away
-    # from the body); predicted_path: the issue-7 layouts above, beside the model's predicted path
+    # from the body); predicted_path: the issue-7 layouts above, beside the model's predicted path.
+    # segment stays opt-in until it passes: seeds 0-19 / 1000-1019 at 57c5d68, obstacle 17 / 16
+    # of 20 (3 / 2 obstacle collisions: grasp poses that leave the hand or forearm < 3 mm from
+    # it), obstacle_perturbed 15 / 17 of 20 (jumps that land within the open fingers' reach at
+    # the grasp point); free 20 / 18, target_perturbed 19 / 20
     obstacle_fraction: [0.4, 0.6]
     obstacle_side_offset: [-0.03, 0.03]
     obstacle_layout: predicted_path
@@ -327,6 +331,7 @@ validate:
         margin: 0.03            # m, the forearm's half-width in the forearm-slice check
         margin_z: 0.03          # m, above the cylinder top
         coronal_x: 0.05         # m, x of the body's coronal plane (forearm slice)
+        forearm_drop: 0.13      # m, the forearm's lowest point below the palm (elbow end)
         directions: [posterior, superior, anterior]
         horizon_s: 8.0
         dt: 0.04                # s, forward-model sample step
@@ -334,9 +339,11 @@ validate:
         via_tol: 0.02           # m, via-point reached
         hand_clearance: 0.015   # m, planned gap between the hand's shapes and the obstacle
         target_clearance: 0.01  # m, ... and between the flexed or opening hand and the target
-        via_step: 0.01          # m, via-point candidates: distances this far apart...
-        via_steps: 4            # ... this many per shift ...
+        target_approach: 0.04   # m, ... and the open hand, until the palm is this close to the goal
+        via_step: 0.015         # m, via-point candidates: distances this far apart...
+        via_steps: 8            # ... this many per shift ...
         via_shifts: [0.0, 0.02, 0.04, 0.06, 0.08]   # ... shifted this far (m) along the reach
+        replan_stride: 2        # re-plans in mid-reach: one side, pre-shape, every 2nd candidate
         transition_s: 0.6       # s, the fingers change closure within this time
         enabled: true           # obstacle handling (method cds_no_avoidance switches it off)
         forward_model: lookup   # lookup (tabulated, real time) | euler | multirate (peers)
