@@ -158,6 +158,12 @@ class GatedDS:
             raise RuntimeError("GatedDS is not fitted; call fit(X, X_dot, t) first")
         return self.ds_
 
+    @property
+    def conditional_(self):
+        """The field's GMR conditional (:attr:`SEDS.conditional_`): the DS with the gate open
+        (``g(1) = 1``), as code that steps the CDS without a phase integrates the eye."""
+        return self._check_fitted().conditional_
+
     def phase(self, t: np.ndarray, a0: float = 0.0) -> np.ndarray:
         """Phase at times t (s) from ``a(0) = a0``."""
         self._check_fitted()
@@ -168,9 +174,13 @@ class GatedDS:
         self._check_fitted()
         return gate(a, self.threshold_, self.width_)
 
-    def predict(self, X: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """Velocities ``g(a) f(X)`` for states X (n_samples, n_dims) and phases a (n_samples,)."""
+    def predict(self, X: np.ndarray, a: np.ndarray | None = None) -> np.ndarray:
+        """Velocities ``g(a) f(X)`` for states X (n_samples, n_dims) and phases a (n_samples,);
+        without phases the gate is open (``g(1) = 1``: the field alone, as :meth:`CDS.step`
+        without a phase, and as a field plot draws it)."""
         ds = self._check_fitted()
+        if a is None:
+            return ds.predict(X)
         return self.gate(a)[:, None] * ds.predict(X)
 
     def rollout(

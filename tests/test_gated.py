@@ -85,6 +85,15 @@ def test_direction_is_the_fields_and_stability_holds(model):
         assert np.linalg.norm(xs[-1]) < 1e-3 * np.linalg.norm(x0)
 
 
+def test_without_a_phase_the_gate_is_open(model):
+    """No phase: the field alone (g(1) = 1), as CDS.step without a phase steps the eye and as
+    the robot's planners and the report's field plots read it (``conditional_``, ``predict``)."""
+    X = np.random.default_rng(2).normal(0, 100, size=(20, 2))
+    np.testing.assert_array_equal(model.predict(X), model.ds_.predict(X))
+    np.testing.assert_allclose(model.predict(X, np.ones(20)), model.predict(X), rtol=1e-12)
+    assert model.conditional_ is model.ds_.conditional_
+
+
 def test_round_trip(tmp_path, model):
     back = load_model(save_model(tmp_path / "gated.npz", model))
     rng = np.random.default_rng(1)
