@@ -22,7 +22,7 @@ from analysis.lag import ConvergenceLag, LagParams, target_lag
 from learning.demos import PARTS, rest_xy, stack
 from models.cds import CDS, CDSConfig, CDSRollout, convergence_lag, convergence_time
 from models.rest_posture import RestPostureModel
-from models.selection import trajectory_rmse
+from models.selection import moving_mask, trajectory_rmse, velocity_metrics
 
 
 def mean(xs: Any) -> float:
@@ -41,11 +41,23 @@ class LagDefinitions:
 
 
 def lag_pair(
-    t: np.ndarray, xi_e: np.ndarray, xi_a: np.ndarray, lag: LagDefinitions
+    t: np.ndarray, xi_e: np.ndarray, xi_a: np.ndarray, lag: LagDefinitions, n_analysis: int = 0
 ) -> tuple[float, float]:
-    """(convergence lag, analysis lag) of one reach, in % of the arm's time."""
+    """(convergence lag, analysis lag) of one reach, in % of the arm's time; the analysis lag
+    over the first ``n_analysis`` samples (0: all)."""
     conv = convergence_lag(xi_e, xi_a, float(t[1] - t[0]), lag.convergence.fraction)
-    return conv, target_lag(t, xi_e, xi_a, lag.analysis)["lag_target"]
+    m = n_analysis or len(t)
+    return conv, target_lag(t[:m], xi_e[:m], xi_a[:m], lag.analysis)["lag_target"]
+
+
+def analysis_window(xi_a: np.ndarray, arm_tol: float, n_demo: int) -> int:
+    """Samples of a rollout the analysis lag sees: up to the model's grasp (the arm within its
+    tolerance, where Algorithm 1 stops it) and as many samples of rest after it as the
+    demonstration has (``n_demo``). The arm-arrival tail fit needs the hand at rest after the
+    arrival, as the human margins give it; over the whole rollout (``rollout_factor`` times the
+    demonstration) its search grid is too coarse and lands on its bound."""
+    at = np.flatnonzero(np.linalg.norm(xi_a, axis=1) <= arm_tol)
+    return min(len(xi_a), (int(at[0]) if at.size else len(xi_a)) + n_demo)
 
 
 def human_lags(
@@ -77,7 +89,8 @@ def rollouts(
         n = math.ceil(factor * (len(d["xi_e"]) - 1))
         r = model.rollout(d["xi_e"][0], d["xi_a"][0], d["xi_h"][0], d["dt"], n)
         ends = [float(np.linalg.norm(x[-1])) for x in (r.xi_e, r.xi_a, r.xi_h)]
-        conv, ana = lag_pair(r.t, r.xi_e, r.xi_a, lag)
+        window = analysis_window(r.xi_a, model.arm_tol_, len(d["xi_a"]))
+        conv, ana = lag_pair(r.t, r.xi_e, r.xi_a, lag, window)
         m = min(len(d["xi_a"]) - 1, n) + 1
         rows.append(
             {
@@ -115,6 +128,10 @@ def rollout_summary(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "max_end_norm": {p: max(r[f"end_norm_{p}"] for r in rows) for p in PARTS},
         "lag_conv_pct_mean": mean(r["lag_conv_pct"] for r in rows),
         "lag_analysis_pct_mean": mean(r["lag_analysis_pct"] for r in rows),
+        "lag_defined": {
+            k: int(sum(math.isfinite(r[f"lag_{k}_pct"]) for r in rows))
+            for k in ("analysis", "conv")
+        },
         "t_arm_s_mean": mean(r["t_arm_s"] for r in rows),
         "trajectory_rmse": {p: mean(r[f"rmse_{p}"] for r in rows) for p in PARTS},
     }
@@ -131,6 +148,31 @@ def coupling_rmse(model: CDS, demos: Sequence[Mapping]) -> dict[str, float]:
         "eye_arm": trajectory_rmse(model.coupling_ea_.predict(pe), xa),
         "arm_hand": trajectory_rmse(model.coupling_ah_.predict(pa), xh),
     }
+
+
+def ds_velocities(model: CDS, part: str, demos: Sequence[Mapping]) -> np.ndarray:
+    """One DS of the CDS alone at the demos' states (n_samples, d): its field, times the gate at
+    the demo's phase for a gated eye (the phase runs from each demo's first sample)."""
+    state = PARTS[part][0]
+    X = stack(demos, state)
+    if part == "eye" and model.gated:
+        t = np.concatenate([np.arange(len(d[state])) * d["dt"] for d in demos])
+        return model.eye_.predict(X, model.eye_.phase(t))
+    return getattr(model, f"{part}_").predict(X)
+
+
+def ds_velocity_metrics(model: CDS, demos: Sequence[Mapping]) -> dict[str, dict[str, float]]:
+    """Per DS (:func:`ds_velocities`) against the demos' velocities: ``velocity_rmse``,
+    ``direction_error`` over all samples and ``direction_error_moving`` over the moving ones
+    (:func:`models.selection.moving_mask`)."""
+    out = {}
+    for part, (state, _) in PARTS.items():
+        vel = [d[state + "_dot"] for d in demos]
+        pred, v = ds_velocities(model, part, demos), np.vstack(vel)
+        mov = moving_mask(vel)
+        out[part] = velocity_metrics(pred, v)
+        out[part]["direction_error_moving"] = velocity_metrics(pred[mov], v[mov])["direction_error"]
+    return out
 
 
 @dataclass(frozen=True)
@@ -156,6 +198,8 @@ def fit_cds(job: CdsJob) -> dict[str, Any]:
     out["rollouts"], paths = rollouts(model, evaluated, job.rollout_factor, job.lag)
     out["coupling_train"] = coupling_rmse(model, job.train)
     out["coupling_test"] = coupling_rmse(model, job.test)
+    if job.fold is not None:
+        out["velocity_test"] = ds_velocity_metrics(model, job.test)
     if job.fold is None:
         out["model"] = model
         out["paths"] = paths

@@ -30,10 +30,11 @@ import pandas as pd
 from analysis import paper_values as pv
 from analysis.lag import trial_lags
 from learning.config import TrainConfig
-from learning.demos import PARTS, build_demos, part_demos, rest_xy, stack
+from learning.demos import PARTS, build_demos, part_demos, rest_xy
 from learning.evaluation import (
     CdsJob,
     LagDefinitions,
+    ds_velocity_metrics,
     human_lags,
     mean,
     rest_posture_cv,
@@ -46,10 +47,8 @@ from models.selection import (
     fold_jobs,
     grid_points,
     kfold,
-    moving_mask,
     score_fold,
     summarise_grid,
-    velocity_metrics,
 )
 from recording.vocabulary import REST_JOINTS
 
@@ -211,23 +210,22 @@ def fit_rest_posture(
     }
 
 
-def _train_velocity_metrics(ds: Any, demos: Sequence[dict], state: str) -> dict[str, float]:
-    """The final DS's velocity figures on its training demos, all samples and moving ones
-    (:func:`models.selection.moving_mask`)."""
-    vel = [d[state + "_dot"] for d in demos]
-    pred, v = ds.predict(stack(demos, state)), np.vstack(vel)
-    mov = moving_mask(vel)
-    out = velocity_metrics(pred, v)
-    out["direction_error_moving"] = velocity_metrics(pred[mov], v[mov])["direction_error"]
-    return out
-
-
 def _ds_metrics(
-    model: CDS, demos: Sequence[dict], selection: Mapping, train_rows: Sequence[Mapping]
+    model: CDS,
+    demos: Sequence[dict],
+    selection: Mapping,
+    train_rows: Sequence[Mapping],
+    folds_res: Sequence[Mapping[str, Any]],
 ) -> dict[str, Any]:
+    """Per DS: the chosen options, the final fit, its training figures, the held-out figures of
+    model selection (``held_out``, ``cv_train``: a SEDS of the chosen options alone) and of
+    the CDS's own DS in its cross-validation folds (``cds_held_out``: for a gated eye, the field
+    times the gate at the human's phase)."""
     out: dict[str, Any] = {}
+    train_vel = ds_velocity_metrics(model, demos)
+    cv = [r["velocity_test"] for r in folds_res if "velocity_test" in r]
     for part, (state, _) in PARTS.items():
-        ds = getattr(model, f"{part}_")
+        ds = model.eye_field_ if part == "eye" else getattr(model, f"{part}_")
         chosen = selection["parts"][part]
         best = min(
             chosen["results"],
@@ -245,7 +243,7 @@ def _ds_metrics(
             "max_eig_lyapunov": ds.max_eig_lyapunov(),  # of P A_k + A_k^T P: the condition in use
             "max_eig_sym_A": ds.max_eig_sym_A(),  # Euclidean V; may be > 0 with a learned P
             "train": {
-                **_train_velocity_metrics(ds, demos, state),
+                **train_vel[part],
                 "trajectory_rmse": mean(r[f"rmse_{part}"] for r in train_rows),
             },
             "held_out": {
@@ -259,6 +257,7 @@ def _ds_metrics(
                 "direction_error": best["train_direction_error"],
                 "direction_error_moving": best["train_direction_error_moving"],
             },
+            "cds_held_out": {k: mean(c[part][k] for c in cv) for k in train_vel[part]},
         }
     return out
 
@@ -275,7 +274,7 @@ def model_metrics(
     """Step 4: the figures of the three DS, the couplings and the CDS, lags beside the human's.
     ``human_analysis``: the analyze stage's lag per demo trial (%), when the clean tables are at
     hand; otherwise the demos' own lag is used."""
-    per_model = _ds_metrics(model, demos, selection, final["rollouts"])
+    per_model = _ds_metrics(model, demos, selection, final["rollouts"], folds_res)
     for name, key in (("coupling_ea", "eye_arm"), ("coupling_ah", "arm_hand")):
         per_model[name] = {
             "K": len(getattr(model, f"{name}_").priors_),
