@@ -53,6 +53,7 @@ target, xi_h (9,) hand joints minus grasp configuration; velocities per second; 
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
@@ -230,6 +231,18 @@ def _demo_arrays(demo: Mapping, i: int) -> tuple[dict[str, np.ndarray], float]:
             else np.gradient(arr, dt, axis=0, edge_order=2)
         )
     return out, dt
+
+
+def _without_closure(ds):
+    """A shallow copy of a SEDS (or of a gated eye and its field) without ``_predict_one``."""
+    if isinstance(ds, GatedDS):
+        out = copy.copy(ds)
+        if hasattr(ds, "ds_"):
+            out.ds_ = _without_closure(ds.ds_)
+        return out
+    out = copy.copy(ds)
+    out.__dict__.pop("_predict_one", None)
+    return out
 
 
 def _override(cfg: CDSConfig, part: str, name: str):
@@ -410,6 +423,9 @@ class CDS:
         else:
             self._gate = None
         self.max_dt_ = self.stable_dt()
+        self._bind_fast()
+
+    def _bind_fast(self) -> None:
         self._fast = (
             self.eye_field_._predict_one,
             self.coupling_ea_.conditional_.predict_one,
@@ -417,6 +433,28 @@ class CDS:
             self.coupling_ah_.conditional_.predict_one,
             self.hand_._predict_one,
         )
+
+    def __getstate__(self) -> dict:
+        """Picklable state (a fitted CDS crosses process boundaries in the train stage's
+        executors): without the bound fast paths, and each SEDS without its ``_predict_one``,
+        a closure when it has a speed profile; :meth:`__setstate__` rebuilds them from the
+        same arrays."""
+        state = self.__dict__.copy()
+        state.pop("_fast", None)
+        for key in ("eye_", "arm_", "hand_"):
+            if key in state:
+                state[key] = _without_closure(state[key])
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        for key in ("eye_", "arm_", "hand_"):
+            ds = self.__dict__.get(key)
+            field = ds.ds_ if isinstance(ds, GatedDS) else ds
+            if field is not None and hasattr(field, "conditional_"):
+                field._predict_one = field._make_predict_one()
+        if all(hasattr(self, k) for k in ("eye_", "arm_", "hand_", "coupling_ah_")):
+            self._bind_fast()
 
     def stable_dt(self, parts: Sequence[str] = ("eye", "arm", "hand")) -> float:
         """Largest Euler step (s) that keeps every named DS's forward-Euler map monotone, with

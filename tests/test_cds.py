@@ -189,3 +189,20 @@ def test_default_seds_options_per_part(model):
         assert ds.reg_covar == expected, part
     for ds in (model.eye_field_, model.arm_, model.hand_):  # the eps in use holds the rate
         assert ds.stability_margin_ / ds.time_scale_ >= 1.0 / model._duration - 1e-12
+
+
+def test_a_gated_cds_with_a_speed_profile_pickles_bit_for_bit(gated, saccade_demos):
+    """The train stage's executors send the fitted CDS across processes: its arm's speed
+    profile makes the SEDS fast path a closure, which the CDS's pickled state leaves out and
+    rebuilds from the same arrays."""
+    import pickle
+
+    assert gated.arm_.speed_knots_ is not None and gated.gated
+    back = pickle.loads(pickle.dumps(gated))
+    assert hasattr(gated.arm_, "_predict_one")  # the original keeps its own
+    d = saccade_demos[0]
+    r1, r2 = (
+        m.rollout(d["xi_e"][0], d["xi_a"][0], d["xi_h"][0], d["dt"], 150) for m in (gated, back)
+    )
+    for key in ("xi_e", "xi_a", "xi_h", "phase"):
+        np.testing.assert_array_equal(getattr(r1, key), getattr(r2, key))
