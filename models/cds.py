@@ -620,6 +620,7 @@ class CDS:
         for o, s in zip(out, xs, strict=True):
             o[0] = s
         phase[0] = phase0 if gated else 1.0
+        tols = (self.eye_tol_, self.arm_tol_, self.hand_tol_)
         for t in range(n_steps):
             for _ in range(int(substeps)):
                 state = self.step(state, h)
@@ -627,6 +628,18 @@ class CDS:
                 o[t + 1] = s
             if gated:
                 phase[t + 1] = state[3]
+            if all(math.sqrt(float(s @ s)) <= tol for s, tol in zip(state[:3], tols, strict=True)):
+                # Algorithm 1 leaves a state under its tolerance where it is: from here on the
+                # rollout is this state (the phase alone goes on, by the same recurrence)
+                for o, s in zip(out, state[:3], strict=True):
+                    o[t + 2 :] = s
+                if gated:
+                    a, decay = state[3], math.exp(-self._gate[0] * h)
+                    for i in range(t + 2, n_steps + 1):
+                        for _ in range(int(substeps)):
+                            a = 1.0 - (1.0 - a) * decay
+                        phase[i] = a
+                break
         return CDSRollout(*out, t=np.arange(n_steps + 1) * dt, phase=phase)
 
     @staticmethod

@@ -206,3 +206,30 @@ def test_a_gated_cds_with_a_speed_profile_pickles_bit_for_bit(gated, saccade_dem
     )
     for key in ("xi_e", "xi_a", "xi_h", "phase"):
         np.testing.assert_array_equal(getattr(r1, key), getattr(r2, key))
+
+
+@pytest.mark.parametrize("which", ["model", "gated"])
+def test_rollout_stops_stepping_at_rest_bit_for_bit(which, request):
+    """Once every state is under its tolerance Algorithm 1 leaves it there: the rollout copies it
+    to the end (the phase alone goes on) and equals stepping all the way, bit for bit."""
+    m = request.getfixturevalue(which)
+    d = request.getfixturevalue("saccade_demos" if which == "gated" else "demos")[0]
+    n, sub = 30 * (len(d["xi_e"]) - 1), 2
+    r = m.rollout(d["xi_e"][0], d["xi_a"][0], d["xi_h"][0], d["dt"], n, substeps=sub)
+    state = (d["xi_e"][0].copy(), d["xi_a"][0].copy(), d["xi_h"][0].copy())
+    state = (*state, 0.0) if m.gated else state
+    ref = [np.empty((n + 1, k)) for k in (2, 3, 9)]
+    ph = np.ones(n + 1)
+    for o, s in zip(ref, state[:3], strict=True):
+        o[0] = s
+    ph[0] = 0.0 if m.gated else 1.0
+    for t in range(n):
+        for _ in range(sub):
+            state = m.step(state, d["dt"] / sub)
+        for o, s in zip(ref, state[:3], strict=True):
+            o[t + 1] = s
+        if m.gated:
+            ph[t + 1] = state[3]
+    assert np.linalg.norm(ref[1][-1]) <= m.arm_tol_  # it did come to rest
+    for got, want in zip((r.xi_e, r.xi_a, r.xi_h, r.phase), (*ref, ph), strict=True):
+        np.testing.assert_array_equal(got, want)
