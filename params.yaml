@@ -197,7 +197,14 @@ train:
   seds: {tol: 1.0e-9, stability_margin: 0.01, max_samples: 2000}   # options not searched
   cds: {coupling_ea_components: 4, coupling_ah_components: 4, alpha_a: 1.0, alpha_h: 1.0,
         beta_a: 1.0, beta_h: 1.0, eye_tol: null, arm_tol: null, hand_tol: null, rel_tol: 0.001,
-        anchor_couplings: true, reg_covar: 1.0e-6}
+        anchor_couplings: true, reg_covar: 1.0e-6,
+        # human timing (models/cds.py): the eye fixates, then saccades (gated: a phase gate that
+        # opens at the demos' mean saccade onset; seds: the paper's first-order eye, which leaves
+        # at once); Psi_e sees the eye's phase and ignores fixation error under the dead zone
+        # (fraction of the mean start error); the arm's speed profile from the demos (its overall
+        # speed calibration is not needed for the lag: 45.2 % without, 45.0 % with, human 45.8 %)
+        eye_model: gated, coupling_deadzone: 0.1, coupling_phase_gain: 1.0,
+        calibrate_speed: false, speed_profile: [arm]}
   rest_posture: {n_components: 4, frame: target}   # x = palm - target (m, table axes)
   selection:                    # per DS (eye, arm, hand): the grid point of least held-out RMSE
     n_folds: 10

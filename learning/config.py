@@ -39,7 +39,12 @@ class SedsOptions:
 class CouplingOptions:
     """The CDS beyond its three DS (:class:`models.cds.CDSConfig`): the couplings' number of
     Gaussians, the gains alpha and beta of Algorithm 1, the tolerances (None: ``rel_tol`` times
-    the mean start norm), anchoring, and the EM regulariser of the couplings."""
+    the mean start norm), anchoring, the EM regulariser of the couplings, and the human timing:
+    ``eye_model`` (``gated``: fixation, then a saccade, :class:`models.gated.GatedDS`; ``seds``:
+    the paper's first-order eye), ``coupling_deadzone`` and ``coupling_phase_gain`` (``Psi_e``
+    sees the eye's phase), ``calibrate_speed`` (the arm's overall speed from the
+    demonstrations) and ``speed_profile`` (the DS whose speed follows the demonstrations' as a
+    function of the distance)."""
 
     coupling_ea_components: int
     coupling_ah_components: int
@@ -53,12 +58,21 @@ class CouplingOptions:
     rel_tol: float
     anchor_couplings: bool
     reg_covar: float
+    eye_model: Literal["gated", "seds"]
+    coupling_deadzone: float
+    coupling_phase_gain: float
+    calibrate_speed: bool
+    speed_profile: tuple[Literal["eye", "arm", "hand"], ...]
 
     def __post_init__(self) -> None:
         for key in ("coupling_ea_components", "coupling_ah_components"):
             _check(getattr(self, key) >= 1, key, "must be >= 1", getattr(self, key))
         _check(0 < self.rel_tol < 1, "rel_tol", "must be in (0, 1)", self.rel_tol)
         _check(self.reg_covar >= 0, "reg_covar", "must be >= 0", self.reg_covar)
+        dz = self.coupling_deadzone
+        _check(0 <= dz < 1, "coupling_deadzone", "must be in [0, 1)", dz)
+        gain = self.coupling_phase_gain
+        _check(gain >= 0, "coupling_phase_gain", "must be >= 0", gain)
 
 
 @dataclass(frozen=True)

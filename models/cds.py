@@ -12,12 +12,16 @@ The three DS ``P(xi_dot, xi)`` are learned with SEDS; the couplings ``P(Psi_e, x
     if ||xi_h|| > hand_tol: xi_h <- xi_h + alpha_h f_h(beta_h (xi_h - xi_h~)) dt
 
 What this adds to the paper, each a :class:`CDSConfig` option measured on the human cohort
-(``benchmarks/eval_cds.py``) and off when set to the value in brackets:
+(``benchmarks/eval_cds.py``) and off when set to the value in brackets; the train stage sets the
+eye model, ``Psi_e``, the speed calibration and the speed profile in ``params.yaml``
+``train.cds`` (all on), and keeps the defaults of the rest:
 
 * the eye fixates, then saccades (``eye_model="gated"`` ["seds"]): a SEDS field gated by a phase
   accumulator, :class:`models.gated.GatedDS`; the gate opens at the demonstrations' mean saccade
-  onset. A first-order field of the retinal error alone leaves the start at once (the gaze lands
-  at ~12 % of the reach instead of ~46 %).
+  onset. A first-order field of the retinal error alone leaves the start at once: in the train
+  stage's held-out rollouts of the default cohort the gaze lands at 6 % of the arm's time by the
+  analysis definition (17 % by convergence), against the humans' 46 % (60 %); gated, with the
+  ``Psi_e`` and speed profile below, 45 % (64 %).
 * the eye-arm coupling sees the eye's phase and ignores residual fixation error:
   ``Psi_e = max(0, ||xi_e|| - r) (1 + lambda (1 - a))`` with ``r = coupling_deadzone`` times the
   mean start error [0] and ``lambda = coupling_phase_gain`` [0]. While the gaze holds, ``||xi_e||``

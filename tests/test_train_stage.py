@@ -17,8 +17,9 @@ from _params import config
 from analysis.lag import ConvergenceLag, LagParams, trial_lags
 from learning.config import TrainConfig
 from learning.demos import PARTS, build_demos
-from learning.evaluation import LagDefinitions
+from learning.evaluation import LagDefinitions, analysis_window, lag_pair
 from models.cds import CDS
+from models.gated import GatedDS
 from models.gmr import GMR
 from models.model_io import load_model, read_header
 from models.rest_posture import RestPostureModel
@@ -122,6 +123,8 @@ def test_metrics_keys_and_lag_reported(trained, clean_dir):
             assert np.isfinite(pm[split]["velocity_rmse"]) and pm[split]["velocity_rmse"] > 0
             # beside the all-samples figure, the one over moving samples (issue 13)
             assert 0.0 <= pm[split]["direction_error_moving"] < 2.0, (part, split)
+        # the CDS's own DS in its CV folds (the gated eye at the human's phase), beside selection's
+        assert 0.0 <= pm["cds_held_out"]["direction_error_moving"] < 2.0, part
         # mean |1 - cos| is 1 for directions at random: every model does better on its own
         # demonstrations, and the arm (smooth, no fixations) much better on held-out ones too
         assert pm["train"]["direction_error"] < 1.0, part
@@ -138,10 +141,31 @@ def test_metrics_keys_and_lag_reported(trained, clean_dir):
     free = lags.loc[lags.condition == "free", "lag_target"]
     assert lag["human_analysis_pct"] == pytest.approx(free.mean(), abs=1e-9)
     assert np.isfinite(lag["rollout_held_out_conv_pct"]) and lag["rollout_held_out_conv_pct"] > 0
+    # both lag definitions are defined for every rollout (no tail fit on its search bound)
+    for split in ("held_out_rollouts", "train_rollouts"):
+        r = m["cds"][split]
+        assert r["lag_defined"] == {"analysis": r["n"], "conv": r["n"]}, split
     print(
         f"\n[train] lag: rollout {lag['rollout_held_out_conv_pct']:.1f} %, "
         f"human {lag['human_conv_pct']:.1f} % (5 % thresholds)"
     )
+
+
+def test_the_analysis_lag_sees_a_rollout_up_to_its_grasp_and_a_rest_as_long_as_the_demo():
+    """A rollout 30 demo durations long gives the arm-arrival tail fit too coarse a search
+    grid (it lands on its bound); the window ends one demo length after the arm is within its
+    tolerance, and the lag it gives does not depend on how long the rollout runs."""
+    t = np.arange(0, 36.0, 0.04)
+    s = np.clip(t / 1.2, 0.0, 1.0)
+    r = 0.33 * (1.0 - (10 * s**3 - 15 * s**4 + 6 * s**5))  # minimum-jerk reach, then rest
+    xi_a = np.column_stack([r, 0 * r, 0 * r])
+    xi_e = np.column_stack([np.where(t < 0.5, 220.0, 0.0), 0 * t])  # saccade at 0.5 s
+    n = analysis_window(xi_a, 1e-4, 31)
+    assert t[n - 31] == pytest.approx(1.2) and n == 31 + 30
+    assert analysis_window(xi_a, -1.0, 31) == len(t)  # never within tolerance: all of it
+    _, lag_win = lag_pair(t, xi_e, xi_a, LAGS, n)
+    _, lag_short = lag_pair(t[: n + 20], xi_e[: n + 20], xi_a[: n + 20], LAGS, n)
+    assert lag_win == lag_short and lag_win == pytest.approx(100 * 0.5 / 1.2, abs=3)
 
 
 def test_cds_reaches_all_three_attractors_on_cleaned_cohort(trained):
@@ -163,8 +187,18 @@ def test_model_files_load_back_and_agree(trained, clean_dir):
     assert read_header(models / "cds.npz")["created_by"] == "stages.train"
     for part in PARTS:
         ds = load_model(models / f"{part}.npz")
+        if part == "eye":  # params.yaml train.cds.eye_model: gated (a SEDS field and its gate)
+            assert isinstance(ds, GatedDS) and cds.gated
+            assert (ds.rate_, ds.threshold_, ds.width_) == (
+                cds.eye_.rate_,
+                cds.eye_.threshold_,
+                cds.eye_.width_,
+            )
+            ds, model_ds = ds.ds_, cds.eye_field_
+        else:
+            model_ds = getattr(cds, f"{part}_")
         assert isinstance(ds, SEDS)
-        np.testing.assert_allclose(ds.A_, getattr(cds, f"{part}_").A_)
+        np.testing.assert_allclose(ds.A_, model_ds.A_)
     assert isinstance(load_model(models / "coupling_ea.npz"), GMR)
     rest = load_model(models / "rest_posture.npz")
     assert isinstance(rest, RestPostureModel)

@@ -234,7 +234,7 @@ def write_train_view(
             static=True,
         )
         xe, xa, xh = (stack(demos, k) for k in ("xi_e", "xi_a", "xi_h"))
-        log_ds_2d(stream, "/eye", model.eye_, xe, [0, 1], [r.xi_e for r in paths])
+        log_ds_2d(stream, "/eye", model.eye_field_, xe, [0, 1], [r.xi_e for r in paths])
         log_ds_2d(stream, "/hand", model.hand_, xh, _top2(xh), [r.xi_h for r in paths])
         log_arm_3d(stream, model.arm_, xa, [r.xi_a for r in paths])
         log_coupling(stream, "/coupling_ea", model.coupling_ea_, xe, xa)
