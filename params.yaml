@@ -201,10 +201,11 @@ train:
         # human timing (models/cds.py): the eye fixates, then saccades (gated: a phase gate that
         # opens at the demos' mean saccade onset; seds: the paper's first-order eye, which leaves
         # at once); Psi_e sees the eye's phase and ignores fixation error under the dead zone
-        # (fraction of the mean start error); the arm's speed profile from the demos (its overall
-        # speed calibration is not needed for the lag: 45.2 % without, 45.0 % with, human 45.8 %)
+        # (fraction of the mean start error); the arm's speed profile and overall speed from the
+        # demos (without the calibration a cohort with later saccades gets its arm late: lag 54 %
+        # against the humans' 60 %; with it 63 %)
         eye_model: gated, coupling_deadzone: 0.1, coupling_phase_gain: 1.0,
-        calibrate_speed: false, speed_profile: [arm]}
+        calibrate_speed: true, speed_profile: [arm]}
   rest_posture: {n_components: 4, frame: target}   # x = palm - target (m, table axes)
   selection:                    # per DS (eye, arm, hand): the grid point of least held-out RMSE
     n_folds: 10
