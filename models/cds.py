@@ -12,12 +12,16 @@ The three DS ``P(xi_dot, xi)`` are learned with SEDS; the couplings ``P(Psi_e, x
     if ||xi_h|| > hand_tol: xi_h <- xi_h + alpha_h f_h(beta_h (xi_h - xi_h~)) dt
 
 What this adds to the paper, each a :class:`CDSConfig` option measured on the human cohort
-(``benchmarks/eval_cds.py``) and off when set to the value in brackets:
+(``benchmarks/eval_cds.py``) and off when set to the value in brackets; the train stage sets the
+eye model, ``Psi_e``, the speed calibration and the speed profile in ``params.yaml``
+``train.cds`` (all on), and keeps the defaults of the rest:
 
 * the eye fixates, then saccades (``eye_model="gated"`` ["seds"]): a SEDS field gated by a phase
   accumulator, :class:`models.gated.GatedDS`; the gate opens at the demonstrations' mean saccade
-  onset. A first-order field of the retinal error alone leaves the start at once (the gaze lands
-  at ~12 % of the reach instead of ~46 %).
+  onset. A first-order field of the retinal error alone leaves the start at once: in the train
+  stage's held-out rollouts of the default cohort the gaze lands at 6 % of the arm's time by the
+  analysis definition (17 % by convergence), against the humans' 46 % (60 %); gated, with the
+  ``Psi_e`` and speed profile below, 45 % (64 %).
 * the eye-arm coupling sees the eye's phase and ignores residual fixation error:
   ``Psi_e = max(0, ||xi_e|| - r) (1 + lambda (1 - a))`` with ``r = coupling_deadzone`` times the
   mean start error [0] and ``lambda = coupling_phase_gain`` [0]. While the gaze holds, ``||xi_e||``
@@ -53,6 +57,7 @@ target, xi_h (9,) hand joints minus grasp configuration; velocities per second; 
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
@@ -230,6 +235,18 @@ def _demo_arrays(demo: Mapping, i: int) -> tuple[dict[str, np.ndarray], float]:
             else np.gradient(arr, dt, axis=0, edge_order=2)
         )
     return out, dt
+
+
+def _without_closure(ds):
+    """A shallow copy of a SEDS (or of a gated eye and its field) without ``_predict_one``."""
+    if isinstance(ds, GatedDS):
+        out = copy.copy(ds)
+        if hasattr(ds, "ds_"):
+            out.ds_ = _without_closure(ds.ds_)
+        return out
+    out = copy.copy(ds)
+    out.__dict__.pop("_predict_one", None)
+    return out
 
 
 def _override(cfg: CDSConfig, part: str, name: str):
@@ -410,6 +427,9 @@ class CDS:
         else:
             self._gate = None
         self.max_dt_ = self.stable_dt()
+        self._bind_fast()
+
+    def _bind_fast(self) -> None:
         self._fast = (
             self.eye_field_._predict_one,
             self.coupling_ea_.conditional_.predict_one,
@@ -417,6 +437,28 @@ class CDS:
             self.coupling_ah_.conditional_.predict_one,
             self.hand_._predict_one,
         )
+
+    def __getstate__(self) -> dict:
+        """Picklable state (a fitted CDS crosses process boundaries in the train stage's
+        executors): without the bound fast paths, and each SEDS without its ``_predict_one``,
+        a closure when it has a speed profile; :meth:`__setstate__` rebuilds them from the
+        same arrays."""
+        state = self.__dict__.copy()
+        state.pop("_fast", None)
+        for key in ("eye_", "arm_", "hand_"):
+            if key in state:
+                state[key] = _without_closure(state[key])
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        for key in ("eye_", "arm_", "hand_"):
+            ds = self.__dict__.get(key)
+            field = ds.ds_ if isinstance(ds, GatedDS) else ds
+            if field is not None and hasattr(field, "conditional_"):
+                field._predict_one = field._make_predict_one()
+        if all(hasattr(self, k) for k in ("eye_", "arm_", "hand_", "coupling_ah_")):
+            self._bind_fast()
 
     def stable_dt(self, parts: Sequence[str] = ("eye", "arm", "hand")) -> float:
         """Largest Euler step (s) that keeps every named DS's forward-Euler map monotone, with
@@ -582,6 +624,7 @@ class CDS:
         for o, s in zip(out, xs, strict=True):
             o[0] = s
         phase[0] = phase0 if gated else 1.0
+        tols = (self.eye_tol_, self.arm_tol_, self.hand_tol_)
         for t in range(n_steps):
             for _ in range(int(substeps)):
                 state = self.step(state, h)
@@ -589,6 +632,18 @@ class CDS:
                 o[t + 1] = s
             if gated:
                 phase[t + 1] = state[3]
+            if all(math.sqrt(float(s @ s)) <= tol for s, tol in zip(state[:3], tols, strict=True)):
+                # Algorithm 1 leaves a state under its tolerance where it is: from here on the
+                # rollout is this state (the phase alone goes on, by the same recurrence)
+                for o, s in zip(out, state[:3], strict=True):
+                    o[t + 2 :] = s
+                if gated:
+                    a, decay = state[3], math.exp(-self._gate[0] * h)
+                    for i in range(t + 2, n_steps + 1):
+                        for _ in range(int(substeps)):
+                            a = 1.0 - (1.0 - a) * decay
+                        phase[i] = a
+                break
         return CDSRollout(*out, t=np.arange(n_steps + 1) * dt, phase=phase)
 
     @staticmethod
