@@ -208,7 +208,7 @@ train:
         calibrate_speed: true, speed_profile: [arm]}
   rest_posture: {n_components: 4, frame: target}   # x = palm - target (m, table axes)
   selection:                    # per DS (eye, arm, hand): the grid point of least held-out RMSE
-    n_folds: 10
+    n_folds: 5                  # over trials; 10 doubles the stage for no change of the chosen K
     grid: {n_components: [2, 4, 6], objective: [mse, likelihood], max_iter: [300]}
   rollout_factor: 30.0
   cds_conditions: [free]
