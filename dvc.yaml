@@ -2,7 +2,8 @@
 # for byte, so that dvc.lock is the same after `make reproduce` on any machine. What a run measures
 # of its machine or of the moment is written beside them and not declared: the wall-clock timings
 # (out/timing/), the Rerun recordings (out/rerun/*.rrd: chunk ids and log times are new on every
-# run) and the report, which shows both (out/report/report.html, report.md).
+# run) and the report's pages, which show both (out/report/report.html, report.md); the report
+# stage's output is out/report/contents.json, its sections and the hashes of what it read.
 stages:
   record:
     foreach: ${source.generate}
@@ -142,6 +143,9 @@ stages:
       - report
       - source
       - record
+    outs:
+      - out/report/contents.json:
+          cache: false
   train:
     cmd: pipeline train --params params.yaml --clean data/clean --models out/models --metrics out/metrics/train.json --rerun out/rerun/train.rrd --plots out/plots --timing out/timing
     deps:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,7 +24,7 @@ from typing import Any
 from analysis.report import render_html, render_markdown
 from analysis.report_inputs import ReportInputs, ReportPaths, read_inputs
 from analysis.report_sections import ReportConfig, build_report
-from artifacts import write_text
+from artifacts import write_json, write_text
 from sim.human import CohortConfig
 from stages import add_paths
 
@@ -69,10 +70,29 @@ def _subtitle(inp: ReportInputs) -> str:
     return "; ".join(parts)
 
 
+def contents(sections: Sequence[Any], inp: ReportInputs) -> dict[str, Any]:
+    """What the report is made of: its sections and the sha256 of every result it read (None:
+    missing), not the machine timings it shows. The DVC output of the report stage: a fresh
+    clone has none, so ``dvc repro`` writes the report; the pages themselves show timings and
+    are not hashed (``dvc.yaml``'s header)."""
+    files = {}
+    for label, (path, _) in inp.paths.files().items():
+        digest = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+        files[label] = {"path": path.as_posix(), "sha256": digest}
+    trials = sorted(Path(inp.paths.trials).glob("*.parquet")) if inp.paths.trials else []
+    for path in trials:
+        files[f"trials/{path.name}"] = {
+            "path": path.as_posix(),
+            "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+        }
+    return {"sections": [s.title for s in sections], "inputs": files}
+
+
 def run(
     paths: ReportPaths, out_dir: Path | str, cfg: ReportConfig, cohort: dict[str, Any] | None
 ) -> tuple[Path, Path, ReportInputs]:
-    """Read the inputs, build the sections, write ``report.html`` and ``report.md``."""
+    """Read the inputs, build the sections, write ``report.html``, ``report.md`` and
+    ``contents.json`` (:func:`contents`)."""
     inp = with_demos(read_inputs(paths, cohort))
     banner, sections = build_report(inp, cfg)
     sub = _subtitle(inp)
@@ -83,6 +103,7 @@ def run(
     md_path = write_text(
         out_dir / "report.md", render_markdown(sections, subtitle=sub, banner=banner)
     )
+    write_json(out_dir / "contents.json", contents(sections, inp))
     return html_path, md_path, inp
 
 

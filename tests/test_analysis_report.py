@@ -300,3 +300,25 @@ def test_figures_are_shown_at_most_at_their_natural_width():
     figs = {a["id"]: a for t, a in elements(page) if t == "figure"}
     assert figs["fig-a"]["style"] == "max-width:400px" and "class" not in figs["fig-a"]
     assert figs["fig-b"]["class"] == "wide"  # a row of its own
+
+
+def test_contents_names_the_sections_and_the_inputs_it_read(tmp_path):
+    """``contents.json``, the report stage's DVC output: the sections of the page and the
+    sha256 of every input (None where missing); the same bytes when the report is built again."""
+    import hashlib
+    from pathlib import Path
+
+    files, out = built()
+    contents = json.loads((out / "contents.json").read_text())
+    page = (out / "report.html").read_text()
+    assert len(contents["sections"]) > 3
+    assert all(html.escape(title) in page for title in contents["sections"])
+    assert any(label.startswith("trials/") for label in contents["inputs"])
+    for entry in contents["inputs"].values():
+        path = Path(entry["path"])
+        digest = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+        assert entry["sha256"] == digest, entry
+    assert cli(report_argv(files, tmp_path / "again")) == 0
+    assert (tmp_path / "again" / "contents.json").read_bytes() == (
+        out / "contents.json"
+    ).read_bytes()

@@ -140,8 +140,12 @@ def test_the_whole_graph_is_deterministic_with_one_worker_or_two(graph, tmp_path
     """A second copy of the repository, run from scratch on one worker, computes the same bytes
     in data/raw, data/clean, out/models and out/trials as the first on two."""
     repo = _fresh_copy(tmp_path_factory, "graph_again")
+    # a fresh clone of a repository whose dvc.lock is up to date: no output exists, the lock
+    # matches code and params; every stage must run, the report's too
+    (repo / "dvc.lock").write_text(graph["lock"])
     ran, _ = stages_of(run(repo, "dvc", "repro", workers=1))
     assert ran == ALL_STAGES
+    assert (repo / "out/report/report.html").is_file() and (repo / "out/report/report.md").is_file()
     again = _result_hashes(repo)
     first = graph["hashes"]
     assert {p.split("/")[0] + "/" + p.split("/")[1] for p in first} >= set(RESULTS)
