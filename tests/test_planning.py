@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from _params import config
 
-from models.cds import CDS, CDSConfig
+from models.cds import CDS, HUMAN_TIMING, CDSConfig
 from sim.robot.controller import model_references
+from sim.robot.forward_model import EyeArmLookup
 from sim.robot.hand_extent import footprint_of
 from sim.robot.planning import (
     Cylinder,
@@ -242,6 +243,39 @@ def test_multirate_forward_model_stays_near_the_euler_path(cds):
         assert err <= 0.12 * np.linalg.norm(xi_a), err
         assert abs(len(ref) - len(fast)) <= 0.1 * len(ref) + 1
         assert np.linalg.norm(fast[-1]) <= 0.01 * np.linalg.norm(xi_a) + cds.arm_tol_
+
+
+@pytest.fixture(scope="module")
+def human_timed_cds():
+    """A CDS with the pipeline's human timing: gated eye, coupling dead zone, arm speed profile
+    and calibrated arm speed (``HUMAN_TIMING``, the default of ``params.yaml``)."""
+    cfg = CDSConfig(**{**HUMAN_TIMING, "max_iter": 150})
+    return CDS(cfg, random_state=0).fit(make_cds_demos(n_demos=6, dt=0.02, saccade_s=0.06))
+
+
+def test_lookup_forward_model_follows_algorithm_1_in_time(human_timed_cds):
+    """The tabulated forward model integrates what the controller's ``CDS.step`` does (the
+    arm's speed profile and calibrated speed, the coupling's dead zone, the gated eye with its
+    gate open): sample for sample, segment paths and mid-reach rollouts from start eye states on
+    the grid stay within 2 % of the start distance of Algorithm 1's Euler sub-steps
+    (``predict_arm_path``; measured <= 0.9 %) and arrive within a sample of them. (A forward
+    model without the speed profile and the dead zone arrived 1.6x too late, 19-30 % away.)"""
+    cds = human_timed_cds
+    assert cds.arm_.speed_knots_ is not None and cds.eye_deadzone_ > 0 and cds.gated
+    ref = model_references(cds)[0]
+    look = EyeArmLookup(cds, ref, dt=0.04, horizon_s=8.0, eye_grid_px=480.0, eye_grid_n=33)
+    rng = np.random.default_rng(3)
+    for _ in range(6):
+        xi_e = np.clip(rng.normal(size=2) * 150.0, -400.0, 400.0)
+        for start, path in (
+            (ref, look.segment_paths(xi_e[None])[0]),
+            (0.6 * ref, look.rollout(xi_e[None], 0.6 * ref[None])[0]),
+        ):
+            euler, _ = predict_arm_path(cds, xi_e, start, 0.04, 8.0)
+            n = min(len(euler), len(path))
+            err = np.linalg.norm(euler[:n] - path[:n], axis=1).max()
+            assert err <= 0.02 * np.linalg.norm(start), err
+            assert abs(len(euler) - len(path)) <= 1
 
 
 def test_tabulated_hand_distance_is_a_tight_lower_bound():

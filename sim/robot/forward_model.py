@@ -69,12 +69,13 @@ class EyeArmLookup:
         if eye_grid_n < 2 or not eye_grid_px > 0:
             raise ValueError(f"eye grid: need >= 2 nodes and a positive size, got {eye_grid_n}")
         cfg = cds.get_config()
-        self.gain_a = float(cfg["alpha_a"])
+        self.gain_a = float(cfg["alpha_a"]) * float(cds.speed_a_)
         self.beta_a = float(cfg["beta_a"])
-        self.f_e = cds.eye_.conditional_.predict
-        self._arm_field = _lean_predict(cds.arm_.conditional_)
+        self.f_e = _lean_field(cds.eye_field_)
+        self._arm_field = _lean_field(cds.arm_)
         self.c_ea = cds.coupling_ea_.conditional_.predict
         self.offset_a = np.asarray(cds.offset_a_, dtype=float)
+        self.eye_deadzone = float(cds.eye_deadzone_)
         self.eye_tol = float(cds.eye_tol_)
         self.arm_tol = float(cds.arm_tol_)
         self.arm_ref = np.asarray(arm_ref, dtype=float)
@@ -112,7 +113,9 @@ class EyeArmLookup:
                     break
                 e[live] = e[live] + h_e * self.f_e(e[live])
                 done = np.sqrt((e * e).sum(axis=1)) <= self.eye_tol
-            psis.append(np.where(done, 0.0, np.sqrt((e * e).sum(axis=1))))
+            # Psi_e of CDS.step with the gate open: max(0, ||xi_e|| - r), 0 at the target
+            n_e = np.sqrt((e * e).sum(axis=1)) - self.eye_deadzone
+            psis.append(np.where(done, 0.0, np.maximum(n_e, 0.0)))
             if done.all():
                 break
         psi = np.stack(psis, axis=1)  # (N, J)
@@ -188,6 +191,26 @@ class EyeArmLookup:
         stop = max(self.arm_tol, self.stop_fraction * float(norms[0]))
         arrived = np.flatnonzero(norms <= stop)
         return path[: int(arrived[0]) + 1] if len(arrived) else path
+
+
+def _lean_field(seds) -> callable:
+    """The batch velocity of a fitted :class:`models.seds.SEDS` for states (B, d): the GMR
+    conditional mean (:func:`_lean_predict`) times the speed profile ``s`` where it has one
+    (:meth:`models.seds.SEDS.speed_scale`), the field :meth:`models.cds.CDS.step` integrates."""
+    f = _lean_predict(seds.conditional_)
+    knots = getattr(seds, "speed_knots_", None)
+    if knots is None:
+        return f
+    lr, ls = (np.ascontiguousarray(k) for k in knots)
+    p, x_star = seds.lyapunov_matrix_, seds.attractor_
+
+    def predict(x: NDArray[np.float64]) -> NDArray[np.float64]:
+        d = x - x_star
+        v = np.einsum("bi,ij,bj->b", d, p, d)
+        s = np.exp(np.interp(0.5 * np.log(np.maximum(v, 1e-300)), lr, ls))
+        return s[:, None] * f(x)
+
+    return predict
 
 
 def _lean_predict(cond) -> callable:

@@ -232,10 +232,12 @@ def _multirate_sampler(cds: CDS, dt: float, e: NDArray, a: NDArray):
     per sample: about 5x less compute; the distance to the Euler path is bounded in the tests.
     """
     cfg = cds.get_config()
-    gain = float(cfg["alpha_a"])
+    gain = float(cfg["alpha_a"]) * float(cds.speed_a_)
     beta = float(cfg["beta_a"])
-    f_e, f_a = cds.eye_.conditional_.predict_one, cds.arm_.conditional_.predict_one
+    # the fields CDS.step integrates (speed profiles included), the gated eye's gate open
+    f_e, f_a = cds.eye_field_.predict_one, cds.arm_.predict_one
     c_ea = cds.coupling_ea_.conditional_.predict_one
+    deadzone = float(cds.eye_deadzone_)
     h_e = dt / stable_substeps(cds, dt, ("eye",))
     n_arm = stable_substeps(cds, dt, ("arm",))
     h_a = dt / n_arm
@@ -249,7 +251,7 @@ def _multirate_sampler(cds: CDS, dt: float, e: NDArray, a: NDArray):
                 e = e + h_e * f_e(e)
                 clock["t_eye"] += h_e
                 clock["eye_done"] = math.sqrt(float(e @ e)) <= cds.eye_tol_
-            psi = 0.0 if clock["eye_done"] else math.sqrt(float(e @ e))
+            psi = 0.0 if clock["eye_done"] else max(0.0, math.sqrt(float(e @ e)) - deadzone)
             if math.sqrt(float(a @ a)) > cds.arm_tol_:
                 des = c_ea(np.array([psi])) - cds.offset_a_
                 a = a + (gain * h_a) * f_a(beta * (a - des))
