@@ -246,6 +246,7 @@ def _without_closure(ds):
         return out
     out = copy.copy(ds)
     out.__dict__.pop("_predict_one", None)
+    out.__dict__.pop("_predict_list", None)
     return out
 
 
@@ -430,12 +431,17 @@ class CDS:
         self._bind_fast()
 
     def _bind_fast(self) -> None:
+        """The single-state paths :meth:`step` calls, all on Python floats (lists in, lists
+        out): the eye field, the eye-arm coupling, the arm, the arm-hand coupling, the hand,
+        and the couplings' offsets as lists."""
         self._fast = (
-            self.eye_field_._predict_one,
-            self.coupling_ea_.conditional_.predict_one,
-            self.arm_._predict_one,
-            self.coupling_ah_.conditional_.predict_one,
-            self.hand_._predict_one,
+            self.eye_field_._predict_list,
+            self.coupling_ea_.conditional_.predict_list,
+            self.arm_._predict_list,
+            self.coupling_ah_.conditional_.predict_list,
+            self.hand_._predict_list,
+            np.asarray(self.offset_a_, dtype=float).tolist(),
+            np.asarray(self.offset_h_, dtype=float).tolist(),
         )
 
     def __getstate__(self) -> dict:
@@ -456,8 +462,9 @@ class CDS:
             ds = self.__dict__.get(key)
             field = ds.ds_ if isinstance(ds, GatedDS) else ds
             if field is not None and hasattr(field, "conditional_"):
+                field._predict_list = field._make_predict_list()
                 field._predict_one = field._make_predict_one()
-        if all(hasattr(self, k) for k in ("eye_", "arm_", "hand_", "coupling_ah_")):
+        if all(hasattr(self, k) for k in ("eye_", "arm_", "hand_", "coupling_ah_", "offset_h_")):
             self._bind_fast()
 
     def stable_dt(self, parts: Sequence[str] = ("eye", "arm", "hand")) -> float:
@@ -504,12 +511,13 @@ class CDS:
         if n_e <= self.eye_tol_:
             n_e = 0.0
         psi = self._psi_e(np.array([n_e]), np.array([float(phase)]))
-        return self._fast[1](psi) - self.offset_a_
+        return self.coupling_ea_.conditional_.predict_one(psi) - self.offset_a_
 
     def desired_hand(self, xi_a: np.ndarray) -> np.ndarray:
         """xi_h~ = E[xi_h | ||xi_a||] - offset_h_ (arm-hand coupling)."""
         self._check_fitted()
-        return self._fast[3](np.array([math.sqrt(float(xi_a @ xi_a))])) - self.offset_h_
+        psi = np.array([math.sqrt(float(xi_a @ xi_a))])
+        return self.coupling_ah_.conditional_.predict_one(psi) - self.offset_h_
 
     def predict_velocities(
         self,
@@ -544,9 +552,11 @@ class CDS:
         advances in closed form, ``1 - (1 - a) exp(-k dt)``. Without it (a 3-tuple) the gate is
         taken as open (phase 1): the eye moves as its field alone.
         """
-        self._check_fitted()
+        fast = self.__dict__.get("_fast")
+        if fast is None:
+            self._check_fitted()
         cfg = self._cfg
-        f_e, c_ea, f_a, c_ah, f_h = self._fast
+        f_e, c_ea, f_a, c_ah, f_h, off_a, off_h = fast
         if len(state) == 4:
             xi_e, xi_a, xi_h, phase = state
         else:
@@ -554,33 +564,47 @@ class CDS:
             phase = None
         if not (type(xi_e) is np.ndarray and type(xi_a) is np.ndarray and type(xi_h) is np.ndarray):
             xi_e, xi_a, xi_h = (np.asarray(s, dtype=float) for s in (xi_e, xi_a, xi_h))
+        # on Python floats: numpy's per-call overhead is the whole cost on 2, 3 and 9 numbers;
+        # the updated states go back into arrays, the others are returned as they came
+        hypot, array = math.hypot, np.array
         # gaze
-        n_e = math.sqrt(float(xi_e @ xi_e))
+        xe = xi_e.tolist()
+        n_e = hypot(*xe)
+        gate = self._gate
         if n_e > self.eye_tol_:
             g = 1.0
-            if phase is not None and self._gate is not None:
-                _, threshold, width = self._gate
+            if phase is not None and gate is not None:
+                _, threshold, width = gate
                 z = (threshold - phase) / width
                 g = self._gate_top / (1.0 + math.exp(z)) if z < 700.0 else 0.0
-            xi_e = xi_e + (g * dt) * f_e(xi_e)
-            n_e = math.sqrt(float(xi_e @ xi_e))
+            h = g * dt
+            xe = [x + h * v for x, v in zip(xe, f_e(xe), strict=True)]
+            n_e = hypot(*xe)
+            xi_e = array(xe)
         a = 1.0
-        if phase is not None and self._gate is not None:
-            phase = 1.0 - (1.0 - phase) * math.exp(-self._gate[0] * dt)
+        if phase is not None and gate is not None:
+            phase = 1.0 - (1.0 - phase) * math.exp(-gate[0] * dt)
             a = phase
         psi_e = n_e - self.eye_deadzone_ if n_e > self.eye_tol_ else 0.0
         psi_e = psi_e * (1.0 + cfg.coupling_phase_gain * (1.0 - a)) if psi_e > 0.0 else 0.0
         # eye-arm coupling and arm
-        n_a = math.sqrt(float(xi_a @ xi_a))
+        xa = xi_a.tolist()
+        n_a = hypot(*xa)
         if n_a > self.arm_tol_:
-            xa_des = c_ea(np.array([psi_e])) - self.offset_a_
-            xi_a = xi_a + (cfg.alpha_a * self.speed_a_ * dt) * f_a(cfg.beta_a * (xi_a - xa_des))
-            n_a = math.sqrt(float(xi_a @ xi_a))
+            beta = cfg.beta_a
+            u = [beta * (x - (d - o)) for x, d, o in zip(xa, c_ea([psi_e]), off_a, strict=True)]
+            h = cfg.alpha_a * self.speed_a_ * dt
+            xa = [x + h * v for x, v in zip(xa, f_a(u), strict=True)]
+            n_a = hypot(*xa)
+            xi_a = array(xa)
         psi_a = n_a if n_a > self.arm_tol_ else 0.0
         # arm-hand coupling and hand
-        if math.sqrt(float(xi_h @ xi_h)) > self.hand_tol_:
-            xh_des = c_ah(np.array([psi_a])) - self.offset_h_
-            xi_h = xi_h + (cfg.alpha_h * dt) * f_h(cfg.beta_h * (xi_h - xh_des))
+        xh = xi_h.tolist()
+        if hypot(*xh) > self.hand_tol_:
+            beta = cfg.beta_h
+            u = [beta * (x - (d - o)) for x, d, o in zip(xh, c_ah([psi_a]), off_h, strict=True)]
+            h = cfg.alpha_h * dt
+            xi_h = array([x + h * v for x, v in zip(xh, f_h(u), strict=True)])
         if len(state) == 4:
             return xi_e, xi_a, xi_h, phase
         return xi_e, xi_a, xi_h

@@ -15,8 +15,10 @@ Cholesky factors of the precisions, so they stay finite arbitrarily far from the
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from operator import mul
 
 import numpy as np
 from scipy import linalg
@@ -126,7 +128,7 @@ class ConditionalGMM:
     def __post_init__(self) -> None:
         k, n_in = self.means_in.shape
         n_out = self.intercept.shape[1]
-        # flat layouts for the single-query path: one matmul each for all components
+        # flat layouts for the batch path: one matmul each for all components
         p_flat = np.ascontiguousarray(self.prec_chol.transpose(1, 0, 2).reshape(n_in, k * n_in))
         object.__setattr__(self, "_p_flat", p_flat)
         mp = np.einsum("ki,kij->kj", self.means_in, self.prec_chol).reshape(-1)
@@ -139,6 +141,79 @@ class ConditionalGMM:
         object.__setattr__(self, "_g_sum", g_sum)
         object.__setattr__(self, "_c_flat", self.intercept.reshape(-1).copy())
         object.__setattr__(self, "_shape", (k, n_in, n_out))
+        object.__setattr__(self, "predict_list", self.make_predict_list())
+
+    def __getstate__(self) -> dict:
+        """Picklable state: the arrays, without the :meth:`make_predict_list` closure."""
+        state = self.__dict__.copy()
+        state.pop("predict_list", None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        object.__setattr__(self, "predict_list", self.make_predict_list())
+
+    def query_matrix(self) -> np.ndarray:
+        """``W`` (n_in + 1, K n_in + n_out K) of the single-query path: ``[x, 1] @ W`` is the
+        components' whitened inputs ``z_k = (x - mu_k) P_k`` (K blocks of n_in), then their
+        regressions ``c_k + B_k x`` output-major (column ``j K + k``: output j, component k)."""
+        k, n_in, n_out = self._shape
+        b_om = self.coef.transpose(1, 0, 2).reshape(n_out * k, n_in)  # row j K + k
+        c_om = self.intercept.T.reshape(-1)
+        top = np.hstack([self._p_flat, b_om.T])
+        return np.ascontiguousarray(np.vstack([top, np.concatenate([-self._mp_flat, c_om])]))
+
+    def make_predict_list(self) -> Callable[[list], list]:
+        """The single-query conditional mean on Python floats: ``f(x)`` for a list x of n_in
+        floats -> list of n_out floats (:meth:`predict_one`'s algebra).
+
+        Tiny arrays make numpy's per-call overhead the whole cost, so the K (<= a few) log
+        weights, their log-sum-exp and the weighted sum run on floats: one numpy product
+        (:meth:`query_matrix`) for n_in > 1, none for a scalar input.
+        """
+        k, n_in, _ = self._shape
+        log_norm = self.log_norm.tolist()
+        exp = math.exp
+        if n_in == 1:
+            p = self.prec_chol[:, 0, 0].tolist()
+            mp = self._mp_flat.tolist()
+            terms = tuple(zip(log_norm, p, mp, strict=True))
+            # per output j: (c_1j .. c_Kj, b_1j .. b_Kj)
+            cb = [
+                tuple(c) + tuple(b)
+                for c, b in zip(
+                    self.intercept.T.tolist(), self.coef[:, :, 0].T.tolist(), strict=True
+                )
+            ]
+
+            def predict_list(x: list) -> list:
+                xi = x[0]
+                s = [ln - 0.5 * (xi * pk - m) ** 2 for ln, pk, m in terms]
+                top = max(s)
+                e = [exp(v - top) for v in s]
+                w = e + [xi * v for v in e]  # weights of c_k and of b_k
+                inv = 1.0 / sum(e)
+                return [sum(map(mul, w, col)) * inv for col in cb]
+
+            return predict_list
+
+        W = self.query_matrix()
+        kn = k * n_in
+        blocks = tuple(zip(log_norm, range(0, kn, n_in), range(n_in, kn + 1, n_in), strict=True))
+        dot = np.dot
+        one = [1.0]
+
+        def predict_list(x: list) -> list:
+            y = dot(x + one, W).tolist()
+            sq = [v * v for v in y[:kn]]
+            s = [ln - 0.5 * sum(sq[a:b]) for ln, a, b in blocks]
+            top = max(s)
+            e = [exp(v - top) for v in s]
+            inv = 1.0 / sum(e)
+            it = iter(y[kn:])
+            return [sum(map(mul, e, mu)) * inv for mu in zip(*[it] * k, strict=True)]
+
+        return predict_list
 
     @property
     def n_components(self) -> int:
@@ -174,11 +249,8 @@ class ConditionalGMM:
         return mean, cov
 
     def predict_one(self, x: np.ndarray) -> np.ndarray:
-        """Fast path for one query x (n_in,) -> (n_out,); a handful of small numpy calls."""
-        z = x @ self._p_flat - self._mp_flat
-        s = (z * z) @ self._g_sum + self.log_norm
-        e = np.exp(s - s.max())
-        return (e @ (self._b_flat @ x + self._c_flat).reshape(self._shape[0], -1)) / e.sum()
+        """Fast path for one query x (n_in,) -> (n_out,) (:meth:`make_predict_list`)."""
+        return np.array(self.predict_list(np.asarray(x, dtype=float).tolist()))
 
 
 def log_responsibilities(

@@ -56,7 +56,9 @@ from __future__ import annotations
 import math
 import time
 import warnings
+from bisect import bisect_right
 from dataclasses import dataclass
+from operator import mul
 
 import numpy as np
 from scipy.optimize import minimize
@@ -869,24 +871,85 @@ class SEDS:
             0.5 * (cond_cov + cond_cov.transpose(0, 2, 1)),
         )
         self.speed_knots_ = None if speed_knots is None else np.asarray(speed_knots, dtype=float)
+        self._predict_list = self._make_predict_list()
         self._predict_one = self._make_predict_one()
 
+    def __getstate__(self) -> dict:
+        """Picklable state: without the single-state closures, which :meth:`__setstate__`
+        rebuilds from the same arrays."""
+        state = self.__dict__.copy()
+        state.pop("_predict_one", None)
+        state.pop("_predict_list", None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if "conditional_" in state:
+            self._predict_list = self._make_predict_list()
+            self._predict_one = self._make_predict_one()
+
     def _make_predict_one(self):
-        """The fastest single-state velocity: the GMR, times the speed profile if there is one."""
-        field = self.conditional_.predict_one
-        if self.speed_knots_ is None:
-            return field
-        lr, ls = self.speed_knots_[0].copy(), self.speed_knots_[1].copy()
-        P, x_star = self.lyapunov_matrix_.copy(), self.attractor_.copy()
-        interp, exp, log = np.interp, math.exp, math.log
+        """The single-state velocity on arrays, (d,) -> (d,) (:meth:`_make_predict_list`)."""
+        predict_list, array = self._predict_list, np.array
 
         def predict_one(x: np.ndarray) -> np.ndarray:
-            e = x - x_star
-            v = float(e @ P @ e)
-            s = exp(interp(0.5 * log(v), lr, ls)) if v > 0.0 else exp(ls[0])
-            return s * field(x)
+            return array(predict_list(x.tolist()))
 
         return predict_one
+
+    def _make_predict_list(self):
+        """The single-state velocity on Python floats, list of d -> list of d: the GMR
+        (:meth:`ConditionalGMM.make_predict_list`), times the speed profile if there is one.
+
+        With a profile, one numpy product gives the components' whitened inputs, their
+        regressions and ``C (x - xi*)`` with ``C^T C = P`` (so ``log sqrt(V) = log ||C (x -
+        xi*)||``), and ``np.interp`` on the knots is a bisection on floats.
+        """
+        cond = self.conditional_
+        if self.speed_knots_ is None:
+            return cond.predict_list
+        k, d, _ = cond._shape
+        kn = k * d
+        W = cond.query_matrix()
+        # rows for e = x - xi* (computed on floats, exact as in speed_scale): columns C^T
+        C_T = np.linalg.cholesky(self.lyapunov_matrix_)  # P = C_T C_T^T
+        W = np.block([[W, np.zeros((d + 1, d))], [np.zeros((d, W.shape[1])), C_T]])
+        W = np.ascontiguousarray(W)
+        lr, ls = self.speed_knots_[0].tolist(), self.speed_knots_[1].tolist()
+        slopes = [
+            (b1 - b0) / (a1 - a0) for a0, a1, b0, b1 in zip(lr, lr[1:], ls, ls[1:], strict=False)
+        ]
+        lo, hi, s_lo, s_hi = lr[0], lr[-1], ls[0], ls[-1]
+        x_star = self.attractor_.tolist()
+        log_norm = cond.log_norm.tolist()
+        blocks = tuple(zip(log_norm, range(0, kn, d), range(d, kn + 1, d), strict=True))
+        n_mu = kn + k * d
+        dot, exp, log, hypot, bisect = np.dot, math.exp, math.log, math.hypot, bisect_right
+        one = [1.0]
+
+        def predict_list(x: list) -> list:
+            y = dot(x + one + [a - b for a, b in zip(x, x_star, strict=True)], W).tolist()
+            sq = [v * v for v in y[:kn]]
+            s = [ln - 0.5 * sum(sq[a:b]) for ln, a, b in blocks]
+            top = max(s)
+            e = [exp(v - top) for v in s]
+            r = hypot(*y[n_mu:])  # sqrt(V(x))
+            if r > 0.0:
+                lv = log(r)
+                if lv <= lo:
+                    ln_s = s_lo
+                elif lv >= hi:
+                    ln_s = s_hi
+                else:  # np.interp
+                    j = bisect(lr, lv) - 1
+                    ln_s = slopes[j] * (lv - lr[j]) + ls[j]
+            else:
+                ln_s = s_lo
+            scale = exp(ln_s) / sum(e)
+            it = iter(y[kn:n_mu])
+            return [sum(map(mul, e, mu)) * scale for mu in zip(*[it] * k, strict=True)]
+
+        return predict_list
 
     def speed_scale(self, X: np.ndarray) -> np.ndarray:
         """Speed profile s(X) (n_samples,) (ones without a profile); see
