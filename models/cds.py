@@ -160,6 +160,8 @@ class CDSConfig:
     hand_lyapunov: str | None = None
 
 
+_DEFAULT_CONFIG = CDSConfig()  # frozen: one instance serves every CDS without a config
+
 HUMAN_TIMING: dict = {
     "eye_model": "gated",
     "coupling_deadzone": 0.1,
@@ -283,7 +285,7 @@ class CDS:
 
     @property
     def _cfg(self) -> CDSConfig:
-        return self.config if self.config is not None else CDSConfig()
+        return self.config if self.config is not None else _DEFAULT_CONFIG
 
     def fit(self, demos: Sequence[Mapping]) -> CDS:
         """Fit from demos: mappings with xi_e (T, 2), xi_a (T, 3), xi_h (T, 9), dt (s); the
@@ -431,18 +433,23 @@ class CDS:
         self._bind_fast()
 
     def _bind_fast(self) -> None:
-        """The single-state paths :meth:`step` calls, all on Python floats (lists in, lists
-        out): the eye field, the eye-arm coupling, the arm, the arm-hand coupling, the hand,
-        and the couplings' offsets as lists."""
-        self._fast = (
-            self.eye_field_._predict_list,
-            self.coupling_ea_.conditional_.predict_list,
-            self.arm_._predict_list,
-            self.coupling_ah_.conditional_.predict_list,
-            self.hand_._predict_list,
-            np.asarray(self.offset_a_, dtype=float).tolist(),
-            np.asarray(self.offset_h_, dtype=float).tolist(),
-        )
+        """The single-state paths of :meth:`step`, on Python floats (lists in, lists out): the
+        eye field ``f_e(xi_e)``; the eye-arm coupling's weights ``w_ea(Psi_e)`` and the arm's
+        ``alpha_a``-free velocity at ``beta_a (xi_a - xi_a~)`` as a function of ``[xi_a,
+        w_ea, 1]`` (the desired state is linear in the weights, ``w @ basis - offset``, so the
+        map folds into the arm's one numpy product); the same for the arm-hand coupling and the
+        hand. Built from the config in use (:meth:`step` rebuilds them when it changes)."""
+        cfg = self._cfg
+        parts = [self.eye_field_._predict_list]
+        for coupling, ds, offset, beta in (
+            (self.coupling_ea_, self.arm_, self.offset_a_, cfg.beta_a),
+            (self.coupling_ah_, self.hand_, self.offset_h_, cfg.beta_h),
+        ):
+            cond = coupling.conditional_
+            basis = cond.scalar_basis()
+            pre = beta * np.vstack([np.eye(basis.shape[1]), -basis, np.asarray(offset)[None]])
+            parts += [cond.make_scalar_weights(), ds._make_predict_list(pre)]
+        self._fast = (*parts, self.config)
 
     def __getstate__(self) -> dict:
         """Picklable state (a fitted CDS crosses process boundaries in the train stage's
@@ -555,8 +562,11 @@ class CDS:
         fast = self.__dict__.get("_fast")
         if fast is None:
             self._check_fitted()
+        if fast[-1] is not self.config:  # a new config (beta): rebuild the fast paths
+            self._bind_fast()
+            fast = self._fast
         cfg = self._cfg
-        f_e, c_ea, f_a, c_ah, f_h, off_a, off_h = fast
+        f_e, w_ea, f_a, w_ah, f_h, _ = fast
         if len(state) == 4:
             xi_e, xi_a, xi_h, phase = state
         else:
@@ -564,9 +574,9 @@ class CDS:
             phase = None
         if not (type(xi_e) is np.ndarray and type(xi_a) is np.ndarray and type(xi_h) is np.ndarray):
             xi_e, xi_a, xi_h = (np.asarray(s, dtype=float) for s in (xi_e, xi_a, xi_h))
-        # on Python floats: numpy's per-call overhead is the whole cost on 2, 3 and 9 numbers;
+        # on Python floats (numpy's per-call overhead is the whole cost on 2, 3 and 9 numbers);
         # the updated states go back into arrays, the others are returned as they came
-        hypot, array = math.hypot, np.array
+        hypot, array, one = math.hypot, np.array, [1.0]
         # gaze
         xe = xi_e.tolist()
         n_e = hypot(*xe)
@@ -587,24 +597,20 @@ class CDS:
             a = phase
         psi_e = n_e - self.eye_deadzone_ if n_e > self.eye_tol_ else 0.0
         psi_e = psi_e * (1.0 + cfg.coupling_phase_gain * (1.0 - a)) if psi_e > 0.0 else 0.0
-        # eye-arm coupling and arm
+        # eye-arm coupling and arm: f_a at beta_a (xi_a - xi_a~(Psi_e))
         xa = xi_a.tolist()
         n_a = hypot(*xa)
         if n_a > self.arm_tol_:
-            beta = cfg.beta_a
-            u = [beta * (x - (d - o)) for x, d, o in zip(xa, c_ea([psi_e]), off_a, strict=True)]
             h = cfg.alpha_a * self.speed_a_ * dt
-            xa = [x + h * v for x, v in zip(xa, f_a(u), strict=True)]
+            xa = [x + h * v for x, v in zip(xa, f_a(xa + w_ea(psi_e) + one), strict=True)]
             n_a = hypot(*xa)
             xi_a = array(xa)
         psi_a = n_a if n_a > self.arm_tol_ else 0.0
-        # arm-hand coupling and hand
+        # arm-hand coupling and hand: f_h at beta_h (xi_h - xi_h~(Psi_a))
         xh = xi_h.tolist()
         if hypot(*xh) > self.hand_tol_:
-            beta = cfg.beta_h
-            u = [beta * (x - (d - o)) for x, d, o in zip(xh, c_ah([psi_a]), off_h, strict=True)]
             h = cfg.alpha_h * dt
-            xi_h = array([x + h * v for x, v in zip(xh, f_h(u), strict=True)])
+            xi_h = array([x + h * v for x, v in zip(xh, f_h(xh + w_ah(psi_a) + one), strict=True)])
         if len(state) == 4:
             return xi_e, xi_a, xi_h, phase
         return xi_e, xi_a, xi_h

@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from operator import mul
 
 import numpy as np
 from scipy import linalg
@@ -154,64 +153,83 @@ class ConditionalGMM:
         object.__setattr__(self, "predict_list", self.make_predict_list())
 
     def query_matrix(self) -> np.ndarray:
-        """``W`` (n_in + 1, K n_in + n_out K) of the single-query path: ``[x, 1] @ W`` is the
+        """``W`` (n_in + 1, K n_in + K n_out) of the single-query path: ``[x, 1] @ W`` is the
         components' whitened inputs ``z_k = (x - mu_k) P_k`` (K blocks of n_in), then their
-        regressions ``c_k + B_k x`` output-major (column ``j K + k``: output j, component k)."""
-        k, n_in, n_out = self._shape
-        b_om = self.coef.transpose(1, 0, 2).reshape(n_out * k, n_in)  # row j K + k
-        c_om = self.intercept.T.reshape(-1)
-        top = np.hstack([self._p_flat, b_om.T])
-        return np.ascontiguousarray(np.vstack([top, np.concatenate([-self._mp_flat, c_om])]))
+        regressions ``c_k + B_k x`` (K blocks of n_out)."""
+        top = np.hstack([self._p_flat, self._b_flat.T])
+        return np.ascontiguousarray(
+            np.vstack([top, np.concatenate([-self._mp_flat, self._c_flat])])
+        )
+
+    def scalar_basis(self) -> np.ndarray:
+        """For a scalar input: ``[c_1 .. c_K, B_1 .. B_K]`` (2K, n_out), so that the conditional
+        mean is ``w @ scalar_basis()`` with ``w`` from :meth:`make_scalar_weights`."""
+        if self._shape[1] != 1:
+            raise ValueError("scalar_basis needs a one-dimensional input")
+        return np.vstack([self.intercept, self.coef[:, :, 0]])
+
+    def make_scalar_weights(self) -> Callable[[float], list]:
+        """For a scalar input x: ``w(x) = [h_1 .. h_K, x h_1 .. x h_K]`` (eq. 5's
+        responsibilities, log-sum-exp normalised, on Python floats): the conditional mean is
+        ``w(x) @ scalar_basis()``, linear in ``w``."""
+        if self._shape[1] != 1:
+            raise ValueError("make_scalar_weights needs a one-dimensional input")
+        terms = tuple(
+            zip(
+                self.log_norm.tolist(),
+                self.prec_chol[:, 0, 0].tolist(),
+                self._mp_flat.tolist(),
+                strict=True,
+            )
+        )
+        exp = math.exp
+
+        def weights(x: float) -> list:
+            s = [ln - 0.5 * (x * p - m) ** 2 for ln, p, m in terms]
+            top = max(s)
+            e = [exp(v - top) for v in s]
+            inv = 1.0 / sum(e)
+            h = [v * inv for v in e]
+            return h + [x * v for v in h]
+
+        return weights
 
     def make_predict_list(self) -> Callable[[list], list]:
         """The single-query conditional mean on Python floats: ``f(x)`` for a list x of n_in
         floats -> list of n_out floats (:meth:`predict_one`'s algebra).
 
         Tiny arrays make numpy's per-call overhead the whole cost, so the K (<= a few) log
-        weights, their log-sum-exp and the weighted sum run on floats: one numpy product
-        (:meth:`query_matrix`) for n_in > 1, none for a scalar input.
+        weights and their log-sum-exp run on floats, between one numpy product
+        (:meth:`query_matrix`; none for a scalar input) and the weighted sum of the K
+        regressions.
         """
-        k, n_in, _ = self._shape
-        log_norm = self.log_norm.tolist()
-        exp = math.exp
+        k, n_in, n_out = self._shape
+        dot = np.dot
         if n_in == 1:
-            p = self.prec_chol[:, 0, 0].tolist()
-            mp = self._mp_flat.tolist()
-            terms = tuple(zip(log_norm, p, mp, strict=True))
-            # per output j: (c_1j .. c_Kj, b_1j .. b_Kj)
-            cb = [
-                tuple(c) + tuple(b)
-                for c, b in zip(
-                    self.intercept.T.tolist(), self.coef[:, :, 0].T.tolist(), strict=True
-                )
-            ]
+            weights = self.make_scalar_weights()
+            basis = self.scalar_basis()
 
             def predict_list(x: list) -> list:
-                xi = x[0]
-                s = [ln - 0.5 * (xi * pk - m) ** 2 for ln, pk, m in terms]
-                top = max(s)
-                e = [exp(v - top) for v in s]
-                w = e + [xi * v for v in e]  # weights of c_k and of b_k
-                inv = 1.0 / sum(e)
-                return [sum(map(mul, w, col)) * inv for col in cb]
+                return dot(weights(x[0]), basis).tolist()
 
             return predict_list
 
         W = self.query_matrix()
         kn = k * n_in
-        blocks = tuple(zip(log_norm, range(0, kn, n_in), range(n_in, kn + 1, n_in), strict=True))
-        dot = np.dot
+        blocks = tuple(
+            zip(self.log_norm.tolist(), range(0, kn, n_in), range(n_in, kn + 1, n_in), strict=True)
+        )
+        exp, hypot = math.exp, math.hypot
         one = [1.0]
 
         def predict_list(x: list) -> list:
-            y = dot(x + one, W).tolist()
-            sq = [v * v for v in y[:kn]]
-            s = [ln - 0.5 * sum(sq[a:b]) for ln, a, b in blocks]
+            y = dot(x + one, W)
+            yl = y[:kn].tolist()
+            s = [ln - 0.5 * hypot(*yl[a:b]) ** 2 for ln, a, b in blocks]
             top = max(s)
             e = [exp(v - top) for v in s]
             inv = 1.0 / sum(e)
-            it = iter(y[kn:])
-            return [sum(map(mul, e, mu)) * inv for mu in zip(*[it] * k, strict=True)]
+            return dot([v * inv for v in e], y[kn:].reshape(k, n_out)).tolist()
 
         return predict_list
 

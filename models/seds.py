@@ -58,7 +58,6 @@ import time
 import warnings
 from bisect import bisect_right
 from dataclasses import dataclass
-from operator import mul
 
 import numpy as np
 from scipy.optimize import minimize
@@ -897,57 +896,72 @@ class SEDS:
 
         return predict_one
 
-    def _make_predict_list(self):
-        """The single-state velocity on Python floats, list of d -> list of d: the GMR
-        (:meth:`ConditionalGMM.make_predict_list`), times the speed profile if there is one.
+    def _make_predict_list(self, pre: np.ndarray | None = None):
+        """The single-state velocity on Python floats: the GMR (eq. 5) times the speed profile
+        if there is one, from one numpy product; the K log weights, their log-sum-exp, the
+        weighted sum and ``np.interp`` on the knots (a bisection) run on floats, since numpy's
+        per-call overhead is the whole cost on a few numbers.
 
-        With a profile, one numpy product gives the components' whitened inputs, their
-        regressions and ``C (x - xi*)`` with ``C^T C = P`` (so ``log sqrt(V) = log ||C (x -
-        xi*)||``), and ``np.interp`` on the knots is a bisection on floats.
+        ``pre`` None: ``f(x)`` for a list x of d floats -> list of d floats. ``pre`` (m, d):
+        ``f(q) = velocity at u = q @ pre`` for a list q of m floats whose last is 1 (an affine
+        map, e.g. Algorithm 1's ``beta (xi - xi~)`` of a coupling's weights), folded into the
+        product. The product gives each component's whitened input ``z_k = (u - mu_k) P_k``,
+        its regression ``c_k + A_k u`` and, with a profile, ``C (u - xi*)`` with ``C^T C = P``
+        (so ``log sqrt(V) = log ||C (u - xi*)||``); without ``pre`` the ``u - xi*`` that enters
+        it is taken on floats, exactly as :meth:`speed_scale` does.
         """
         cond = self.conditional_
-        if self.speed_knots_ is None:
-            return cond.predict_list
         k, d, _ = cond._shape
-        kn = k * d
-        W = cond.query_matrix()
-        # rows for e = x - xi* (computed on floats, exact as in speed_scale): columns C^T
-        C_T = np.linalg.cholesky(self.lyapunov_matrix_)  # P = C_T C_T^T
-        W = np.block([[W, np.zeros((d + 1, d))], [np.zeros((d, W.shape[1])), C_T]])
-        W = np.ascontiguousarray(W)
-        lr, ls = self.speed_knots_[0].tolist(), self.speed_knots_[1].tolist()
-        slopes = [
-            (b1 - b0) / (a1 - a0) for a0, a1, b0, b1 in zip(lr, lr[1:], ls, ls[1:], strict=False)
-        ]
-        lo, hi, s_lo, s_hi = lr[0], lr[-1], ls[0], ls[-1]
+        kn, n_mu = k * d, 2 * k * d
+        W = cond.query_matrix()  # rows: u, 1
+        profile = self.speed_knots_ is not None
         x_star = self.attractor_.tolist()
-        log_norm = cond.log_norm.tolist()
-        blocks = tuple(zip(log_norm, range(0, kn, d), range(d, kn + 1, d), strict=True))
-        n_mu = kn + k * d
+        if profile:  # rows u - xi*: columns C^T (P = C^T C)
+            C_T = np.linalg.cholesky(self.lyapunov_matrix_)
+            W = np.block([[W, np.zeros((d + 1, d))], [np.zeros((d, W.shape[1])), C_T]])
+            lr, ls = self.speed_knots_[0].tolist(), self.speed_knots_[1].tolist()
+            slopes = [
+                (b1 - b0) / (a1 - a0)
+                for a0, a1, b0, b1 in zip(lr, lr[1:], ls, ls[1:], strict=False)
+            ]
+            lo, hi, s_lo, s_hi = lr[0], lr[-1], ls[0], ls[-1]
+        if pre is not None:
+            pre = np.asarray(pre, dtype=float)
+            last = np.zeros((len(pre), 1))
+            last[-1] = 1.0
+            rows = [pre, last] + ([pre - last * self.attractor_] if profile else [])
+            W = np.hstack(rows) @ W
+        W = np.ascontiguousarray(W)
+        blocks = tuple(
+            zip(cond.log_norm.tolist(), range(0, kn, d), range(d, kn + 1, d), strict=True)
+        )
         dot, exp, log, hypot, bisect = np.dot, math.exp, math.log, math.hypot, bisect_right
         one = [1.0]
 
         def predict_list(x: list) -> list:
-            y = dot(x + one + [a - b for a, b in zip(x, x_star, strict=True)], W).tolist()
-            sq = [v * v for v in y[:kn]]
-            s = [ln - 0.5 * sum(sq[a:b]) for ln, a, b in blocks]
+            if pre is not None:
+                y = dot(x, W)
+            elif profile:
+                y = dot(x + one + [a - b for a, b in zip(x, x_star, strict=True)], W)
+            else:
+                y = dot(x + one, W)
+            yl = y[:kn].tolist()
+            s = [ln - 0.5 * hypot(*yl[a:b]) ** 2 for ln, a, b in blocks]
             top = max(s)
             e = [exp(v - top) for v in s]
-            r = hypot(*y[n_mu:])  # sqrt(V(x))
-            if r > 0.0:
-                lv = log(r)
-                if lv <= lo:
-                    ln_s = s_lo
-                elif lv >= hi:
-                    ln_s = s_hi
-                else:  # np.interp
-                    j = bisect(lr, lv) - 1
-                    ln_s = slopes[j] * (lv - lr[j]) + ls[j]
-            else:
+            scale = 1.0 / sum(e)
+            if profile:
+                r = hypot(*y[n_mu:].tolist())  # sqrt(V(u))
                 ln_s = s_lo
-            scale = exp(ln_s) / sum(e)
-            it = iter(y[kn:n_mu])
-            return [sum(map(mul, e, mu)) * scale for mu in zip(*[it] * k, strict=True)]
+                if r > 0.0:
+                    lv = log(r)
+                    if lv >= hi:
+                        ln_s = s_hi
+                    elif lv > lo:  # np.interp
+                        j = bisect(lr, lv) - 1
+                        ln_s = slopes[j] * (lv - lr[j]) + ls[j]
+                scale *= exp(ln_s)
+            return dot([v * scale for v in e], y[kn:n_mu].reshape(k, d)).tolist()
 
         return predict_list
 

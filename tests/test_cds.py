@@ -235,3 +235,84 @@ def test_rollout_stops_stepping_at_rest_bit_for_bit(which, request):
     assert np.linalg.norm(ref[1][-1]) <= m.arm_tol_  # it did come to rest
     for got, want in zip((r.xi_e, r.xi_a, r.xi_h, r.phase), (*ref, ph), strict=True):
         np.testing.assert_array_equal(got, want)
+
+
+def _profiled(model, on: bool, seed: int = 0):
+    """A copy of ``model`` whose eye field, arm and hand all have a speed profile (synthetic
+    knots spanning the states' ``log sqrt(V)``, some states beyond either end) or none."""
+    rng = np.random.default_rng(seed)
+    m = copy.copy(model)
+    for attr in ("eye_field_", "arm_", "hand_"):
+        ds = copy.copy(getattr(model, attr))
+        knots = None
+        if on:
+            d = ds.n_dims_
+            scale = {2: model.eye_tol_, 3: model.arm_tol_, 9: model.hand_tol_}[d] / 1e-3
+            lv = 0.5 * np.log(ds.lyapunov_value(scale * rng.normal(size=(200, d)) / np.sqrt(d)))
+            lr = np.sort(np.quantile(lv, np.linspace(0.1, 0.9, 7)))
+            knots = np.vstack([lr, rng.uniform(-0.7, 0.7, size=lr.size)])
+        ds.speed_knots_ = knots
+        ds._predict_list = ds._make_predict_list()
+        ds._predict_one = ds._make_predict_one()
+        if attr == "eye_field_" and model.gated:
+            m.eye_ = copy.copy(model.eye_)
+            m.eye_.ds_ = ds
+        else:
+            setattr(m, "eye_" if attr == "eye_field_" else attr, ds)
+    m._finalize()
+    return m
+
+
+@pytest.mark.parametrize("profile", [False, True])
+@pytest.mark.parametrize("which", ["model", "gated"])
+def test_fast_step_matches_the_batch_predictions(which, profile, request):
+    """:meth:`CDS.step` (single-state paths on floats) against Algorithm 1 assembled from the
+    batch ``predict_velocities`` (numpy over the arrays), at random states well above the
+    tolerances, gated (with a phase) and not, with and without speed profiles on all three
+    DS: the velocities agree to 1e-12 of their size (floating-point round-off)."""
+    m = _profiled(request.getfixturevalue(which), profile)
+    assert (m.arm_.speed_knots_ is not None) == profile
+    rng = np.random.default_rng(1)
+    scales = [tol / m._cfg.rel_tol for tol in (m.eye_tol_, m.arm_tol_, m.hand_tol_)]
+    dt = 0.5  # large, so that x + dt v keeps the velocities' digits
+    worst = 0.0
+    for _ in range(40):
+        xs = [
+            s * rng.uniform(0.05, 1.5) * rng.normal(size=d) / np.sqrt(d)
+            for s, d in zip(scales, (2, 3, 9), strict=True)
+        ]
+        # past the gate's threshold: a closed gate's tiny velocities vanish in x + dt v
+        phase = rng.uniform(m._gate[1], 0.999) if m.gated else None
+        state = (*xs, phase) if m.gated else tuple(xs)
+        out = m.step(state, dt)
+        # reference: the eye first, then the arm at the new gaze (and phase), then the hand
+        pv = m.predict_velocities
+        ph = None if phase is None else np.array([phase])
+        v_e = pv(xs[0][None], xs[1][None], xs[2][None], ph)[0][0]
+        xe = xs[0] + dt * v_e
+        if phase is not None:
+            ph = np.array([1.0 - (1.0 - phase) * np.exp(-m.eye_.rate_ * dt)])
+            assert out[3] == pytest.approx(ph[0], rel=1e-15)
+        v_a = pv(xe[None], xs[1][None], xs[2][None], ph)[1][0]
+        xa = xs[1] + dt * v_a
+        v_h = pv(xe[None], xa[None], xs[2][None], ph)[2][0]
+        for x0, x1, v in zip(xs, out[:3], (v_e, v_a, v_h), strict=True):
+            assert np.linalg.norm(v) > 0
+            worst = max(worst, np.max(np.abs((x1 - x0) / dt - v)) / np.max(np.abs(v)))
+    assert worst < 1e-12, worst
+
+
+@pytest.mark.parametrize("profile", [False, True])
+def test_fast_single_state_paths_match_batch(gated, profile):
+    """Each DS's and coupling's single-state path against its batch ``predict``."""
+    m = _profiled(gated, profile, seed=2)
+    rng = np.random.default_rng(3)
+    for ds in (m.eye_field_, m.arm_, m.hand_):
+        X = rng.normal(size=(50, ds.n_dims_)) * np.abs(ds.means_[:, : ds.n_dims_]).max()
+        fast = np.array([ds.predict_one(x) for x in X])
+        np.testing.assert_allclose(fast, ds.predict(X), rtol=1e-12, atol=1e-12 * np.abs(fast).max())
+    for coupling in (m.coupling_ea_, m.coupling_ah_):
+        psi = rng.uniform(0.0, 2.0, size=(50, 1)) * coupling.means_[:, 0].max()
+        fast = np.array([coupling.predict_one(p) for p in psi])
+        ref = coupling.predict(psi)
+        np.testing.assert_allclose(fast, ref, rtol=1e-12, atol=1e-12 * np.abs(ref).max())
