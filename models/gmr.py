@@ -15,7 +15,8 @@ Cholesky factors of the precisions, so they stay finite arbitrarily far from the
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -126,7 +127,7 @@ class ConditionalGMM:
     def __post_init__(self) -> None:
         k, n_in = self.means_in.shape
         n_out = self.intercept.shape[1]
-        # flat layouts for the single-query path: one matmul each for all components
+        # flat layouts for the batch path: one matmul each for all components
         p_flat = np.ascontiguousarray(self.prec_chol.transpose(1, 0, 2).reshape(n_in, k * n_in))
         object.__setattr__(self, "_p_flat", p_flat)
         mp = np.einsum("ki,kij->kj", self.means_in, self.prec_chol).reshape(-1)
@@ -139,6 +140,98 @@ class ConditionalGMM:
         object.__setattr__(self, "_g_sum", g_sum)
         object.__setattr__(self, "_c_flat", self.intercept.reshape(-1).copy())
         object.__setattr__(self, "_shape", (k, n_in, n_out))
+        object.__setattr__(self, "predict_list", self.make_predict_list())
+
+    def __getstate__(self) -> dict:
+        """Picklable state: the arrays, without the :meth:`make_predict_list` closure."""
+        state = self.__dict__.copy()
+        state.pop("predict_list", None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        object.__setattr__(self, "predict_list", self.make_predict_list())
+
+    def query_matrix(self) -> np.ndarray:
+        """``W`` (n_in + 1, K n_in + K n_out) of the single-query path: ``[x, 1] @ W`` is the
+        components' whitened inputs ``z_k = (x - mu_k) P_k`` (K blocks of n_in), then their
+        regressions ``c_k + B_k x`` (K blocks of n_out)."""
+        top = np.hstack([self._p_flat, self._b_flat.T])
+        return np.ascontiguousarray(
+            np.vstack([top, np.concatenate([-self._mp_flat, self._c_flat])])
+        )
+
+    def scalar_basis(self) -> np.ndarray:
+        """For a scalar input: ``[c_1 .. c_K, B_1 .. B_K]`` (2K, n_out), so that the conditional
+        mean is ``w @ scalar_basis()`` with ``w`` from :meth:`make_scalar_weights`."""
+        if self._shape[1] != 1:
+            raise ValueError("scalar_basis needs a one-dimensional input")
+        return np.vstack([self.intercept, self.coef[:, :, 0]])
+
+    def make_scalar_weights(self) -> Callable[[float], list]:
+        """For a scalar input x: ``w(x) = [h_1 .. h_K, x h_1 .. x h_K]`` (eq. 5's
+        responsibilities, log-sum-exp normalised, on Python floats): the conditional mean is
+        ``w(x) @ scalar_basis()``, linear in ``w``."""
+        if self._shape[1] != 1:
+            raise ValueError("make_scalar_weights needs a one-dimensional input")
+        terms = tuple(
+            zip(
+                self.log_norm.tolist(),
+                self.prec_chol[:, 0, 0].tolist(),
+                self._mp_flat.tolist(),
+                strict=True,
+            )
+        )
+        exp = math.exp
+
+        def weights(x: float) -> list:
+            s = [ln - 0.5 * (x * p - m) ** 2 for ln, p, m in terms]
+            top = max(s)
+            e = [exp(v - top) for v in s]
+            inv = 1.0 / sum(e)
+            h = [v * inv for v in e]
+            return h + [x * v for v in h]
+
+        return weights
+
+    def make_predict_list(self) -> Callable[[list], list]:
+        """The single-query conditional mean on Python floats: ``f(x)`` for a list x of n_in
+        floats -> list of n_out floats (:meth:`predict_one`'s algebra).
+
+        Tiny arrays make numpy's per-call overhead the whole cost, so the K (<= a few) log
+        weights and their log-sum-exp run on floats, between one numpy product
+        (:meth:`query_matrix`; none for a scalar input) and the weighted sum of the K
+        regressions.
+        """
+        k, n_in, n_out = self._shape
+        dot = np.dot
+        if n_in == 1:
+            weights = self.make_scalar_weights()
+            basis = self.scalar_basis()
+
+            def predict_list(x: list) -> list:
+                return dot(weights(x[0]), basis).tolist()
+
+            return predict_list
+
+        W = self.query_matrix()
+        kn = k * n_in
+        blocks = tuple(
+            zip(self.log_norm.tolist(), range(0, kn, n_in), range(n_in, kn + 1, n_in), strict=True)
+        )
+        exp, hypot = math.exp, math.hypot
+        one = [1.0]
+
+        def predict_list(x: list) -> list:
+            y = dot(x + one, W)
+            yl = y[:kn].tolist()
+            s = [ln - 0.5 * hypot(*yl[a:b]) ** 2 for ln, a, b in blocks]
+            top = max(s)
+            e = [exp(v - top) for v in s]
+            inv = 1.0 / sum(e)
+            return dot([v * inv for v in e], y[kn:].reshape(k, n_out)).tolist()
+
+        return predict_list
 
     @property
     def n_components(self) -> int:
@@ -174,11 +267,8 @@ class ConditionalGMM:
         return mean, cov
 
     def predict_one(self, x: np.ndarray) -> np.ndarray:
-        """Fast path for one query x (n_in,) -> (n_out,); a handful of small numpy calls."""
-        z = x @ self._p_flat - self._mp_flat
-        s = (z * z) @ self._g_sum + self.log_norm
-        e = np.exp(s - s.max())
-        return (e @ (self._b_flat @ x + self._c_flat).reshape(self._shape[0], -1)) / e.sum()
+        """Fast path for one query x (n_in,) -> (n_out,) (:meth:`make_predict_list`)."""
+        return np.array(self.predict_list(np.asarray(x, dtype=float).tolist()))
 
 
 def log_responsibilities(

@@ -56,6 +56,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
+from bisect import bisect_right
 from dataclasses import dataclass
 
 import numpy as np
@@ -869,24 +870,100 @@ class SEDS:
             0.5 * (cond_cov + cond_cov.transpose(0, 2, 1)),
         )
         self.speed_knots_ = None if speed_knots is None else np.asarray(speed_knots, dtype=float)
+        self._predict_list = self._make_predict_list()
         self._predict_one = self._make_predict_one()
 
+    def __getstate__(self) -> dict:
+        """Picklable state: without the single-state closures, which :meth:`__setstate__`
+        rebuilds from the same arrays."""
+        state = self.__dict__.copy()
+        state.pop("_predict_one", None)
+        state.pop("_predict_list", None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if "conditional_" in state:
+            self._predict_list = self._make_predict_list()
+            self._predict_one = self._make_predict_one()
+
     def _make_predict_one(self):
-        """The fastest single-state velocity: the GMR, times the speed profile if there is one."""
-        field = self.conditional_.predict_one
-        if self.speed_knots_ is None:
-            return field
-        lr, ls = self.speed_knots_[0].copy(), self.speed_knots_[1].copy()
-        P, x_star = self.lyapunov_matrix_.copy(), self.attractor_.copy()
-        interp, exp, log = np.interp, math.exp, math.log
+        """The single-state velocity on arrays, (d,) -> (d,) (:meth:`_make_predict_list`)."""
+        predict_list, array = self._predict_list, np.array
 
         def predict_one(x: np.ndarray) -> np.ndarray:
-            e = x - x_star
-            v = float(e @ P @ e)
-            s = exp(interp(0.5 * log(v), lr, ls)) if v > 0.0 else exp(ls[0])
-            return s * field(x)
+            return array(predict_list(x.tolist()))
 
         return predict_one
+
+    def _make_predict_list(self, pre: np.ndarray | None = None):
+        """The single-state velocity on Python floats: the GMR (eq. 5) times the speed profile
+        if there is one, from one numpy product; the K log weights, their log-sum-exp, the
+        weighted sum and ``np.interp`` on the knots (a bisection) run on floats, since numpy's
+        per-call overhead is the whole cost on a few numbers.
+
+        ``pre`` None: ``f(x)`` for a list x of d floats -> list of d floats. ``pre`` (m, d):
+        ``f(q) = velocity at u = q @ pre`` for a list q of m floats whose last is 1 (an affine
+        map, e.g. Algorithm 1's ``beta (xi - xi~)`` of a coupling's weights), folded into the
+        product. The product gives each component's whitened input ``z_k = (u - mu_k) P_k``,
+        its regression ``c_k + A_k u`` and, with a profile, ``C (u - xi*)`` with ``C^T C = P``
+        (so ``log sqrt(V) = log ||C (u - xi*)||``); without ``pre`` the ``u - xi*`` that enters
+        it is taken on floats, exactly as :meth:`speed_scale` does.
+        """
+        cond = self.conditional_
+        k, d, _ = cond._shape
+        kn, n_mu = k * d, 2 * k * d
+        W = cond.query_matrix()  # rows: u, 1
+        profile = self.speed_knots_ is not None
+        x_star = self.attractor_.tolist()
+        if profile:  # rows u - xi*: columns C^T (P = C^T C)
+            C_T = np.linalg.cholesky(self.lyapunov_matrix_)
+            W = np.block([[W, np.zeros((d + 1, d))], [np.zeros((d, W.shape[1])), C_T]])
+            lr, ls = self.speed_knots_[0].tolist(), self.speed_knots_[1].tolist()
+            slopes = [
+                (b1 - b0) / (a1 - a0)
+                for a0, a1, b0, b1 in zip(lr, lr[1:], ls, ls[1:], strict=False)
+            ]
+            lo, hi, s_lo, s_hi = lr[0], lr[-1], ls[0], ls[-1]
+        if pre is not None:
+            pre = np.asarray(pre, dtype=float)
+            last = np.zeros((len(pre), 1))
+            last[-1] = 1.0
+            rows = [pre, last] + ([pre - last * self.attractor_] if profile else [])
+            W = np.hstack(rows) @ W
+        W = np.ascontiguousarray(W)
+        blocks = tuple(
+            zip(cond.log_norm.tolist(), range(0, kn, d), range(d, kn + 1, d), strict=True)
+        )
+        dot, exp, log, hypot, bisect = np.dot, math.exp, math.log, math.hypot, bisect_right
+        one = [1.0]
+
+        def predict_list(x: list) -> list:
+            if pre is not None:
+                y = dot(x, W)
+            elif profile:
+                y = dot(x + one + [a - b for a, b in zip(x, x_star, strict=True)], W)
+            else:
+                y = dot(x + one, W)
+            yl = y[:kn].tolist()
+            s = [ln - 0.5 * hypot(*yl[a:b]) ** 2 for ln, a, b in blocks]
+            top = max(s)
+            e = [exp(v - top) for v in s]
+            scale = 1.0 / sum(e)
+            if profile:
+                r = hypot(*y[n_mu:].tolist())  # sqrt(V(u))
+                ln_s = s_lo
+                if r > 0.0:
+                    lv = log(r)
+                    if lv >= hi:
+                        ln_s = s_hi
+                    elif lv > lo:  # np.interp
+                        j = bisect(lr, lv) - 1
+                        ln_s = slopes[j] * (lv - lr[j]) + ls[j]
+                scale *= exp(ln_s)
+            return dot([v * scale for v in e], y[kn:n_mu].reshape(k, d)).tolist()
+
+        return predict_list
 
     def speed_scale(self, X: np.ndarray) -> np.ndarray:
         """Speed profile s(X) (n_samples,) (ones without a profile); see
