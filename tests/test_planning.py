@@ -267,15 +267,21 @@ def test_lookup_forward_model_follows_algorithm_1_in_time(human_timed_cds):
     rng = np.random.default_rng(3)
     for _ in range(6):
         xi_e = np.clip(rng.normal(size=2) * 150.0, -400.0, 400.0)
-        for start, path in (
-            (ref, look.segment_paths(xi_e[None])[0]),
-            (0.6 * ref, look.rollout(xi_e[None], 0.6 * ref[None])[0]),
+        far = xi_e * (420.0 / np.linalg.norm(xi_e))  # the gaze on an obstacle, far away
+        for start, eye, path in (
+            (ref, xi_e, look.segment_paths(xi_e[None])[0]),
+            (0.6 * ref, xi_e, look.rollout(xi_e[None], 0.6 * ref[None])[0]),
+            (0.9 * ref, far, look.rollout(far[None], 0.9 * ref[None])[0]),
         ):
-            euler, _ = predict_arm_path(cds, xi_e, start, 0.04, 8.0)
+            euler, _ = predict_arm_path(cds, eye, start, 0.04, 8.0)
             n = min(len(euler), len(path))
             err = np.linalg.norm(euler[:n] - path[:n], axis=1).max()
             assert err <= 0.02 * np.linalg.norm(start), err
             assert abs(len(euler) - len(path)) <= 1
+    # one start (a re-plan) takes the steps on floats: the same path as in a batch
+    e2, a2 = np.array([[120.0, -60.0]] * 2), np.array([0.7 * ref] * 2)
+    one, batch = look.rollout(e2[:1], a2[:1])[0], look.rollout(e2, a2)[0]
+    np.testing.assert_allclose(one, batch, rtol=0, atol=1e-12)
 
 
 def test_tabulated_hand_distance_is_a_tight_lower_bound():

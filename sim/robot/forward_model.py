@@ -26,6 +26,7 @@ and measured by ``benchmarks/bench_planning.py``.
 
 from __future__ import annotations
 
+import bisect
 import math
 import weakref
 
@@ -35,6 +36,11 @@ from numpy.typing import ArrayLike, NDArray
 from models.cds import CDS
 
 __all__ = ["EyeArmLookup", "lookup_for"]
+
+#: the longest arm step, in table sub-steps ``h_a``, where the speed profile is slow: 3 keeps
+#: the rollout within 1.1 % of the start distance of Algorithm 1's fixed-step Euler path on
+#: the test model (2.4 % at 4, 3 % unbounded) and halves the cost of a far-gaze re-plan
+MAX_STRIDE = 3
 
 
 def _substeps(dt: float, stable: float) -> int:
@@ -71,8 +77,14 @@ class EyeArmLookup:
         cfg = cds.get_config()
         self.gain_a = float(cfg["alpha_a"]) * float(cds.speed_a_)
         self.beta_a = float(cfg["beta_a"])
-        self.f_e = _lean_field(cds.eye_field_)
+        eye_field = _lean_field(cds.eye_field_)
+        self.f_e = lambda e: eye_field(e)[0]
         self._arm_field = _lean_field(cds.arm_)
+        self._arm_one = _one_field(cds.arm_)
+        knots = cds.arm_.speed_knots_
+        #: the arm's stable Euler step (s) and the speed profile's peak it assumes
+        self.stable_step_a = cds.stable_dt(("arm",))
+        self.s_max_a = 1.0 if knots is None else float(np.exp(np.max(knots[1])))
         self.c_ea = cds.coupling_ea_.conditional_.predict
         self.offset_a = np.asarray(cds.offset_a_, dtype=float)
         self.eye_deadzone = float(cds.eye_deadzone_)
@@ -81,7 +93,7 @@ class EyeArmLookup:
         self.arm_ref = np.asarray(arm_ref, dtype=float)
         self.dt = float(dt)
         self.stop_fraction = float(stop_fraction)
-        self.n_arm = _substeps(dt, cds.stable_dt(("arm",)))
+        self.n_arm = _substeps(dt, self.stable_step_a)
         self.h_a = self.dt / self.n_arm
         self.n_eye = _substeps(self.h_a, cds.stable_dt(("eye",)))
         self.n_samples = max(1, math.ceil(horizon_s / dt))
@@ -129,23 +141,69 @@ class EyeArmLookup:
         (B, J, 3); samples every ``dt`` (B, n + 1, 3). ``hold``: run to the horizon (for the
         table) instead of stopping once every start has arrived. The arm's tolerance gate of
         :meth:`models.cds.CDS.step` is left out: below it the field moves the state by less
-        than the tolerance (a fraction of a millimetre) before :meth:`_trim` ends the path."""
+        than the tolerance (a fraction of a millimetre) before :meth:`_trim` ends the path.
+
+        The step is the arm's stable step where its speed profile is at its peak and up to
+        :data:`MAX_STRIDE` times longer where the profile is slower: ``m`` table sub-steps
+        ``h_a`` at once, ``m = floor(h_s s_max / (h_a s))`` with ``h_s`` the stable step (which
+        assumes ``s = s_max`` everywhere) and ``s`` the largest profile value of the batch at
+        the last step (a far-away start creeps at a fifth of the peak speed while its eye
+        saccades). A step of ``m`` sub-steps reads the desired state at its middle (at its end
+        for ``m = 1``, as Algorithm 1 does): the arm tracks a moving desired state, and the
+        end value would lead it by half a step."""
         a = a.copy()
         stop = np.maximum(self.arm_tol, self.stop_fraction * np.sqrt((a * a).sum(axis=1)))
         out = [a]
         n_des = des.shape[1]
-        gh, b = self.gain_a * self.h_a, self.beta_a
+        b = self.beta_a
+        ratio = self.stable_step_a / self.h_a * self.s_max_a
+        if len(a) == 1 and not hold:  # a re-plan: the same steps on floats
+            return self._arm_one_path(a[0], des[0], float(stop[0]), ratio)
         f = self._arm_field
-        j = 0
-        for _ in range(self.n_samples):
-            for _ in range(self.n_arm):
-                d = des[:, j] if j < n_des else self.des_final
-                a = a + gh * f(b * (a - d))
-                j += 1
+        m, j = 1, 0
+        for k in range(self.n_samples):
+            end = (k + 1) * self.n_arm
+            while j < end:
+                m = min(m, end - j)
+                jj = j + m // 2  # the desired state at the step's middle
+                d = des[:, jj] if jj < n_des else self.des_final
+                v, s = f(b * (a - d))
+                a = a + (self.gain_a * self.h_a * m) * v
+                j += m
+                m = max(1, min(MAX_STRIDE, int(ratio / float(s.max()))))
             out.append(a)
             if not hold and bool((np.einsum("bi,bi->b", a, a) <= stop * stop).all()):
                 break
         return np.stack(out, axis=1)
+
+    def _arm_one_path(
+        self, a0: NDArray[np.float64], des: NDArray[np.float64], stop: float, ratio: float
+    ) -> NDArray[np.float64]:
+        """:meth:`_arm` for one start (3,) on Python floats (numpy's per-call overhead is the
+        whole cost on three numbers): the same steps, (1, n + 1, 3)."""
+        f, b, gh0 = self._arm_one, self.beta_a, self.gain_a * self.h_a
+        table = des.tolist()
+        final = self.des_final.tolist()
+        n_des = len(table)
+        x = a0.tolist()
+        out = [x]
+        stop2 = stop * stop
+        m, j = 1, 0
+        for k in range(self.n_samples):
+            end = (k + 1) * self.n_arm
+            while j < end:
+                m = min(m, end - j)
+                jj = j + m // 2
+                d = table[jj] if jj < n_des else final
+                v, s = f([b * (xi - di) for xi, di in zip(x, d, strict=True)])
+                g = gh0 * m
+                x = [xi + g * vi for xi, vi in zip(x, v, strict=True)]
+                j += m
+                m = max(1, min(MAX_STRIDE, int(ratio / s)))
+            out.append(x)
+            if x[0] * x[0] + x[1] * x[1] + x[2] * x[2] <= stop2:
+                break
+        return np.asarray(out)[None]
 
     # -- queries --------------------------------------------------------------------------------
     def _weights(self, xi_e: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray]:
@@ -194,21 +252,53 @@ class EyeArmLookup:
 
 
 def _lean_field(seds) -> callable:
-    """The batch velocity of a fitted :class:`models.seds.SEDS` for states (B, d): the GMR
-    conditional mean (:func:`_lean_predict`) times the speed profile ``s`` where it has one
-    (:meth:`models.seds.SEDS.speed_scale`), the field :meth:`models.cds.CDS.step` integrates."""
+    """The batch velocity of a fitted :class:`models.seds.SEDS` for states (B, d) and its speed
+    profile ``s`` (B,) (:meth:`models.seds.SEDS.speed_scale`; ones without one): ``s`` times
+    the GMR conditional mean (:func:`_lean_predict`), the field :meth:`models.cds.CDS.step`
+    integrates."""
     f = _lean_predict(seds.conditional_)
     knots = getattr(seds, "speed_knots_", None)
     if knots is None:
-        return f
+        return lambda x: (f(x), np.ones(len(x)))
     lr, ls = (np.ascontiguousarray(k) for k in knots)
     p, x_star = seds.lyapunov_matrix_, seds.attractor_
 
-    def predict(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    def predict(x: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         d = x - x_star
         v = np.einsum("bi,ij,bj->b", d, p, d)
         s = np.exp(np.interp(0.5 * np.log(np.maximum(v, 1e-300)), lr, ls))
-        return s[:, None] * f(x)
+        return s[:, None] * f(x), s
+
+    return predict
+
+
+def _one_field(seds) -> callable:
+    """:func:`_lean_field` for one state, on a list of d floats: the SEDS's single-state fast
+    path (``_predict_list``, the speed profile included) and the profile value ``s``."""
+    f = seds._predict_list
+    knots = getattr(seds, "speed_knots_", None)
+    if knots is None:
+        return lambda u: (f(u), 1.0)
+    lr, ls = (list(map(float, k)) for k in knots)
+    p = np.asarray(seds.lyapunov_matrix_, dtype=float).tolist()
+    x_star = list(map(float, seds.attractor_))
+    exp, log, right = math.exp, math.log, bisect.bisect_right
+
+    def predict(u: list[float]) -> tuple[list[float], float]:
+        e = [a - b for a, b in zip(u, x_star, strict=True)]
+        v = sum(
+            ei * sum(pij * ej for pij, ej in zip(row, e, strict=True))
+            for ei, row in zip(e, p, strict=True)
+        )
+        lv = 0.5 * log(v) if v > 0.0 else -math.inf
+        i = right(lr, lv)
+        if i == 0:
+            ln_s = ls[0]
+        elif i == len(lr):
+            ln_s = ls[-1]
+        else:
+            ln_s = ls[i - 1] + (lv - lr[i - 1]) / (lr[i] - lr[i - 1]) * (ls[i] - ls[i - 1])
+        return f(u), exp(ln_s)
 
     return predict
 
