@@ -93,7 +93,10 @@ def test_onset_error(chain, request):
         request.applymarker(
             pytest.mark.xfail(
                 reason="onset of a non-minimum-jerk start: on 3 x 8 trials max 88 ms (beta "
-                "(2, 3), early by 52 ms on average) and 43 ms (lognormal, late by 24 ms)",
+                "(2, 3), early by 52 ms on average; seed 7: 80 ms, -48 ms) and 43 ms (lognormal, "
+                "late by 24 ms; seed 7: 41 ms, +25 ms). The beta reach passes the minimum-jerk "
+                "misfit gate; a per-trial choice of the start shape (2 or 3) is not identifiable "
+                "under the 3 mm noise (default cohort onset max 7.8 -> 86 ms)",
                 strict=False,
             )
         )
@@ -104,8 +107,10 @@ def test_per_subject_lag_error(chain, request):
     _, _, _, _, res, _ = chain
     request.applymarker(
         pytest.mark.xfail(
-            reason="on 3 x 8 trials 3.1 pp (beta) and 7.8 pp (lognormal: the tail fit ends "
-            "~200 ms after a reach that stops against the target at 5 % of its peak speed)",
+            reason="on 3 x 8 trials 3.1 pp (beta; seed 7: 2.7 pp) and 7.8 pp (lognormal; seed "
+            "7: 8.5 pp: the tail fit ends ~210 ms after a reach that stops against the target at "
+            "5 % of its peak speed; the clean samples' smoothing rounds that stop, so no tail "
+            "power fitted to them, per trial or pooled per subject, locates it)",
             strict=False,
         )
     )
