@@ -76,9 +76,14 @@ Device = Literal["gaze", "imu", "glove", "stereo"]
 assert get_args(Device) == DEVICES
 EVENTS: tuple[str, ...] = ("start_cue", "grasped")
 CONDITIONS: tuple[str, ...] = ("free", "obstacle")
+Condition = Literal["free", "obstacle"]
+"""A trial condition, as a type (configs that choose conditions use ``tuple[Condition, ...]``)."""
+assert get_args(Condition) == CONDITIONS
 HANDEDNESS: tuple[str, ...] = ("right",)
 """Allowed metadata ``handedness``: format v1 describes right-hand reaches (the IMU suit's arm
 joints are the right arm's, x points to the subject's right)."""
+Handedness = Literal["right"]
+assert get_args(Handedness) == HANDEDNESS
 
 GLOVE_MAX_COUNT = 4095
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, get_args
 
 from artifacts.checks import check, check_each, check_in
 from recording.vocabulary import (
@@ -24,6 +24,8 @@ from recording.vocabulary import (
     GLOVE_SENSORS,
     HAND_DOF,
     IMU_JOINTS,
+    Condition,
+    Handedness,
 )
 
 N_JOINTS = len(IMU_JOINTS)
@@ -82,7 +84,8 @@ class TimingConfig:
         check_in(self, "grasp_event_drop_fraction", 0, 1)
 
 
-REACH_PROFILES = ("minimum_jerk", "beta", "lognormal")
+ReachProfile = Literal["minimum_jerk", "beta", "lognormal"]
+REACH_PROFILES: tuple[str, ...] = get_args(ReachProfile)
 
 
 @dataclass(frozen=True)
@@ -99,7 +102,7 @@ class ReachConfig:
     timing changes.
     """
 
-    profile: Literal["minimum_jerk", "beta", "lognormal"]
+    profile: ReachProfile
     beta_shape: tuple[float, float]
     lognormal_sigma: float
     lognormal_quantiles: tuple[float, float]
@@ -466,8 +469,8 @@ class CohortConfig:
     seed: int
     n_subjects: int
     n_trials: int
-    conditions: tuple[Literal["free", "obstacle"], ...]
-    handedness: Literal["right"]  # only a right-handed reach is modelled
+    conditions: tuple[Condition, ...]
+    handedness: Handedness  # only a right-handed reach is modelled
     randomise_order: bool
     timing: TimingConfig
     reach: ReachConfig
