@@ -11,14 +11,14 @@ stage does.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Literal
 
-Condition = Literal["free", "obstacle"]
+from artifacts.checks import check, check_each, check_in
+from recording.vocabulary import Condition
 
 
-def _check(cond: bool, key: str, what: str, value: Any) -> None:
-    if not cond:
-        raise ValueError(f"{key}: {what}, got {value!r}")
+def _not_empty(v: tuple) -> bool:
+    return len(v) > 0
 
 
 @dataclass(frozen=True)
@@ -30,9 +30,8 @@ class SedsOptions:
     max_samples: int
 
     def __post_init__(self) -> None:
-        _check(self.tol > 0, "tol", "must be > 0", self.tol)
-        _check(self.stability_margin > 0, "stability_margin", "must be > 0", self.stability_margin)
-        _check(self.max_samples >= 10, "max_samples", "must be >= 10", self.max_samples)
+        check_each(self, ("tol", "stability_margin"), lambda v: v > 0, "must be > 0")
+        check(self.max_samples >= 10, "max_samples", "must be >= 10", self.max_samples)
 
 
 @dataclass(frozen=True)
@@ -65,14 +64,13 @@ class CouplingOptions:
     speed_profile: tuple[Literal["eye", "arm", "hand"], ...]
 
     def __post_init__(self) -> None:
-        for key in ("coupling_ea_components", "coupling_ah_components"):
-            _check(getattr(self, key) >= 1, key, "must be >= 1", getattr(self, key))
-        _check(0 < self.rel_tol < 1, "rel_tol", "must be in (0, 1)", self.rel_tol)
-        _check(self.reg_covar >= 0, "reg_covar", "must be >= 0", self.reg_covar)
-        dz = self.coupling_deadzone
-        _check(0 <= dz < 1, "coupling_deadzone", "must be in [0, 1)", dz)
+        components = ("coupling_ea_components", "coupling_ah_components")
+        check_each(self, components, lambda v: v >= 1, "must be >= 1")
+        check_in(self, "rel_tol", 0, 1, lo_open=True, hi_open=True)
+        check(self.reg_covar >= 0, "reg_covar", "must be >= 0", self.reg_covar)
+        check_in(self, "coupling_deadzone", 0, 1, hi_open=True)
         gain = self.coupling_phase_gain
-        _check(gain >= 0, "coupling_phase_gain", "must be >= 0", gain)
+        check(gain >= 0, "coupling_phase_gain", "must be >= 0", gain)
 
 
 @dataclass(frozen=True)
@@ -84,7 +82,7 @@ class RestPostureOptions:
     frame: Literal["target", "table"]
 
     def __post_init__(self) -> None:
-        _check(self.n_components >= 1, "n_components", "must be >= 1", self.n_components)
+        check(self.n_components >= 1, "n_components", "must be >= 1", self.n_components)
 
 
 @dataclass(frozen=True)
@@ -96,10 +94,8 @@ class GridConfig:
     max_iter: tuple[int, ...]
 
     def __post_init__(self) -> None:
-        for key in ("n_components", "objective", "max_iter"):
-            _check(len(getattr(self, key)) > 0, key, "must not be empty", getattr(self, key))
-        _check(min(self.n_components) >= 1, "n_components", "must be >= 1", self.n_components)
-        _check(min(self.max_iter) >= 1, "max_iter", "must be >= 1", self.max_iter)
+        check_each(self, ("n_components", "objective", "max_iter"), _not_empty, "must not be empty")
+        check_each(self, ("n_components", "max_iter"), lambda v: min(v) >= 1, "must be >= 1")
 
     def as_dict(self) -> dict[str, tuple]:
         return {"n_components": self.n_components, "objective": self.objective,
@@ -114,7 +110,7 @@ class SelectionConfig:
     grid: GridConfig
 
     def __post_init__(self) -> None:
-        _check(self.n_folds >= 2, "n_folds", "must be >= 2", self.n_folds)
+        check(self.n_folds >= 2, "n_folds", "must be >= 2", self.n_folds)
 
 
 @dataclass(frozen=True)
@@ -133,6 +129,6 @@ class TrainConfig:
     seed: int
 
     def __post_init__(self) -> None:
-        _check(self.rollout_factor >= 1, "rollout_factor", "must be >= 1", self.rollout_factor)
-        for key in ("cds_conditions", "rest_conditions"):
-            _check(len(getattr(self, key)) > 0, key, "must not be empty", getattr(self, key))
+        check(self.rollout_factor >= 1, "rollout_factor", "must be >= 1", self.rollout_factor)
+        conditions = ("cds_conditions", "rest_conditions")
+        check_each(self, conditions, _not_empty, "must not be empty")
