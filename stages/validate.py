@@ -30,6 +30,7 @@ import pandas as pd
 from analysis.lag import ConvergenceLag
 from analysis.robot_trials import summarise
 from artifacts import headline, write_csv, write_json, write_parquet
+from artifacts.checks import check, check_each
 from artifacts.timing import split_timing, split_timing_columns
 from sim.robot.campaign import SWEEP_FAILURES, run_campaign, trial_specs
 from sim.robot.grasp_check import FAILURE_CLASSES
@@ -56,12 +57,9 @@ class ValidateConfig:
     trial: TrialConfig
 
     def __post_init__(self) -> None:
-        if self.n_trials < 1:
-            raise ValueError(f"n_trials: must be >= 1, got {self.n_trials}")
-        if self.rerun_every < 1:
-            raise ValueError(f"rerun_every: must be >= 1, got {self.rerun_every}")
-        if self.d_safety is not None and not self.d_safety > 0:
-            raise ValueError(f"d_safety: must be > 0 m or null, got {self.d_safety}")
+        check_each(self, ("n_trials", "rerun_every"), lambda v: v >= 1, "must be >= 1")
+        d = self.d_safety
+        check(d is None or d > 0, "d_safety", "must be > 0 m or null", d)
 
 
 HELP = "PyBullet trials of the CDS on the simulated iCub"

@@ -29,6 +29,7 @@ import pandas as pd
 
 from analysis.clutter_trials import summarise
 from artifacts import headline, write_json, write_parquet
+from artifacts.checks import check, check_in
 from artifacts.timing import split_timing, split_timing_columns
 from sim.robot.clutter_check import FAILURES
 from sim.robot.clutter_controllers import Method
@@ -68,13 +69,11 @@ class ValidateDmpConfig:
     trial: ClutterTrialConfig
 
     def __post_init__(self) -> None:
-        if self.check_seed == self.seed:
-            raise ValueError(f"check_seed: must differ from seed, got {self.check_seed}")
-        if not 0 <= self.ablation_scenes <= self.scenes.n_scenes:
-            raise ValueError(f"ablation_scenes: in [0, n_scenes], got {self.ablation_scenes}")
-        bad = [i for i in self.rerun_scenes if not 0 <= i < self.scenes.n_scenes]
-        if bad:
-            raise ValueError(f"rerun_scenes: scene indices in [0, n_scenes), got {bad}")
+        check(self.check_seed != self.seed, "check_seed", "must differ from seed", self.check_seed)
+        n = self.scenes.n_scenes
+        check_in(self, "ablation_scenes", 0, n)
+        bad = [i for i in self.rerun_scenes if not 0 <= i < n]
+        check(not bad, "rerun_scenes", "must be scene indices in [0, n_scenes)", bad)
 
 
 HELP = "grasping in clutter: via points, standard DMPs and ECVD-DMPs (Kroemer Fig. 6)"

@@ -37,6 +37,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from artifacts.checks import check
 from models.dmp import GraspPrimitives, TaskFrames
 from models.ecvd import ECVDs, FingerDetractor, HandDetractor, StrengthProfile, contact_plane
 from sim.robot.clutter_scene import TABLE_LABEL, TARGET_LABEL, GraspSpec
@@ -84,10 +85,9 @@ class StrengthWindow:
     overlap: float
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.start < self.end <= 1.0:
-            raise ValueError(f"start, end: need 0 <= start < end <= 1, got {self.start, self.end}")
-        if self.peak < 0.0:
-            raise ValueError(f"peak: must be >= 0, got {self.peak}")
+        ok = 0.0 <= self.start < self.end <= 1.0
+        check(ok, "start, end", "need 0 <= start < end <= 1", (self.start, self.end))
+        check(self.peak >= 0.0, "peak", "must be >= 0", self.peak)
 
     def profile(self, alpha_x: float) -> StrengthProfile:
         return StrengthProfile.window(
@@ -120,8 +120,8 @@ class HandFieldConfig:
     segment_half_length: float | None
 
     def __post_init__(self) -> None:
-        if self.segment_half_length is not None and self.segment_half_length < 0.0:
-            raise ValueError(f"segment_half_length: must be >= 0, got {self.segment_half_length}")
+        half = self.segment_half_length
+        check(half is None or half >= 0.0, "segment_half_length", "must be >= 0", half)
 
 
 @dataclass(frozen=True)
@@ -175,10 +175,8 @@ class ApproachConfig:
     finger_goal: FingerGoalConfig
 
     def __post_init__(self) -> None:
-        if self.run_s < self.duration_s:
-            raise ValueError(f"run_s: must be >= duration_s, got {self.run_s}")
-        if len(self.hand_open) != 9:
-            raise ValueError(f"hand_open: 9 closures, got {len(self.hand_open)}")
+        check(self.run_s >= self.duration_s, "run_s", "must be >= duration_s", self.run_s)
+        check(len(self.hand_open) == 9, "hand_open", "must be 9 closures", self.hand_open)
 
 
 @dataclass(frozen=True)

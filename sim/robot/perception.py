@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from artifacts.checks import check
 from sim.robot.camera import project
 from sim.robot.world import OBJECT_NAMES, World
 
@@ -50,12 +51,10 @@ class PerceptionConfig:
     field_px: tuple[float, float]
 
     def __post_init__(self) -> None:
-        if not self.camera_hz > 0:
-            raise ValueError(f"camera_hz must be > 0, got {self.camera_hz}")
-        if self.delay_frames < 0:
-            raise ValueError(f"delay_frames must be >= 0, got {self.delay_frames}")
-        if len(self.field_px) != 2 or min(self.field_px) <= 0:
-            raise ValueError(f"field_px must be (width, height) > 0, got {self.field_px}")
+        check(self.camera_hz > 0, "camera_hz", "must be > 0", self.camera_hz)
+        check(self.delay_frames >= 0, "delay_frames", "must be >= 0", self.delay_frames)
+        field_ok = len(self.field_px) == 2 and min(self.field_px) > 0
+        check(field_ok, "field_px", "must be (width, height) > 0", self.field_px)
 
 
 @dataclass(frozen=True)
