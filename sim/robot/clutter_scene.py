@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from sim.robot.world import WorldConfig
-from sim.shapes import Body, Part, horizontal_gap
+from sim.shapes import Body, Part, bottle_parts, horizontal_gap
 
 #: ECVD labels: the target, its stand, the table; obstacle ``k`` has ``FIRST_OBSTACLE_LABEL + k``.
 TARGET_LABEL, STAND_LABEL, TABLE_LABEL, FIRST_OBSTACLE_LABEL = 0, 1, 2, 3
@@ -267,9 +267,7 @@ def draw_obstacle_shape(
         r, h = rng.uniform(*sizes.bottle_radius), rng.uniform(*sizes.bottle_height)
         hb = sizes.bottle_body_fraction * h
         rn = sizes.bottle_neck_fraction * r
-        body = Part("cylinder", (x, y, z0 + hb / 2), (r, r, hb))
-        neck = Part("cylinder", (x, y, z0 + hb + (h - hb) / 2), (rn, rn, h - hb))
-        return (body, neck), sizes.bottle_mass
+        return bottle_parts((x, y, z0), r, hb, rn, h - hb), sizes.bottle_mass
     if kind == "box":
         sx, sy = rng.uniform(*sizes.box_side, size=2)
         h = rng.uniform(*sizes.box_height)
