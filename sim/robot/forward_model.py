@@ -14,14 +14,20 @@ attractor. Integrated step by step that is some 2,000 Euler sub-steps at the eye
    the palm's start offset onto the model's typical start ``arm_ref`` (rotation and scale,
    :mod:`sim.robot.controller`). So the arm path of a segment start is a function of
    ``xi_e0`` too, and is tabulated on the same grid (:meth:`EyeArmLookup.segment_paths`).
-   Any other start (a re-plan in the middle of a reach) integrates the arm DS alone, at its own
-   stable Euler step, for a batch of starts at once (:meth:`EyeArmLookup.rollout`).
+   Any other start (a re-plan in the middle of a reach) integrates the arm DS alone for a
+   batch of starts at once, or on Python floats for one (:meth:`EyeArmLookup.rollout`).
 
-The arm runs at its own stable step ``h_a`` (``dt / n_arm``), reading the eye's desired arm
-state at the end of each arm sub-step, as the multirate model of :mod:`sim.robot.planning`
-does; the eye at its own stable step. Start eye states outside the grid (``eye_grid_px``, model
-px) are clamped to its edge. The distance to Algorithm 1's Euler path is bounded in the tests
-and measured by ``benchmarks/bench_planning.py``.
+It integrates what :meth:`models.cds.CDS.step` does, as the controller calls it (the gated
+eye's gate open): the arm's speed profile and calibrated speed ``s_a``, and the coupling's dead
+zone, ``Psi_e = max(0, ||xi_e|| - r)``. (Without them the predicted reach arrived 1.6x too late
+and strayed 19-30 % of its start distance from Algorithm 1's in time.) The arm runs at its own
+stable step ``h_a`` (``dt / n_arm``, which assumes the profile's peak speed), up to
+:data:`MAX_STRIDE` of them at once where the profile is slower, reading the eye's desired arm
+state at the end of each sub-step, as the multirate model of :mod:`sim.robot.planning` does
+(at the middle of a longer step); the eye at its own stable step. Start eye states outside the
+grid (``eye_grid_px``, model px) are clamped to its edge. The distance to Algorithm 1's Euler
+path is bounded in the tests (``tests/test_planning.py``: at most 2 % of the start distance,
+sample for sample) and the compute measured by ``benchmarks/bench_planning.py``.
 """
 
 from __future__ import annotations
