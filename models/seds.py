@@ -896,7 +896,7 @@ class SEDS:
 
         return predict_one
 
-    def _make_predict_list(self, pre: np.ndarray | None = None):
+    def _make_predict_list(self, pre: np.ndarray | None = None, with_speed: bool = False):
         """The single-state velocity on Python floats: the GMR (eq. 5) times the speed profile
         if there is one, from one numpy product; the K log weights, their log-sum-exp, the
         weighted sum and ``np.interp`` on the knots (a bisection) run on floats, since numpy's
@@ -908,7 +908,9 @@ class SEDS:
         product. The product gives each component's whitened input ``z_k = (u - mu_k) P_k``,
         its regression ``c_k + A_k u`` and, with a profile, ``C (u - xi*)`` with ``C^T C = P``
         (so ``log sqrt(V) = log ||C (u - xi*)||``); without ``pre`` the ``u - xi*`` that enters
-        it is taken on floats, exactly as :meth:`speed_scale` does.
+        it is taken on floats, exactly as :meth:`speed_scale` does. ``with_speed``: return the
+        velocity and the profile value ``s`` (1 without a profile), for a caller that adapts its
+        step to it.
         """
         cond = self.conditional_
         k, d, _ = cond._shape
@@ -950,6 +952,7 @@ class SEDS:
             top = max(s)
             e = [exp(v - top) for v in s]
             scale = 1.0 / sum(e)
+            speed = 1.0
             if profile:
                 r = hypot(*y[n_mu:].tolist())  # sqrt(V(u))
                 ln_s = s_lo
@@ -960,8 +963,10 @@ class SEDS:
                     elif lv > lo:  # np.interp
                         j = bisect(lr, lv) - 1
                         ln_s = slopes[j] * (lv - lr[j]) + ls[j]
-                scale *= exp(ln_s)
-            return dot([v * scale for v in e], y[kn:n_mu].reshape(k, d)).tolist()
+                speed = exp(ln_s)
+                scale *= speed
+            out = dot([v * scale for v in e], y[kn:n_mu].reshape(k, d)).tolist()
+            return (out, speed) if with_speed else out
 
         return predict_list
 

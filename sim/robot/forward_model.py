@@ -32,7 +32,6 @@ sample for sample) and the compute measured by ``benchmarks/bench_planning.py``.
 
 from __future__ import annotations
 
-import bisect
 import math
 import weakref
 
@@ -280,33 +279,9 @@ def _lean_field(seds) -> callable:
 
 def _one_field(seds) -> callable:
     """:func:`_lean_field` for one state, on a list of d floats: the SEDS's single-state fast
-    path (``_predict_list``, the speed profile included) and the profile value ``s``."""
-    f = seds._predict_list
-    knots = getattr(seds, "speed_knots_", None)
-    if knots is None:
-        return lambda u: (f(u), 1.0)
-    lr, ls = (list(map(float, k)) for k in knots)
-    p = np.asarray(seds.lyapunov_matrix_, dtype=float).tolist()
-    x_star = list(map(float, seds.attractor_))
-    exp, log, right = math.exp, math.log, bisect.bisect_right
-
-    def predict(u: list[float]) -> tuple[list[float], float]:
-        e = [a - b for a, b in zip(u, x_star, strict=True)]
-        v = sum(
-            ei * sum(pij * ej for pij, ej in zip(row, e, strict=True))
-            for ei, row in zip(e, p, strict=True)
-        )
-        lv = 0.5 * log(v) if v > 0.0 else -math.inf
-        i = right(lr, lv)
-        if i == 0:
-            ln_s = ls[0]
-        elif i == len(lr):
-            ln_s = ls[-1]
-        else:
-            ln_s = ls[i - 1] + (lv - lr[i - 1]) / (lr[i] - lr[i - 1]) * (ls[i] - ls[i - 1])
-        return f(u), exp(ln_s)
-
-    return predict
+    path (:meth:`models.seds.SEDS._make_predict_list`), the velocity with the speed profile
+    and the profile value ``s``."""
+    return seds._make_predict_list(with_speed=True)
 
 
 def _lean_predict(cond) -> callable:
