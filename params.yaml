@@ -250,10 +250,12 @@ validate:
     # obstacle_layout segment (a rule that consults no model): the obstacle on the start-to-grasp
     # segment at a seeded fraction of it, displaced perpendicular by a seeded offset (m, + = away
     # from the body); predicted_path: the issue-7 layouts above, beside the model's predicted path.
-    # segment stays opt-in until it passes: seeds 0-19 / 1000-1019 at 57c5d68, obstacle 17 / 16
-    # of 20 (3 / 2 obstacle collisions: grasp poses that leave the hand or forearm < 3 mm from
-    # it), obstacle_perturbed 15 / 17 of 20 (jumps that land within the open fingers' reach at
-    # the grasp point); free 20 / 18, target_perturbed 19 / 20
+    # segment stays opt-in until it passes. Seed 0 / 1000 with the forward model that follows
+    # CDS.step (2aa05ec): obstacle 17 / 17 of 20 (2 / 1 forearm collisions: the posterior side is
+    # the only open one and 12 of 20 plans keep < hand_clearance), obstacle_perturbed 1 / 5 of 20
+    # (10 / 10 "no admissible obstacle jump": behind a posterior detour the palm-to-grasp segment
+    # lies within the hand's reach; 9 / 5 collisions); before it (be4767f) obstacle 12 of 20,
+    # obstacle_perturbed 0 of 20 (seed 0)
     obstacle_fraction: [0.4, 0.6]
     obstacle_side_offset: [-0.03, 0.03]
     obstacle_layout: predicted_path
