@@ -251,7 +251,7 @@ validate:
     # segment at a seeded fraction of it, displaced perpendicular by a seeded offset (m, + = away
     # from the body); predicted_path: the issue-7 layouts above, beside the model's predicted path.
     # segment stays opt-in until it passes. Seed 0 / 1000 with the forward model that follows
-    # CDS.step (2aa05ec): obstacle 17 / 17 of 20 (2 / 1 obstacle collisions: the posterior side is
+    # CDS.step (05310b4): obstacle 17 / 17 of 20 (2 / 1 obstacle collisions: the posterior side is
     # the only open one, 12 of 20 plans of seed 0 keep < hand_clearance), obstacle_perturbed 1 / 5 of 20
     # (10 / 10 "no admissible obstacle jump": behind a posterior detour the palm-to-grasp segment
     # lies within the hand's reach; 9 / 5 collisions); before it (be4767f) obstacle 12 of 20,
