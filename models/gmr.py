@@ -104,6 +104,18 @@ def gmm_bic(X: np.ndarray, n_components: int, *, random_state: int = 0, reg_cova
     return float(gmm.bic(X))
 
 
+def component_weights(z: list[float], blocks: tuple) -> tuple[list[float], float]:
+    """The K unnormalised responsibilities of one query on Python floats and 1 / their sum:
+    ``exp(log_norm_k - ||z_k||^2 / 2 - max)`` from the whitened inputs ``z`` (the K blocks
+    ``z[a:b]`` of ``blocks = ((log_norm_k, a, b), ...)``), shared by the single-query paths of
+    :class:`ConditionalGMM` and :class:`models.seds.SEDS`."""
+    hypot, exp = math.hypot, math.exp
+    s = [ln - 0.5 * hypot(*z[a:b]) ** 2 for ln, a, b in blocks]
+    top = max(s)
+    e = [exp(v - top) for v in s]
+    return e, 1.0 / sum(e)
+
+
 @dataclass(frozen=True)
 class ConditionalGMM:
     """A GMM conditioned on input dimensions, with everything query-independent precomputed.
@@ -219,16 +231,11 @@ class ConditionalGMM:
         blocks = tuple(
             zip(self.log_norm.tolist(), range(0, kn, n_in), range(n_in, kn + 1, n_in), strict=True)
         )
-        exp, hypot = math.exp, math.hypot
         one = [1.0]
 
         def predict_list(x: list) -> list:
             y = dot(x + one, W)
-            yl = y[:kn].tolist()
-            s = [ln - 0.5 * hypot(*yl[a:b]) ** 2 for ln, a, b in blocks]
-            top = max(s)
-            e = [exp(v - top) for v in s]
-            inv = 1.0 / sum(e)
+            e, inv = component_weights(y[:kn].tolist(), blocks)
             return dot([v * inv for v in e], y[kn:].reshape(k, n_out)).tolist()
 
         return predict_list

@@ -66,7 +66,7 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
 from threadpoolctl import threadpool_limits  # a scikit-learn dependency
 
-from models.gmr import ConditionalGMM, condition
+from models.gmr import ConditionalGMM, component_weights, condition
 
 __all__ = [
     "SEDS",
@@ -947,11 +947,7 @@ class SEDS:
                 y = dot(x + one + [a - b for a, b in zip(x, x_star, strict=True)], W)
             else:
                 y = dot(x + one, W)
-            yl = y[:kn].tolist()
-            s = [ln - 0.5 * hypot(*yl[a:b]) ** 2 for ln, a, b in blocks]
-            top = max(s)
-            e = [exp(v - top) for v in s]
-            scale = 1.0 / sum(e)
+            e, scale = component_weights(y[:kn].tolist(), blocks)
             speed = 1.0
             if profile:
                 r = hypot(*y[n_mu:].tolist())  # sqrt(V(u))
