@@ -145,6 +145,10 @@ analysis:
     arm_order_margin: 0.0       # another power than the first must fit 1 + this times better
     onset_method: clean         # clean (preprocess onset) | fit
     gaze_crossing: midpoint     # linear | midpoint (linear enters ~17 ms late: saccades < 40 ms)
+    # samples (tail fit to the clean samples) | trials (trials.parquet t_arrival_s, fitted to the
+    # raw hand samples: unbiased, but then the clean gaze's ~+12 ms entry shows, default cohort
+    # 0.54 -> 1.53 pp; a faulty lognormal cohort 7.8 -> 0.6 pp, seed 7: 8.5 -> 1.4 pp)
+    arm_arrival_from: samples
   convergence:                  # the convergence lag of model rollouts and robot trials
     fraction: 0.05              # a state has arrived at this fraction of its start norm
   stats:
@@ -188,7 +192,12 @@ preprocess:
                  refine_onset: true, reach_fit_pre_s: 0.3, reach_fit_max_rms_m: 0.01,
                  reach_fit_max_misfit: 1.15, onset_fit_fraction: 0.7,
                  reach_fit_start_shapes: [3.0],
-                 grasp_fit_orders: [3]}
+                 grasp_fit_orders: [3],
+                 # arm arrival from the raw hand samples, from 60 % of the distance left to 0.3 s
+                 # after the grasp: a smooth end (power 3) or a stop at a finite speed (power 1),
+                 # chosen per subject by a chi-square test (stop fit with a 4th term) at this level
+                 arrival_fit_fraction: 0.6, arrival_fit_orders: [3, 1], arrival_fit_terms: [3, 3],
+                 arrival_fit_after_s: 0.3, arrival_stop_alpha: 0.01}
   glove: {dead_sd_counts: 1.0, saturated_fraction: 0.5, max_condition: 1000.0}
 
 # SEDS, CDS (eye -> arm -> hand), rest posture P(q | x), model selection (stage `train`).

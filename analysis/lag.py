@@ -43,6 +43,7 @@ from artifacts.checks import check, check_fields
 ARM_METHODS = ("tail", "speed", "grasp")
 ONSET_METHODS = ("fit", "clean")
 CROSSINGS = ("linear", "midpoint")
+ARRIVAL_SOURCES = ("samples", "trials")
 
 
 @dataclass(frozen=True)
@@ -61,7 +62,10 @@ class LagParams:
     ``onset_method``: ``"fit"`` refits the motion onset to the start of the reach
     (:func:`arm_onset_time`), ``"clean"`` takes the preprocessing's onset (the first clean
     sample, t = 0); ``gaze_crossing``: how the entry under the fixation threshold is placed
-    between two samples (:func:`first_entry_time`).
+    between two samples (:func:`first_entry_time`); ``arm_arrival_from``: where a recorded
+    trial's ``"tail"`` arrival comes from: ``"samples"`` fits it here to the clean samples,
+    ``"trials"`` takes ``trials.parquet`` ``t_arrival_s``, fitted by the preprocessing to the
+    raw hand samples (a model's rollout always gets its own fit).
     """
 
     fixation_threshold_px: float
@@ -73,6 +77,7 @@ class LagParams:
     arm_order_margin: float
     onset_method: Literal["fit", "clean"]
     gaze_crossing: Literal["linear", "midpoint"]
+    arm_arrival_from: Literal["samples", "trials"]
 
     def __post_init__(self) -> None:
         checks = (
@@ -81,6 +86,11 @@ class LagParams:
             (self.arm_method in ARM_METHODS, "arm_method", f"must be one of {ARM_METHODS}"),
             (self.onset_method in ONSET_METHODS, "onset_method", f"must be in {ONSET_METHODS}"),
             (self.gaze_crossing in CROSSINGS, "gaze_crossing", f"must be one of {CROSSINGS}"),
+            (
+                self.arm_arrival_from in ARRIVAL_SOURCES,
+                "arm_arrival_from",
+                f"must be one of {ARRIVAL_SOURCES}",
+            ),
             (0.05 <= self.arm_tail_fraction <= 0.9, "arm_tail_fraction", "must be in [0.05, 0.9]"),
             (0 < self.arm_speed_fraction < 0.5, "arm_speed_fraction", "must be in (0, 0.5)"),
             (
@@ -306,12 +316,15 @@ def target_lag(
     params: LagParams,
     t_end: float | None = None,
     dwell_at_start: bool = True,
+    t_arm: float | None = None,
 ) -> dict[str, float | str]:
     """The gaze-to-target lag of one reach, human or model (the definition of the module).
 
     ``t`` (n,) s from the onset, ``xi_e`` (n, 2) px, ``xi_a`` (n, 3) m; the samples may extend
     before the onset (t < 0) and after the grasp at ``t_end`` (default: the last sample);
-    ``dwell_at_start``: see :func:`gaze_entry`.
+    ``dwell_at_start``: see :func:`gaze_entry`; ``t_arm``: the arm arrival (s, same origin as
+    ``t``) when it is known already (a recording's, fitted by the preprocessing to the raw hand
+    samples: ``trials.parquet`` ``t_arrival_s``); NaN gives no lag, with the reason flagged.
     Returns ``t_onset``, ``t_gaze_target``, ``t_arm_at_target``, ``movement_time_s`` (s),
     ``lag_target`` (%) and ``lag_flags`` (why a figure is missing; ``""`` when none is).
     """
@@ -324,10 +337,16 @@ def target_lag(
     reach = after & (t <= t_end)
     # the tail fit sees the hand at rest after the grasp; "grasp" and "speed" end at the grasp
     arm = after if params.arm_method == "tail" else reach
-    t_a, a_flag = arm_arrival(
-        t[arm], xi_a[arm], params.arm_method, params.arm_tail_fraction,
-        params.arm_speed_fraction, params.arm_tail_orders, params.arm_order_margin,
-    )  # fmt: skip
+    if t_arm is not None:
+        t_a = float(t_arm)
+        a_flag = "" if np.isfinite(t_a) else (
+            "arm arrival: no fit of the raw hand samples (see the trial's flags)"
+        )  # fmt: skip
+    else:
+        t_a, a_flag = arm_arrival(
+            t[arm], xi_a[arm], params.arm_method, params.arm_tail_fraction,
+            params.arm_speed_fraction, params.arm_tail_orders, params.arm_order_margin,
+        )  # fmt: skip
     t0 = (
         arm_onset_time(t[reach], xi_a[reach], params.arm_tail_fraction)
         if params.onset_method == "fit"
@@ -344,11 +363,15 @@ def target_lag(
 
 
 def trial_lag(
-    trial: pd.DataFrame, params: LagParams, margins: pd.DataFrame | None = None
+    trial: pd.DataFrame,
+    params: LagParams,
+    margins: pd.DataFrame | None = None,
+    t_arm: float | None = None,
 ) -> dict[str, float | str]:
     """Lag figures of one clean trial (rows of ``samples.parquet`` of one ``trial_id``, and its
     rows of ``margins.parquet`` when given: the gaze before the onset, the hand after the
-    grasp).
+    grasp); ``t_arm``: the preprocessing's arm arrival (s since the onset), None to fit it
+    here (:func:`arm_arrival`).
 
     Returns ``t_onset``, ``t_gaze_target``, ``t_arm_at_target``, ``movement_time_s``,
     ``lag_target`` (percent, from the onset), and for obstacle
@@ -364,7 +387,7 @@ def trial_lag(
     t_all = full["t"].to_numpy(float)
     xi_e = full[["xi_e_u", "xi_e_v"]].to_numpy(float)
     xi_a = full[["xi_a_x", "xi_a_y", "xi_a_z"]].to_numpy(float)
-    target = target_lag(t_all, xi_e, xi_a, params, t_end, dwell_at_start=False)
+    target = target_lag(t_all, xi_e, xi_a, params, t_end, dwell_at_start=False, t_arm=t_arm)
     t0 = target["t_onset"]
     out = {
         **target,
@@ -402,8 +425,17 @@ def trial_lags(
 
     ``samples``: ``samples.parquet``; ``trials``: ``trials.parquet`` (rejected trials and trials
     without samples are left out); ``margins``: ``margins.parquet`` or None. Columns: trial_id,
-    subject, trial, condition, duration_s, and those of :func:`trial_lag`.
+    subject, trial, condition, duration_s, and those of :func:`trial_lag`. With
+    ``params.arm_method == "tail"`` and ``params.arm_arrival_from == "trials"`` the arm arrival
+    is the trials table's ``t_arrival_s`` (fitted by the preprocessing to the raw hand samples);
+    else it is fitted here to the clean samples.
     """
+    use_arrival = params.arm_method == "tail" and params.arm_arrival_from == "trials"
+    if use_arrival and "t_arrival_s" not in trials.columns:
+        raise ValueError(
+            "analysis.lag.arm_arrival_from is 'trials' but the trials table has no t_arrival_s "
+            "column (written by the preprocess stage since the raw-sample arrival fit)"
+        )
     kept = trials[~trials["rejected"].astype(bool)]
     rows = []
     groups = dict(tuple(samples.groupby("trial_id", sort=False)))
@@ -419,7 +451,8 @@ def trial_lags(
             "condition": rec.condition,
             "duration_s": float(rec.duration_s),
         }
-        row.update(trial_lag(g, params, extra.get(rec.trial_id)))
+        t_arm = float(rec.t_arrival_s) - float(rec.t_onset_s) if use_arrival else None
+        row.update(trial_lag(g, params, extra.get(rec.trial_id), t_arm))
         rows.append(row)
     cols = [
         "trial_id",

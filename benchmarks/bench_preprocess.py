@@ -36,7 +36,7 @@ def main() -> None:
         for n, ex in ((1, SerialExecutor()), (2, LocalExecutor(2))):
             t0 = time.perf_counter()
             results = preprocess.process_paths([d], cfg, stage_map(ex, "preprocess"))
-            preprocess.tables(results)
+            preprocess.tables(results, cfg)
             dt = time.perf_counter() - t0
             rates[n] = len(results) / dt
             print(f"{n} worker(s): {len(results)} trials in {dt:.2f} s")

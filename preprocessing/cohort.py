@@ -137,8 +137,34 @@ def metrics(results: list[TrialResult]) -> dict[str, Any]:
     return out
 
 
-def tables(results: list[TrialResult]) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The trials table (every trial) and the samples table (kept trials)."""
+def choose_arrivals(trials: pd.DataFrame, alpha: float) -> pd.DataFrame:
+    """``trials`` with each kept trial's ``t_arrival_s`` and ``arrival_end`` set from the end
+    shape of its subject's reaches (:func:`preprocessing.trial._arrival`).
+
+    One trial's raw samples hardly tell a smooth end (zero velocity and acceleration, as after a
+    minimum-jerk or beta-bell deceleration) from a stop against the object at a few per cent of
+    the peak speed, yet the wrong shape moves the arrival by 100-200 ms. A subject's reaches end
+    one way, so the evidence is pooled: the sum of the trials' ``arrival_stop_chi2`` against the
+    chi-square quantile ``1 - alpha`` with 3 degrees of freedom per trial. Above it the
+    subject's arrivals are the stop fits, else the smooth ones. A trial whose chosen fit failed
+    (on its search bound; flagged by the trial) has NaN."""
+    from scipy.stats import chi2
+
+    out = trials.copy()
+    kept = ~out["rejected"].astype(bool)
+    for _, idx in out[kept].groupby("subject", sort=False).groups.items():
+        c = out.loc[idx, "arrival_stop_chi2"].to_numpy(float)
+        c = c[np.isfinite(c)]
+        stop = c.size > 0 and float(c.sum()) > float(chi2.ppf(1.0 - alpha, 3 * c.size))
+        end = "stop" if stop else "smooth"
+        out.loc[idx, "t_arrival_s"] = out.loc[idx, f"t_arrival_{end}_s"].to_numpy(float)
+        out.loc[idx, "arrival_end"] = end
+    return out
+
+
+def tables(results: list[TrialResult], cfg: PreprocessConfig) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The trials table (every trial; the arrival end shapes chosen per subject,
+    :func:`choose_arrivals`) and the samples table (kept trials)."""
     trials = pd.DataFrame([r.row for r in results], columns=list(TRIAL_COLUMNS))
     trials = trials.astype(
         {
@@ -149,6 +175,7 @@ def tables(results: list[TrialResult]) -> tuple[pd.DataFrame, pd.DataFrame]:
             "n_spikes_removed": "int64",
         }
     )
+    trials = choose_arrivals(trials, cfg.segmentation.arrival_stop_alpha)
     parts = [r.samples for r in results if r.samples is not None]
     samples = (
         pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=sample_columns())
@@ -174,7 +201,7 @@ def preprocess_paths(
 ) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, Any]]:
     """(trials_df, samples_df, metrics) of the recordings in ``paths``."""
     results = process_paths(paths, cfg, map_fn)
-    trials, samples = tables(results)
+    trials, samples = tables(results, cfg)
     return trials, samples, metrics(results)
 
 

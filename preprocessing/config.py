@@ -189,6 +189,11 @@ class SegmentationConfig:
     onset_fit_fraction: float
     reach_fit_start_shapes: tuple[float, ...]
     grasp_fit_orders: tuple[int, ...]
+    arrival_fit_fraction: float
+    arrival_fit_orders: tuple[int, int]
+    arrival_fit_terms: tuple[int, int]
+    arrival_fit_after_s: float
+    arrival_stop_alpha: float
 
     def __post_init__(self) -> None:
         check(
@@ -226,6 +231,26 @@ class SegmentationConfig:
             self.grasp_fit_orders,
         )
         check_in(self, "onset_fit_fraction", 0.2, 1)
+        check_in(self, "arrival_fit_fraction", 0.05, 0.9)
+        check(
+            len(self.arrival_fit_orders) == 2 and all(1 <= p <= 5 for p in self.arrival_fit_orders),
+            "arrival_fit_orders",
+            "must be [smooth, stop] leading powers in 1..5",
+            self.arrival_fit_orders,
+        )
+        check(
+            len(self.arrival_fit_terms) == 2 and all(2 <= k <= 5 for k in self.arrival_fit_terms),
+            "arrival_fit_terms",
+            "must be [smooth, stop] term counts in 2..5",
+            self.arrival_fit_terms,
+        )
+        check(
+            self.arrival_fit_after_s > 0,
+            "arrival_fit_after_s",
+            "must be > 0",
+            self.arrival_fit_after_s,
+        )
+        check_in(self, "arrival_stop_alpha", 0, 0.5, lo_open=True)
 
 
 @dataclass(frozen=True)

@@ -55,6 +55,11 @@ TRIAL_COLUMNS: tuple[str, ...] = (
     *(f"drift_ppm_{d}" for d in DEVICES),
     "t_onset_s",
     "t_grasp_s",
+    "t_arrival_s",
+    "arrival_end",
+    "t_arrival_smooth_s",
+    "t_arrival_stop_s",
+    "arrival_stop_chi2",
 )
 
 
@@ -167,6 +172,7 @@ def _empty_row(rec_path, metadata: dict[str, str] | None) -> dict[str, Any]:
         flags="",
         n_spikes_removed=0,
         sync_method="",
+        arrival_end="",
     )
     return row
 
@@ -397,6 +403,75 @@ def _refine_onset(
         )
         return t_onset
     return float(t0)
+
+
+ARRIVAL_ENDS = ("smooth", "stop")
+"""The two end shapes of the arrival fit: ``smooth`` (the hand meets rest with zero velocity and
+acceleration, leading power 3), ``stop`` (stopped by the object at a finite speed, power 1)."""
+
+
+def _arrival(
+    stereo: Stream, t_onset: float, t_grasp: float, sc: SegmentationConfig, flags: list[str]
+) -> dict[str, float]:
+    """The two candidate times at which the hand comes to rest on the target (master clock, s)
+    and the evidence between them.
+
+    A motion-to-rest transition (:func:`analysis.transitions.fit_transition`) is fitted to the
+    spike-free raw hand samples, where a stop against the object is still sharp (the clean
+    samples' moving average and spline round it off), from the time the hand-target distance
+    last exceeds ``sc.arrival_fit_fraction`` of its value at the onset to
+    ``sc.arrival_fit_after_s`` after the grasp (the hand at rest): once for each end shape of
+    ``ARRIVAL_ENDS``, with the leading powers ``sc.arrival_fit_orders`` and
+    ``sc.arrival_fit_terms`` terms. ``arrival_stop_chi2`` is the reduction of the residual sum
+    of squares from the smooth fit to a stop fit with one term more, in units of the samples'
+    noise variance (robust, from second differences): under a smooth end about chi-square with
+    3 degrees of freedom (one coefficient per axis), large for a stop. Which shape a trial gets
+    is decided per subject over all their trials (:func:`preprocessing.cohort.choose_arrivals`):
+    one trial's 3 mm noise does not tell them apart. A fit on its search bound gives NaN and
+    is flagged.
+    """
+    out = {"t_arrival_smooth_s": np.nan, "t_arrival_stop_s": np.nan, "arrival_stop_chi2": np.nan}
+    t = stereo.t_master
+    clean = ~stereo.spikes[:, 0:3].any(axis=1) & np.isfinite(stereo.raw[:, 0:3]).all(axis=1)
+    grid = np.arange(t_onset, t_grasp, 0.005)
+    if grid.size < 2:
+        flags.append("arrival fit: no reach between onset and grasp")
+        return out
+    pts = stereo.spline(grid)
+    dist = np.linalg.norm(pts[:, 0:3] - pts[:, 3:6], axis=1)
+    far = np.flatnonzero(dist >= sc.arrival_fit_fraction * dist[0])
+    t_lo = float(grid[far[-1]]) if far.size else t_onset
+    t_hi = min(t_grasp + sc.arrival_fit_after_s, float(t[-1]))
+    sel = (t >= t_lo) & (t <= t_hi) & clean
+    if sel.sum() < 12 or t_hi <= t_lo + 0.04:
+        flags.append("arrival fit: too few hand samples")
+        return out
+    xyz = stereo.raw[sel, 0:3]
+    fits = {}
+    for end, order, n_terms in zip(
+        ARRIVAL_ENDS, sc.arrival_fit_orders, sc.arrival_fit_terms, strict=True
+    ):
+        fit = transitions.fit_transition(t[sel], xyz, "end", (t_lo + 0.02, t_hi), (order,), n_terms)
+        if not np.isfinite(fit.t):
+            flags.append(f"arrival fit ({end} end) failed: no monotone approach")
+            continue
+        if fit.on_bound:
+            where = "end: the hand still moves" if fit.t > 0.5 * (t_lo + t_hi) else "start"
+            flags.append(f"arrival fit ({end} end) on its search bound at the {where}")
+            continue
+        fits[end] = fit
+        out[f"t_arrival_{end}_s"] = float(fit.t)
+    # the evidence for a stop: the stop model with one term more than the smooth one (nested
+    # enough for a chi-square; its time varies too much to be the arrival itself)
+    test = transitions.fit_transition(
+        t[sel], xyz, "end", (t_lo + 0.02, t_hi), (sc.arrival_fit_orders[1],),
+        sc.arrival_fit_terms[0] + 1,
+    )  # fmt: skip
+    if "smooth" in fits and np.isfinite(test.rms):
+        noise2 = float(np.mean(outliers.second_difference_sd(xyz))) ** 2
+        drop = xyz.size * (fits["smooth"].rms ** 2 - test.rms**2)
+        out["arrival_stop_chi2"] = float(drop / noise2)
+    return out
 
 
 def _device_spline(st: Stream, cfg: PreprocessConfig, pinv: np.ndarray):
@@ -636,6 +711,8 @@ def preprocess_trial(rec: Recording, cfg: PreprocessConfig, with_view: bool = Fa
         t_cue, t_onset, t_grasp = _segment(rec, streams, cfg, flags)
         row["t_onset_s"], row["t_grasp_s"] = t_onset, t_grasp
         row["duration_s"] = t_grasp - t_onset
+        row.update(_arrival(streams["stereo"], t_onset, t_grasp, cfg.segmentation, flags))
+        row["t_arrival_s"], row["arrival_end"] = row["t_arrival_smooth_s"], "smooth"
         timer.lap("segmentation")
         row["max_gap_s"] = _check_gaps(streams, cfg, t_cue, t_grasp + cfg.gaps.margin_s)
         timer.lap("gaps")
@@ -750,6 +827,8 @@ def _truth(rec: Recording, streams: dict[str, Stream], row: dict[str, Any]) -> d
         out["onset_error_ms"] = (row["t_onset_s"] - tr["t_onset"]) * 1e3
         out["grasp_error_ms"] = (row["t_grasp_s"] - tr["t_grasp"]) * 1e3
         out["grasp_fallback"] = "no grasped event" in row["flags"]
+    if "t_arm_at_target" in tr:
+        out["t_arm_at_target"] = float(tr["t_arm_at_target"])
     if streams["stereo"].spline is not None and "signals" in tr:
         out.update(_truth_hand(rec, streams["stereo"]))
     return out

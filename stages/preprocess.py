@@ -48,7 +48,7 @@ def run(
     if not Path(raw_dir).is_dir():
         raise StageError(f"{raw_dir}: no such folder of recordings")
     results = process_paths([raw_dir], cfg, map_fn)
-    trials, samples = tables(results)
+    trials, samples = tables(results, cfg)
     write_parquet(trials, Path(out_dir) / "trials.parquet")
     write_parquet(samples, Path(out_dir) / "samples.parquet")
     write_parquet(margin_table(results), Path(out_dir) / "margins.parquet")

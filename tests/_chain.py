@@ -24,6 +24,16 @@ class Chain(NamedTuple):
     trials: pd.DataFrame
     res: dict[str, Any]
     lags: pd.DataFrame
+    samples: pd.DataFrame
+    raw: Path
+
+
+def analyze_chain(c: Chain, **lag_overrides: Any) -> tuple[dict[str, Any], pd.DataFrame]:
+    """(results, lags) of the analysis of ``c``'s tables with ``analysis.lag`` overridden."""
+    lag = config("analysis.lag", LagParams, **lag_overrides)
+    stats = config("analysis.stats", StatsConfig)
+    margins = margin_table(c.results)
+    return analyze(c.trials, c.samples, lag, stats, read_truths(c.trials, c.raw), margins=margins)
 
 
 def record_and_analyze(cohort: CohortConfig, raw: Path) -> Chain:
@@ -31,9 +41,7 @@ def record_and_analyze(cohort: CohortConfig, raw: Path) -> Chain:
     paths = record_cohort(cohort, raw)
     cfg = config("preprocess", PreprocessConfig)
     results = [preprocess_trial(read_recording(p), cfg) for p in paths]
-    trials, samples = tables(results)
-    lag, stats = config("analysis.lag", LagParams), config("analysis.stats", StatsConfig)
-    res, lags = analyze(
-        trials, samples, lag, stats, read_truths(trials, raw), margins=margin_table(results)
-    )
-    return Chain(cfg, results, trials, res, lags)
+    trials, samples = tables(results, cfg)
+    c = Chain(cfg, results, trials, {}, pd.DataFrame(), samples, raw)
+    res, lags = analyze_chain(c)
+    return c._replace(res=res, lags=lags)

@@ -41,8 +41,9 @@ def test_files_hold_no_truth_and_are_valid(raw):
 
 
 def test_preprocessing_and_analysis_run_without_truth(raw):
-    results = process_paths([raw], config("preprocess", PreprocessConfig))
-    (trials, samples), m = tables(results), metrics(results)
+    cfg = config("preprocess", PreprocessConfig)
+    results = process_paths([raw], cfg)
+    (trials, samples), m = tables(results, cfg), metrics(results)
     assert not trials.rejected.any(), trials.reason.tolist()
     assert len(samples) > 0
     assert "spike_recall" not in m and "onset_error_ms" not in m

@@ -19,7 +19,7 @@ CFG = config("preprocess", PreprocessConfig)
 
 def preprocess_paths(paths, cfg, map_fn=None):
     results = process_paths(paths, cfg, map_fn)
-    return (*tables(results), metrics(results))
+    return (*tables(results, cfg), metrics(results))
 
 
 @pytest.fixture(scope="module")

@@ -16,7 +16,7 @@ per-subject lag error of these profiles (see the reasons).
 
 import numpy as np
 import pytest
-from _chain import record_and_analyze
+from _chain import analyze_chain, record_and_analyze
 from _params import config
 
 from preprocessing.cohort import metrics
@@ -48,11 +48,11 @@ def faulty_cohort(profile: str, **more) -> CohortConfig:
 def chain(request, tmp_path_factory):
     raw = tmp_path_factory.mktemp(f"faults_{request.param}")
     c = record_and_analyze(faulty_cohort(request.param), raw)
-    return request.param, c.cfg, metrics(c.results), c.trials, c.res, c.lags
+    return request.param, c.cfg, metrics(c.results), c.trials, c.res, c.lags, c
 
 
 def test_the_faults_are_there(chain):
-    _, _, m, trials, _, _ = chain
+    _, _, m, trials, _, _, _ = chain
     flags = " ".join(trials["flags"])
     assert "sync pulses off the clock line" in flags  # late pulses found and left out
     assert "no grasped event" in flags
@@ -60,7 +60,7 @@ def test_the_faults_are_there(chain):
 
 
 def test_no_kept_trial_has_a_sync_residual_over_the_limit(chain):
-    _, cfg, m, trials, _, _ = chain
+    _, cfg, m, trials, _, _, _ = chain
     kept = trials[~trials["rejected"]]
     assert (kept["sync_residual_ms"] <= cfg.clocks.max_residual_ms).all()
     assert m["sync_residual_ms_max_kept"] <= cfg.clocks.max_residual_ms
@@ -69,7 +69,7 @@ def test_no_kept_trial_has_a_sync_residual_over_the_limit(chain):
 
 
 def test_preprocess_truth_metrics_meet_their_targets(chain):
-    _, _, m, _, _, _ = chain
+    _, _, m, _, _, _, _ = chain
     assert m["clock_offset_error_ms"] <= 2.0
     assert m["spike_recall"] >= 0.97
     assert m["spike_false_positive_rate"] <= 0.01
@@ -78,7 +78,7 @@ def test_preprocess_truth_metrics_meet_their_targets(chain):
 
 
 def test_no_fit_on_its_bound_goes_unflagged(chain):
-    _, _, _, _, res, lags = chain
+    _, _, _, _, res, lags, _ = chain
     missing = ~np.isfinite(lags["lag_target"].to_numpy(float))
     assert (lags.loc[missing, "lag_flags"].str.len() > 0).all()
     # an arrival is never the grasp (the end of the clean trial) in disguise
@@ -88,7 +88,7 @@ def test_no_fit_on_its_bound_goes_unflagged(chain):
 
 
 def test_onset_error(chain, request):
-    profile, _, m, _, _, _ = chain
+    profile, _, m, _, _, _, _ = chain
     if profile in ("beta", "lognormal"):
         request.applymarker(
             pytest.mark.xfail(
@@ -104,14 +104,41 @@ def test_onset_error(chain, request):
 
 
 def test_per_subject_lag_error(chain, request):
-    _, _, _, _, res, _ = chain
+    _, _, _, _, res, _, _ = chain
     request.applymarker(
         pytest.mark.xfail(
             reason="on 3 x 8 trials 3.1 pp (beta; seed 7: 2.7 pp) and 7.8 pp (lognormal; seed "
             "7: 8.5 pp: the tail fit ends ~210 ms after a reach that stops against the target at "
             "5 % of its peak speed; the clean samples' smoothing rounds that stop, so no tail "
-            "power fitted to them, per trial or pooled per subject, locates it)",
+            "power fitted to them, per trial or pooled per subject, locates it; the raw-sample "
+            "arrival does, see below)",
             strict=False,
         )
     )
+    assert res["truth"]["lag_error_pp_max"] <= 2.0
+
+
+def test_per_subject_lag_error_with_the_raw_sample_arrival(chain, request):
+    """``analysis.lag.arm_arrival_from: trials``: the arrival fitted by the preprocessing to the
+    raw hand samples, its end shape (smooth or a stop) chosen per subject."""
+    profile, _, _, trials, _, _, c = chain
+    if profile == "beta":
+        request.applymarker(
+            pytest.mark.xfail(
+                reason="on 3 x 8 trials 3.7 pp (seed 7: 3.6 pp): the arrival is unbiased now "
+                "(the subject's end shape is smooth), which leaves the onset's -50 ms (beta (2, 3) "
+                "starts linearly in speed; the minimum-jerk start is fitted) uncompensated",
+                strict=False,
+            )
+        )
+    res, lags = analyze_chain(c, arm_arrival_from="trials")
+    kept = trials[~trials["rejected"]]
+    assert set(kept["arrival_end"]) <= {"smooth", "stop"}
+    # every missing arrival is flagged, in the trial and in its lag
+    missing = ~np.isfinite(kept["t_arrival_s"].to_numpy(float))
+    assert (kept.loc[missing, "flags"].str.contains("arrival fit")).all()
+    no_lag = ~np.isfinite(lags["lag_target"].to_numpy(float))
+    assert (lags.loc[no_lag, "lag_flags"].str.len() > 0).all()
+    if profile == "lognormal":
+        assert (kept["arrival_end"] == "stop").all()  # the cut sigma-lognormal stops
     assert res["truth"]["lag_error_pp_max"] <= 2.0

@@ -41,7 +41,7 @@ def test_preprocess_failure_becomes_a_rejected_row(tmp_path, monkeypatch):
     assert bad["rejected"] and "error: RuntimeError: injected fault" in bad["reason"]
     good = rows["S01_T01_free"]
     assert not good["rejected"] and good["n_samples"] > 10
-    trials, samples = pre_cohort.tables(results)
+    trials, samples = pre_cohort.tables(results, cfg)
     assert set(samples["trial_id"]) == {"S01_T01_free"}
     assert trials.set_index("trial_id").loc["S01_T01_obstacle", "rejected"]
 
