@@ -145,10 +145,12 @@ analysis:
     arm_order_margin: 0.0       # another power than the first must fit 1 + this times better
     onset_method: clean         # clean (preprocess onset) | fit
     gaze_crossing: midpoint     # linear | midpoint (linear enters ~17 ms late: saccades < 40 ms)
-    # samples (tail fit to the clean samples) | trials (trials.parquet t_arrival_s, fitted to the
-    # raw hand samples: unbiased, but then the clean gaze's ~+12 ms entry shows, default cohort
-    # 0.54 -> 1.53 pp; a faulty lognormal cohort 7.8 -> 0.6 pp, seed 7: 8.5 -> 1.4 pp)
-    arm_arrival_from: samples
+    # trials (trials.parquet t_arrival_s, fitted by the preprocessing to the raw hand samples,
+    # end shape chosen per subject) | samples (tail fit to the clean samples: their smoothing
+    # rounds a stop against the target, +225 ms on a faulty lognormal cohort, 7.8 pp). With
+    # trials the default cohort's movement-time bias is 0 ms (samples +23), but the clean
+    # gaze's ~+12 ms entry shows: lag error 1.5 pp (samples 0.5)
+    arm_arrival_from: trials
   convergence:                  # the convergence lag of model rollouts and robot trials
     fraction: 0.05              # a state has arrived at this fraction of its start norm
   stats:
@@ -191,7 +193,10 @@ preprocess:
                  at_target_m: 0.03, closed_fraction: 0.9, speed_rate_hz: 500.0,
                  refine_onset: true, reach_fit_pre_s: 0.3, reach_fit_max_rms_m: 0.01,
                  reach_fit_max_misfit: 1.15, onset_fit_fraction: 0.7,
-                 reach_fit_start_shapes: [3.0],
+                 # the start shapes (speed ~ (t - t_onset)^(a-1)) compared per subject over all
+                 # their trials (residual in noise variances; 3 = minimum jerk, kept unless another
+                 # fits better by the margin a trial); 2 vs 3 differ by 3-5 a trial, 3 vs 4 by < 1
+                 reach_fit_start_shapes: [2.0, 3.0], onset_shape_margin: 0.5,
                  grasp_fit_orders: [3],
                  # arm arrival from the raw hand samples, from 60 % of the distance left to 0.3 s
                  # after the grasp: a smooth end (power 3) or a stop at a finite speed (power 1),

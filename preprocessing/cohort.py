@@ -21,19 +21,26 @@ from recording.errors import RecordingError
 from recording.reader import list_recordings, read_recording
 from recording.vocabulary import DEVICES
 
-from .config import PreprocessConfig
-from .trial import TRIAL_COLUMNS, TrialResult, preprocess_trial, rejected_row, sample_columns
+from .config import PreprocessConfig, SegmentationConfig
+from .trial import (
+    MIN_JERK_START,
+    TRIAL_COLUMNS,
+    TrialResult,
+    preprocess_trial,
+    rejected_row,
+    sample_columns,
+)
 
 MapFn = Callable[[Callable, Sequence], list]
 
 
-def _process(item: tuple[str, bool], cfg: PreprocessConfig) -> TrialResult:
-    path, with_view = item
+def _process(item: tuple[str, bool, float | None], cfg: PreprocessConfig) -> TrialResult:
+    path, with_view, start_shape = item
     try:
         rec = read_recording(path)
     except RecordingError as exc:
         return TrialResult(row=rejected_row(path, str(exc)), samples=None)
-    return preprocess_trial(rec, cfg, with_view=with_view)
+    return preprocess_trial(rec, cfg, with_view=with_view, start_shape=start_shape)
 
 
 def process_paths(
@@ -41,13 +48,62 @@ def process_paths(
 ) -> list[TrialResult]:
     """Per-trial results of every recording (files or folders), in file order. A trial whose
     processing fails in the executor (an exception, a wall-clock limit, a lost worker) becomes a
-    rejected row naming the failure."""
+    rejected row naming the failure.
+
+    Two passes: the second re-runs the trials of each subject whose reaches start with another
+    shape than minimum jerk (:func:`choose_onset_shapes`), with the onset of that shape; with
+    minimum-jerk subjects only it re-runs nothing."""
     files = list_recordings(paths)
-    items = [(str(p), i < cfg.rerun_trials) for i, p in enumerate(files)]
+    items = [(str(p), i < cfg.rerun_trials, None) for i, p in enumerate(files)]
+    results = _map(items, cfg, map_fn)
+    shapes = choose_onset_shapes(results, cfg.segmentation)
+    redo = [
+        i
+        for i, r in enumerate(results)
+        if not r.row["rejected"] and shapes.get(r.row["subject"], MIN_JERK_START) != MIN_JERK_START
+    ]
+    if redo:
+        again = _map(
+            [(*items[i][:2], shapes[results[i].row["subject"]]) for i in redo], cfg, map_fn
+        )
+        for i, r in zip(redo, again, strict=True):
+            r.onset_evidence = results[i].onset_evidence
+            results[i] = r
+    for r in results:
+        r.row["onset_start_shape"] = shapes.get(r.row["subject"], np.nan)
+    return results
+
+
+def _map(items: list, cfg: PreprocessConfig, map_fn: MapFn | None) -> list[TrialResult]:
     fn = functools.partial(_process, cfg=cfg)
     if map_fn is None:
         return [fn(x) for x in items]
     return map_fn(fn, items, keys=lambda it: Path(it[0]).name, on_failure=_failed_trial)
+
+
+def choose_onset_shapes(results: list[TrialResult], sc: SegmentationConfig) -> dict[str, float]:
+    """The start shape of each subject's reaches: the candidate of
+    ``sc.reach_fit_start_shapes`` whose beta-bell onset fits leave the least residual over all
+    the subject's kept trials (the evidence of :func:`preprocessing.trial._refine_onset`, in
+    units of the noise variance). One trial's 3 mm noise hardly tells a linear start (shape 2)
+    from a minimum-jerk one (3) or a flatter one, yet the wrong shape moves the onset by
+    20-70 ms; a subject's reaches start one way, so the evidence is pooled. Minimum jerk is
+    kept unless another shape fits better by ``sc.onset_shape_margin`` per trial. Empty with
+    one candidate."""
+    if len(sc.reach_fit_start_shapes) < 2:
+        return {}
+    pooled: dict[str, list[dict[float, float]]] = {}
+    for r in results:
+        if r.row["rejected"] or len(r.onset_evidence) != len(sc.reach_fit_start_shapes):
+            continue
+        pooled.setdefault(r.row["subject"], []).append(r.onset_evidence)
+    out = {}
+    for subject, ev in pooled.items():
+        total = {a: float(sum(e[a] for e in ev)) for a in sc.reach_fit_start_shapes}
+        best = min(total, key=total.get)
+        gain = total.get(MIN_JERK_START, np.inf) - total[best]
+        out[subject] = best if gain > sc.onset_shape_margin * len(ev) else MIN_JERK_START
+    return out
 
 
 def _failed_trial(item: tuple[str, bool], failure: Any) -> TrialResult:

@@ -188,6 +188,7 @@ class SegmentationConfig:
     reach_fit_max_misfit: float
     onset_fit_fraction: float
     reach_fit_start_shapes: tuple[float, ...]
+    onset_shape_margin: float
     grasp_fit_orders: tuple[int, ...]
     arrival_fit_fraction: float
     arrival_fit_orders: tuple[int, int]
@@ -231,6 +232,19 @@ class SegmentationConfig:
             self.grasp_fit_orders,
         )
         check_in(self, "onset_fit_fraction", 0.2, 1)
+        shapes = self.reach_fit_start_shapes
+        check(
+            3.0 in shapes and all(1 <= a <= 6 for a in shapes),
+            "reach_fit_start_shapes",
+            "must be start shapes in [1, 6] that include 3 (minimum jerk)",
+            self.reach_fit_start_shapes,
+        )
+        check(
+            self.onset_shape_margin >= 0,
+            "onset_shape_margin",
+            "must be >= 0",
+            self.onset_shape_margin,
+        )
         check_in(self, "arrival_fit_fraction", 0.05, 0.9)
         check(
             len(self.arrival_fit_orders) == 2 and all(1 <= p <= 5 for p in self.arrival_fit_orders),

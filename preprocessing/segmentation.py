@@ -17,6 +17,8 @@ normalisation).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from models.min_jerk import min_jerk, min_jerk_inverse
@@ -197,6 +199,19 @@ def _reach_sse(theta, t, xyz, via: bool, a_start: float | None):
     return float(np.einsum("nd,nd->", r, r))
 
 
+class ReachFit(NamedTuple):
+    """One reach fit: onset (s, master clock), duration T (s), rms residual per axis (m), the
+    (a, b) speed-profile shape, and the winner's model (via-point or not) and parameters (for a
+    warm start)."""
+
+    t_onset: float
+    T: float
+    rms: float
+    shape: tuple[float, float]
+    via: bool
+    theta: tuple[float, ...]
+
+
 def fit_reach(
     t: np.ndarray,
     xyz: np.ndarray,
@@ -221,6 +236,22 @@ def fit_reach(
     otherwise trade the onset for noise), and the start shape of least residual wins. A large
     residual tells the caller that the reach is not of this family.
     """
+    fits = fit_reach_shapes(t, xyz, t0_guess, T_guess, start_shapes)
+    return min(fits.values(), key=lambda f: f.rms)[:4]
+
+
+def fit_reach_shapes(
+    t: np.ndarray,
+    xyz: np.ndarray,
+    t0_guess: float,
+    T_guess: float,
+    start_shapes: tuple[float, ...] = (),
+    init: tuple[bool, tuple[float, ...]] | None = None,
+) -> dict[float | None, ReachFit]:
+    """:func:`fit_reach` for each start shape of ``start_shapes`` (key None: minimum jerk,
+    without them). Each shape searches the straight and the three via-point starts, unless
+    ``init`` = (via, theta) gives a warm start (a neighbouring model's winner, with the end
+    shape's log b last): then one search from there (4x faster)."""
     from scipy.optimize import minimize
 
     ok = np.isfinite(xyz).all(axis=1)
@@ -246,17 +277,27 @@ def fit_reach(
         )
         return float(res.fun), res.x
 
-    best = None
+    def bic(sse: float, via: bool) -> float:
+        return n * np.log(sse / n) + ((13 if via else 9) + n_shape) * np.log(n)
+
+    out: dict[float | None, ReachFit] = {}
     for a_start in start_shapes or (None,):
         b0 = [np.log(3.0)] if a_start is not None else []
-        sse, th = run([t0_guess, T_guess, *b0], False, a_start)
-        cand = [(n * np.log(sse / n) + (9 + n_shape) * np.log(n), sse, th, a_start)]
-        for u_v in (0.3, 0.5, 0.7):
-            sse, th = run([t0_guess, T_guess, u_v, *b0], True, a_start)
-            cand.append((n * np.log(sse / n) + (13 + n_shape) * np.log(n), sse, th, a_start))
-        pick = min(cand, key=lambda c: c[0])
-        if best is None or pick[1] < best[1]:
-            best = pick
-    _, sse, th, a_start = best
-    shape = (3.0, 3.0) if a_start is None else (float(a_start), float(np.exp(th[-1])))
-    return float(th[0]), float(th[1]), float(np.sqrt(sse / n)), shape
+        if init is not None:
+            via, th = init
+            sse, th = run(list(th), via, a_start)
+            pick = (sse, th, via)
+        else:
+            cand = []
+            for via, x0 in [(False, [t0_guess, T_guess, *b0])] + [
+                (True, [t0_guess, T_guess, u_v, *b0]) for u_v in (0.3, 0.5, 0.7)
+            ]:
+                sse, th = run(x0, via, a_start)
+                cand.append((bic(sse, via), sse, th, via))
+            pick = min(cand, key=lambda c: c[0])[1:]
+        sse, th, via = pick
+        shape = (3.0, 3.0) if a_start is None else (float(a_start), float(np.exp(th[-1])))
+        out[a_start] = ReachFit(
+            float(th[0]), float(th[1]), float(np.sqrt(sse / n)), shape, via, tuple(map(float, th))
+        )
+    return out

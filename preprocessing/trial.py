@@ -60,6 +60,7 @@ TRIAL_COLUMNS: tuple[str, ...] = (
     "t_arrival_smooth_s",
     "t_arrival_stop_s",
     "arrival_stop_chi2",
+    "onset_start_shape",
 )
 
 
@@ -128,7 +129,8 @@ class TrialResult:
     comparison with the ground truth (None without truth), per-step times (s), on request the
     raw-vs-clean series for the Rerun view, and the margins: rows of the samples' form before
     the onset (t < 0) and after the grasp (``margins.parquet``), for the lag analysis to see a
-    gaze that arrives before the onset and the hand at rest after the grasp."""
+    gaze that arrives before the onset and the hand at rest after the grasp; the onset fit's
+    residual per candidate start shape (:func:`_refine_onset`)."""
 
     row: dict[str, Any]
     samples: pd.DataFrame | None
@@ -136,6 +138,7 @@ class TrialResult:
     timings: dict[str, float] = field(default_factory=dict)
     view: dict[str, Any] | None = None
     margins: pd.DataFrame | None = None
+    onset_evidence: dict[float, float] = field(default_factory=dict)
 
 
 class _Timer:
@@ -342,6 +345,10 @@ def _speed(st: Stream, spl: splines.ChannelSplines, t: np.ndarray) -> np.ndarray
     return np.linalg.norm(spl(t, der=1), axis=1)
 
 
+MIN_JERK_START = 3.0
+"""The start shape of a minimum-jerk reach (its speed grows as (t - t_onset)^2)."""
+
+
 def _refine_onset(
     stereo: Stream,
     t_cue: float,
@@ -349,6 +356,8 @@ def _refine_onset(
     t_grasp: float,
     sc: SegmentationConfig,
     flags: list[str],
+    start_shape: float | None = None,
+    evidence: dict[float, float] | None = None,
 ) -> float:
     """The onset of a smooth reach model fitted to the spike-free raw hand samples from
     ``sc.reach_fit_pre_s`` before the cue (``segmentation.fit_reach``).
@@ -356,11 +365,16 @@ def _refine_onset(
     First the minimum-jerk bell, over the whole reach (to the grasp). When its rms residual
     exceeds ``sc.reach_fit_max_misfit`` times the samples' own noise (robust sd of their second
     differences), the reach is not minimum jerk: that is flagged and the onset taken from a
-    beta bell instead, with the start shapes ``sc.reach_fit_start_shapes`` and a fitted end
-    shape, over the reach until the hand has covered ``sc.onset_fit_fraction`` of its way (its
-    end, where a reach may stop against the object, left out). The speed-based onset is kept,
-    and the reason flagged, when the fit's rms residual exceeds ``sc.reach_fit_max_rms_m`` or
-    its onset lies outside [cue - ``reach_fit_pre_s``, grasp).
+    beta bell of start shape 3 instead, with a fitted end shape, over the reach until the hand
+    has covered ``sc.onset_fit_fraction`` of its way (its end, where a reach may stop against
+    the object, left out). With ``start_shape`` (the subject's, chosen over all their trials
+    by :func:`preprocessing.cohort.choose_onset_shapes`) the onset is that beta bell's, with no
+    gate: one trial's noise does not tell a start shape apart, and the minimum-jerk bell on a
+    reach whose speed grows linearly starts 50 ms early. ``evidence``, when given, receives
+    the residual sum of squares (units of the noise variance) of the beta-bell head fit of each
+    start shape of ``sc.reach_fit_start_shapes`` (when there are several). The speed-based
+    onset is kept, and the reason flagged, when the fit's rms residual exceeds
+    ``sc.reach_fit_max_rms_m`` or its onset lies outside [cue - ``reach_fit_pre_s``, grasp).
     """
     t = stereo.t_master
     # raw samples, with every sample that the spike filter flagged left out (not interpolated)
@@ -372,24 +386,48 @@ def _refine_onset(
         return t_onset
     T_guess = max(t_grasp - t_onset - 0.05, 0.2)
     xyz = stereo.raw[sel, 0:3]
-    t0, _, rms, shape = segmentation.fit_reach(t[sel], xyz, t_onset, T_guess)
     noise = float(np.mean(outliers.second_difference_sd(xyz)))
-    if rms > sc.reach_fit_max_misfit * noise and sc.reach_fit_start_shapes:
-        grid = np.arange(t_cue, t_grasp, 0.005)
-        hand = stereo.spline(grid)[:, 0:3]
-        travelled = np.linalg.norm(hand - hand[0], axis=1)
-        far = (travelled >= sc.onset_fit_fraction * travelled[-1]) & (grid > t_onset)
-        t_head = float(grid[np.flatnonzero(far)[0]]) if far.any() else t_grasp
-        head = sel & (t <= t_head)
-        t_mj, rms_mj = t0, rms
+    grid = np.arange(t_cue, t_grasp, 0.005)
+    hand = stereo.spline(grid)[:, 0:3]
+    travelled = np.linalg.norm(hand - hand[0], axis=1)
+    far = (travelled >= sc.onset_fit_fraction * travelled[-1]) & (grid > t_onset)
+    t_head = float(grid[np.flatnonzero(far)[0]]) if far.any() else t_grasp
+    head = sel & (t <= t_head)
+
+    def head_fit(a: float) -> tuple[float, float, tuple[float, float]]:
         t0, _, rms, shape = segmentation.fit_reach(
-            t[head], stereo.raw[head, 0:3], t_onset, T_guess, sc.reach_fit_start_shapes
+            t[head], stereo.raw[head, 0:3], t_onset, T_guess, (a,)
         )
+        return t0, rms, shape
+
+    shapes = sc.reach_fit_start_shapes
+    if start_shape is not None:
+        t0, rms, shape = head_fit(start_shape)
         flags.append(
-            f"reach not minimum jerk (fit residual {rms_mj * 1e3:.2f} mm against "
-            f"{noise * 1e3:.2f} mm of noise): onset from a beta bell ({shape[0]:g}, "
-            f"{shape[1]:.2f}), {1e3 * (t0 - t_mj):+.0f} ms from the minimum-jerk one"
+            f"onset from a beta bell ({shape[0]:g}, {shape[1]:.2f}): the subject's start shape"
         )
+    else:
+        mj = segmentation.fit_reach_shapes(t[sel], xyz, t_onset, T_guess)[None]
+        t0, rms, shape = mj.t_onset, mj.rms, mj.shape
+        fits: dict[float, tuple[float, float, tuple[float, float]]] = {}
+        if evidence is not None and len(shapes) > 1 and noise > 0:
+            # each shape from the minimum-jerk winner (a = 3, b = 3 is minimum jerk itself)
+            warm = segmentation.fit_reach_shapes(
+                t[head], stereo.raw[head, 0:3], t_onset, T_guess, shapes,
+                init=(mj.via, (*mj.theta, float(np.log(3.0)))),
+            )  # fmt: skip
+            n = 3 * int(head.sum())
+            for a, f in warm.items():
+                fits[a] = (f.t_onset, f.rms, f.shape)
+                evidence[a] = n * f.rms**2 / noise**2
+        if rms > sc.reach_fit_max_misfit * noise:
+            t_mj, rms_mj = t0, rms
+            t0, rms, shape = head_fit(MIN_JERK_START)
+            flags.append(
+                f"reach not minimum jerk (fit residual {rms_mj * 1e3:.2f} mm against "
+                f"{noise * 1e3:.2f} mm of noise): onset from a beta bell ({shape[0]:g}, "
+                f"{shape[1]:.2f}), {1e3 * (t0 - t_mj):+.0f} ms from the minimum-jerk one"
+            )
     if not np.isfinite(t0) or not t_lo <= t0 < t_grasp:
         flags.append(
             f"onset fit outside its range ({t0 - t_cue:+.3f} s from the cue), "
@@ -586,9 +624,15 @@ def _synchronise(
 
 
 def _segment(
-    rec: Recording, streams: dict[str, Stream], cfg: PreprocessConfig, flags: list[str]
+    rec: Recording,
+    streams: dict[str, Stream],
+    cfg: PreprocessConfig,
+    flags: list[str],
+    start_shape: float | None = None,
+    evidence: dict[float, float] | None = None,
 ) -> tuple[float, float, float]:
-    """(start cue, motion onset, grasp) in master-clock seconds."""
+    """(start cue, motion onset, grasp) in master-clock seconds; ``start_shape`` and
+    ``evidence``: see :func:`_refine_onset`."""
     events = rec.frames["/events"]
     ev_t = events["log_time_ns"].to_numpy(dtype=np.int64) * 1e-9
     ev = events["event"].astype(str).to_numpy()
@@ -631,7 +675,7 @@ def _segment(
             f"grasp at {t_grasp:.3f} s is not after the motion onset at {t_onset:.3f} s"
         )
     if sc.refine_onset:
-        t_onset = _refine_onset(stereo, t_cue, t_onset, t_grasp, sc, flags)
+        t_onset = _refine_onset(stereo, t_cue, t_onset, t_grasp, sc, flags, start_shape, evidence)
     return t_cue, t_onset, t_grasp
 
 
@@ -680,15 +724,24 @@ def _check_gaps(streams: dict[str, Stream], cfg: PreprocessConfig, w0: float, w1
     return max_gap
 
 
-def preprocess_trial(rec: Recording, cfg: PreprocessConfig, with_view: bool = False) -> TrialResult:
+def preprocess_trial(
+    rec: Recording,
+    cfg: PreprocessConfig,
+    with_view: bool = False,
+    start_shape: float | None = None,
+) -> TrialResult:
     """Clean, synchronise, segment and resample one trial (see the module docstring).
 
-    Never raises for data problems: a bad trial returns ``row["rejected"] = True`` and the reason.
+    ``start_shape``: the start shape of the subject's reaches, when known (the onset comes
+    from that beta bell, :func:`_refine_onset`); None on the first pass, which returns the
+    evidence for each candidate shape in ``onset_evidence``. Never raises for data problems: a
+    bad trial returns ``row["rejected"] = True`` and the reason.
     """
     timer = _Timer()
     row = _empty_row(rec.path, rec.metadata)
     row["partial"] = bool(rec.partial)
     flags: list[str] = []
+    evidence: dict[float, float] = {}
     truth: dict[str, Any] | None = None
     streams: dict[str, Stream] = {}
     try:
@@ -708,7 +761,7 @@ def preprocess_trial(rec: Recording, cfg: PreprocessConfig, with_view: bool = Fa
         for st in streams.values():
             st.spline = _device_spline(st, cfg, pinv)
         timer.lap("splines")
-        t_cue, t_onset, t_grasp = _segment(rec, streams, cfg, flags)
+        t_cue, t_onset, t_grasp = _segment(rec, streams, cfg, flags, start_shape, evidence)
         row["t_onset_s"], row["t_grasp_s"] = t_onset, t_grasp
         row["duration_s"] = t_grasp - t_onset
         row.update(_arrival(streams["stereo"], t_onset, t_grasp, cfg.segmentation, flags))
@@ -742,7 +795,13 @@ def preprocess_trial(rec: Recording, cfg: PreprocessConfig, with_view: bool = Fa
         timer.lap("truth")
     view = _view(rec, streams, row) if with_view and samples is not None else None
     return TrialResult(
-        row=row, samples=samples, truth=truth, timings=timer.times, view=view, margins=margins
+        row=row,
+        samples=samples,
+        truth=truth,
+        timings=timer.times,
+        view=view,
+        margins=margins,
+        onset_evidence=evidence,
     )
 
 

@@ -11,9 +11,8 @@ from _params import config
 from analysis.cohort_analysis import StatsConfig, analyze
 from analysis.lag import LagParams
 from analysis.truth import read_truths
-from preprocessing import PreprocessConfig, preprocess_trial
-from preprocessing.cohort import margin_table, tables
-from recording.reader import read_recording
+from preprocessing import PreprocessConfig
+from preprocessing.cohort import margin_table, process_paths, tables
 from sim.human import CohortConfig
 from stages.record import record_cohort
 
@@ -40,7 +39,7 @@ def record_and_analyze(cohort: CohortConfig, raw: Path) -> Chain:
     """Record ``cohort`` into ``raw``, preprocess each recording and analyze the tables."""
     paths = record_cohort(cohort, raw)
     cfg = config("preprocess", PreprocessConfig)
-    results = [preprocess_trial(read_recording(p), cfg) for p in paths]
+    results = process_paths(paths, cfg)
     trials, samples = tables(results, cfg)
     c = Chain(cfg, results, trials, {}, pd.DataFrame(), samples, raw)
     res, lags = analyze_chain(c)

@@ -147,6 +147,8 @@ def _params(path: Path) -> None:
         "train.rest_posture.n_components": 2,
         "train.rollout_factor": 3.0,
         "analysis.stats.n_boot": 200,
+        # the fixture's tables have no raw-sample arrival (t_arrival_s): the tail fit on them
+        "analysis.lag.arm_arrival_from": "samples",
         "report.profile_points": 51,
         "report.field_grid_points": 12,
         "report.rollout_demos": 2,

@@ -10,7 +10,8 @@ from scipy import stats
 from analysis.anova import balanced_two_way_ss, two_way_anova
 from analysis.lag import LagParams, trial_lags
 
-LAG = config("analysis.lag", LagParams)
+# the fixture's trials tables have no raw-sample arrival: the tail fit on the samples
+LAG = config("analysis.lag", LagParams, arm_arrival_from="samples")
 
 
 def _balanced(rng, a=3, b=2, n=8, eff_a=(0.0, 4.0, 8.0), eff_b=(0.0, 0.0), sd=5.0):

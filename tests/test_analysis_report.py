@@ -19,7 +19,8 @@ from artifacts import json_ready
 from pipeline.cli import main as cli
 from pipeline.config import ConfigError
 
-LAG = config("analysis.lag", LagParams)
+# the fixture's trials tables have no raw-sample arrival: the tail fit on the samples
+LAG = config("analysis.lag", LagParams, arm_arrival_from="samples")
 STATS = config("analysis.stats", StatsConfig)
 SECTIONS = ("provenance", "cohort", "human", "stats", "models", "robot", "bench", "inputs")
 FIGURES = (

@@ -9,14 +9,14 @@ the motion onset (``sim.human`` options, all off in ``params.yaml``). Kept small
 What must hold: the kept trials' sync residual is within ``clocks.max_residual_ms``; every
 rejection names its reason; the truth metrics of ``out/metrics/preprocess.json`` meet the
 targets of ``test_preprocess_stage``; no lag is missing without a flag, and no arrival is the
-grasp in disguise (the old silent fallback of a tail fit on its bound). What does not hold yet
-is marked xfail with the figures measured on 3 subjects x 8 trials: the onset error and the
-per-subject lag error of these profiles (see the reasons).
+grasp in disguise (the old silent fallback of a tail fit on its bound); the per-subject lag
+error is within 2 pp and the onset within 40 ms. What does not hold yet is marked xfail with the
+figures measured on 3 subjects x 8 trials: the onset of the cut sigma-lognormal (see the reason).
 """
 
 import numpy as np
 import pytest
-from _chain import analyze_chain, record_and_analyze
+from _chain import record_and_analyze
 from _params import config
 
 from preprocessing.cohort import metrics
@@ -88,50 +88,30 @@ def test_no_fit_on_its_bound_goes_unflagged(chain):
 
 
 def test_onset_error(chain, request):
-    profile, _, m, _, _, _, _ = chain
-    if profile in ("beta", "lognormal"):
+    profile, _, m, trials, _, _, _ = chain
+    kept = trials[~trials["rejected"]]
+    # the subject's start shape, chosen over all their trials: linear in speed for beta (2, 3)
+    want = {"beta": 2.0, "lognormal": 3.0, "minimum_jerk": 3.0}[profile]
+    assert (kept["onset_start_shape"] == want).all()
+    if profile == "lognormal":
         request.applymarker(
             pytest.mark.xfail(
-                reason="onset of a non-minimum-jerk start: on 3 x 8 trials max 88 ms (beta "
-                "(2, 3), early by 52 ms on average; seed 7: 80 ms, -48 ms) and 43 ms (lognormal, "
-                "late by 24 ms; seed 7: 41 ms, +25 ms). The beta reach passes the minimum-jerk "
-                "misfit gate; a per-trial choice of the start shape (2 or 3) is not identifiable "
-                "under the 3 mm noise (default cohort onset max 7.8 -> 86 ms)",
+                reason="the cut sigma-lognormal starts at the 1e-4 distance quantile, flatter "
+                "than any power law: 1 % of the way (3 mm, the noise) is covered only 80 ms "
+                "later, so every start shape's onset is late (3 x 8 trials: +26 ms on average, "
+                "max 64 ms; seed 7: +25, 41 ms); start shape 4 is no better identified: it fits "
+                "3 x 8 trials worse than 3, 3 x 4 better, by under 1 noise variance a trial",
                 strict=False,
             )
         )
     assert m["onset_error_ms"] <= 40.0
 
 
-def test_per_subject_lag_error(chain, request):
-    _, _, _, _, res, _, _ = chain
-    request.applymarker(
-        pytest.mark.xfail(
-            reason="on 3 x 8 trials 3.1 pp (beta; seed 7: 2.7 pp) and 7.8 pp (lognormal; seed "
-            "7: 8.5 pp: the tail fit ends ~210 ms after a reach that stops against the target at "
-            "5 % of its peak speed; the clean samples' smoothing rounds that stop, so no tail "
-            "power fitted to them, per trial or pooled per subject, locates it; the raw-sample "
-            "arrival does, see below)",
-            strict=False,
-        )
-    )
-    assert res["truth"]["lag_error_pp_max"] <= 2.0
-
-
-def test_per_subject_lag_error_with_the_raw_sample_arrival(chain, request):
-    """``analysis.lag.arm_arrival_from: trials``: the arrival fitted by the preprocessing to the
-    raw hand samples, its end shape (smooth or a stop) chosen per subject."""
-    profile, _, _, trials, _, _, c = chain
-    if profile == "beta":
-        request.applymarker(
-            pytest.mark.xfail(
-                reason="on 3 x 8 trials 3.7 pp (seed 7: 3.6 pp): the arrival is unbiased now "
-                "(the subject's end shape is smooth), which leaves the onset's -50 ms (beta (2, 3) "
-                "starts linearly in speed; the minimum-jerk start is fitted) uncompensated",
-                strict=False,
-            )
-        )
-    res, lags = analyze_chain(c, arm_arrival_from="trials")
+def test_per_subject_lag_error(chain):
+    """The arrival fitted by the preprocessing to the raw hand samples (``analysis.lag.
+    arm_arrival_from: trials``), its end shape (smooth or a stop) chosen per subject, and the
+    onset of the subject's start shape."""
+    profile, _, _, trials, res, lags, _ = chain
     kept = trials[~trials["rejected"]]
     assert set(kept["arrival_end"]) <= {"smooth", "stop"}
     # every missing arrival is flagged, in the trial and in its lag
