@@ -21,19 +21,26 @@ from recording.errors import RecordingError
 from recording.reader import list_recordings, read_recording
 from recording.vocabulary import DEVICES
 
-from .config import PreprocessConfig
-from .trial import TRIAL_COLUMNS, TrialResult, preprocess_trial, rejected_row, sample_columns
+from .config import PreprocessConfig, SegmentationConfig
+from .trial import (
+    MIN_JERK_START,
+    TRIAL_COLUMNS,
+    TrialResult,
+    preprocess_trial,
+    rejected_row,
+    sample_columns,
+)
 
 MapFn = Callable[[Callable, Sequence], list]
 
 
-def _process(item: tuple[str, bool], cfg: PreprocessConfig) -> TrialResult:
-    path, with_view = item
+def _process(item: tuple[str, bool, float | None], cfg: PreprocessConfig) -> TrialResult:
+    path, with_view, start_shape = item
     try:
         rec = read_recording(path)
     except RecordingError as exc:
         return TrialResult(row=rejected_row(path, str(exc)), samples=None)
-    return preprocess_trial(rec, cfg, with_view=with_view)
+    return preprocess_trial(rec, cfg, with_view=with_view, start_shape=start_shape)
 
 
 def process_paths(
@@ -41,13 +48,62 @@ def process_paths(
 ) -> list[TrialResult]:
     """Per-trial results of every recording (files or folders), in file order. A trial whose
     processing fails in the executor (an exception, a wall-clock limit, a lost worker) becomes a
-    rejected row naming the failure."""
+    rejected row naming the failure.
+
+    Two passes: the second re-runs the trials of each subject whose reaches start with another
+    shape than minimum jerk (:func:`choose_onset_shapes`), with the onset of that shape; with
+    minimum-jerk subjects only it re-runs nothing."""
     files = list_recordings(paths)
-    items = [(str(p), i < cfg.rerun_trials) for i, p in enumerate(files)]
+    items = [(str(p), i < cfg.rerun_trials, None) for i, p in enumerate(files)]
+    results = _map(items, cfg, map_fn)
+    shapes = choose_onset_shapes(results, cfg.segmentation)
+    redo = [
+        i
+        for i, r in enumerate(results)
+        if not r.row["rejected"] and shapes.get(r.row["subject"], MIN_JERK_START) != MIN_JERK_START
+    ]
+    if redo:
+        again = _map(
+            [(*items[i][:2], shapes[results[i].row["subject"]]) for i in redo], cfg, map_fn
+        )
+        for i, r in zip(redo, again, strict=True):
+            r.onset_evidence = results[i].onset_evidence
+            results[i] = r
+    for r in results:
+        r.row["onset_start_shape"] = shapes.get(r.row["subject"], np.nan)
+    return results
+
+
+def _map(items: list, cfg: PreprocessConfig, map_fn: MapFn | None) -> list[TrialResult]:
     fn = functools.partial(_process, cfg=cfg)
     if map_fn is None:
         return [fn(x) for x in items]
     return map_fn(fn, items, keys=lambda it: Path(it[0]).name, on_failure=_failed_trial)
+
+
+def choose_onset_shapes(results: list[TrialResult], sc: SegmentationConfig) -> dict[str, float]:
+    """The start shape of each subject's reaches: the candidate of
+    ``sc.reach_fit_start_shapes`` whose beta-bell onset fits leave the least residual over all
+    the subject's kept trials (the evidence of :func:`preprocessing.trial._refine_onset`, in
+    units of the noise variance). One trial's 3 mm noise hardly tells a linear start (shape 2)
+    from a minimum-jerk one (3) or a flatter one, yet the wrong shape moves the onset by
+    20-70 ms; a subject's reaches start one way, so the evidence is pooled. Minimum jerk is
+    kept unless another shape fits better by ``sc.onset_shape_margin`` per trial. Empty with
+    one candidate."""
+    if len(sc.reach_fit_start_shapes) < 2:
+        return {}
+    pooled: dict[str, list[dict[float, float]]] = {}
+    for r in results:
+        if r.row["rejected"] or len(r.onset_evidence) != len(sc.reach_fit_start_shapes):
+            continue
+        pooled.setdefault(r.row["subject"], []).append(r.onset_evidence)
+    out = {}
+    for subject, ev in pooled.items():
+        total = {a: float(sum(e[a] for e in ev)) for a in sc.reach_fit_start_shapes}
+        best = min(total, key=total.get)
+        gain = total.get(MIN_JERK_START, np.inf) - total[best]
+        out[subject] = best if gain > sc.onset_shape_margin * len(ev) else MIN_JERK_START
+    return out
 
 
 def _failed_trial(item: tuple[str, bool], failure: Any) -> TrialResult:
@@ -137,8 +193,34 @@ def metrics(results: list[TrialResult]) -> dict[str, Any]:
     return out
 
 
-def tables(results: list[TrialResult]) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The trials table (every trial) and the samples table (kept trials)."""
+def choose_arrivals(trials: pd.DataFrame, alpha: float) -> pd.DataFrame:
+    """``trials`` with each kept trial's ``t_arrival_s`` and ``arrival_end`` set from the end
+    shape of its subject's reaches (:func:`preprocessing.trial._arrival`).
+
+    One trial's raw samples hardly tell a smooth end (zero velocity and acceleration, as after a
+    minimum-jerk or beta-bell deceleration) from a stop against the object at a few per cent of
+    the peak speed, yet the wrong shape moves the arrival by 100-200 ms. A subject's reaches end
+    one way, so the evidence is pooled: the sum of the trials' ``arrival_stop_chi2`` against the
+    chi-square quantile ``1 - alpha`` with 3 degrees of freedom per trial. Above it the
+    subject's arrivals are the stop fits, else the smooth ones. A trial whose chosen fit failed
+    (on its search bound; flagged by the trial) has NaN."""
+    from scipy.stats import chi2
+
+    out = trials.copy()
+    kept = ~out["rejected"].astype(bool)
+    for _, idx in out[kept].groupby("subject", sort=False).groups.items():
+        c = out.loc[idx, "arrival_stop_chi2"].to_numpy(float)
+        c = c[np.isfinite(c)]
+        stop = c.size > 0 and float(c.sum()) > float(chi2.ppf(1.0 - alpha, 3 * c.size))
+        end = "stop" if stop else "smooth"
+        out.loc[idx, "t_arrival_s"] = out.loc[idx, f"t_arrival_{end}_s"].to_numpy(float)
+        out.loc[idx, "arrival_end"] = end
+    return out
+
+
+def tables(results: list[TrialResult], cfg: PreprocessConfig) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The trials table (every trial; the arrival end shapes chosen per subject,
+    :func:`choose_arrivals`) and the samples table (kept trials)."""
     trials = pd.DataFrame([r.row for r in results], columns=list(TRIAL_COLUMNS))
     trials = trials.astype(
         {
@@ -149,6 +231,7 @@ def tables(results: list[TrialResult]) -> tuple[pd.DataFrame, pd.DataFrame]:
             "n_spikes_removed": "int64",
         }
     )
+    trials = choose_arrivals(trials, cfg.segmentation.arrival_stop_alpha)
     parts = [r.samples for r in results if r.samples is not None]
     samples = (
         pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=sample_columns())
@@ -174,7 +257,7 @@ def preprocess_paths(
 ) -> tuple[pd.DataFrame, pd.DataFrame, dict[str, Any]]:
     """(trials_df, samples_df, metrics) of the recordings in ``paths``."""
     results = process_paths(paths, cfg, map_fn)
-    trials, samples = tables(results)
+    trials, samples = tables(results, cfg)
     return trials, samples, metrics(results)
 
 

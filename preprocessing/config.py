@@ -188,7 +188,13 @@ class SegmentationConfig:
     reach_fit_max_misfit: float
     onset_fit_fraction: float
     reach_fit_start_shapes: tuple[float, ...]
+    onset_shape_margin: float
     grasp_fit_orders: tuple[int, ...]
+    arrival_fit_fraction: float
+    arrival_fit_orders: tuple[int, int]
+    arrival_fit_terms: tuple[int, int]
+    arrival_fit_after_s: float
+    arrival_stop_alpha: float
 
     def __post_init__(self) -> None:
         check(
@@ -226,6 +232,39 @@ class SegmentationConfig:
             self.grasp_fit_orders,
         )
         check_in(self, "onset_fit_fraction", 0.2, 1)
+        shapes = self.reach_fit_start_shapes
+        check(
+            3.0 in shapes and all(1 <= a <= 6 for a in shapes),
+            "reach_fit_start_shapes",
+            "must be start shapes in [1, 6] that include 3 (minimum jerk)",
+            self.reach_fit_start_shapes,
+        )
+        check(
+            self.onset_shape_margin >= 0,
+            "onset_shape_margin",
+            "must be >= 0",
+            self.onset_shape_margin,
+        )
+        check_in(self, "arrival_fit_fraction", 0.05, 0.9)
+        check(
+            len(self.arrival_fit_orders) == 2 and all(1 <= p <= 5 for p in self.arrival_fit_orders),
+            "arrival_fit_orders",
+            "must be [smooth, stop] leading powers in 1..5",
+            self.arrival_fit_orders,
+        )
+        check(
+            len(self.arrival_fit_terms) == 2 and all(2 <= k <= 5 for k in self.arrival_fit_terms),
+            "arrival_fit_terms",
+            "must be [smooth, stop] term counts in 2..5",
+            self.arrival_fit_terms,
+        )
+        check(
+            self.arrival_fit_after_s > 0,
+            "arrival_fit_after_s",
+            "must be > 0",
+            self.arrival_fit_after_s,
+        )
+        check_in(self, "arrival_stop_alpha", 0, 0.5, lo_open=True)
 
 
 @dataclass(frozen=True)

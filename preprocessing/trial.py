@@ -55,6 +55,12 @@ TRIAL_COLUMNS: tuple[str, ...] = (
     *(f"drift_ppm_{d}" for d in DEVICES),
     "t_onset_s",
     "t_grasp_s",
+    "t_arrival_s",
+    "arrival_end",
+    "t_arrival_smooth_s",
+    "t_arrival_stop_s",
+    "arrival_stop_chi2",
+    "onset_start_shape",
 )
 
 
@@ -123,7 +129,8 @@ class TrialResult:
     comparison with the ground truth (None without truth), per-step times (s), on request the
     raw-vs-clean series for the Rerun view, and the margins: rows of the samples' form before
     the onset (t < 0) and after the grasp (``margins.parquet``), for the lag analysis to see a
-    gaze that arrives before the onset and the hand at rest after the grasp."""
+    gaze that arrives before the onset and the hand at rest after the grasp; the onset fit's
+    residual per candidate start shape (:func:`_refine_onset`)."""
 
     row: dict[str, Any]
     samples: pd.DataFrame | None
@@ -131,6 +138,7 @@ class TrialResult:
     timings: dict[str, float] = field(default_factory=dict)
     view: dict[str, Any] | None = None
     margins: pd.DataFrame | None = None
+    onset_evidence: dict[float, float] = field(default_factory=dict)
 
 
 class _Timer:
@@ -167,6 +175,7 @@ def _empty_row(rec_path, metadata: dict[str, str] | None) -> dict[str, Any]:
         flags="",
         n_spikes_removed=0,
         sync_method="",
+        arrival_end="",
     )
     return row
 
@@ -336,6 +345,10 @@ def _speed(st: Stream, spl: splines.ChannelSplines, t: np.ndarray) -> np.ndarray
     return np.linalg.norm(spl(t, der=1), axis=1)
 
 
+MIN_JERK_START = 3.0
+"""The start shape of a minimum-jerk reach (its speed grows as (t - t_onset)^2)."""
+
+
 def _refine_onset(
     stereo: Stream,
     t_cue: float,
@@ -343,6 +356,8 @@ def _refine_onset(
     t_grasp: float,
     sc: SegmentationConfig,
     flags: list[str],
+    start_shape: float | None = None,
+    evidence: dict[float, float] | None = None,
 ) -> float:
     """The onset of a smooth reach model fitted to the spike-free raw hand samples from
     ``sc.reach_fit_pre_s`` before the cue (``segmentation.fit_reach``).
@@ -350,11 +365,16 @@ def _refine_onset(
     First the minimum-jerk bell, over the whole reach (to the grasp). When its rms residual
     exceeds ``sc.reach_fit_max_misfit`` times the samples' own noise (robust sd of their second
     differences), the reach is not minimum jerk: that is flagged and the onset taken from a
-    beta bell instead, with the start shapes ``sc.reach_fit_start_shapes`` and a fitted end
-    shape, over the reach until the hand has covered ``sc.onset_fit_fraction`` of its way (its
-    end, where a reach may stop against the object, left out). The speed-based onset is kept,
-    and the reason flagged, when the fit's rms residual exceeds ``sc.reach_fit_max_rms_m`` or
-    its onset lies outside [cue - ``reach_fit_pre_s``, grasp).
+    beta bell of start shape 3 instead, with a fitted end shape, over the reach until the hand
+    has covered ``sc.onset_fit_fraction`` of its way (its end, where a reach may stop against
+    the object, left out). With ``start_shape`` (the subject's, chosen over all their trials
+    by :func:`preprocessing.cohort.choose_onset_shapes`) the onset is that beta bell's, with no
+    gate: one trial's noise does not tell a start shape apart, and the minimum-jerk bell on a
+    reach whose speed grows linearly starts 50 ms early. ``evidence``, when given, receives
+    the residual sum of squares (units of the noise variance) of the beta-bell head fit of each
+    start shape of ``sc.reach_fit_start_shapes`` (when there are several). The speed-based
+    onset is kept, and the reason flagged, when the fit's rms residual exceeds
+    ``sc.reach_fit_max_rms_m`` or its onset lies outside [cue - ``reach_fit_pre_s``, grasp).
     """
     t = stereo.t_master
     # raw samples, with every sample that the spike filter flagged left out (not interpolated)
@@ -366,24 +386,48 @@ def _refine_onset(
         return t_onset
     T_guess = max(t_grasp - t_onset - 0.05, 0.2)
     xyz = stereo.raw[sel, 0:3]
-    t0, _, rms, shape = segmentation.fit_reach(t[sel], xyz, t_onset, T_guess)
     noise = float(np.mean(outliers.second_difference_sd(xyz)))
-    if rms > sc.reach_fit_max_misfit * noise and sc.reach_fit_start_shapes:
-        grid = np.arange(t_cue, t_grasp, 0.005)
-        hand = stereo.spline(grid)[:, 0:3]
-        travelled = np.linalg.norm(hand - hand[0], axis=1)
-        far = (travelled >= sc.onset_fit_fraction * travelled[-1]) & (grid > t_onset)
-        t_head = float(grid[np.flatnonzero(far)[0]]) if far.any() else t_grasp
-        head = sel & (t <= t_head)
-        t_mj, rms_mj = t0, rms
+    grid = np.arange(t_cue, t_grasp, 0.005)
+    hand = stereo.spline(grid)[:, 0:3]
+    travelled = np.linalg.norm(hand - hand[0], axis=1)
+    far = (travelled >= sc.onset_fit_fraction * travelled[-1]) & (grid > t_onset)
+    t_head = float(grid[np.flatnonzero(far)[0]]) if far.any() else t_grasp
+    head = sel & (t <= t_head)
+
+    def head_fit(a: float) -> tuple[float, float, tuple[float, float]]:
         t0, _, rms, shape = segmentation.fit_reach(
-            t[head], stereo.raw[head, 0:3], t_onset, T_guess, sc.reach_fit_start_shapes
+            t[head], stereo.raw[head, 0:3], t_onset, T_guess, (a,)
         )
+        return t0, rms, shape
+
+    shapes = sc.reach_fit_start_shapes
+    if start_shape is not None:
+        t0, rms, shape = head_fit(start_shape)
         flags.append(
-            f"reach not minimum jerk (fit residual {rms_mj * 1e3:.2f} mm against "
-            f"{noise * 1e3:.2f} mm of noise): onset from a beta bell ({shape[0]:g}, "
-            f"{shape[1]:.2f}), {1e3 * (t0 - t_mj):+.0f} ms from the minimum-jerk one"
+            f"onset from a beta bell ({shape[0]:g}, {shape[1]:.2f}): the subject's start shape"
         )
+    else:
+        mj = segmentation.fit_reach_shapes(t[sel], xyz, t_onset, T_guess)[None]
+        t0, rms, shape = mj.t_onset, mj.rms, mj.shape
+        fits: dict[float, tuple[float, float, tuple[float, float]]] = {}
+        if evidence is not None and len(shapes) > 1 and noise > 0:
+            # each shape from the minimum-jerk winner (a = 3, b = 3 is minimum jerk itself)
+            warm = segmentation.fit_reach_shapes(
+                t[head], stereo.raw[head, 0:3], t_onset, T_guess, shapes,
+                init=(mj.via, (*mj.theta, float(np.log(3.0)))),
+            )  # fmt: skip
+            n = 3 * int(head.sum())
+            for a, f in warm.items():
+                fits[a] = (f.t_onset, f.rms, f.shape)
+                evidence[a] = n * f.rms**2 / noise**2
+        if rms > sc.reach_fit_max_misfit * noise:
+            t_mj, rms_mj = t0, rms
+            t0, rms, shape = head_fit(MIN_JERK_START)
+            flags.append(
+                f"reach not minimum jerk (fit residual {rms_mj * 1e3:.2f} mm against "
+                f"{noise * 1e3:.2f} mm of noise): onset from a beta bell ({shape[0]:g}, "
+                f"{shape[1]:.2f}), {1e3 * (t0 - t_mj):+.0f} ms from the minimum-jerk one"
+            )
     if not np.isfinite(t0) or not t_lo <= t0 < t_grasp:
         flags.append(
             f"onset fit outside its range ({t0 - t_cue:+.3f} s from the cue), "
@@ -397,6 +441,75 @@ def _refine_onset(
         )
         return t_onset
     return float(t0)
+
+
+ARRIVAL_ENDS = ("smooth", "stop")
+"""The two end shapes of the arrival fit: ``smooth`` (the hand meets rest with zero velocity and
+acceleration, leading power 3), ``stop`` (stopped by the object at a finite speed, power 1)."""
+
+
+def _arrival(
+    stereo: Stream, t_onset: float, t_grasp: float, sc: SegmentationConfig, flags: list[str]
+) -> dict[str, float]:
+    """The two candidate times at which the hand comes to rest on the target (master clock, s)
+    and the evidence between them.
+
+    A motion-to-rest transition (:func:`analysis.transitions.fit_transition`) is fitted to the
+    spike-free raw hand samples, where a stop against the object is still sharp (the clean
+    samples' moving average and spline round it off), from the time the hand-target distance
+    last exceeds ``sc.arrival_fit_fraction`` of its value at the onset to
+    ``sc.arrival_fit_after_s`` after the grasp (the hand at rest): once for each end shape of
+    ``ARRIVAL_ENDS``, with the leading powers ``sc.arrival_fit_orders`` and
+    ``sc.arrival_fit_terms`` terms. ``arrival_stop_chi2`` is the reduction of the residual sum
+    of squares from the smooth fit to a stop fit with one term more, in units of the samples'
+    noise variance (robust, from second differences): under a smooth end about chi-square with
+    3 degrees of freedom (one coefficient per axis), large for a stop. Which shape a trial gets
+    is decided per subject over all their trials (:func:`preprocessing.cohort.choose_arrivals`):
+    one trial's 3 mm noise does not tell them apart. A fit on its search bound gives NaN and
+    is flagged.
+    """
+    out = {"t_arrival_smooth_s": np.nan, "t_arrival_stop_s": np.nan, "arrival_stop_chi2": np.nan}
+    t = stereo.t_master
+    clean = ~stereo.spikes[:, 0:3].any(axis=1) & np.isfinite(stereo.raw[:, 0:3]).all(axis=1)
+    grid = np.arange(t_onset, t_grasp, 0.005)
+    if grid.size < 2:
+        flags.append("arrival fit: no reach between onset and grasp")
+        return out
+    pts = stereo.spline(grid)
+    dist = np.linalg.norm(pts[:, 0:3] - pts[:, 3:6], axis=1)
+    far = np.flatnonzero(dist >= sc.arrival_fit_fraction * dist[0])
+    t_lo = float(grid[far[-1]]) if far.size else t_onset
+    t_hi = min(t_grasp + sc.arrival_fit_after_s, float(t[-1]))
+    sel = (t >= t_lo) & (t <= t_hi) & clean
+    if sel.sum() < 12 or t_hi <= t_lo + 0.04:
+        flags.append("arrival fit: too few hand samples")
+        return out
+    xyz = stereo.raw[sel, 0:3]
+    fits = {}
+    for end, order, n_terms in zip(
+        ARRIVAL_ENDS, sc.arrival_fit_orders, sc.arrival_fit_terms, strict=True
+    ):
+        fit = transitions.fit_transition(t[sel], xyz, "end", (t_lo + 0.02, t_hi), (order,), n_terms)
+        if not np.isfinite(fit.t):
+            flags.append(f"arrival fit ({end} end) failed: no monotone approach")
+            continue
+        if fit.on_bound:
+            where = "end: the hand still moves" if fit.t > 0.5 * (t_lo + t_hi) else "start"
+            flags.append(f"arrival fit ({end} end) on its search bound at the {where}")
+            continue
+        fits[end] = fit
+        out[f"t_arrival_{end}_s"] = float(fit.t)
+    # the evidence for a stop: the stop model with one term more than the smooth one (nested
+    # enough for a chi-square; its time varies too much to be the arrival itself)
+    test = transitions.fit_transition(
+        t[sel], xyz, "end", (t_lo + 0.02, t_hi), (sc.arrival_fit_orders[1],),
+        sc.arrival_fit_terms[0] + 1,
+    )  # fmt: skip
+    if "smooth" in fits and np.isfinite(test.rms):
+        noise2 = float(np.mean(outliers.second_difference_sd(xyz))) ** 2
+        drop = xyz.size * (fits["smooth"].rms ** 2 - test.rms**2)
+        out["arrival_stop_chi2"] = float(drop / noise2)
+    return out
 
 
 def _device_spline(st: Stream, cfg: PreprocessConfig, pinv: np.ndarray):
@@ -511,9 +624,15 @@ def _synchronise(
 
 
 def _segment(
-    rec: Recording, streams: dict[str, Stream], cfg: PreprocessConfig, flags: list[str]
+    rec: Recording,
+    streams: dict[str, Stream],
+    cfg: PreprocessConfig,
+    flags: list[str],
+    start_shape: float | None = None,
+    evidence: dict[float, float] | None = None,
 ) -> tuple[float, float, float]:
-    """(start cue, motion onset, grasp) in master-clock seconds."""
+    """(start cue, motion onset, grasp) in master-clock seconds; ``start_shape`` and
+    ``evidence``: see :func:`_refine_onset`."""
     events = rec.frames["/events"]
     ev_t = events["log_time_ns"].to_numpy(dtype=np.int64) * 1e-9
     ev = events["event"].astype(str).to_numpy()
@@ -556,7 +675,7 @@ def _segment(
             f"grasp at {t_grasp:.3f} s is not after the motion onset at {t_onset:.3f} s"
         )
     if sc.refine_onset:
-        t_onset = _refine_onset(stereo, t_cue, t_onset, t_grasp, sc, flags)
+        t_onset = _refine_onset(stereo, t_cue, t_onset, t_grasp, sc, flags, start_shape, evidence)
     return t_cue, t_onset, t_grasp
 
 
@@ -605,15 +724,24 @@ def _check_gaps(streams: dict[str, Stream], cfg: PreprocessConfig, w0: float, w1
     return max_gap
 
 
-def preprocess_trial(rec: Recording, cfg: PreprocessConfig, with_view: bool = False) -> TrialResult:
+def preprocess_trial(
+    rec: Recording,
+    cfg: PreprocessConfig,
+    with_view: bool = False,
+    start_shape: float | None = None,
+) -> TrialResult:
     """Clean, synchronise, segment and resample one trial (see the module docstring).
 
-    Never raises for data problems: a bad trial returns ``row["rejected"] = True`` and the reason.
+    ``start_shape``: the start shape of the subject's reaches, when known (the onset comes
+    from that beta bell, :func:`_refine_onset`); None on the first pass, which returns the
+    evidence for each candidate shape in ``onset_evidence``. Never raises for data problems: a
+    bad trial returns ``row["rejected"] = True`` and the reason.
     """
     timer = _Timer()
     row = _empty_row(rec.path, rec.metadata)
     row["partial"] = bool(rec.partial)
     flags: list[str] = []
+    evidence: dict[float, float] = {}
     truth: dict[str, Any] | None = None
     streams: dict[str, Stream] = {}
     try:
@@ -633,9 +761,11 @@ def preprocess_trial(rec: Recording, cfg: PreprocessConfig, with_view: bool = Fa
         for st in streams.values():
             st.spline = _device_spline(st, cfg, pinv)
         timer.lap("splines")
-        t_cue, t_onset, t_grasp = _segment(rec, streams, cfg, flags)
+        t_cue, t_onset, t_grasp = _segment(rec, streams, cfg, flags, start_shape, evidence)
         row["t_onset_s"], row["t_grasp_s"] = t_onset, t_grasp
         row["duration_s"] = t_grasp - t_onset
+        row.update(_arrival(streams["stereo"], t_onset, t_grasp, cfg.segmentation, flags))
+        row["t_arrival_s"], row["arrival_end"] = row["t_arrival_smooth_s"], "smooth"
         timer.lap("segmentation")
         row["max_gap_s"] = _check_gaps(streams, cfg, t_cue, t_grasp + cfg.gaps.margin_s)
         timer.lap("gaps")
@@ -665,7 +795,13 @@ def preprocess_trial(rec: Recording, cfg: PreprocessConfig, with_view: bool = Fa
         timer.lap("truth")
     view = _view(rec, streams, row) if with_view and samples is not None else None
     return TrialResult(
-        row=row, samples=samples, truth=truth, timings=timer.times, view=view, margins=margins
+        row=row,
+        samples=samples,
+        truth=truth,
+        timings=timer.times,
+        view=view,
+        margins=margins,
+        onset_evidence=evidence,
     )
 
 
@@ -750,6 +886,8 @@ def _truth(rec: Recording, streams: dict[str, Stream], row: dict[str, Any]) -> d
         out["onset_error_ms"] = (row["t_onset_s"] - tr["t_onset"]) * 1e3
         out["grasp_error_ms"] = (row["t_grasp_s"] - tr["t_grasp"]) * 1e3
         out["grasp_fallback"] = "no grasped event" in row["flags"]
+    if "t_arm_at_target" in tr:
+        out["t_arm_at_target"] = float(tr["t_arm_at_target"])
     if streams["stereo"].spline is not None and "signals" in tr:
         out.update(_truth_hand(rec, streams["stereo"]))
     return out

@@ -9,9 +9,9 @@ the motion onset (``sim.human`` options, all off in ``params.yaml``). Kept small
 What must hold: the kept trials' sync residual is within ``clocks.max_residual_ms``; every
 rejection names its reason; the truth metrics of ``out/metrics/preprocess.json`` meet the
 targets of ``test_preprocess_stage``; no lag is missing without a flag, and no arrival is the
-grasp in disguise (the old silent fallback of a tail fit on its bound). What does not hold yet
-is marked xfail with the figures measured on 3 subjects x 8 trials: the onset error and the
-per-subject lag error of these profiles (see the reasons).
+grasp in disguise (the old silent fallback of a tail fit on its bound); the per-subject lag
+error is within 2 pp and the onset within 40 ms. What does not hold yet is marked xfail with the
+figures measured on 3 subjects x 8 trials: the onset of the cut sigma-lognormal (see the reason).
 """
 
 import numpy as np
@@ -48,11 +48,11 @@ def faulty_cohort(profile: str, **more) -> CohortConfig:
 def chain(request, tmp_path_factory):
     raw = tmp_path_factory.mktemp(f"faults_{request.param}")
     c = record_and_analyze(faulty_cohort(request.param), raw)
-    return request.param, c.cfg, metrics(c.results), c.trials, c.res, c.lags
+    return request.param, c.cfg, metrics(c.results), c.trials, c.res, c.lags, c
 
 
 def test_the_faults_are_there(chain):
-    _, _, m, trials, _, _ = chain
+    _, _, m, trials, _, _, _ = chain
     flags = " ".join(trials["flags"])
     assert "sync pulses off the clock line" in flags  # late pulses found and left out
     assert "no grasped event" in flags
@@ -60,7 +60,7 @@ def test_the_faults_are_there(chain):
 
 
 def test_no_kept_trial_has_a_sync_residual_over_the_limit(chain):
-    _, cfg, m, trials, _, _ = chain
+    _, cfg, m, trials, _, _, _ = chain
     kept = trials[~trials["rejected"]]
     assert (kept["sync_residual_ms"] <= cfg.clocks.max_residual_ms).all()
     assert m["sync_residual_ms_max_kept"] <= cfg.clocks.max_residual_ms
@@ -69,7 +69,7 @@ def test_no_kept_trial_has_a_sync_residual_over_the_limit(chain):
 
 
 def test_preprocess_truth_metrics_meet_their_targets(chain):
-    _, _, m, _, _, _ = chain
+    _, _, m, _, _, _, _ = chain
     assert m["clock_offset_error_ms"] <= 2.0
     assert m["spike_recall"] >= 0.97
     assert m["spike_false_positive_rate"] <= 0.01
@@ -78,7 +78,7 @@ def test_preprocess_truth_metrics_meet_their_targets(chain):
 
 
 def test_no_fit_on_its_bound_goes_unflagged(chain):
-    _, _, _, _, res, lags = chain
+    _, _, _, _, res, lags, _ = chain
     missing = ~np.isfinite(lags["lag_target"].to_numpy(float))
     assert (lags.loc[missing, "lag_flags"].str.len() > 0).all()
     # an arrival is never the grasp (the end of the clean trial) in disguise
@@ -88,30 +88,37 @@ def test_no_fit_on_its_bound_goes_unflagged(chain):
 
 
 def test_onset_error(chain, request):
-    profile, _, m, _, _, _ = chain
-    if profile in ("beta", "lognormal"):
+    profile, _, m, trials, _, _, _ = chain
+    kept = trials[~trials["rejected"]]
+    # the subject's start shape, chosen over all their trials: linear in speed for beta (2, 3)
+    want = {"beta": 2.0, "lognormal": 3.0, "minimum_jerk": 3.0}[profile]
+    assert (kept["onset_start_shape"] == want).all()
+    if profile == "lognormal":
         request.applymarker(
             pytest.mark.xfail(
-                reason="onset of a non-minimum-jerk start: on 3 x 8 trials max 88 ms (beta "
-                "(2, 3), early by 52 ms on average; seed 7: 80 ms, -48 ms) and 43 ms (lognormal, "
-                "late by 24 ms; seed 7: 41 ms, +25 ms). The beta reach passes the minimum-jerk "
-                "misfit gate; a per-trial choice of the start shape (2 or 3) is not identifiable "
-                "under the 3 mm noise (default cohort onset max 7.8 -> 86 ms)",
+                reason="the cut sigma-lognormal starts at the 1e-4 distance quantile, flatter "
+                "than any power law: 1 % of the way (3 mm, the noise) is covered only 80 ms "
+                "later, so every start shape's onset is late (3 x 8 trials: +26 ms on average, "
+                "max 64 ms; seed 7: +25, 41 ms); start shape 4 is no better identified: it fits "
+                "3 x 8 trials worse than 3, 3 x 4 better, by under 1 noise variance a trial",
                 strict=False,
             )
         )
     assert m["onset_error_ms"] <= 40.0
 
 
-def test_per_subject_lag_error(chain, request):
-    _, _, _, _, res, _ = chain
-    request.applymarker(
-        pytest.mark.xfail(
-            reason="on 3 x 8 trials 3.1 pp (beta; seed 7: 2.7 pp) and 7.8 pp (lognormal; seed "
-            "7: 8.5 pp: the tail fit ends ~210 ms after a reach that stops against the target at "
-            "5 % of its peak speed; the clean samples' smoothing rounds that stop, so no tail "
-            "power fitted to them, per trial or pooled per subject, locates it)",
-            strict=False,
-        )
-    )
+def test_per_subject_lag_error(chain):
+    """The arrival fitted by the preprocessing to the raw hand samples (``analysis.lag.
+    arm_arrival_from: trials``), its end shape (smooth or a stop) chosen per subject, and the
+    onset of the subject's start shape."""
+    profile, _, _, trials, res, lags, _ = chain
+    kept = trials[~trials["rejected"]]
+    assert set(kept["arrival_end"]) <= {"smooth", "stop"}
+    # every missing arrival is flagged, in the trial and in its lag
+    missing = ~np.isfinite(kept["t_arrival_s"].to_numpy(float))
+    assert (kept.loc[missing, "flags"].str.contains("arrival fit")).all()
+    no_lag = ~np.isfinite(lags["lag_target"].to_numpy(float))
+    assert (lags.loc[no_lag, "lag_flags"].str.len() > 0).all()
+    if profile == "lognormal":
+        assert (kept["arrival_end"] == "stop").all()  # the cut sigma-lognormal stops
     assert res["truth"]["lag_error_pp_max"] <= 2.0
