@@ -185,9 +185,9 @@ preprocess:
            xcorr_rate_hz: 500.0, xcorr_max_lag_s: 1.5, xcorr_onset_fraction: 0.2}
   segmentation: {onset_speed_mps: 0.05, min_motion_s: 0.1, fit_fractions: [0.2, 0.5],
                  at_target_m: 0.03, closed_fraction: 0.9, speed_rate_hz: 500.0,
-                 refine_onset: true, reach_fit_pre_s: 0.3, reach_fit_max_rms_m: 0.01,
-                 reach_fit_max_misfit: 1.15, onset_fit_fraction: 0.7,
-                 reach_fit_start_shapes: [3.0],
+                 refine_onset: true,
+                 reach_fit: {pre_s: 0.3, max_rms_m: 0.01, max_misfit: 1.15, onset_fraction: 0.7,
+                             start_shapes: [3.0]},
                  grasp_fit_orders: [3]}
   glove: {dead_sd_counts: 1.0, saturated_fraction: 0.5, max_condition: 1000.0}
 

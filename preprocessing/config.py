@@ -154,6 +154,27 @@ class ClockSyncConfig:
 
 
 @dataclass(frozen=True)
+class ReachFitConfig:
+    """The onset refinement (``segmentation.refine_onset``): a minimum-jerk reach (straight or
+    through a via-point, ``segmentation.fit_reach``) fitted to the spike-free raw hand samples
+    from ``pre_s`` before the cue to the grasp gives the onset; when its rms residual exceeds
+    ``max_misfit`` times the samples' noise the reach is not minimum jerk (flagged), and the
+    onset comes from a beta-bell speed profile of start shape ``start_shapes`` with a fitted end
+    shape, fitted until the hand has covered ``onset_fraction`` of its way; a fit whose rms
+    residual exceeds ``max_rms_m`` is not used (flagged)."""
+
+    pre_s: float
+    max_rms_m: float
+    max_misfit: float
+    onset_fraction: float
+    start_shapes: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        check(self.max_misfit >= 1, "max_misfit", "must be >= 1", self.max_misfit)
+        check_in(self, "onset_fraction", 0.2, 1)
+
+
+@dataclass(frozen=True)
 class SegmentationConfig:
     """Motion onset and grasp.
 
@@ -165,15 +186,9 @@ class SegmentationConfig:
     fitted to the hand DoF from their widest opening on; when that has no end in the data, the first
     time the hand is within ``at_target_m`` of the target and the hand DoF have covered
     ``closed_fraction`` of their closing motion (early by the rest of the closing; flagged).
-    ``speed_rate_hz``: grid of the speed evaluation. ``refine_onset``: then fit
-    a minimum-jerk reach (straight or through a via-point, ``segmentation.fit_reach``) to the
-    spike-free raw hand samples from ``reach_fit_pre_s`` before the cue to the grasp and take
-    its onset; when its rms residual exceeds ``reach_fit_max_misfit`` times the samples' noise
-    the reach is not minimum jerk (flagged), and the onset comes from a beta-bell speed
-    profile of start shape ``reach_fit_start_shapes`` with a fitted end shape, fitted until the
-    hand has covered ``onset_fit_fraction`` of its way; a fit whose rms residual exceeds
-    ``reach_fit_max_rms_m`` is not used (flagged). This removes the bias of the speed-based
-    root (smoothing leaves a non-zero speed at rest).
+    ``speed_rate_hz``: grid of the speed evaluation. ``refine_onset``: then refine the onset
+    by the reach fit of ``reach_fit`` (:class:`ReachFitConfig`). This removes the bias of the
+    speed-based root (smoothing leaves a non-zero speed at rest).
     """
 
     onset_speed_mps: float
@@ -183,11 +198,7 @@ class SegmentationConfig:
     closed_fraction: float
     speed_rate_hz: float
     refine_onset: bool
-    reach_fit_pre_s: float
-    reach_fit_max_rms_m: float
-    reach_fit_max_misfit: float
-    onset_fit_fraction: float
-    reach_fit_start_shapes: tuple[float, ...]
+    reach_fit: ReachFitConfig
     grasp_fit_orders: tuple[int, ...]
 
     def __post_init__(self) -> None:
@@ -214,18 +225,11 @@ class SegmentationConfig:
             self.speed_rate_hz,
         )
         check(
-            self.reach_fit_max_misfit >= 1,
-            "reach_fit_max_misfit",
-            "must be >= 1",
-            self.reach_fit_max_misfit,
-        )
-        check(
             len(self.grasp_fit_orders) >= 1 and all(1 <= p <= 5 for p in self.grasp_fit_orders),
             "grasp_fit_orders",
             "must be a non-empty list of powers in 1..5",
             self.grasp_fit_orders,
         )
-        check_in(self, "onset_fit_fraction", 0.2, 1)
 
 
 @dataclass(frozen=True)

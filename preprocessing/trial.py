@@ -27,7 +27,7 @@ from recording.vocabulary import DEVICES, FRAME_COLUMNS
 from . import clocks as clk
 from . import hand_calibration as hc
 from . import outliers, segmentation, smoothing, splines, states
-from .config import PreprocessConfig, SegmentationConfig
+from .config import PreprocessConfig, ReachFitConfig
 from .gaps import edge_gaps, find_gaps
 
 STREAM_COLUMNS: dict[str, tuple[str, ...]] = FRAME_COLUMNS
@@ -341,25 +341,25 @@ def _refine_onset(
     t_cue: float,
     t_onset: float,
     t_grasp: float,
-    sc: SegmentationConfig,
+    fit: ReachFitConfig,
     flags: list[str],
 ) -> float:
     """The onset of a smooth reach model fitted to the spike-free raw hand samples from
-    ``sc.reach_fit_pre_s`` before the cue (``segmentation.fit_reach``).
+    ``fit.pre_s`` before the cue (``segmentation.fit_reach``).
 
     First the minimum-jerk bell, over the whole reach (to the grasp). When its rms residual
-    exceeds ``sc.reach_fit_max_misfit`` times the samples' own noise (robust sd of their second
+    exceeds ``fit.max_misfit`` times the samples' own noise (robust sd of their second
     differences), the reach is not minimum jerk: that is flagged and the onset taken from a
-    beta bell instead, with the start shapes ``sc.reach_fit_start_shapes`` and a fitted end
-    shape, over the reach until the hand has covered ``sc.onset_fit_fraction`` of its way (its
+    beta bell instead, with the start shapes ``fit.start_shapes`` and a fitted end
+    shape, over the reach until the hand has covered ``fit.onset_fraction`` of its way (its
     end, where a reach may stop against the object, left out). The speed-based onset is kept,
-    and the reason flagged, when the fit's rms residual exceeds ``sc.reach_fit_max_rms_m`` or
-    its onset lies outside [cue - ``reach_fit_pre_s``, grasp).
+    and the reason flagged, when the fit's rms residual exceeds ``fit.max_rms_m`` or
+    its onset lies outside [cue - ``fit.pre_s``, grasp).
     """
     t = stereo.t_master
     # raw samples, with every sample that the spike filter flagged left out (not interpolated)
     clean = ~stereo.spikes[:, 0:3].any(axis=1) & np.isfinite(stereo.raw[:, 0:3]).all(axis=1)
-    t_lo = t_cue - sc.reach_fit_pre_s
+    t_lo = t_cue - fit.pre_s
     sel = (t >= t_lo) & (t <= t_grasp) & clean
     if sel.sum() < 20:
         flags.append("onset fit: too few hand samples, speed-threshold onset kept")
@@ -368,16 +368,16 @@ def _refine_onset(
     xyz = stereo.raw[sel, 0:3]
     t0, _, rms, shape = segmentation.fit_reach(t[sel], xyz, t_onset, T_guess)
     noise = float(np.mean(outliers.second_difference_sd(xyz)))
-    if rms > sc.reach_fit_max_misfit * noise and sc.reach_fit_start_shapes:
+    if rms > fit.max_misfit * noise and fit.start_shapes:
         grid = np.arange(t_cue, t_grasp, 0.005)
         hand = stereo.spline(grid)[:, 0:3]
         travelled = np.linalg.norm(hand - hand[0], axis=1)
-        far = (travelled >= sc.onset_fit_fraction * travelled[-1]) & (grid > t_onset)
+        far = (travelled >= fit.onset_fraction * travelled[-1]) & (grid > t_onset)
         t_head = float(grid[np.flatnonzero(far)[0]]) if far.any() else t_grasp
         head = sel & (t <= t_head)
         t_mj, rms_mj = t0, rms
         t0, _, rms, shape = segmentation.fit_reach(
-            t[head], stereo.raw[head, 0:3], t_onset, T_guess, sc.reach_fit_start_shapes
+            t[head], stereo.raw[head, 0:3], t_onset, T_guess, fit.start_shapes
         )
         flags.append(
             f"reach not minimum jerk (fit residual {rms_mj * 1e3:.2f} mm against "
@@ -390,9 +390,9 @@ def _refine_onset(
             "speed-threshold onset kept"
         )
         return t_onset
-    if rms > sc.reach_fit_max_rms_m:
+    if rms > fit.max_rms_m:
         flags.append(
-            f"onset fit residual {rms * 1e3:.1f} mm over {sc.reach_fit_max_rms_m * 1e3:g} mm, "
+            f"onset fit residual {rms * 1e3:.1f} mm over {fit.max_rms_m * 1e3:g} mm, "
             "speed-threshold onset kept"
         )
         return t_onset
@@ -556,7 +556,7 @@ def _segment(
             f"grasp at {t_grasp:.3f} s is not after the motion onset at {t_onset:.3f} s"
         )
     if sc.refine_onset:
-        t_onset = _refine_onset(stereo, t_cue, t_onset, t_grasp, sc, flags)
+        t_onset = _refine_onset(stereo, t_cue, t_onset, t_grasp, sc.reach_fit, flags)
     return t_cue, t_onset, t_grasp
 
 
