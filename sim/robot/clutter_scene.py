@@ -56,21 +56,25 @@ PALETTE: tuple[tuple[float, float, float, float], ...] = (
 
 
 @dataclass(frozen=True)
-class ObstacleSizes:
-    """Seeded size ranges (m, uniform) of the obstacle kinds and their masses (kg)."""
+class KindSizes:
+    """Seeded size ranges (m, uniform) of one obstacle kind and its mass (kg): ``footprint``
+    is the radius of a glass or a bottle, the side of a box."""
 
-    glass_radius: tuple[float, float]
-    glass_height: tuple[float, float]
-    bottle_radius: tuple[float, float]
-    bottle_height: tuple[float, float]
-    #: bottle body height as a fraction of the total (the neck is the rest), neck radius fraction
+    footprint: tuple[float, float]
+    height: tuple[float, float]
+    mass: float
+
+
+@dataclass(frozen=True)
+class ObstacleSizes:
+    """Sizes and masses of the obstacle kinds; a bottle's body height is ``bottle_body_fraction``
+    of its total (the neck is the rest), its neck radius ``bottle_neck_fraction`` of its radius."""
+
+    glass: KindSizes
+    bottle: KindSizes
+    box: KindSizes
     bottle_body_fraction: float
     bottle_neck_fraction: float
-    box_side: tuple[float, float]
-    box_height: tuple[float, float]
-    glass_mass: float
-    bottle_mass: float
-    box_mass: float
 
 
 @dataclass(frozen=True)
@@ -261,17 +265,17 @@ def draw_obstacle_shape(
     and its mass (kg). Sizes are drawn from ``rng``."""
     x, y = (float(v) for v in xy)
     if kind == "glass":
-        r, h = rng.uniform(*sizes.glass_radius), rng.uniform(*sizes.glass_height)
-        return (Part("cylinder", (x, y, z0 + h / 2), (r, r, h)),), sizes.glass_mass
+        r, h = rng.uniform(*sizes.glass.footprint), rng.uniform(*sizes.glass.height)
+        return (Part("cylinder", (x, y, z0 + h / 2), (r, r, h)),), sizes.glass.mass
     if kind == "bottle":
-        r, h = rng.uniform(*sizes.bottle_radius), rng.uniform(*sizes.bottle_height)
+        r, h = rng.uniform(*sizes.bottle.footprint), rng.uniform(*sizes.bottle.height)
         hb = sizes.bottle_body_fraction * h
         rn = sizes.bottle_neck_fraction * r
-        return bottle_parts((x, y, z0), r, hb, rn, h - hb), sizes.bottle_mass
+        return bottle_parts((x, y, z0), r, hb, rn, h - hb), sizes.bottle.mass
     if kind == "box":
-        sx, sy = rng.uniform(*sizes.box_side, size=2)
-        h = rng.uniform(*sizes.box_height)
-        return (Part("box", (x, y, z0 + h / 2), (sx, sy, h), yaw),), sizes.box_mass
+        sx, sy = rng.uniform(*sizes.box.footprint, size=2)
+        h = rng.uniform(*sizes.box.height)
+        return (Part("box", (x, y, z0 + h / 2), (sx, sy, h), yaw),), sizes.box.mass
     raise ValueError(f"unknown obstacle kind {kind!r}; use {OBSTACLE_KINDS}")
 
 
