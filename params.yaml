@@ -416,9 +416,10 @@ validate_dmp:
       box: {footprint: [0.04, 0.07], height: [0.08, 0.20], mass: 0.20}
       bottle_body_fraction: 0.62
       bottle_neck_fraction: 0.40
-    corridor_length: 0.25       # the approach corridor back from the grasp point (m)
-    corridor_extension: 0.06    # ... and past it (the fingers around the target)
-    corridor_half_width: 0.065  # the iCub's preshaped hand (fingertips 5-6.5 cm beside the palm)
+    corridor:
+      length: 0.25              # the approach corridor back from the grasp point (m)
+      extension: 0.06           # ... and past it (the fingers around the target)
+      half_width: 0.065         # the iCub's preshaped hand (fingertips 5-6.5 cm beside the palm)
     clearance_range: [0.01, 0.05]   # obstacle footprint outside the corridor (m)
     along_range: [-0.06, 0.06]  # first obstacle on a side, along the corridor (m)
     along_gap: [0.0, 0.04]

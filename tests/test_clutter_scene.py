@@ -117,8 +117,8 @@ def test_obstacles_stand_on_the_table(scenes):
 
 def test_corridor_rule_obstacles_beside_the_corridor_at_drawn_clearances(scenes):
     cfg = clutter_config()
-    lo = cfg.corridor_half_width + cfg.clearance_range[0]
-    hi = cfg.corridor_half_width + cfg.clearance_range[1]
+    lo = cfg.corridor.half_width + cfg.clearance_range[0]
+    hi = cfg.corridor.half_width + cfg.clearance_range[1]
     clearances = []
     for s in scenes:
         g, n = np.asarray(s.grasp.point), s.grasp.approach
@@ -126,9 +126,9 @@ def test_corridor_rule_obstacles_beside_the_corridor_at_drawn_clearances(scenes)
             gap = s.corridor_distance(o.position[:2]) - o.footprint_radius
             assert lo - 1e-9 <= gap <= hi + 1e-9
             along = -np.dot(o.position - g, n)  # how far back from the grasp point
-            assert cfg.along_range[0] - 1e-9 <= along <= cfg.corridor_length + 1e-9
-            assert along >= -s.corridor_extension - 1e-9
-            clearances.append(gap - cfg.corridor_half_width)
+            assert cfg.along_range[0] - 1e-9 <= along <= cfg.corridor.length + 1e-9
+            assert along >= -s.corridor.extension - 1e-9
+            clearances.append(gap - cfg.corridor.half_width)
     # the clearances are drawn, not all at a bound
     assert np.std(clearances) > 0.2 * (cfg.clearance_range[1] - cfg.clearance_range[0]) / np.sqrt(
         12
@@ -138,12 +138,12 @@ def test_corridor_rule_obstacles_beside_the_corridor_at_drawn_clearances(scenes)
 def test_corridor_is_free_of_obstacles_but_they_are_near_it(scenes):
     cfg = clutter_config()
     for s in scenes:
-        axis = s.corridor()
+        axis = s.corridor_axis()
         pts = axis[0] + np.linspace(0, 1, 50)[:, None] * (axis[1] - axis[0])
         for o in s.obstacles:
             d = np.linalg.norm(pts[:, :2] - o.position[:2], axis=1) - o.footprint_radius
-            assert d.min() >= cfg.corridor_half_width - 1e-9
-            assert d.min() <= cfg.corridor_half_width + cfg.clearance_range[1] + 1e-9
+            assert d.min() >= cfg.corridor.half_width - 1e-9
+            assert d.min() <= cfg.corridor.half_width + cfg.clearance_range[1] + 1e-9
 
 
 def test_corridor_distance_of_points():
@@ -207,7 +207,7 @@ def test_impossible_layout_raises_with_a_remedy():
     cfg = replace(
         clutter_config(),
         n_obstacles=(4, 4),
-        corridor_length=0.06,
+        corridor=replace(clutter_config().corridor, length=0.06),
         along_range=(0.0, 0.01),
         max_tries=20,
     )

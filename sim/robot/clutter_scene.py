@@ -9,9 +9,9 @@ centre), on a ``n_approach_yaws x n_heights`` grid with seeded jitter.
 
 Obstacle rule (it consults no method, only the grasp): the *approach corridor* is the
 horizontal segment along the approach direction through the grasp point ``g``, ``P(s) = g -
-s n`` for ``s`` in ``[-corridor_extension, corridor_length]`` (from past the grasp point, where
-the fingers close around the target, back to where the approach starts), with half-width
-``corridor_half_width`` (the open hand). Each obstacle stands beside it, on a seeded side, its
+s n`` for ``s`` in ``[-extension, length]`` (from past the grasp point, where the fingers
+close around the target, back to where the approach starts), with half-width ``half_width`` (the
+open hand; :class:`Corridor`). Each obstacle stands beside it, on a seeded side, its
 footprint circle a seeded ``clearance`` in ``clearance_range`` outside the corridor; along it,
 the first obstacle on a side at a seeded ``s`` in ``along_range`` and each next one a seeded
 ``along_gap`` behind its neighbour. So a hand that keeps to the approach direction passes; one
@@ -78,6 +78,24 @@ class ObstacleSizes:
 
 
 @dataclass(frozen=True)
+class Corridor:
+    """The approach corridor of a grasp (m): it runs ``extension`` past the grasp point (the
+    fingers around the target) and ``length`` back from it, ``half_width`` to either side."""
+
+    length: float
+    extension: float
+    half_width: float
+
+    def axis(self, grasp: GraspSpec) -> NDArray[np.float64]:
+        """Axis (2, 3) of the corridor of ``grasp`` (world, m)."""
+        return grasp.corridor(self.length, self.extension)
+
+    def distance(self, xy: NDArray, grasp: GraspSpec) -> NDArray[np.float64]:
+        """Horizontal distance (m) of points ``xy`` (..., 2) from the corridor axis of ``grasp``."""
+        return corridor_distance(xy, grasp, self.length, self.extension)
+
+
+@dataclass(frozen=True)
 class ClutterConfig:
     """Everything tunable about the clutter scenes (m, rad)."""
 
@@ -101,10 +119,7 @@ class ClutterConfig:
     n_obstacles: tuple[int, int]
     obstacle_kinds: tuple[str, ...]
     sizes: ObstacleSizes
-    corridor_length: float
-    #: the corridor also runs this far past the grasp point (the fingers around the target)
-    corridor_extension: float
-    corridor_half_width: float
+    corridor: Corridor
     #: seeded distance (m) of an obstacle's footprint outside the corridor
     clearance_range: tuple[float, float]
     #: seeded position of the first obstacle on a side along the corridor, from the grasp
@@ -135,9 +150,9 @@ class ClutterConfig:
         lo, hi = self.n_obstacles
         if not 0 <= lo <= hi:
             raise ValueError(f"n_obstacles must be (min, max) with 0 <= min <= max, got {lo, hi}")
-        lo, hi = -self.corridor_extension, self.corridor_length
+        lo, hi = -self.corridor.extension, self.corridor.length
         if not lo <= self.along_range[0] <= self.along_range[1] <= hi:
-            raise ValueError("along_range must lie within [-corridor_extension, corridor_length]")
+            raise ValueError("along_range must lie within [-corridor.extension, corridor.length]")
         if self.clearance_range[0] < 0.0 or self.clearance_range[0] > self.clearance_range[1]:
             raise ValueError("clearance_range must be (min, max) with 0 <= min <= max")
         unknown = set(self.obstacle_kinds) - set(OBSTACLE_KINDS)
@@ -181,17 +196,15 @@ class ClutterScene:
     seed: int
     grasp: GraspSpec
     bodies: tuple[Body, ...]
-    corridor_length: float
-    corridor_half_width: float
-    corridor_extension: float
+    corridor: Corridor
 
-    def corridor(self) -> NDArray[np.float64]:
+    def corridor_axis(self) -> NDArray[np.float64]:
         """Axis (2, 3) of this scene's approach corridor (world, m)."""
-        return self.grasp.corridor(self.corridor_length, self.corridor_extension)
+        return self.corridor.axis(self.grasp)
 
     def corridor_distance(self, xy: NDArray) -> NDArray[np.float64]:
         """Horizontal distance (m) of points ``xy`` (..., 2) from the corridor axis."""
-        return corridor_distance(xy, self.grasp, self.corridor_length, self.corridor_extension)
+        return self.corridor.distance(xy, self.grasp)
 
     def body(self, name: str) -> Body:
         """The body called ``name``."""
@@ -294,12 +307,12 @@ def forearm_keepout_distance(
 ) -> NDArray[np.float64]:
     """Horizontal distance (m) of points ``xy`` (..., 2) from the band the forearm sweeps on
     the approach (module docstring; 0 inside it): the parallelogram of the wrist-elbow segment
-    at the grasp and the same segment ``corridor_length`` further back along the corridor."""
+    at the grasp and the same segment ``corridor.length`` further back along the corridor."""
     wb, wl, eb, el = config.forearm_keepout
     g = np.asarray(grasp.point, dtype=float)[:2]
     n, lat = grasp.approach[:2], grasp.lateral[:2]
     w, e = g - wb * n + wl * lat, g - eb * n + el * lat
-    back = -config.corridor_length * n
+    back = -config.corridor.length * n
     corners = np.stack([w, e, e + back, w + back])
     p = np.asarray(xy, dtype=float)
     edges = [(corners[k], corners[(k + 1) % 4]) for k in range(4)]
@@ -344,7 +357,7 @@ def draw_obstacles(
     Number, kinds and colours are drawn once. Then, per try, each obstacle gets a seeded side,
     clearance and size; on each side the first one stands at a seeded ``s`` in ``along_range``
     and each next one a seeded ``along_gap`` further back than footprint contact. A try whose
-    obstacles leave ``[-corridor_extension, corridor_length]`` or the table, enter the start
+    obstacles leave ``[-corridor.extension, corridor.length]`` or the table, enter the start
     keep-out, or touch the target or stand is redrawn as a whole (at most ``max_tries``), so
     no early obstacle blocks the rest; so does one that enters the forearm's band.
     """
@@ -376,9 +389,9 @@ def draw_obstacles(
                 + rng.uniform(*cfg.along_gap, len(ks) - 1)
             )
             s[ks] = rng.uniform(*cfg.along_range) + np.concatenate([[0.0], np.cumsum(steps)])
-        if np.any(s > cfg.corridor_length):
+        if np.any(s > cfg.corridor.length):
             continue
-        offset = cfg.corridor_half_width + clearance + r_fp
+        offset = cfg.corridor.half_width + clearance + r_fp
         xy = (
             np.asarray(grasp.point)[:2]
             - s[:, None] * grasp.approach[:2]
@@ -406,7 +419,7 @@ def draw_obstacles(
             return bodies
     raise RuntimeError(
         f"could not place {n} obstacles ({kinds}) beside the corridor of grasp {grasp} in "
-        f"{cfg.max_tries} tries: lengthen corridor_length, narrow along_range / along_gap, lower "
+        f"{cfg.max_tries} tries: lengthen corridor.length, narrow along_range / along_gap, lower "
         "n_obstacles, move target_xy away from the table edge or raise max_tries"
     )
 
@@ -449,9 +462,7 @@ def draw_scene(seed: int, index: int, config: ClutterConfig, world: WorldConfig)
         seed,
         grasp,
         (target, stand, table, *obstacles),
-        cfg.corridor_length,
-        cfg.corridor_half_width,
-        cfg.corridor_extension,
+        cfg.corridor,
     )
 
 
