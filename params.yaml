@@ -191,18 +191,18 @@ preprocess:
            xcorr_rate_hz: 500.0, xcorr_max_lag_s: 1.5, xcorr_onset_fraction: 0.2}
   segmentation: {onset_speed_mps: 0.05, min_motion_s: 0.1, fit_fractions: [0.2, 0.5],
                  at_target_m: 0.03, closed_fraction: 0.9, speed_rate_hz: 500.0,
-                 refine_onset: true, reach_fit_pre_s: 0.3, reach_fit_max_rms_m: 0.01,
-                 reach_fit_max_misfit: 1.15, onset_fit_fraction: 0.7,
+                 refine_onset: true,
                  # the start shapes (speed ~ (t - t_onset)^(a-1)) compared per subject over all
                  # their trials (residual in noise variances; 3 = minimum jerk, kept unless another
-                 # fits better by the margin a trial); 2 vs 3 differ by 3-5 a trial, 3 vs 4 by < 1
-                 reach_fit_start_shapes: [2.0, 3.0], onset_shape_margin: 0.5,
+                 # fits better by shape_margin a trial); 2 vs 3 differ by 3-5 a trial, 3 vs 4 by < 1
+                 reach_fit: {pre_s: 0.3, max_rms_m: 0.01, max_misfit: 1.15, onset_fraction: 0.7,
+                             start_shapes: [2.0, 3.0], shape_margin: 0.5},
                  grasp_fit_orders: [3],
                  # arm arrival from the raw hand samples, from 60 % of the distance left to 0.3 s
                  # after the grasp: a smooth end (power 3) or a stop at a finite speed (power 1),
                  # chosen per subject by a chi-square test (stop fit with a 4th term) at this level
-                 arrival_fit_fraction: 0.6, arrival_fit_orders: [3, 1], arrival_fit_terms: [3, 3],
-                 arrival_fit_after_s: 0.3, arrival_stop_alpha: 0.01}
+                 arrival_fit: {fraction: 0.6, orders: [3, 1], terms: [3, 3], after_s: 0.3,
+                               stop_alpha: 0.01}}
   glove: {dead_sd_counts: 1.0, saturated_fraction: 0.5, max_condition: 1000.0}
 
 # SEDS, CDS (eye -> arm -> hand), rest posture P(q | x), model selection (stage `train`).

@@ -21,7 +21,7 @@ from recording.errors import RecordingError
 from recording.reader import list_recordings, read_recording
 from recording.vocabulary import DEVICES
 
-from .config import PreprocessConfig, SegmentationConfig
+from .config import PreprocessConfig, ReachFitConfig
 from .trial import (
     MIN_JERK_START,
     TRIAL_COLUMNS,
@@ -56,7 +56,7 @@ def process_paths(
     files = list_recordings(paths)
     items = [(str(p), i < cfg.rerun_trials, None) for i, p in enumerate(files)]
     results = _map(items, cfg, map_fn)
-    shapes = choose_onset_shapes(results, cfg.segmentation)
+    shapes = choose_onset_shapes(results, cfg.segmentation.reach_fit)
     redo = [
         i
         for i, r in enumerate(results)
@@ -81,28 +81,28 @@ def _map(items: list, cfg: PreprocessConfig, map_fn: MapFn | None) -> list[Trial
     return map_fn(fn, items, keys=lambda it: Path(it[0]).name, on_failure=_failed_trial)
 
 
-def choose_onset_shapes(results: list[TrialResult], sc: SegmentationConfig) -> dict[str, float]:
+def choose_onset_shapes(results: list[TrialResult], fit: ReachFitConfig) -> dict[str, float]:
     """The start shape of each subject's reaches: the candidate of
-    ``sc.reach_fit_start_shapes`` whose beta-bell onset fits leave the least residual over all
+    ``fit.start_shapes`` whose beta-bell onset fits leave the least residual over all
     the subject's kept trials (the evidence of :func:`preprocessing.trial._refine_onset`, in
     units of the noise variance). One trial's 3 mm noise hardly tells a linear start (shape 2)
     from a minimum-jerk one (3) or a flatter one, yet the wrong shape moves the onset by
     20-70 ms; a subject's reaches start one way, so the evidence is pooled. Minimum jerk is
-    kept unless another shape fits better by ``sc.onset_shape_margin`` per trial. Empty with
+    kept unless another shape fits better by ``fit.shape_margin`` per trial. Empty with
     one candidate."""
-    if len(sc.reach_fit_start_shapes) < 2:
+    if len(fit.start_shapes) < 2:
         return {}
     pooled: dict[str, list[dict[float, float]]] = {}
     for r in results:
-        if r.row["rejected"] or len(r.onset_evidence) != len(sc.reach_fit_start_shapes):
+        if r.row["rejected"] or len(r.onset_evidence) != len(fit.start_shapes):
             continue
         pooled.setdefault(r.row["subject"], []).append(r.onset_evidence)
     out = {}
     for subject, ev in pooled.items():
-        total = {a: float(sum(e[a] for e in ev)) for a in sc.reach_fit_start_shapes}
+        total = {a: float(sum(e[a] for e in ev)) for a in fit.start_shapes}
         best = min(total, key=total.get)
         gain = total.get(MIN_JERK_START, np.inf) - total[best]
-        out[subject] = best if gain > sc.onset_shape_margin * len(ev) else MIN_JERK_START
+        out[subject] = best if gain > fit.shape_margin * len(ev) else MIN_JERK_START
     return out
 
 
@@ -231,7 +231,7 @@ def tables(results: list[TrialResult], cfg: PreprocessConfig) -> tuple[pd.DataFr
             "n_spikes_removed": "int64",
         }
     )
-    trials = choose_arrivals(trials, cfg.segmentation.arrival_stop_alpha)
+    trials = choose_arrivals(trials, cfg.segmentation.arrival_fit.stop_alpha)
     parts = [r.samples for r in results if r.samples is not None]
     samples = (
         pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=sample_columns())

@@ -154,6 +154,71 @@ class ClockSyncConfig:
 
 
 @dataclass(frozen=True)
+class ReachFitConfig:
+    """The onset refinement (``segmentation.refine_onset``): a minimum-jerk reach (straight or
+    through a via-point, ``segmentation.fit_reach``) fitted to the spike-free raw hand samples
+    from ``pre_s`` before the cue to the grasp gives the onset; when its rms residual exceeds
+    ``max_misfit`` times the samples' noise the reach is not minimum jerk (flagged), and the
+    onset comes from a beta-bell speed profile of start shape 3 with a fitted end shape, fitted
+    until the hand has covered ``onset_fraction`` of its way; a fit whose rms residual exceeds
+    ``max_rms_m`` is not used (flagged). The start shape of each subject's reaches: the one of
+    ``start_shapes`` (3 = minimum jerk among them) whose beta bells fit the subject's trials
+    best, by ``shape_margin`` noise variances a trial to leave 3
+    (:func:`preprocessing.cohort.choose_onset_shapes`)."""
+
+    pre_s: float
+    max_rms_m: float
+    max_misfit: float
+    onset_fraction: float
+    start_shapes: tuple[float, ...]
+    shape_margin: float
+
+    def __post_init__(self) -> None:
+        check(self.max_misfit >= 1, "max_misfit", "must be >= 1", self.max_misfit)
+        check_in(self, "onset_fraction", 0.2, 1)
+        shapes = self.start_shapes
+        check(
+            3.0 in shapes and all(1 <= a <= 6 for a in shapes),
+            "start_shapes",
+            "must be start shapes in [1, 6] that include 3 (minimum jerk)",
+            shapes,
+        )
+        check(self.shape_margin >= 0, "shape_margin", "must be >= 0", self.shape_margin)
+
+
+@dataclass(frozen=True)
+class ArrivalFitConfig:
+    """The arm arrival fitted to the raw hand samples (``preprocessing.trial._arrival``), from
+    the time the hand-target distance last exceeds ``fraction`` of its value at the onset to
+    ``after_s`` after the grasp: a smooth end and a stop at a finite speed, of leading powers
+    ``orders`` and ``terms`` terms (each [smooth, stop]); a subject's reaches stop when the
+    pooled chi-square evidence exceeds its ``1 - stop_alpha`` quantile."""
+
+    fraction: float
+    orders: tuple[int, int]
+    terms: tuple[int, int]
+    after_s: float
+    stop_alpha: float
+
+    def __post_init__(self) -> None:
+        check_in(self, "fraction", 0.05, 0.9)
+        check(
+            len(self.orders) == 2 and all(1 <= p <= 5 for p in self.orders),
+            "orders",
+            "must be [smooth, stop] leading powers in 1..5",
+            self.orders,
+        )
+        check(
+            len(self.terms) == 2 and all(2 <= k <= 5 for k in self.terms),
+            "terms",
+            "must be [smooth, stop] term counts in 2..5",
+            self.terms,
+        )
+        check(self.after_s > 0, "after_s", "must be > 0", self.after_s)
+        check_in(self, "stop_alpha", 0, 0.5, lo_open=True)
+
+
+@dataclass(frozen=True)
 class SegmentationConfig:
     """Motion onset and grasp.
 
@@ -165,15 +230,10 @@ class SegmentationConfig:
     fitted to the hand DoF from their widest opening on; when that has no end in the data, the first
     time the hand is within ``at_target_m`` of the target and the hand DoF have covered
     ``closed_fraction`` of their closing motion (early by the rest of the closing; flagged).
-    ``speed_rate_hz``: grid of the speed evaluation. ``refine_onset``: then fit
-    a minimum-jerk reach (straight or through a via-point, ``segmentation.fit_reach``) to the
-    spike-free raw hand samples from ``reach_fit_pre_s`` before the cue to the grasp and take
-    its onset; when its rms residual exceeds ``reach_fit_max_misfit`` times the samples' noise
-    the reach is not minimum jerk (flagged), and the onset comes from a beta-bell speed
-    profile of start shape ``reach_fit_start_shapes`` with a fitted end shape, fitted until the
-    hand has covered ``onset_fit_fraction`` of its way; a fit whose rms residual exceeds
-    ``reach_fit_max_rms_m`` is not used (flagged). This removes the bias of the speed-based
-    root (smoothing leaves a non-zero speed at rest).
+    ``speed_rate_hz``: grid of the speed evaluation. ``refine_onset``: then refine the onset
+    by the reach fit of ``reach_fit`` (:class:`ReachFitConfig`). This removes the bias of the
+    speed-based root (smoothing leaves a non-zero speed at rest). ``arrival_fit``: the arm
+    arrival from the raw hand samples (:class:`ArrivalFitConfig`).
     """
 
     onset_speed_mps: float
@@ -183,18 +243,9 @@ class SegmentationConfig:
     closed_fraction: float
     speed_rate_hz: float
     refine_onset: bool
-    reach_fit_pre_s: float
-    reach_fit_max_rms_m: float
-    reach_fit_max_misfit: float
-    onset_fit_fraction: float
-    reach_fit_start_shapes: tuple[float, ...]
-    onset_shape_margin: float
+    reach_fit: ReachFitConfig
     grasp_fit_orders: tuple[int, ...]
-    arrival_fit_fraction: float
-    arrival_fit_orders: tuple[int, int]
-    arrival_fit_terms: tuple[int, int]
-    arrival_fit_after_s: float
-    arrival_stop_alpha: float
+    arrival_fit: ArrivalFitConfig
 
     def __post_init__(self) -> None:
         check(
@@ -220,51 +271,11 @@ class SegmentationConfig:
             self.speed_rate_hz,
         )
         check(
-            self.reach_fit_max_misfit >= 1,
-            "reach_fit_max_misfit",
-            "must be >= 1",
-            self.reach_fit_max_misfit,
-        )
-        check(
             len(self.grasp_fit_orders) >= 1 and all(1 <= p <= 5 for p in self.grasp_fit_orders),
             "grasp_fit_orders",
             "must be a non-empty list of powers in 1..5",
             self.grasp_fit_orders,
         )
-        check_in(self, "onset_fit_fraction", 0.2, 1)
-        shapes = self.reach_fit_start_shapes
-        check(
-            3.0 in shapes and all(1 <= a <= 6 for a in shapes),
-            "reach_fit_start_shapes",
-            "must be start shapes in [1, 6] that include 3 (minimum jerk)",
-            self.reach_fit_start_shapes,
-        )
-        check(
-            self.onset_shape_margin >= 0,
-            "onset_shape_margin",
-            "must be >= 0",
-            self.onset_shape_margin,
-        )
-        check_in(self, "arrival_fit_fraction", 0.05, 0.9)
-        check(
-            len(self.arrival_fit_orders) == 2 and all(1 <= p <= 5 for p in self.arrival_fit_orders),
-            "arrival_fit_orders",
-            "must be [smooth, stop] leading powers in 1..5",
-            self.arrival_fit_orders,
-        )
-        check(
-            len(self.arrival_fit_terms) == 2 and all(2 <= k <= 5 for k in self.arrival_fit_terms),
-            "arrival_fit_terms",
-            "must be [smooth, stop] term counts in 2..5",
-            self.arrival_fit_terms,
-        )
-        check(
-            self.arrival_fit_after_s > 0,
-            "arrival_fit_after_s",
-            "must be > 0",
-            self.arrival_fit_after_s,
-        )
-        check_in(self, "arrival_stop_alpha", 0, 0.5, lo_open=True)
 
 
 @dataclass(frozen=True)

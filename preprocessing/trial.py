@@ -27,7 +27,7 @@ from recording.vocabulary import DEVICES, FRAME_COLUMNS
 from . import clocks as clk
 from . import hand_calibration as hc
 from . import outliers, segmentation, smoothing, splines, states
-from .config import PreprocessConfig, SegmentationConfig
+from .config import ArrivalFitConfig, PreprocessConfig, ReachFitConfig
 from .gaps import edge_gaps, find_gaps
 
 STREAM_COLUMNS: dict[str, tuple[str, ...]] = FRAME_COLUMNS
@@ -354,32 +354,32 @@ def _refine_onset(
     t_cue: float,
     t_onset: float,
     t_grasp: float,
-    sc: SegmentationConfig,
+    fit: ReachFitConfig,
     flags: list[str],
     start_shape: float | None = None,
     evidence: dict[float, float] | None = None,
 ) -> float:
     """The onset of a smooth reach model fitted to the spike-free raw hand samples from
-    ``sc.reach_fit_pre_s`` before the cue (``segmentation.fit_reach``).
+    ``fit.pre_s`` before the cue (``segmentation.fit_reach``).
 
     First the minimum-jerk bell, over the whole reach (to the grasp). When its rms residual
-    exceeds ``sc.reach_fit_max_misfit`` times the samples' own noise (robust sd of their second
+    exceeds ``fit.max_misfit`` times the samples' own noise (robust sd of their second
     differences), the reach is not minimum jerk: that is flagged and the onset taken from a
     beta bell of start shape 3 instead, with a fitted end shape, over the reach until the hand
-    has covered ``sc.onset_fit_fraction`` of its way (its end, where a reach may stop against
+    has covered ``fit.onset_fraction`` of its way (its end, where a reach may stop against
     the object, left out). With ``start_shape`` (the subject's, chosen over all their trials
     by :func:`preprocessing.cohort.choose_onset_shapes`) the onset is that beta bell's, with no
     gate: one trial's noise does not tell a start shape apart, and the minimum-jerk bell on a
     reach whose speed grows linearly starts 50 ms early. ``evidence``, when given, receives
     the residual sum of squares (units of the noise variance) of the beta-bell head fit of each
-    start shape of ``sc.reach_fit_start_shapes`` (when there are several). The speed-based
+    start shape of ``fit.start_shapes`` (when there are several). The speed-based
     onset is kept, and the reason flagged, when the fit's rms residual exceeds
-    ``sc.reach_fit_max_rms_m`` or its onset lies outside [cue - ``reach_fit_pre_s``, grasp).
+    ``fit.max_rms_m`` or its onset lies outside [cue - ``fit.pre_s``, grasp).
     """
     t = stereo.t_master
     # raw samples, with every sample that the spike filter flagged left out (not interpolated)
     clean = ~stereo.spikes[:, 0:3].any(axis=1) & np.isfinite(stereo.raw[:, 0:3]).all(axis=1)
-    t_lo = t_cue - sc.reach_fit_pre_s
+    t_lo = t_cue - fit.pre_s
     sel = (t >= t_lo) & (t <= t_grasp) & clean
     if sel.sum() < 20:
         flags.append("onset fit: too few hand samples, speed-threshold onset kept")
@@ -390,7 +390,7 @@ def _refine_onset(
     grid = np.arange(t_cue, t_grasp, 0.005)
     hand = stereo.spline(grid)[:, 0:3]
     travelled = np.linalg.norm(hand - hand[0], axis=1)
-    far = (travelled >= sc.onset_fit_fraction * travelled[-1]) & (grid > t_onset)
+    far = (travelled >= fit.onset_fraction * travelled[-1]) & (grid > t_onset)
     t_head = float(grid[np.flatnonzero(far)[0]]) if far.any() else t_grasp
     head = sel & (t <= t_head)
 
@@ -400,7 +400,7 @@ def _refine_onset(
         )
         return t0, rms, shape
 
-    shapes = sc.reach_fit_start_shapes
+    shapes = fit.start_shapes
     if start_shape is not None:
         t0, rms, shape = head_fit(start_shape)
         flags.append(
@@ -420,7 +420,7 @@ def _refine_onset(
             for a, f in warm.items():
                 fits[a] = (f.t_onset, f.rms, f.shape)
                 evidence[a] = n * f.rms**2 / noise**2
-        if rms > sc.reach_fit_max_misfit * noise:
+        if rms > fit.max_misfit * noise:
             t_mj, rms_mj = t0, rms
             t0, rms, shape = head_fit(MIN_JERK_START)
             flags.append(
@@ -434,9 +434,9 @@ def _refine_onset(
             "speed-threshold onset kept"
         )
         return t_onset
-    if rms > sc.reach_fit_max_rms_m:
+    if rms > fit.max_rms_m:
         flags.append(
-            f"onset fit residual {rms * 1e3:.1f} mm over {sc.reach_fit_max_rms_m * 1e3:g} mm, "
+            f"onset fit residual {rms * 1e3:.1f} mm over {fit.max_rms_m * 1e3:g} mm, "
             "speed-threshold onset kept"
         )
         return t_onset
@@ -449,7 +449,7 @@ acceleration, leading power 3), ``stop`` (stopped by the object at a finite spee
 
 
 def _arrival(
-    stereo: Stream, t_onset: float, t_grasp: float, sc: SegmentationConfig, flags: list[str]
+    stereo: Stream, t_onset: float, t_grasp: float, fit: ArrivalFitConfig, flags: list[str]
 ) -> dict[str, float]:
     """The two candidate times at which the hand comes to rest on the target (master clock, s)
     and the evidence between them.
@@ -457,10 +457,10 @@ def _arrival(
     A motion-to-rest transition (:func:`analysis.transitions.fit_transition`) is fitted to the
     spike-free raw hand samples, where a stop against the object is still sharp (the clean
     samples' moving average and spline round it off), from the time the hand-target distance
-    last exceeds ``sc.arrival_fit_fraction`` of its value at the onset to
-    ``sc.arrival_fit_after_s`` after the grasp (the hand at rest): once for each end shape of
-    ``ARRIVAL_ENDS``, with the leading powers ``sc.arrival_fit_orders`` and
-    ``sc.arrival_fit_terms`` terms. ``arrival_stop_chi2`` is the reduction of the residual sum
+    last exceeds ``fit.fraction`` of its value at the onset to
+    ``fit.after_s`` after the grasp (the hand at rest): once for each end shape of
+    ``ARRIVAL_ENDS``, with the leading powers ``fit.orders`` and
+    ``fit.terms`` terms. ``arrival_stop_chi2`` is the reduction of the residual sum
     of squares from the smooth fit to a stop fit with one term more, in units of the samples'
     noise variance (robust, from second differences): under a smooth end about chi-square with
     3 degrees of freedom (one coefficient per axis), large for a stop. Which shape a trial gets
@@ -477,18 +477,16 @@ def _arrival(
         return out
     pts = stereo.spline(grid)
     dist = np.linalg.norm(pts[:, 0:3] - pts[:, 3:6], axis=1)
-    far = np.flatnonzero(dist >= sc.arrival_fit_fraction * dist[0])
+    far = np.flatnonzero(dist >= fit.fraction * dist[0])
     t_lo = float(grid[far[-1]]) if far.size else t_onset
-    t_hi = min(t_grasp + sc.arrival_fit_after_s, float(t[-1]))
+    t_hi = min(t_grasp + fit.after_s, float(t[-1]))
     sel = (t >= t_lo) & (t <= t_hi) & clean
     if sel.sum() < 12 or t_hi <= t_lo + 0.04:
         flags.append("arrival fit: too few hand samples")
         return out
     xyz = stereo.raw[sel, 0:3]
     fits = {}
-    for end, order, n_terms in zip(
-        ARRIVAL_ENDS, sc.arrival_fit_orders, sc.arrival_fit_terms, strict=True
-    ):
+    for end, order, n_terms in zip(ARRIVAL_ENDS, fit.orders, fit.terms, strict=True):
         fit = transitions.fit_transition(t[sel], xyz, "end", (t_lo + 0.02, t_hi), (order,), n_terms)
         if not np.isfinite(fit.t):
             flags.append(f"arrival fit ({end} end) failed: no monotone approach")
@@ -502,8 +500,8 @@ def _arrival(
     # the evidence for a stop: the stop model with one term more than the smooth one (nested
     # enough for a chi-square; its time varies too much to be the arrival itself)
     test = transitions.fit_transition(
-        t[sel], xyz, "end", (t_lo + 0.02, t_hi), (sc.arrival_fit_orders[1],),
-        sc.arrival_fit_terms[0] + 1,
+        t[sel], xyz, "end", (t_lo + 0.02, t_hi), (fit.orders[1],),
+        fit.terms[0] + 1,
     )  # fmt: skip
     if "smooth" in fits and np.isfinite(test.rms):
         noise2 = float(np.mean(outliers.second_difference_sd(xyz))) ** 2
@@ -675,7 +673,9 @@ def _segment(
             f"grasp at {t_grasp:.3f} s is not after the motion onset at {t_onset:.3f} s"
         )
     if sc.refine_onset:
-        t_onset = _refine_onset(stereo, t_cue, t_onset, t_grasp, sc, flags, start_shape, evidence)
+        t_onset = _refine_onset(
+            stereo, t_cue, t_onset, t_grasp, sc.reach_fit, flags, start_shape, evidence
+        )
     return t_cue, t_onset, t_grasp
 
 
@@ -764,7 +764,9 @@ def preprocess_trial(
         t_cue, t_onset, t_grasp = _segment(rec, streams, cfg, flags, start_shape, evidence)
         row["t_onset_s"], row["t_grasp_s"] = t_onset, t_grasp
         row["duration_s"] = t_grasp - t_onset
-        row.update(_arrival(streams["stereo"], t_onset, t_grasp, cfg.segmentation, flags))
+        row.update(
+            _arrival(streams["stereo"], t_onset, t_grasp, cfg.segmentation.arrival_fit, flags)
+        )
         row["t_arrival_s"], row["arrival_end"] = row["t_arrival_smooth_s"], "smooth"
         timer.lap("segmentation")
         row["max_gap_s"] = _check_gaps(streams, cfg, t_cue, t_grasp + cfg.gaps.margin_s)
