@@ -424,21 +424,16 @@ validate_dmp:
     stand_rgba: [0.35, 0.35, 0.38, 1.0]
     n_obstacles: [2, 3]
     obstacle_kinds: [glass, box, bottle]
-    sizes:                      # uniform ranges (m), masses (kg)
-      glass_radius: [0.025, 0.040]
-      glass_height: [0.08, 0.14]
-      bottle_radius: [0.028, 0.040]
-      bottle_height: [0.18, 0.26]
+    sizes:                      # uniform ranges (m; footprint: radius, a box's side), masses (kg)
+      glass: {footprint: [0.025, 0.040], height: [0.08, 0.14], mass: 0.15}
+      bottle: {footprint: [0.028, 0.040], height: [0.18, 0.26], mass: 0.30}
+      box: {footprint: [0.04, 0.07], height: [0.08, 0.20], mass: 0.20}
       bottle_body_fraction: 0.62
       bottle_neck_fraction: 0.40
-      box_side: [0.04, 0.07]
-      box_height: [0.08, 0.20]
-      glass_mass: 0.15
-      bottle_mass: 0.30
-      box_mass: 0.20
-    corridor_length: 0.25       # the approach corridor back from the grasp point (m)
-    corridor_extension: 0.06    # ... and past it (the fingers around the target)
-    corridor_half_width: 0.065  # the iCub's preshaped hand (fingertips 5-6.5 cm beside the palm)
+    corridor:
+      length: 0.25              # the approach corridor back from the grasp point (m)
+      extension: 0.06           # ... and past it (the fingers around the target)
+      half_width: 0.065         # the iCub's preshaped hand (fingertips 5-6.5 cm beside the palm)
     clearance_range: [0.01, 0.05]   # obstacle footprint outside the corridor (m)
     along_range: [-0.06, 0.06]  # first obstacle on a side, along the corridor (m)
     along_gap: [0.0, 0.04]
