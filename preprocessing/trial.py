@@ -449,7 +449,7 @@ acceleration, leading power 3), ``stop`` (stopped by the object at a finite spee
 
 
 def _arrival(
-    stereo: Stream, t_onset: float, t_grasp: float, fit: ArrivalFitConfig, flags: list[str]
+    stereo: Stream, t_onset: float, t_grasp: float, spec: ArrivalFitConfig, flags: list[str]
 ) -> dict[str, float]:
     """The two candidate times at which the hand comes to rest on the target (master clock, s)
     and the evidence between them.
@@ -457,10 +457,10 @@ def _arrival(
     A motion-to-rest transition (:func:`analysis.transitions.fit_transition`) is fitted to the
     spike-free raw hand samples, where a stop against the object is still sharp (the clean
     samples' moving average and spline round it off), from the time the hand-target distance
-    last exceeds ``fit.fraction`` of its value at the onset to
-    ``fit.after_s`` after the grasp (the hand at rest): once for each end shape of
-    ``ARRIVAL_ENDS``, with the leading powers ``fit.orders`` and
-    ``fit.terms`` terms. ``arrival_stop_chi2`` is the reduction of the residual sum
+    last exceeds ``spec.fraction`` of its value at the onset to
+    ``spec.after_s`` after the grasp (the hand at rest): once for each end shape of
+    ``ARRIVAL_ENDS``, with the leading powers ``spec.orders`` and
+    ``spec.terms`` terms. ``arrival_stop_chi2`` is the reduction of the residual sum
     of squares from the smooth fit to a stop fit with one term more, in units of the samples'
     noise variance (robust, from second differences): under a smooth end about chi-square with
     3 degrees of freedom (one coefficient per axis), large for a stop. Which shape a trial gets
@@ -477,16 +477,16 @@ def _arrival(
         return out
     pts = stereo.spline(grid)
     dist = np.linalg.norm(pts[:, 0:3] - pts[:, 3:6], axis=1)
-    far = np.flatnonzero(dist >= fit.fraction * dist[0])
+    far = np.flatnonzero(dist >= spec.fraction * dist[0])
     t_lo = float(grid[far[-1]]) if far.size else t_onset
-    t_hi = min(t_grasp + fit.after_s, float(t[-1]))
+    t_hi = min(t_grasp + spec.after_s, float(t[-1]))
     sel = (t >= t_lo) & (t <= t_hi) & clean
     if sel.sum() < 12 or t_hi <= t_lo + 0.04:
         flags.append("arrival fit: too few hand samples")
         return out
     xyz = stereo.raw[sel, 0:3]
     fits = {}
-    for end, order, n_terms in zip(ARRIVAL_ENDS, fit.orders, fit.terms, strict=True):
+    for end, order, n_terms in zip(ARRIVAL_ENDS, spec.orders, spec.terms, strict=True):
         fit = transitions.fit_transition(t[sel], xyz, "end", (t_lo + 0.02, t_hi), (order,), n_terms)
         if not np.isfinite(fit.t):
             flags.append(f"arrival fit ({end} end) failed: no monotone approach")
@@ -500,8 +500,8 @@ def _arrival(
     # the evidence for a stop: the stop model with one term more than the smooth one (nested
     # enough for a chi-square; its time varies too much to be the arrival itself)
     test = transitions.fit_transition(
-        t[sel], xyz, "end", (t_lo + 0.02, t_hi), (fit.orders[1],),
-        fit.terms[0] + 1,
+        t[sel], xyz, "end", (t_lo + 0.02, t_hi), (spec.orders[1],),
+        spec.terms[0] + 1,
     )  # fmt: skip
     if "smooth" in fits and np.isfinite(test.rms):
         noise2 = float(np.mean(outliers.second_difference_sd(xyz))) ** 2
