@@ -19,10 +19,9 @@ record:
   timing:
     pre_cue_s: [0.5, 1.0]
     reaction_time_s: [0.2, 0.4]
-    movement_time_free_s: 1.15
-    movement_time_obstacle_s: 1.35
-    movement_time_cv_free: 0.1362
-    movement_time_cv_obstacle: 0.1235
+    movement_time:                    # per condition: mean (s) and the paper's CV
+      free: {mean_s: 1.15, cv: 0.1362}
+      obstacle: {mean_s: 1.35, cv: 0.1235}
     subject_speed_sd: 0.0
     grasp_delay_s: [0.06, 0.14]
     post_grasp_s: 0.5
@@ -74,23 +73,25 @@ record:
     blink_max: 3
     blink_duration_s: [0.1, 0.3]
     blink_margin_s: 0.15
-  # arm model (m) and IK rest postures (rad, order of IMU_JOINTS)
+  # arm model (m), the rest posture of its IK (rad, order of IMU_JOINTS) and the IK
   arm:
     trunk_base: [-0.12, -0.25, -0.2]
     shoulder_offset: [0.18, 0.0, 0.52]
     upper_arm_m: 0.3
     forearm_m: 0.26
     hand_offset: [0.0, 0.015, -0.08]
-    joint_weights: [6.0, 3.0, 3.0, 1.0, 1.0, 1.5, 1.0, 2.0, 3.0, 3.0]
-    rest_start: [0.0, 0.02, 0.0, -0.15, 0.16, 0.28, 1.7, 0.2, 0.0, 0.15]
-    rest_goal_free: [0.0, 0.12, 0.04, 0.6, 0.1, 0.12, 0.7, 0.3, 0.0, 0.03]
-    rest_goal_obstacle: [0.0, 0.0, 0.04, 1.3, 0.1, 0.12, 0.85, 0.3, 0.0, 0.03]
-    rest_via_obstacle: [0.0, 0.25, 0.15, 0.2, 0.4, 0.0, 0.3, 0.0, 0.0, 0.0]
-    posture_trial_sd: 0.1
-    ik_damping: 0.001
-    ik_null_gain: 0.8
-    ik_max_iter: 200
-    ik_tol_m: 1.0e-06
+    posture:
+      start: [0.0, 0.02, 0.0, -0.15, 0.16, 0.28, 1.7, 0.2, 0.0, 0.15]
+      goal_free: [0.0, 0.12, 0.04, 0.6, 0.1, 0.12, 0.7, 0.3, 0.0, 0.03]
+      goal_obstacle: [0.0, 0.0, 0.04, 1.3, 0.1, 0.12, 0.85, 0.3, 0.0, 0.03]
+      via_obstacle: [0.0, 0.25, 0.15, 0.2, 0.4, 0.0, 0.3, 0.0, 0.0, 0.0]
+      trial_sd: 0.1
+    ik:
+      joint_weights: [6.0, 3.0, 3.0, 1.0, 1.0, 1.5, 1.0, 2.0, 3.0, 3.0]
+      damping: 0.001
+      null_gain: 0.8
+      max_iter: 200
+      tol_m: 1.0e-06
   # preshape postures (rad, order of HAND_DOF) and glove calibration spread
   hand:
     rest: [0.3, 0.3, 0.3, 0.4, 0.4, 0.45, 0.45, 0.5, 0.1]
@@ -101,18 +102,20 @@ record:
     glove_gain_sd: 0.08
     glove_crosstalk_sd: 15.0
     glove_offset_range: [300.0, 1200.0]
-  # t_device = t_master * (1 + drift) + offset; sync pulse k at master_t0_s + k * sync_period_s
+  # t_device = t_master * (1 + drift) + offset; sync pulse k at master_t0_s + k * sync.period_s
   clocks:
     master_t0_s: 0.0
     offset_range_s: [0.02, 0.35]
     drift_sd: 3.0e-05
     sample_jitter_s: 0.0003
-    sync_period_s: 1.0
-    sync_jitter_s: 0.0001
-    late_pulse_fraction: 0.0          # per (pulse, device): stamped late by late_pulse_s
-    late_pulse_s: [0.01, 0.02]
-    missing_pulse_fraction: 0.0       # per (pulse, device): stamp lost
-    unsynced_fraction: 0.0            # per (trial, device): no pulses at all
+    sync:                             # the sync box and the faults of its line
+      period_s: 1.0
+      jitter_s: 0.0001
+      faults:
+        late_fraction: 0.0            # per (pulse, device): stamped late by late_s
+        late_s: [0.01, 0.02]
+        missing_fraction: 0.0         # per (pulse, device): stamp lost
+        unsynced_fraction: 0.0        # per (trial, device): no pulses at all
   # nominal device rates (Hz)
   rates:
     gaze: 25.0

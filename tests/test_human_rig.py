@@ -59,8 +59,8 @@ def test_config_overrides_and_errors():
         config("record", CohortConfig, **{"gaze.fixation_radius_px": -1})
     with pytest.raises(ConfigError, match=r"record\.gaze\.radius: unknown key; known: \["):
         config("record", CohortConfig, **{"gaze.radius": 3})
-    with pytest.raises(ConfigError, match=r"record\.arm\.rest_start: must have 10 entries"):
-        config("record", CohortConfig, **{"arm.rest_start": [0.0] * 9})
+    with pytest.raises(ConfigError, match=r"record\.arm\.posture\.start: must have 10 entries"):
+        config("record", CohortConfig, **{"arm.posture.start": [0.0] * 9})
     with pytest.raises(ConfigError, match=r"record\.seed: must be an integer"):
         config("record", CohortConfig, seed="x")
     with pytest.raises(ConfigError, match=r"record\.conditions\[1\]: must be one of"):
@@ -129,7 +129,7 @@ def test_rates_on_device_clock(cohort, cfg):
 def test_sync_pulses_show_the_clock_offsets(cohort, cfg):
     for _, tr in cohort[:8]:
         sync = tr.streams["/sync"]
-        t_pulse = cfg.clocks.master_t0_s + cfg.clocks.sync_period_s * sync["pulse"]
+        t_pulse = cfg.clocks.master_t0_s + cfg.clocks.sync.period_s * sync["pulse"]
         n_pulses = int(sync["pulse"].max()) + 1
         assert len(sync["pulse"]) == 4 * n_pulses
         assert t_pulse.min() < tr.truth["t_start_cue"] and t_pulse.max() > tr.truth["t_grasp"]
@@ -280,13 +280,10 @@ def test_obstacle_lag_effect_is_configurable(cfg):
 def test_duration_cv(many, cfg):
     cond = np.array([r[1] for r in many])
     T = np.array([r[4] for r in many])
-    for c, mean, cv in (
-        ("free", cfg.timing.movement_time_free_s, cfg.timing.movement_time_cv_free),
-        ("obstacle", cfg.timing.movement_time_obstacle_s, cfg.timing.movement_time_cv_obstacle),
-    ):
+    for c, mt in cfg.timing.movement_time.items():
         x = T[cond == c]
-        assert x.mean() == pytest.approx(mean, rel=0.04)
-        assert x.std(ddof=1) / x.mean() == pytest.approx(cv, abs=0.03)
+        assert x.mean() == pytest.approx(mt.mean_s, rel=0.04)
+        assert x.std(ddof=1) / x.mean() == pytest.approx(mt.cv, abs=0.03)
 
 
 # ----------------------------------------------------------------------------- hand path, arm
@@ -550,11 +547,13 @@ def test_lognormal_reach_stops_against_the_target_at_a_few_percent_of_its_peak_s
 
 
 def test_sync_faults_change_only_the_sync_stream(cfg):
+    sync = cfg.clocks.sync
+    faults = dataclasses.replace(
+        sync.faults, late_fraction=0.3, missing_fraction=0.2, unsynced_fraction=0.2
+    )
     faulty = dataclasses.replace(
         cfg,
-        clocks=dataclasses.replace(
-            cfg.clocks, late_pulse_fraction=0.3, missing_pulse_fraction=0.2, unsynced_fraction=0.2
-        ),
+        clocks=dataclasses.replace(cfg.clocks, sync=dataclasses.replace(sync, faults=faults)),
         timing=dataclasses.replace(cfg.timing, grasp_event_drop_fraction=1.0),
     )
     n_late = n_missing = 0

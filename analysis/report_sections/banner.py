@@ -50,14 +50,14 @@ def paper_matches(record: Mapping[str, Any]) -> list[tuple[str, float | None, fl
             pv.LAG_TO_OBSTACLE.source,
         ),
         (
-            "timing.movement_time_cv_free (%)",
-            pct(get(record, "timing.movement_time_cv_free")),
+            "timing.movement_time.free.cv (%)",
+            pct(get(record, "timing.movement_time.free.cv")),
             pv.DURATION_CV_FREE.mean,
             pv.DURATION_CV_FREE.source,
         ),
         (
-            "timing.movement_time_cv_obstacle (%)",
-            pct(get(record, "timing.movement_time_cv_obstacle")),
+            "timing.movement_time.obstacle.cv (%)",
+            pct(get(record, "timing.movement_time.obstacle.cv")),
             pv.DURATION_CV_OBSTACLE.mean,
             pv.DURATION_CV_OBSTACLE.source,
         ),

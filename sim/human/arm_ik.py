@@ -93,24 +93,25 @@ def solve_ik(
     """Joint angles (n, 10) placing the hand on x_target (n, 3) with the posture nearest q_rest.
 
     Returns the angles and the final position error norms (n,) in m. Raises RuntimeError when the
-    error stays above ``10 * arm.ik_tol_m`` (target out of reach: move the markers or lengthen
+    error stays above ``10 * arm.ik.tol_m`` (target out of reach: move the markers or lengthen
     the arm).
     """
     x_target = np.atleast_2d(np.asarray(x_target, float))
     q_rest = np.atleast_2d(np.asarray(q_rest, float))
     q = (q_rest if q_init is None else np.atleast_2d(q_init)).copy()
-    w_inv = 1.0 / np.asarray(arm.joint_weights, float)
-    lam2 = arm.ik_damping**2
+    ik = arm.ik
+    w_inv = 1.0 / np.asarray(ik.joint_weights, float)
+    lam2 = ik.damping**2
     eye_j = np.eye(N_JOINTS)
     # Phase 1: task + null-space posture pull, until the posture settles.
-    for _ in range(arm.ik_max_iter):
+    for _ in range(ik.max_iter):
         h, J = forward_kinematics(q, arm, with_jacobian=True)
         JW = J * w_inv[None, None, :]  # J W^-1
         A = JW @ J.transpose(0, 2, 1) + lam2 * np.eye(3)
         Jp = np.linalg.solve(A, JW).transpose(0, 2, 1)  # (n, 10, 3) = W^-1 J^T A^-1
         N = eye_j - Jp @ J
         dq = (Jp @ (x_target - h)[:, :, None])[:, :, 0]
-        dq += arm.ik_null_gain * (N @ (q_rest - q)[:, :, None])[:, :, 0]
+        dq += ik.null_gain * (N @ (q_rest - q)[:, :, None])[:, :, 0]
         q = q + dq
         if np.abs(dq).max() < 1e-6:
             break
@@ -119,14 +120,14 @@ def solve_ik(
     for _ in range(8):
         h, J = forward_kinematics(q, arm, with_jacobian=True)
         e = x_target - h
-        if np.linalg.norm(e, axis=1).max() < 0.1 * arm.ik_tol_m:
+        if np.linalg.norm(e, axis=1).max() < 0.1 * ik.tol_m:
             break
         JW = J * w_inv[None, None, :]
         Jp = np.linalg.solve(JW @ J.transpose(0, 2, 1), JW).transpose(0, 2, 1)
         q = q + (Jp @ e[:, :, None])[:, :, 0]
     h, _ = forward_kinematics(q, arm)
     err = np.linalg.norm(x_target - h, axis=1)
-    if err.max() > 10 * arm.ik_tol_m:
+    if err.max() > 10 * ik.tol_m:
         raise RuntimeError(
             f"arm IK did not converge: hand error {err.max() * 1e3:.3f} mm; the target may be "
             "out of reach (check record.scene markers and record.arm segment lengths)"

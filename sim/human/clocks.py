@@ -71,8 +71,9 @@ def device_sample_times(
 
 def sync_pulse_times(cfg: ClockConfig, t_end_master: float) -> np.ndarray:
     """Master times of the sync pulses from ``master_t0_s`` up to ``t_end_master`` (s)."""
-    n = int(np.floor((t_end_master - cfg.master_t0_s) / cfg.sync_period_s)) + 1
-    return cfg.master_t0_s + cfg.sync_period_s * np.arange(n)
+    period = cfg.sync.period_s
+    n = int(np.floor((t_end_master - cfg.master_t0_s) / period)) + 1
+    return cfg.master_t0_s + period * np.arange(n)
 
 
 def to_ns(t_s: np.ndarray) -> np.ndarray:

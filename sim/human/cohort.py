@@ -6,8 +6,9 @@ Every random draw of a trial comes from one generator seeded by (cfg.seed, subje
 condition) through ``numpy.random.SeedSequence``; subject-level parameters (mean lag, glove
 calibration, speed) come from generators seeded by (cfg.seed, subject) only, so each trial is
 generated independently of the others (parallel == serial). The faults of the sync line and
-of the event log (``clocks.late_pulse_fraction``, ...) draw from a second generator of the
-trial, so switching them on leaves every other draw of the trial as it was.
+of the event log (``clocks.sync.faults``, ``timing.grasp_event_drop_fraction``) draw from a
+second generator of the trial, so switching them on leaves every other draw of the trial as it
+was.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import numpy as np
 from recording.vocabulary import CONDITIONS, DEVICES, GLOVE_SENSORS, HAND_DOF, IMU_JOINTS
 
 from . import arm_ik, clocks, gaze, hand, reach, sensors
-from .config import CohortConfig
+from .config import CohortConfig, SyncFaultsConfig
 
 _KEY_ORDER, _KEY_SUBJECT, _KEY_TRIAL = 0, 1, 2
 _SUB_LAG, _SUB_GLOVE, _SUB_SPEED = 0, 1, 2
@@ -159,15 +160,15 @@ def _timeline(
     t0 = ck.master_t0_s
     t_cue = t0 + rng.uniform(*tm.pre_cue_s)
     t_onset = t_cue + rng.uniform(*tm.reaction_time_s)
-    T_mean = tm.movement_time_obstacle_s if obstacle_trial else tm.movement_time_free_s
-    cv = tm.movement_time_cv_obstacle if obstacle_trial else tm.movement_time_cv_free
+    mt = tm.movement_time["obstacle" if obstacle_trial else "free"]
+    T_mean, cv = mt.mean_s, mt.cv
     T = _lognormal(rng, T_mean * sub["speed_factor"], cv)
     t_arrive = t_onset + T
     t_grasp = t_arrive + rng.uniform(*tm.grasp_delay_s)
     t_end = t_grasp + tm.post_grasp_s
     pulses = clocks.sync_pulse_times(ck, t_end)
     if not np.any(pulses > t_grasp):
-        t_end = t0 + ck.sync_period_s * (len(pulses)) + 0.02
+        t_end = t0 + ck.sync.period_s * (len(pulses)) + 0.02
         pulses = clocks.sync_pulse_times(ck, t_end)
     return _Timeline(
         dev_clocks, t0, t_cue, t_onset, T, T_mean, cv, t_arrive, t_grasp, t_end, pulses, cfg.reach
@@ -337,13 +338,13 @@ def _signals(
     f_peak = rng.uniform(*cfg.hand.peak_fraction)
     t_peak = tl.t_onset + f_peak * tl.T
     peak_scale = float(1.0 + cfg.hand.peak_scale_sd * rng.standard_normal())
-    arm = cfg.arm
+    posture = cfg.arm.posture
     n_j = len(IMU_JOINTS)
-    q_start = np.asarray(arm.rest_start, float)
-    goal = np.asarray(arm.rest_goal_obstacle if obstacle_trial else arm.rest_goal_free, float)
-    scale_goal = 1.0 + arm.posture_trial_sd * rng.standard_normal(n_j)
-    scale_via = 1.0 + arm.posture_trial_sd * rng.standard_normal(n_j)
-    via = np.asarray(arm.rest_via_obstacle, float) if obstacle_trial else np.zeros(n_j)
+    q_start = np.asarray(posture.start, float)
+    goal = np.asarray(posture.goal_obstacle if obstacle_trial else posture.goal_free, float)
+    scale_goal = 1.0 + posture.trial_sd * rng.standard_normal(n_j)
+    scale_via = 1.0 + posture.trial_sd * rng.standard_normal(n_j)
+    via = np.asarray(posture.via_obstacle, float) if obstacle_trial else np.zeros(n_j)
     ck = cfg.clocks
     samples = {
         d: clocks.device_sample_times(
@@ -357,7 +358,7 @@ def _signals(
     q_rest = (
         q_start + prog * (goal - q_start) * scale_goal + np.sin(np.pi * prog) ** 2 * via * scale_via
     )
-    angles, _ = arm_ik.solve_ik(scene.path.position(tl.phase(t_imu)), q_rest, arm)
+    angles, _ = arm_ik.solve_ik(scene.path.position(tl.phase(t_imu)), q_rest, cfg.arm)
     t_gz = samples["gaze"][1]
     in_blink = np.zeros(t_gz.shape[0], bool)
     for a, b in plan.blinks:
@@ -457,8 +458,8 @@ def _emit_streams(d: _Drawn, rng: np.random.Generator, faults: np.random.Generat
     out.emit("/stereo/points", t_dev["stereo"], st_fields, st_sd, sn, rng)
     n_p = tl.pulses.shape[0]
     sync_t = np.stack([tl.dev_clocks[d].to_device(tl.pulses) for d in DEVICES], axis=1)
-    sync_t = sync_t + rng.normal(0.0, cfg.clocks.sync_jitter_s, size=sync_t.shape)
-    late, kept = _sync_faults(cfg, sync_t.shape, faults)
+    sync_t = sync_t + rng.normal(0.0, cfg.clocks.sync.jitter_s, size=sync_t.shape)
+    late, kept = _sync_faults(cfg.clocks.sync.faults, sync_t.shape, faults)
     sync_t = sync_t + late
     pulse = np.repeat(np.arange(n_p, dtype=np.int64), len(DEVICES))
     device = np.tile(np.array(DEVICES), n_p)
@@ -488,18 +489,17 @@ def _emit_streams(d: _Drawn, rng: np.random.Generator, faults: np.random.Generat
 
 
 def _sync_faults(
-    cfg: CohortConfig, shape: tuple[int, int], faults: np.random.Generator
+    sf: SyncFaultsConfig, shape: tuple[int, int], faults: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(lateness (s), kept) of each (pulse, device) stamp: late by uniform ``late_pulse_s``
-    with probability ``late_pulse_fraction``, lost with probability ``missing_pulse_fraction``,
-    and every stamp of a device lost with probability ``unsynced_fraction`` (per device). All
-    draws are made whatever the fractions, so one fault's setting leaves the others' draws."""
-    ck = cfg.clocks
+    """(lateness (s), kept) of each (pulse, device) stamp: late by uniform ``late_s`` with
+    probability ``late_fraction``, lost with probability ``missing_fraction``, and every stamp
+    of a device lost with probability ``unsynced_fraction`` (per device). All draws are made
+    whatever the fractions, so one fault's setting leaves the others' draws."""
     u_late, u_miss = faults.random(shape), faults.random(shape)
-    amount = faults.uniform(*ck.late_pulse_s, size=shape)
+    amount = faults.uniform(*sf.late_s, size=shape)
     u_dev = faults.random(shape[1])
-    late = np.where(u_late < ck.late_pulse_fraction, amount, 0.0)
-    kept = (u_miss >= ck.missing_pulse_fraction) & (u_dev >= ck.unsynced_fraction)[None, :]
+    late = np.where(u_late < sf.late_fraction, amount, 0.0)
+    kept = (u_miss >= sf.missing_fraction) & (u_dev >= sf.unsynced_fraction)[None, :]
     return late, kept
 
 
@@ -516,7 +516,7 @@ def _truth(d: _Drawn, st: _Streams) -> dict[str, Any]:
         },
         "sync": {
             "t0_master_s": tl.t0,
-            "period_s": cfg.clocks.sync_period_s,
+            "period_s": cfg.clocks.sync.period_s,
             "n_pulses": int(tl.pulses.shape[0]),
         },
         "t_record_start": tl.t0,
@@ -640,7 +640,7 @@ def generate_trial(cfg: CohortConfig, spec: TrialSpec) -> SyntheticTrial:
         "handedness": cfg.handedness,
         "session_order": spec.session_order,
         "seed": str(spec.seed),
-        "sync_period_s": cfg.clocks.sync_period_s,
+        "sync_period_s": cfg.clocks.sync.period_s,
         "sync_t0_master_s": tl.t0,
         "joint_names": list(IMU_JOINTS),
         "glove_sensors": list(GLOVE_SENSORS),

@@ -50,23 +50,34 @@ def _non_negative(v: float) -> bool:
 
 
 @dataclass(frozen=True)
+class MovementTimeConfig:
+    """Movement time of one condition: lognormal of mean ``mean_s`` (s, before the subject's
+    speed factor) and coefficient of variation ``cv``."""
+
+    mean_s: float
+    cv: float
+
+    def __post_init__(self) -> None:
+        check(self.mean_s > 0.2, "mean_s", "must be > 0.2 s", self.mean_s)
+        check_in(self, "cv", 0, 0.5, hi_open=True)
+
+
+@dataclass(frozen=True)
 class TimingConfig:
     """Trial time line (master clock, s).
 
     Recording starts at ``clocks.master_t0_s``; the start cue follows after ``pre_cue_s``; motion
     onset after the reaction time; the hand reaches the target after the movement time
-    (lognormal, coefficient of variation per condition); ``grasped`` follows after
-    ``grasp_delay_s``; recording ends ``post_grasp_s`` later (extended to the first sync pulse
-    after the grasp). With probability ``grasp_event_drop_fraction`` a trial's ``grasped`` event
-    is lost (the preprocessing then finds the grasp from the hand and the glove).
+    (``movement_time`` of the trial's condition, scaled by the subject's speed factor of sd
+    ``subject_speed_sd``); ``grasped`` follows after ``grasp_delay_s``; recording ends
+    ``post_grasp_s`` later (extended to the first sync pulse after the grasp). With probability
+    ``grasp_event_drop_fraction`` a trial's ``grasped`` event is lost (the preprocessing then
+    finds the grasp from the hand and the glove).
     """
 
     pre_cue_s: tuple[float, float]
     reaction_time_s: tuple[float, float]
-    movement_time_free_s: float
-    movement_time_obstacle_s: float
-    movement_time_cv_free: float
-    movement_time_cv_obstacle: float
+    movement_time: dict[Condition, MovementTimeConfig]
     subject_speed_sd: float
     grasp_delay_s: tuple[float, float]
     post_grasp_s: float
@@ -75,10 +86,7 @@ class TimingConfig:
     def __post_init__(self) -> None:
         _interval(self.pre_cue_s, "pre_cue_s", lo=0.1)
         _interval(self.reaction_time_s, "reaction_time_s", lo=0.0)
-        durations = ("movement_time_free_s", "movement_time_obstacle_s")
-        check_each(self, durations, lambda v: v > 0.2, "must be > 0.2 s")
-        spreads = ("movement_time_cv_free", "movement_time_cv_obstacle", "subject_speed_sd")
-        check_in(self, spreads, 0, 0.5, hi_open=True)
+        check_in(self, "subject_speed_sd", 0, 0.5, hi_open=True)
         _interval(self.grasp_delay_s, "grasp_delay_s", lo=0.0)
         check(self.post_grasp_s >= 0.1, "post_grasp_s", "must be >= 0.1 s", self.post_grasp_s)
         check_in(self, "grasp_event_drop_fraction", 0, 1)
@@ -265,19 +273,61 @@ class GazeConfig:
 
 
 @dataclass(frozen=True)
+class PostureConfig:
+    """Rest posture of the IK (its secondary objective; rad, order ``IMU_JOINTS``).
+
+    It moves from ``start`` towards the ``goal_<condition>`` with the hand's progress; obstacle
+    trials add ``via_obstacle`` times sin^2(pi * progress). Each trial scales the posture deltas
+    by 1 + ``trial_sd`` * N(0, 1) per joint.
+    """
+
+    start: tuple[float, ...]
+    goal_free: tuple[float, ...]
+    goal_obstacle: tuple[float, ...]
+    via_obstacle: tuple[float, ...]
+    trial_sd: float
+
+    def __post_init__(self) -> None:
+        _lengths(self, N_JOINTS, ("start", "goal_free", "goal_obstacle", "via_obstacle"))
+        check_in(self, "trial_sd", 0, 0.5, hi_open=True)
+
+
+@dataclass(frozen=True)
+class IKConfig:
+    """The damped, weighted least-squares IK (:func:`sim.human.arm_ik.solve_ik`): per-joint
+    ``joint_weights`` (order ``IMU_JOINTS``; a heavier joint moves less), the damping, the gain
+    of the null-space pull towards the rest posture, the iteration limit and the position
+    tolerance (m)."""
+
+    joint_weights: tuple[float, ...]
+    damping: float
+    null_gain: float
+    max_iter: int
+    tol_m: float
+
+    def __post_init__(self) -> None:
+        _lengths(self, N_JOINTS, ("joint_weights",))
+        check(
+            min(self.joint_weights) > 0,
+            "joint_weights",
+            "must all be > 0",
+            self.joint_weights,
+        )
+        check_in(self, "damping", 0, 0.1, lo_open=True, hi_open=True)
+        check_in(self, "null_gain", 0, 1, lo_open=True)
+        check(self.max_iter >= 10, "max_iter", "must be >= 10", self.max_iter)
+        check(0 < self.tol_m < 1e-3, "tol_m", "must be in (0, 1e-3)", self.tol_m)
+
+
+@dataclass(frozen=True)
 class ArmConfig:
-    """Kinematic arm on a rotating trunk (m, rad) and the posture model of the IK.
+    """Kinematic arm on a rotating trunk (m, rad), its rest ``posture`` and its ``ik``.
 
     Chain (table frame): trunk base -> trunk yaw (z), pitch (x, + = forward lean), roll (y, + =
     lean right) -> shoulder (offset in the trunk frame) -> shoulder flexion (x), abduction (-y, +
     = arm out to the right), rotation (z) -> upper arm (-z) -> elbow flexion (x), pronation (z)
     -> forearm (-z) -> wrist abduction (y), flexion (x) -> hand centre offset. All angles zero:
     upright trunk, arm hanging down.
-
-    Rest posture of the IK (secondary objective) moves from ``rest_start`` towards
-    ``rest_goal_<condition>`` with the hand's progress; obstacle trials add ``rest_via_obstacle``
-    times sin^2(pi * progress). Each trial scales the posture deltas by 1 + ``posture_trial_sd``
-    * N(0, 1) per joint. Orders: ``IMU_JOINTS``.
     """
 
     trunk_base: tuple[float, float, float]
@@ -285,38 +335,17 @@ class ArmConfig:
     upper_arm_m: float
     forearm_m: float
     hand_offset: tuple[float, float, float]
-    joint_weights: tuple[float, ...]
-    rest_start: tuple[float, ...]
-    rest_goal_free: tuple[float, ...]
-    rest_goal_obstacle: tuple[float, ...]
-    rest_via_obstacle: tuple[float, ...]
-    posture_trial_sd: float
-    ik_damping: float
-    ik_null_gain: float
-    ik_max_iter: int
-    ik_tol_m: float
+    posture: PostureConfig
+    ik: IKConfig
 
     def __post_init__(self) -> None:
         _lengths(self, 3, ("trunk_base", "shoulder_offset", "hand_offset"))
-        postures = ("rest_start", "rest_goal_free", "rest_goal_obstacle", "rest_via_obstacle")
-        _lengths(self, N_JOINTS, ("joint_weights", *postures))
-        check(
-            min(self.joint_weights) > 0,
-            "joint_weights",
-            "must all be > 0",
-            self.joint_weights,
-        )
         check(
             self.upper_arm_m > 0.1 and self.forearm_m > 0.1,
             "upper_arm_m/forearm_m",
             "must be > 0.1 m",
             (self.upper_arm_m, self.forearm_m),
         )
-        check_in(self, "posture_trial_sd", 0, 0.5, hi_open=True)
-        check_in(self, "ik_damping", 0, 0.1, lo_open=True, hi_open=True)
-        check_in(self, "ik_null_gain", 0, 1, lo_open=True)
-        check(self.ik_max_iter >= 10, "ik_max_iter", "must be >= 10", self.ik_max_iter)
-        check(0 < self.ik_tol_m < 1e-3, "ik_tol_m", "must be in (0, 1e-3)", self.ik_tol_m)
 
 
 @dataclass(frozen=True)
@@ -366,26 +395,47 @@ class HandConfig:
 
 
 @dataclass(frozen=True)
-class ClockConfig:
-    """Device clocks: t_device = t_master * (1 + drift) + offset_s; device sampling and sync.
+class SyncFaultsConfig:
+    """Faults of the sync line. Each (pulse, device) stamp is late by uniform ``late_s`` with
+    probability ``late_fraction`` and lost with probability ``missing_fraction``; each (trial,
+    device) has no pulses at all with probability ``unsynced_fraction``."""
 
-    Sync pulse k fires at master time ``master_t0_s + k * sync_period_s`` and is stamped by every
-    device on its own clock (plus N(0, ``sync_jitter_s``) latency). Faults of the sync line, each
-    drawn per (pulse, device) stamp: late by uniform ``late_pulse_s`` with probability
-    ``late_pulse_fraction``, lost with probability ``missing_pulse_fraction``; and per (trial,
-    device): no pulses at all with probability ``unsynced_fraction``.
-    """
+    late_fraction: float
+    late_s: tuple[float, float]
+    missing_fraction: float
+    unsynced_fraction: float
+
+    def __post_init__(self) -> None:
+        check_in(self, ("late_fraction", "missing_fraction", "unsynced_fraction"), 0, 1)
+        _interval(self.late_s, "late_s", lo=0.0)
+        check(self.late_s[1] <= 0.5, "late_s", "must be <= 0.5 s", self.late_s)
+
+
+@dataclass(frozen=True)
+class SyncConfig:
+    """The sync box: pulse k fires at master time ``clocks.master_t0_s + k * period_s`` and is
+    stamped by every device on its own clock (plus N(0, ``jitter_s``) latency), with the
+    ``faults`` of the line."""
+
+    period_s: float
+    jitter_s: float
+    faults: SyncFaultsConfig
+
+    def __post_init__(self) -> None:
+        check_in(self, "period_s", 0.1, 5, unit="s")
+        check(0 <= self.jitter_s < 0.002, "jitter_s", "must be in [0, 2 ms)", self.jitter_s)
+
+
+@dataclass(frozen=True)
+class ClockConfig:
+    """Device clocks: t_device = t_master * (1 + drift) + offset_s; device sampling and
+    ``sync`` pulses."""
 
     master_t0_s: float
     offset_range_s: tuple[float, float]
     drift_sd: float
     sample_jitter_s: float
-    sync_period_s: float
-    sync_jitter_s: float
-    late_pulse_fraction: float
-    late_pulse_s: tuple[float, float]
-    missing_pulse_fraction: float
-    unsynced_fraction: float
+    sync: SyncConfig
 
     def __post_init__(self) -> None:
         check(self.master_t0_s >= 0, "master_t0_s", "must be >= 0", self.master_t0_s)
@@ -398,17 +448,6 @@ class ClockConfig:
         )
         check(0 <= self.drift_sd < 1e-3, "drift_sd", "must be in [0, 1e-3)", self.drift_sd)
         check_in(self, "sample_jitter_s", 0, 0.002, hi_open=True, unit="s")
-        check_in(self, "sync_period_s", 0.1, 5, unit="s")
-        check(
-            0 <= self.sync_jitter_s < 0.002,
-            "sync_jitter_s",
-            "must be in [0, 2 ms)",
-            self.sync_jitter_s,
-        )
-        faults = ("late_pulse_fraction", "missing_pulse_fraction", "unsynced_fraction")
-        check_in(self, faults, 0, 1)
-        _interval(self.late_pulse_s, "late_pulse_s", lo=0.0)
-        check(self.late_pulse_s[1] <= 0.5, "late_pulse_s", "must be <= 0.5 s", self.late_pulse_s)
 
 
 @dataclass(frozen=True)
