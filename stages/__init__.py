@@ -18,6 +18,7 @@ the CLI prints the message and exits with 2.
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 from pathlib import Path
 
 #: the path options that several stages share: name -> (default, help); the default layout of
@@ -45,6 +46,28 @@ def add_trial_outputs(p: argparse.ArgumentParser, metrics: str) -> None:
     p.add_argument("--out", type=Path, default=PATHS["trials"][0], help="trials table folder")
     p.add_argument("--metrics", type=Path, default=Path(metrics), help="DVC metrics JSON")
     p.add_argument("--rerun", type=Path, default=None, help="Rerun recording (.rrd) to write")
+
+
+@dataclass(frozen=True)
+class SideOutputs:
+    """What a stage writes beside its main outputs: its DVC ``metrics`` JSON, its Rerun
+    recording (``rerun``; None: none), the folder of its plot tables (``plots``; None: none) and
+    that of its wall-clock timings (``timing``; None: ``timing/`` beside the main outputs,
+    :meth:`timing_dir`)."""
+
+    metrics: Path | str
+    rerun: Path | str | None = None
+    plots: Path | str | None = None
+    timing: Path | str | None = None
+
+    @classmethod
+    def of(cls, args: argparse.Namespace) -> SideOutputs:
+        """The side outputs named on a stage's command line (None where it has no such option)."""
+        return cls(*(getattr(args, k, None) for k in ("metrics", "rerun", "plots", "timing")))
+
+    def timing_dir(self, beside: Path | str) -> Path:
+        """The folder of the wall-clock timings: ``timing``, else ``<beside>/timing``."""
+        return Path(beside) / "timing" if self.timing is None else Path(self.timing)
 
 
 class StageError(Exception):

@@ -28,7 +28,7 @@ from learning.evaluation import LagDefinitions
 from learning.procedure import LearnedModels, learn
 from models.model_io import save_model
 from preprocessing.cohort import read_margins, read_tables
-from stages import StageError
+from stages import SideOutputs, StageError
 
 HELP = "fit SEDS, the CDS, the rest-posture model; model selection"
 PARAMS = {
@@ -77,17 +77,14 @@ def save_models(learned: LearnedModels, models_dir: Path | str) -> dict[str, Pat
 def run(
     clean_dir: Path | str,
     models_dir: Path | str,
-    metrics_path: Path | str,
-    rerun_path: Path | str | None,
     cfg: TrainConfig,
     lag: LagDefinitions,
+    side: SideOutputs,
     map_fn: MapFn | None = None,
-    plots_dir: Path | str | None = None,
-    timing_dir: Path | str | None = None,
 ) -> dict[str, Any]:
     """Read the clean tables, learn, write the models and their full evaluation
-    (``evaluation.json``), the headline metrics, the CV curves and the view; returns the
-    evaluation. Wall-clock times go to ``timing_dir`` (default: ``<models_dir>/timing``)."""
+    (``evaluation.json``), the headline metrics, the CV curves and the view (``side``); returns
+    the evaluation. Wall-clock times go to ``side.timing_dir(models_dir)``."""
     trials, samples = read_tables(clean_dir)
     try:
         learned = learn(samples, trials, cfg, lag, map_fn, margins=read_margins(clean_dir))
@@ -101,18 +98,17 @@ def run(
     }
     kept, timed = split_timing(metrics)
     write_json(Path(models_dir) / "evaluation.json", kept)
-    timing_dir = Path(models_dir) / "timing" if timing_dir is None else Path(timing_dir)
     timing = {"evaluation": timed, "selection": split_timing(learned.selection)[1]}
-    write_json(timing_dir / "train.json", timing)
-    write_json(metrics_path, headline(kept, HEADLINE), sort_keys=False)
-    if plots_dir is not None:
-        write_csv(cv_curves(learned.selection), Path(plots_dir) / "cv_curves.csv")
-    if rerun_path is not None:
+    write_json(side.timing_dir(models_dir) / "train.json", timing)
+    write_json(side.metrics, headline(kept, HEADLINE), sort_keys=False)
+    if side.plots is not None:
+        write_csv(cv_curves(learned.selection), Path(side.plots) / "cv_curves.csv")
+    if side.rerun is not None:
         from views.train import write_train_view
 
         write_train_view(
             learned.cds, learned.rest, learned.demos, learned.rest_demos, learned.paths,
-            cfg.rest_posture.frame, rerun_path,
+            cfg.rest_posture.frame, side.rerun,
         )  # fmt: skip
     return metrics
 
@@ -146,10 +142,7 @@ def main(
     convergence: ConvergenceLag,
 ) -> int:
     lags = LagDefinitions(lag, convergence)
-    m = run(
-        args.clean, args.models, args.metrics, args.rerun, cfg, lags, map_fn, args.plots,
-        args.timing,
-    )  # fmt: skip
+    m = run(args.clean, args.models, cfg, lags, SideOutputs.of(args), map_fn)
     lag_m = m["cds"]["lag"]
     print(
         f"train: models in {args.models}/; held-out CDS rollouts reach all attractors: "

@@ -36,7 +36,7 @@ from sim.robot.campaign import SWEEP_FAILURES, run_campaign, trial_specs
 from sim.robot.grasp_check import FAILURE_CLASSES
 from sim.robot.planning import robot_d_safety
 from sim.robot.trials import ROW_COLUMNS, Method, Scenario, TrialConfig
-from stages import StageError, add_paths, add_trial_outputs
+from stages import SideOutputs, StageError, add_paths, add_trial_outputs
 
 MapFn = Callable[[Callable, Sequence], list]
 
@@ -90,20 +90,17 @@ def trial_config(
 def run(
     models_dir: Path | str,
     out_dir: Path | str,
-    metrics_path: Path | str,
-    rerun_path: Path | str | None,
     cfg: ValidateConfig,
     lag: ConvergenceLag,
+    side: SideOutputs,
     experiment: str = "cds",
     d_safety_path: Path | str | None = None,
     map_fn: MapFn | None = None,
-    plots_dir: Path | str | None = None,
-    timing_dir: Path | str | None = None,
 ) -> dict[str, Any]:
     """The whole stage; returns the full summary (``<out>/<experiment>_summary.json``), of
-    which the headline figures go to ``metrics_path`` and the success per scenario to
-    ``plots_dir`` (trials in spec order, whatever ``map_fn``). Wall-clock timings go to
-    ``timing_dir`` (default: ``<out_dir>/timing``)."""
+    which the headline figures go to ``side.metrics`` and the success per scenario to
+    ``side.plots`` (trials in spec order, whatever ``map_fn``). Wall-clock timings go to
+    ``side.timing_dir(out_dir)``."""
     human = None
     if d_safety_path is not None:
         if not Path(d_safety_path).is_file():
@@ -117,7 +114,7 @@ def run(
     table = pd.DataFrame([r for r, _ in results], columns=list(ROW_COLUMNS))
     table["success"] = table["success"].astype(bool)
     table["seed"] = table["seed"].astype("int64")
-    timing_dir = Path(out_dir) / "timing" if timing_dir is None else Path(timing_dir)
+    timing_dir = side.timing_dir(out_dir)
     trials, timing = split_timing_columns(table, ["experiment", "method", "scenario", "seed"])
     write_parquet(trials, Path(out_dir) / f"{experiment}.parquet")
     write_parquet(timing, timing_dir / f"{experiment}.parquet")
@@ -130,10 +127,10 @@ def run(
     kept, timed = split_timing(metrics)
     write_json(Path(out_dir) / f"{experiment}_summary.json", kept)
     write_json(timing_dir / f"{experiment}_summary.json", timed)
-    write_json(metrics_path, headline(kept, headline_keys(kept)), sort_keys=False)
-    if plots_dir is not None:
-        write_csv(success_table(metrics), Path(plots_dir) / f"validate_{experiment}.csv")
-    if rerun_path is not None:
+    write_json(side.metrics, headline(kept, headline_keys(kept)), sort_keys=False)
+    if side.plots is not None:
+        write_csv(success_table(metrics), Path(side.plots) / f"validate_{experiment}.csv")
+    if side.rerun is not None:
         from sim.robot.visual_model import robot_visuals
         from views.validate import write_validate_view
 
@@ -143,7 +140,7 @@ def run(
             "_obstacle_size": (world.obstacle.radius, world.obstacle.height),
         }
         logs = [({**row, **sizes}, log) for row, log in results if log is not None]
-        write_validate_view(logs, rerun_path, cfg.rerun_every, robot_visuals(world))
+        write_validate_view(logs, side.rerun, cfg.rerun_every, robot_visuals(world))
     return metrics
 
 
@@ -200,8 +197,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace, map_fn: MapFn, cfg: ValidateConfig, lag: ConvergenceLag) -> int:
     m = run(
-        args.models, args.out, args.metrics, args.rerun, cfg, lag, args.experiment,
-        args.d_safety, map_fn, args.plots, args.timing,
+        args.models, args.out, cfg, lag, SideOutputs.of(args), args.experiment, args.d_safety,
+        map_fn,
     )  # fmt: skip
     for line in summary_lines(m):
         print(f"validate: {line}")

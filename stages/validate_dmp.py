@@ -44,7 +44,7 @@ from sim.robot.clutter_trials import (
 from sim.robot.trials import ROW_COLUMNS
 from sim.robot.world import WorldConfig
 from sim.vision.observe import VisionConfig
-from stages import StageError, add_paths, add_trial_outputs
+from stages import SideOutputs, StageError, add_paths, add_trial_outputs
 
 MapFn = Callable[..., list]
 
@@ -121,15 +121,13 @@ def _serial(fn: Callable, items: Sequence, **_: Any) -> list:
 def run(
     models_dir: Path | str,
     out_dir: Path | str,
-    metrics_path: Path | str,
-    rerun_path: Path | str | None,
     cfg: ValidateDmpConfig,
     world: WorldConfig,
+    side: SideOutputs,
     map_fn: MapFn | None = None,
-    timing_dir: Path | str | None = None,
 ) -> dict[str, Any]:
     """The whole stage; returns the metrics (rows in item order, whatever ``map_fn``).
-    Wall-clock timings go to ``timing_dir`` (default: ``<out_dir>/timing``)."""
+    Wall-clock timings go to ``side.timing_dir(out_dir)``."""
     missing = [f for f in MODEL_FILES.values() if not (Path(models_dir) / f).is_file()]
     if missing:
         raise StageError(f"{models_dir}: no {', '.join(missing)}; run the train_dmp stage first")
@@ -146,7 +144,7 @@ def run(
     table = pd.DataFrame(rows, columns=list(ROW_COLUMNS))
     table["success"] = table["success"].astype(bool)
     table["seed"] = table["seed"].astype("int64")
-    timing_dir = Path(out_dir) / "timing" if timing_dir is None else Path(timing_dir)
+    timing_dir = side.timing_dir(out_dir)
     trials, timing = split_timing_columns(table, ["experiment", "method", "scenario", "seed"])
     write_parquet(trials, Path(out_dir) / "dmp.parquet")
     write_parquet(timing, timing_dir / "dmp.parquet")
@@ -156,12 +154,12 @@ def run(
     kept, timed = split_timing(metrics)
     write_json(Path(out_dir) / "dmp_summary.json", kept)
     write_json(timing_dir / "dmp_summary.json", timed)
-    write_json(metrics_path, headline(kept, headline_keys(kept)), sort_keys=False)
-    if rerun_path is not None:
+    write_json(side.metrics, headline(kept, headline_keys(kept)), sort_keys=False)
+    if side.rerun is not None:
         from views.validate_dmp import write_validate_dmp_view
 
         shown = [(res.observation, res.logs, res.rows) for res in results if res.observation]
-        write_validate_dmp_view(shown, rerun_path)
+        write_validate_dmp_view(shown, side.rerun)
     return metrics
 
 
@@ -228,7 +226,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def main(
     args: argparse.Namespace, map_fn: MapFn, cfg: ValidateDmpConfig, world: WorldConfig
 ) -> int:
-    m = run(args.models, args.out, args.metrics, args.rerun, cfg, world, map_fn, args.timing)
+    m = run(args.models, args.out, cfg, world, SideOutputs.of(args), map_fn)
     for line in summary_lines(m):
         print(f"validate_dmp: {line}")
     print(f"validate_dmp: wrote {Path(args.out) / 'dmp.parquet'} and {args.metrics}")

@@ -18,6 +18,7 @@ from models.model_io import load_model, read_header
 from pipeline.executors import Failure
 from sim.robot.hand import MOTOR_RANGES
 from sim.robot.trials import ROW_COLUMNS
+from stages import SideOutputs
 from stages.train_dmp import FILES
 from stages.train_dmp import run as train_dmp
 from stages.validate_dmp import ValidateDmpConfig, ablation_indices, scene_items
@@ -110,8 +111,8 @@ def test_a_failed_item_becomes_failed_rows(tmp_path):
         ]
 
     m = validate_dmp(
-        models, tmp_path, tmp_path / "m.json", None, _cfg(methods=["via_points", "dmp"]),
-        world_config(), failing_map,
+        models, tmp_path, _cfg(methods=["via_points", "dmp"]), world_config(),
+        SideOutputs(tmp_path / "m.json"), failing_map,
     )  # fmt: skip
     assert seen["keys"] == ["seed0/scene_00", "seed0/scene_01"]
     table = pd.read_parquet(tmp_path / "dmp.parquet")
@@ -126,9 +127,8 @@ def test_a_failed_item_becomes_failed_rows(tmp_path):
 def test_validate_dmp_writes_rows_metrics_and_view(tmp_path):
     models = write_models(tmp_path / "models")
     cfg = _cfg(methods=["via_points", "ecvd_dmp"], **{"scenes.n_scenes": 1, "rerun_scenes": [0]})
-    m = validate_dmp(
-        models, tmp_path / "trials", tmp_path / "m.json", tmp_path / "v.rrd", cfg, world_config()
-    )
+    side = SideOutputs(tmp_path / "m.json", rerun=tmp_path / "v.rrd")
+    m = validate_dmp(models, tmp_path / "trials", cfg, world_config(), side)
     table = pd.read_parquet(tmp_path / "trials" / "dmp.parquet")
     assert set(table.columns) < set(ROW_COLUMNS) and len(table) == 2
     assert set(table["method"]) == {"via_points", "ecvd_dmp"}

@@ -27,6 +27,7 @@ from models.seds import SEDS
 from models.selection import kfold
 from pipeline.config import ConfigError
 from preprocessing.cohort import read_margins
+from stages import SideOutputs
 from stages.train import run
 from tests.rrd import rrd_has_blueprint, rrd_summary
 
@@ -69,9 +70,8 @@ def clean_dir(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def trained(clean_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("train_out")
-    metrics = run(
-        clean_dir, out / "models", out / "metrics" / "train.json", out / "train.rrd", _cfg(), LAGS
-    )
+    side = SideOutputs(out / "metrics" / "train.json", rerun=out / "train.rrd")
+    metrics = run(clean_dir, out / "models", _cfg(), LAGS, side)
     return out, metrics
 
 
@@ -262,7 +262,7 @@ def test_bad_config_names_the_key():
 
 def test_missing_clean_tables_clear_error(tmp_path):
     with pytest.raises(FileNotFoundError, match="run the preprocess stage"):
-        run(tmp_path, tmp_path / "m", tmp_path / "t.json", None, _cfg(), LAGS)
+        run(tmp_path, tmp_path / "m", _cfg(), LAGS, SideOutputs(tmp_path / "t.json"))
 
 
 @pytest.mark.slow
@@ -286,8 +286,8 @@ def test_the_trained_models_grasp_on_the_robot(trained, tmp_path):
         scenarios=["free", "obstacle"],
     )
     m = validate(
-        out / "models", tmp_path / "trials", tmp_path / "m.json", None, cfg,
-        config("analysis.convergence", ConvergenceLag), "cds", d_safety,
+        out / "models", tmp_path / "trials", cfg, config("analysis.convergence", ConvergenceLag),
+        SideOutputs(tmp_path / "m.json"), "cds", d_safety,
     )  # fmt: skip
     rows = pd.read_parquet(tmp_path / "trials" / "cds.parquet").set_index("scenario")
     for scenario in ("free", "obstacle"):

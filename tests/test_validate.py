@@ -20,6 +20,7 @@ from pipeline.config import ConfigError
 from sim.robot.campaign import SWEEP_FAILURES
 from sim.robot.grasp_check import FAILURE_CLASSES
 from sim.robot.trials import ROW_COLUMNS, TrialModels, TrialSpec, run_trial
+from stages import SideOutputs
 from stages.validate import ValidateConfig, run, trial_config
 from tests._shapes import make_cds_demos
 from tests.rrd import rrd_components, rrd_has_blueprint, rrd_summary
@@ -195,17 +196,10 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
         calls.append(len(items))
         return [fn(x) for x in items]
 
-    m = run(
-        models_dir,
-        tmp_path / "trials",
-        tmp_path / "metrics" / "validate_cds.json",
-        tmp_path / "validate_cds.rrd",
-        cfg,
-        LAG,
-        "cds",
-        d_safety,
-        map_fn,
+    side = SideOutputs(
+        tmp_path / "metrics" / "validate_cds.json", rerun=tmp_path / "validate_cds.rrd"
     )
+    m = run(models_dir, tmp_path / "trials", cfg, LAG, side, "cds", d_safety, map_fn)
     assert calls == [4]
     table = pd.read_parquet(tmp_path / "trials" / "cds.parquet")
     timing = pd.read_parquet(tmp_path / "trials" / "timing" / "cds.parquet")
