@@ -60,19 +60,16 @@ record:
     lag_sd_free: 0.13
     lag_sd_obstacle: 0.085
     obstacle_lag_effect: 0.0
-    obstacle_fixation_lag_offset: 0.0276
-    lag_sd_to_obstacle: 0.13
-    lag_correlation: 0.8
     lag_bounds: [0.12, 0.9]
-    obstacle_lag_bounds: [0.12, 0.9]  # a negative low end: gaze on the obstacle before onset
+    obstacle_fixation:
+      lag_offset: 0.0276
+      lag_sd: 0.13
+      lag_correlation: 0.8
+      lag_bounds: [0.12, 0.9]         # a negative low end: gaze on the obstacle before onset
     fixation_radius_px: 25.0
-    saccade_base_s: 0.025
-    saccade_per_deg_s: 0.0022
+    saccades: {base_s: 0.025, per_deg_s: 0.0022}
     min_dwell_s: 0.08
-    blink_rate: 0.8
-    blink_max: 3
-    blink_duration_s: [0.1, 0.3]
-    blink_margin_s: 0.15
+    blinks: {rate: 0.8, max: 3, duration_s: [0.1, 0.3], margin_s: 0.15}
   # arm model (m), the rest posture of its IK (rad, order of IMU_JOINTS) and the IK
   arm:
     trunk_base: [-0.12, -0.25, -0.2]

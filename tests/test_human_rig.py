@@ -590,7 +590,10 @@ def test_obstacle_gaze_can_land_before_the_motion_onset():
         CohortConfig,
         n_subjects=1,
         n_trials=6,
-        **{"gaze.obstacle_lag_bounds": [-0.3, 0.9], "gaze.obstacle_fixation_lag_offset": -0.5},
+        **{
+            "gaze.obstacle_fixation.lag_bounds": [-0.3, 0.9],
+            "gaze.obstacle_fixation.lag_offset": -0.5,
+        },
     )
     lags = [
         generate_trial(cfg, s).truth["gaze_lag_obstacle"]

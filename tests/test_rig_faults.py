@@ -35,7 +35,7 @@ FAULTS = {
     "clocks.sync.faults.unsynced_fraction": 0.03,
     "clocks.sync.jitter_s": 0.0005,
     "clocks.offset_range_s": [0.02, 1.0],
-    "gaze.obstacle_lag_bounds": [-0.25, 0.9],
+    "gaze.obstacle_fixation.lag_bounds": [-0.25, 0.9],
 }
 
 

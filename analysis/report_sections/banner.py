@@ -23,7 +23,7 @@ def paper_matches(record: Mapping[str, Any]) -> list[tuple[str, float | None, fl
     """(generator parameter, its value in the paper's unit, the paper's value, source) for
     the parameters of ``record:`` that correspond to a number of the paper."""
     lag = get(record, "gaze.lag_mean")
-    off = get(record, "gaze.obstacle_fixation_lag_offset")
+    off = get(record, "gaze.obstacle_fixation.lag_offset")
 
     def pct(x: Any) -> float | None:
         return 100.0 * x if isinstance(x, int | float) else None
@@ -42,7 +42,7 @@ def paper_matches(record: Mapping[str, Any]) -> list[tuple[str, float | None, fl
             f"no obstacle effect (F(1, 47) = {pv.ANOVA_OBSTACLE.F})",
         ),
         (
-            "gaze.lag_mean + obstacle_fixation_lag_offset (%)",
+            "gaze.lag_mean + obstacle_fixation.lag_offset (%)",
             pct(lag + off)
             if isinstance(lag, int | float) and isinstance(off, int | float)
             else None,

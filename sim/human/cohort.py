@@ -236,17 +236,18 @@ def _obstacle_saccades(cfg, sub, tl, scene, cam_pts, t_land_t, z1, z2):
     """Saccades to the obstacle, then the target, keeping their order and a dwell between."""
     g, fx = cfg.gaze, cfg.scene.camera.fx
     p_hand0, p_target, p_obst = cam_pts
-    lo, R = g.obstacle_lag_bounds[0], g.fixation_radius_px
+    fix = g.obstacle_fixation
+    lo, R = fix.lag_bounds[0], g.fixation_radius_px
 
     def dur(a, b):
         amp = float(np.linalg.norm(b - a))
-        return gaze.saccade_duration(amp, fx, g.saccade_base_s, g.saccade_per_deg_s)
+        return gaze.saccade_duration(amp, fx, g.saccades.base_s, g.saccades.per_deg_s)
 
-    zo = g.lag_correlation * z1 + np.sqrt(1.0 - g.lag_correlation**2) * z2
+    zo = fix.lag_correlation * z1 + np.sqrt(1.0 - fix.lag_correlation**2) * z2
     lag_o = float(
         np.clip(
-            sub["lag_mean"] + g.obstacle_fixation_lag_offset + g.lag_sd_to_obstacle * zo,
-            *g.obstacle_lag_bounds,
+            sub["lag_mean"] + fix.lag_offset + fix.lag_sd * zo,
+            *fix.lag_bounds,
         )
     )
     span = scene.t_close - tl.t_onset
@@ -293,14 +294,11 @@ def _gaze_plan(
         )
     else:
         amp = float(np.linalg.norm(p_target - p_hand0))
-        d = gaze.saccade_duration(amp, sc.camera.fx, g.saccade_base_s, g.saccade_per_deg_s)
+        d = gaze.saccade_duration(amp, sc.camera.fx, g.saccades.base_s, g.saccades.per_deg_s)
         saccades = [gaze.saccade_landing(p_hand0, p_target, t_land_t, d, g.fixation_radius_px)]
-    protected = [
-        (s.t_start - g.blink_margin_s, s.t_start + s.duration + g.blink_margin_s) for s in saccades
-    ]
-    blinks = gaze.draw_blinks(
-        rng, g.blink_rate, g.blink_max, g.blink_duration_s, (tl.t0 + 0.1, tl.t_end - 0.1), protected
-    )
+    margin = g.blinks.margin_s
+    protected = [(s.t_start - margin, s.t_start + s.duration + margin) for s in saccades]
+    blinks = gaze.draw_blinks(rng, g.blinks, (tl.t0 + 0.1, tl.t_end - 0.1), protected)
     return _GazePlan(
         cam, p_hand0, p_target, p_obst, lag_sd, t_land_t, t_land_o, saccades, adjusted, blinks
     )

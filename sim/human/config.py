@@ -191,15 +191,65 @@ class SceneConfig:
 
 
 @dataclass(frozen=True)
+class BlinkConfig:
+    """Blinks of a trial: Poisson(``rate``) of them, at most ``max``, each lasting uniform
+    ``duration_s``, none within ``margin_s`` of a saccade (:func:`sim.human.gaze.draw_blinks`)."""
+
+    rate: float
+    max: int
+    duration_s: tuple[float, float]
+    margin_s: float
+
+    def __post_init__(self) -> None:
+        check_each(self, ("rate", "max", "margin_s"), _non_negative, "must be >= 0")
+        _interval(self.duration_s, "duration_s", lo=0.02)
+        check(
+            self.duration_s[1] <= 0.5,
+            "duration_s",
+            "blinks longer than 0.5 s are not blinks",
+            self.duration_s,
+        )
+
+
+@dataclass(frozen=True)
+class ObstacleFixationConfig:
+    """The fixation of the obstacle in obstacle trials. Its lag (relative to the time of the
+    hand's closest approach, a fraction of the movement time) is the subject mean +
+    ``lag_offset`` + ``lag_sd`` * z', with corr(z, z') = ``lag_correlation`` (z: the target
+    lag's draw), clipped to ``lag_bounds`` (a negative low end lets the gaze reach the obstacle
+    before the motion onset)."""
+
+    lag_offset: float
+    lag_sd: float
+    lag_correlation: float
+    lag_bounds: tuple[float, float]
+
+    def __post_init__(self) -> None:
+        check_in(self, "lag_sd", 0, 0.5, hi_open=True)
+        check_in(self, "lag_correlation", -1, 1)
+        _interval(self.lag_bounds, "lag_bounds", lo=-0.5)
+        check(self.lag_bounds[1] < 1.0, "lag_bounds", "high end must be < 1", self.lag_bounds)
+
+
+@dataclass(frozen=True)
+class SaccadeConfig:
+    """Saccade duration = ``base_s`` + ``per_deg_s`` * amplitude (deg), the main sequence."""
+
+    base_s: float
+    per_deg_s: float
+
+    def __post_init__(self) -> None:
+        check(self.base_s > 0, "base_s", "must be > 0", self.base_s)
+        check(self.per_deg_s >= 0, "per_deg_s", "must be >= 0", self.per_deg_s)
+
+
+@dataclass(frozen=True)
 class GazeConfig:
     """Gaze timing: landing lags as fractions of the arm's movement time, saccades, blinks.
 
     Target lag of a trial = subject mean (+ ``obstacle_lag_effect`` in obstacle trials) + sd * z.
     Subjects beyond ``subject_lag_means`` draw their mean from N(``lag_mean``,
-    ``subject_lag_sd``). The obstacle lag (relative to the time of the hand's closest approach)
-    is the subject mean + ``obstacle_fixation_lag_offset`` + ``lag_sd_to_obstacle`` * z', with
-    corr(z, z') = ``lag_correlation``, clipped to ``obstacle_lag_bounds`` (a negative low end lets
-    the gaze reach the obstacle before the motion onset).
+    ``subject_lag_sd``). The lag of the fixation of the obstacle: ``obstacle_fixation``.
     """
 
     lag_mean: float
@@ -208,30 +258,16 @@ class GazeConfig:
     lag_sd_free: float
     lag_sd_obstacle: float
     obstacle_lag_effect: float
-    obstacle_fixation_lag_offset: float
-    lag_sd_to_obstacle: float
-    lag_correlation: float
     lag_bounds: tuple[float, float]
-    obstacle_lag_bounds: tuple[float, float]
+    obstacle_fixation: ObstacleFixationConfig
     fixation_radius_px: float
-    saccade_base_s: float
-    saccade_per_deg_s: float
+    saccades: SaccadeConfig
     min_dwell_s: float
-    blink_rate: float
-    blink_max: int
-    blink_duration_s: tuple[float, float]
-    blink_margin_s: float
+    blinks: BlinkConfig
 
     def __post_init__(self) -> None:
         _interval(self.lag_bounds, "lag_bounds", lo=0.02)
         check(self.lag_bounds[1] < 1.0, "lag_bounds", "high end must be < 1", self.lag_bounds)
-        _interval(self.obstacle_lag_bounds, "obstacle_lag_bounds", lo=-0.5)
-        check(
-            self.obstacle_lag_bounds[1] < 1.0,
-            "obstacle_lag_bounds",
-            "high end must be < 1",
-            self.obstacle_lag_bounds,
-        )
         for i, m in enumerate(self.subject_lag_means):
             check(
                 self.lag_bounds[0] <= m <= self.lag_bounds[1],
@@ -245,31 +281,16 @@ class GazeConfig:
             "must lie within lag_bounds",
             self.lag_mean,
         )
-        spreads = ("subject_lag_sd", "lag_sd_free", "lag_sd_obstacle", "lag_sd_to_obstacle")
+        spreads = ("subject_lag_sd", "lag_sd_free", "lag_sd_obstacle")
         check_in(self, spreads, 0, 0.5, hi_open=True)
         check_in(self, "obstacle_lag_effect", -0.5, 0.5, lo_open=True, hi_open=True)
-        check_in(self, "lag_correlation", -1, 1)
         check(
             self.fixation_radius_px > 0,
             "fixation_radius_px",
             "must be > 0",
             self.fixation_radius_px,
         )
-        check(
-            self.saccade_base_s > 0 and self.saccade_per_deg_s >= 0,
-            "saccade_*",
-            "base must be > 0 and slope >= 0",
-            (self.saccade_base_s, self.saccade_per_deg_s),
-        )
-        check_each(self, ("min_dwell_s", "blink_rate", "blink_max"), _non_negative, "must be >= 0")
-        _interval(self.blink_duration_s, "blink_duration_s", lo=0.02)
-        check(
-            self.blink_duration_s[1] <= 0.5,
-            "blink_duration_s",
-            "blinks longer than 0.5 s are not blinks",
-            self.blink_duration_s,
-        )
-        check(self.blink_margin_s >= 0, "blink_margin_s", "must be >= 0", self.blink_margin_s)
+        check(self.min_dwell_s >= 0, "min_dwell_s", "must be >= 0", self.min_dwell_s)
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from scipy.optimize import brentq
 
 from models.min_jerk import min_jerk
 
-from .config import CameraConfig
+from .config import BlinkConfig, CameraConfig
 
 
 @dataclass(frozen=True)
@@ -109,19 +109,17 @@ def gaze_path(t: np.ndarray, p_initial: np.ndarray, saccades: list[Saccade]) -> 
 
 def draw_blinks(
     rng: np.random.Generator,
-    rate: float,
-    max_n: int,
-    duration_s: tuple[float, float],
+    cfg: BlinkConfig,
     window: tuple[float, float],
     protected: list[tuple[float, float]],
 ) -> list[tuple[float, float]]:
-    """Blink intervals (master s): Poisson(rate) of them (at most ``max_n``), inside ``window``,
-    not overlapping each other nor the ``protected`` intervals (saccade landings)."""
-    n = min(int(rng.poisson(rate)), max_n)
+    """Blink intervals (master s): Poisson(``cfg.rate``) of them (at most ``cfg.max``), inside
+    ``window``, not overlapping each other nor the ``protected`` intervals (saccade landings)."""
+    n = min(int(rng.poisson(cfg.rate)), cfg.max)
     blinks: list[tuple[float, float]] = []
     for _ in range(n):
         for _attempt in range(50):
-            d = rng.uniform(*duration_s)
+            d = rng.uniform(*cfg.duration_s)
             t0 = rng.uniform(window[0], window[1] - d)
             iv = (t0, t0 + d)
             if all(iv[1] < a or iv[0] > b for a, b in protected + blinks):
