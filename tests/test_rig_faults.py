@@ -30,12 +30,12 @@ FAULTS = {
     "n_subjects": 3,
     "n_trials": 2,
     "timing.grasp_event_drop_fraction": 0.25,
-    "clocks.late_pulse_fraction": 0.15,
-    "clocks.missing_pulse_fraction": 0.15,
-    "clocks.unsynced_fraction": 0.03,
-    "clocks.sync_jitter_s": 0.0005,
+    "clocks.sync.faults.late_fraction": 0.15,
+    "clocks.sync.faults.missing_fraction": 0.15,
+    "clocks.sync.faults.unsynced_fraction": 0.03,
+    "clocks.sync.jitter_s": 0.0005,
     "clocks.offset_range_s": [0.02, 1.0],
-    "gaze.obstacle_lag_bounds": [-0.25, 0.9],
+    "gaze.obstacle_fixation.lag_bounds": [-0.25, 0.9],
 }
 
 

@@ -23,7 +23,7 @@ def paper_matches(record: Mapping[str, Any]) -> list[tuple[str, float | None, fl
     """(generator parameter, its value in the paper's unit, the paper's value, source) for
     the parameters of ``record:`` that correspond to a number of the paper."""
     lag = get(record, "gaze.lag_mean")
-    off = get(record, "gaze.obstacle_fixation_lag_offset")
+    off = get(record, "gaze.obstacle_fixation.lag_offset")
 
     def pct(x: Any) -> float | None:
         return 100.0 * x if isinstance(x, int | float) else None
@@ -42,7 +42,7 @@ def paper_matches(record: Mapping[str, Any]) -> list[tuple[str, float | None, fl
             f"no obstacle effect (F(1, 47) = {pv.ANOVA_OBSTACLE.F})",
         ),
         (
-            "gaze.lag_mean + obstacle_fixation_lag_offset (%)",
+            "gaze.lag_mean + obstacle_fixation.lag_offset (%)",
             pct(lag + off)
             if isinstance(lag, int | float) and isinstance(off, int | float)
             else None,
@@ -50,14 +50,14 @@ def paper_matches(record: Mapping[str, Any]) -> list[tuple[str, float | None, fl
             pv.LAG_TO_OBSTACLE.source,
         ),
         (
-            "timing.movement_time_cv_free (%)",
-            pct(get(record, "timing.movement_time_cv_free")),
+            "timing.movement_time.free.cv (%)",
+            pct(get(record, "timing.movement_time.free.cv")),
             pv.DURATION_CV_FREE.mean,
             pv.DURATION_CV_FREE.source,
         ),
         (
-            "timing.movement_time_cv_obstacle (%)",
-            pct(get(record, "timing.movement_time_cv_obstacle")),
+            "timing.movement_time.obstacle.cv (%)",
+            pct(get(record, "timing.movement_time.obstacle.cv")),
             pv.DURATION_CV_OBSTACLE.mean,
             pv.DURATION_CV_OBSTACLE.source,
         ),
