@@ -252,6 +252,13 @@ def _without_closure(ds):
     return out
 
 
+def _fold(coupling: GMR, offset: np.ndarray, beta: float) -> np.ndarray:
+    """The affine map ``[xi, w, 1] -> beta (xi - (w @ basis - offset))`` (rows: xi, w, 1) of a
+    slave DS's input, with ``w`` the coupling's scalar weights (:meth:`CDS._bind_fast`)."""
+    basis = coupling.conditional_.scalar_basis()
+    return beta * np.vstack([np.eye(basis.shape[1]), -basis, np.asarray(offset)[None]])
+
+
 def _override(cfg: CDSConfig, part: str, name: str):
     """``cfg.<part>_<name>`` if it is set, else the shared ``cfg.<name>``."""
     value = getattr(cfg, f"{part}_{name}", None)
@@ -433,23 +440,71 @@ class CDS:
         self._bind_fast()
 
     def _bind_fast(self) -> None:
-        """The single-state paths of :meth:`step`, on Python floats (lists in, lists out): the
-        eye field ``f_e(xi_e)``; the eye-arm coupling's weights ``w_ea(Psi_e)`` and the arm's
-        ``alpha_a``-free velocity at ``beta_a (xi_a - xi_a~)`` as a function of ``[xi_a,
-        w_ea, 1]`` (the desired state is linear in the weights, ``w @ basis - offset``, so the
-        map folds into the arm's one numpy product); the same for the arm-hand coupling and the
-        hand. Built from the config in use (:meth:`step` rebuilds them when it changes)."""
+        """Build :meth:`step`'s single-state path, one closure on Python floats (lists in, lists
+        out; numpy's per-call overhead is the whole cost on 2, 3 and 9 numbers, and at 100 Hz
+        x a few sub-steps the control loop calls it thousands of times a second).
+
+        Its parts: the eye field ``f_e(xi_e)``; the eye-arm coupling's weights ``w_ea(Psi_e)``
+        and the arm's ``alpha_a``-free velocity at ``beta_a (xi_a - xi_a~)`` as a function of
+        ``[xi_a, w_ea, 1]`` (the desired state is linear in the weights, ``w @ basis - offset``,
+        so the map folds into the arm's one numpy product); the same for the arm-hand coupling
+        and the hand. The config, tolerances, dead zone, offsets and gate are taken as they are
+        now (``fit``, loading and :meth:`_finalize` call this; :meth:`step` calls it again when
+        ``config`` is replaced); ``speed_a_`` is read at each step (the calibration varies it).
+        """
         cfg = self._cfg
-        parts = [self.eye_field_._predict_list]
-        for coupling, ds, offset, beta in (
-            (self.coupling_ea_, self.arm_, self.offset_a_, cfg.beta_a),
-            (self.coupling_ah_, self.hand_, self.offset_h_, cfg.beta_h),
-        ):
-            cond = coupling.conditional_
-            basis = cond.scalar_basis()
-            pre = beta * np.vstack([np.eye(basis.shape[1]), -basis, np.asarray(offset)[None]])
-            parts += [cond.make_scalar_weights(), ds._make_predict_list(pre)]
-        self._fast = (*parts, self.config)
+        f_e = self.eye_field_._predict_list
+        w_ea = self.coupling_ea_.conditional_.make_scalar_weights()
+        w_ah = self.coupling_ah_.conditional_.make_scalar_weights()
+        f_a = self.arm_._make_predict_list(_fold(self.coupling_ea_, self.offset_a_, cfg.beta_a))
+        f_h = self.hand_._make_predict_list(_fold(self.coupling_ah_, self.offset_h_, cfg.beta_h))
+        eye_tol, arm_tol, hand_tol = (
+            float(t) for t in (self.eye_tol_, self.arm_tol_, self.hand_tol_)
+        )
+        deadzone, lam = float(self.eye_deadzone_), float(cfg.coupling_phase_gain)
+        alpha_a, alpha_h = cfg.alpha_a, cfg.alpha_h
+        gated = self._gate is not None
+        rate, threshold, width = self._gate if gated else (0.0, 0.0, 1.0)
+        top = 1.0 + math.exp(-(1.0 - threshold) / width)  # g(1) = 1
+        hypot, exp, array, one = math.hypot, math.exp, np.array, [1.0]
+
+        def step(xi_e, xi_a, xi_h, phase, dt, speed_a):
+            # gaze; a phase without a gate (a first-order eye) is carried along unchanged
+            xe = xi_e.tolist()
+            n_e = hypot(*xe)
+            timed = phase is not None and gated
+            if n_e > eye_tol:
+                g = 1.0
+                if timed:
+                    z = (threshold - phase) / width
+                    g = top / (1.0 + exp(z)) if z < 700.0 else 0.0
+                h = g * dt
+                xe = [x + h * v for x, v in zip(xe, f_e(xe), strict=True)]
+                n_e = hypot(*xe)
+                xi_e = array(xe)
+            a = 1.0
+            if timed:
+                phase = a = 1.0 - (1.0 - phase) * exp(-rate * dt)
+            psi_e = n_e - deadzone if n_e > eye_tol else 0.0
+            psi_e = psi_e * (1.0 + lam * (1.0 - a)) if psi_e > 0.0 else 0.0
+            # eye-arm coupling and arm: f_a at beta_a (xi_a - xi_a~(Psi_e))
+            xa = xi_a.tolist()
+            n_a = hypot(*xa)
+            if n_a > arm_tol:
+                h = alpha_a * speed_a * dt
+                xa = [x + h * v for x, v in zip(xa, f_a(xa + w_ea(psi_e) + one), strict=True)]
+                n_a = hypot(*xa)
+                xi_a = array(xa)
+            psi_a = n_a if n_a > arm_tol else 0.0
+            # arm-hand coupling and hand: f_h at beta_h (xi_h - xi_h~(Psi_a))
+            xh = xi_h.tolist()
+            if hypot(*xh) > hand_tol:
+                h = alpha_h * dt
+                v_h = f_h(xh + w_ah(psi_a) + one)
+                xi_h = array([x + h * v for x, v in zip(xh, v_h, strict=True)])
+            return xi_e, xi_a, xi_h, phase
+
+        self._fast = (step, self.config)
 
     def __getstate__(self) -> dict:
         """Picklable state (a fitted CDS crosses process boundaries in the train stage's
@@ -562,11 +617,9 @@ class CDS:
         fast = self.__dict__.get("_fast")
         if fast is None:
             self._check_fitted()
-        if fast[-1] is not self.config:  # a new config (beta): rebuild the fast paths
+        if fast[1] is not self.config:  # a new config (beta): rebuild the fast path
             self._bind_fast()
             fast = self._fast
-        cfg = self._cfg
-        f_e, w_ea, f_a, w_ah, f_h, _ = fast
         if len(state) == 4:
             xi_e, xi_a, xi_h, phase = state
         else:
@@ -574,51 +627,8 @@ class CDS:
             phase = None
         if not (type(xi_e) is np.ndarray and type(xi_a) is np.ndarray and type(xi_h) is np.ndarray):
             xi_e, xi_a, xi_h = (np.asarray(s, dtype=float) for s in (xi_e, xi_a, xi_h))
-        # on Python floats (numpy's per-call overhead is the whole cost on 2, 3 and 9 numbers);
-        # the updated states go back into arrays, the others are returned as they came
-        hypot, array, one = math.hypot, np.array, [1.0]
-        # gaze
-        xe = xi_e.tolist()
-        n_e = hypot(*xe)
-        gate = self._gate
-        if n_e > self.eye_tol_:
-            g = 1.0
-            if phase is not None and gate is not None:
-                _, threshold, width = gate
-                z = (threshold - phase) / width
-                g = self._gate_top / (1.0 + math.exp(z)) if z < 700.0 else 0.0
-            h = g * dt
-            xe = [x + h * v for x, v in zip(xe, f_e(xe), strict=True)]
-            n_e = hypot(*xe)
-            xi_e = array(xe)
-        a = 1.0
-        if phase is not None and gate is not None:
-            phase = 1.0 - (1.0 - phase) * math.exp(-gate[0] * dt)
-            a = phase
-        psi_e = n_e - self.eye_deadzone_ if n_e > self.eye_tol_ else 0.0
-        psi_e = psi_e * (1.0 + cfg.coupling_phase_gain * (1.0 - a)) if psi_e > 0.0 else 0.0
-        # eye-arm coupling and arm: f_a at beta_a (xi_a - xi_a~(Psi_e))
-        xa = xi_a.tolist()
-        n_a = hypot(*xa)
-        if n_a > self.arm_tol_:
-            h = cfg.alpha_a * self.speed_a_ * dt
-            xa = [x + h * v for x, v in zip(xa, f_a(xa + w_ea(psi_e) + one), strict=True)]
-            n_a = hypot(*xa)
-            xi_a = array(xa)
-        psi_a = n_a if n_a > self.arm_tol_ else 0.0
-        # arm-hand coupling and hand: f_h at beta_h (xi_h - xi_h~(Psi_a))
-        xh = xi_h.tolist()
-        if hypot(*xh) > self.hand_tol_:
-            h = cfg.alpha_h * dt
-            xi_h = array([x + h * v for x, v in zip(xh, f_h(xh + w_ah(psi_a) + one), strict=True)])
-        if len(state) == 4:
-            return xi_e, xi_a, xi_h, phase
-        return xi_e, xi_a, xi_h
-
-    @property
-    def _gate_top(self) -> float:
-        _, threshold, width = self._gate
-        return 1.0 + math.exp(-(1.0 - threshold) / width)
+        out = fast[0](xi_e, xi_a, xi_h, phase, dt, self.speed_a_)
+        return out if len(state) == 4 else out[:3]
 
     def rollout(
         self,
