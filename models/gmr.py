@@ -107,8 +107,8 @@ def gmm_bic(X: np.ndarray, n_components: int, *, random_state: int = 0, reg_cova
 def component_weights(z: list[float], blocks: tuple) -> tuple[list[float], float]:
     """The K unnormalised responsibilities of one query on Python floats and 1 / their sum:
     ``exp(log_norm_k - ||z_k||^2 / 2 - max)`` from the whitened inputs ``z`` (the K blocks
-    ``z[a:b]`` of ``blocks = ((log_norm_k, a, b), ...)``), shared by the single-query paths of
-    :class:`ConditionalGMM` and :class:`models.seds.SEDS`."""
+    ``z[a:b]`` of ``blocks = ((log_norm_k, a, b), ...)``; ``z`` may go on beyond them), shared
+    by the single-query paths of :class:`ConditionalGMM` and :class:`models.seds.SEDS`."""
     hypot, exp = math.hypot, math.exp
     s = [ln - 0.5 * hypot(*z[a:b]) ** 2 for ln, a, b in blocks]
     top = max(s)
@@ -216,17 +216,17 @@ class ConditionalGMM:
         regressions.
         """
         k, n_in, n_out = self._shape
-        dot = np.dot
         if n_in == 1:
             weights = self.make_scalar_weights()
-            basis = self.scalar_basis()
+            # basis.T.dot(w) is w @ basis, the same BLAS product without np.dot's dispatch
+            mean = self.scalar_basis().T.dot
 
             def predict_list(x: list) -> list:
-                return dot(weights(x[0]), basis).tolist()
+                return mean(weights(x[0])).tolist()
 
             return predict_list
 
-        W = self.query_matrix()
+        matvec = self.query_matrix().T.dot
         kn = k * n_in
         blocks = tuple(
             zip(self.log_norm.tolist(), range(0, kn, n_in), range(n_in, kn + 1, n_in), strict=True)
@@ -234,9 +234,9 @@ class ConditionalGMM:
         one = [1.0]
 
         def predict_list(x: list) -> list:
-            y = dot(x + one, W)
-            e, inv = component_weights(y[:kn].tolist(), blocks)
-            return dot([v * inv for v in e], y[kn:].reshape(k, n_out)).tolist()
+            y = matvec(x + one)
+            e, inv = component_weights(y.tolist(), blocks)
+            return y[kn:].reshape(k, n_out).T.dot([v * inv for v in e]).tolist()
 
         return predict_list
 

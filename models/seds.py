@@ -933,24 +933,26 @@ class SEDS:
             last[-1] = 1.0
             rows = [pre, last] + ([pre - last * self.attractor_] if profile else [])
             W = np.hstack(rows) @ W
-        W = np.ascontiguousarray(W)
+        # W.T.dot(q) is q @ W, the same BLAS product without np.dot's dispatch
+        matvec = np.ascontiguousarray(W).T.dot
         blocks = tuple(
             zip(cond.log_norm.tolist(), range(0, kn, d), range(d, kn + 1, d), strict=True)
         )
-        dot, exp, log, hypot, bisect = np.dot, math.exp, math.log, math.hypot, bisect_right
+        exp, log, hypot, bisect = math.exp, math.log, math.hypot, bisect_right
         one = [1.0]
 
         def predict_list(x: list) -> list:
             if pre is not None:
-                y = dot(x, W)
+                y = matvec(x)
             elif profile:
-                y = dot(x + one + [a - b for a, b in zip(x, x_star, strict=True)], W)
+                y = matvec(x + one + [a - b for a, b in zip(x, x_star, strict=True)])
             else:
-                y = dot(x + one, W)
-            e, scale = component_weights(y[:kn].tolist(), blocks)
+                y = matvec(x + one)
+            yl = y.tolist()
+            e, scale = component_weights(yl, blocks)
             speed = 1.0
             if profile:
-                r = hypot(*y[n_mu:].tolist())  # sqrt(V(u))
+                r = hypot(*yl[n_mu:])  # sqrt(V(u))
                 ln_s = s_lo
                 if r > 0.0:
                     lv = log(r)
@@ -961,7 +963,7 @@ class SEDS:
                         ln_s = slopes[j] * (lv - lr[j]) + ls[j]
                 speed = exp(ln_s)
                 scale *= speed
-            out = dot([v * scale for v in e], y[kn:n_mu].reshape(k, d)).tolist()
+            out = y[kn:n_mu].reshape(k, d).T.dot([v * scale for v in e]).tolist()
             return (out, speed) if with_speed else out
 
         return predict_list
