@@ -468,6 +468,8 @@ class CDS:
         top = 1.0 + math.exp(-(1.0 - threshold) / width)  # g(1) = 1
         hypot, exp, array, one = math.hypot, math.exp, np.array, [1.0]
 
+        # the zips below go without strict=True: the lengths hold by construction, and the
+        # keyword call costs as much as the rest of the comprehension on 2 or 3 numbers
         def step(xi_e, xi_a, xi_h, phase, dt, speed_a):
             # gaze; a phase without a gate (a first-order eye) is carried along unchanged
             xe = xi_e.tolist()
@@ -479,7 +481,7 @@ class CDS:
                     z = (threshold - phase) / width
                     g = top / (1.0 + exp(z)) if z < 700.0 else 0.0
                 h = g * dt
-                xe = [x + h * v for x, v in zip(xe, f_e(xe), strict=True)]
+                xe = [x + h * v for x, v in zip(xe, f_e(xe))]  # noqa: B905
                 n_e = hypot(*xe)
                 xi_e = array(xe)
             a = 1.0
@@ -492,7 +494,8 @@ class CDS:
             n_a = hypot(*xa)
             if n_a > arm_tol:
                 h = alpha_a * speed_a * dt
-                xa = [x + h * v for x, v in zip(xa, f_a(xa + w_ea(psi_e) + one), strict=True)]
+                v_a = f_a(xa + w_ea(psi_e) + one)
+                xa = [x + h * v for x, v in zip(xa, v_a)]  # noqa: B905
                 n_a = hypot(*xa)
                 xi_a = array(xa)
             psi_a = n_a if n_a > arm_tol else 0.0
@@ -501,7 +504,7 @@ class CDS:
             if hypot(*xh) > hand_tol:
                 h = alpha_h * dt
                 v_h = f_h(xh + w_ah(psi_a) + one)
-                xi_h = array([x + h * v for x, v in zip(xh, v_h, strict=True)])
+                xi_h = array([x + h * v for x, v in zip(xh, v_h)])  # noqa: B905
             return xi_e, xi_a, xi_h, phase
 
         self._fast = (step, self.config)

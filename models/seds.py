@@ -945,7 +945,7 @@ class SEDS:
             if pre is not None:
                 y = matvec(x)
             elif profile:
-                y = matvec(x + one + [a - b for a, b in zip(x, x_star, strict=True)])
+                y = matvec(x + one + [a - b for a, b in zip(x, x_star)])  # noqa: B905
             else:
                 y = matvec(x + one)
             yl = y.tolist()
