@@ -440,17 +440,19 @@ class CDS:
         self._bind_fast()
 
     def _bind_fast(self) -> None:
-        """Build :meth:`step`'s single-state path, one closure on Python floats (lists in, lists
-        out; numpy's per-call overhead is the whole cost on 2, 3 and 9 numbers, and at 100 Hz
-        x a few sub-steps the control loop calls it thousands of times a second).
+        """Build :meth:`step`'s single-state path: one closure, the weights on Python floats and
+        one numpy product per DS plus one for its weighted sum (numpy's per-call overhead is
+        the whole cost on 2, 3 and 9 numbers, and the control loop steps at 100 Hz times a few
+        sub-steps, the planner's forward model many times more).
 
-        Its parts: the eye field ``f_e(xi_e)``; the eye-arm coupling's weights ``w_ea(Psi_e)``
-        and the arm's ``alpha_a``-free velocity at ``beta_a (xi_a - xi_a~)`` as a function of
-        ``[xi_a, w_ea, 1]`` (the desired state is linear in the weights, ``w @ basis - offset``,
-        so the map folds into the arm's one numpy product); the same for the arm-hand coupling
-        and the hand. The config, tolerances, dead zone, offsets and gate are taken as they are
-        now (``fit``, loading and :meth:`_finalize` call this; :meth:`step` calls it again when
-        ``config`` is replaced); ``speed_a_`` is read at each step (the calibration varies it).
+        Its parts: the eye field's Euler step ``xi_e + h f_e(xi_e)``; the eye-arm coupling's
+        weights ``w_ea(Psi_e)`` and the arm's ``alpha_a``-free Euler step at ``beta_a (xi_a -
+        xi_a~)`` as a function of ``[xi_a, w_ea, 1]`` (the desired state is linear in the
+        weights, ``w @ basis - offset``, so the map folds into the arm's one numpy product);
+        the same for the arm-hand coupling and the hand. The config, tolerances, dead zone,
+        offsets and gate are taken as they are now (``fit``, loading and :meth:`_finalize` call
+        this; :meth:`step` calls it again when ``config`` is replaced); ``speed_a_`` is read at
+        each step (the calibration varies it).
         """
         cfg = self._cfg
         f_e = self.eye_field_._predict_list
@@ -466,11 +468,16 @@ class CDS:
         gated = self._gate is not None
         rate, threshold, width = self._gate if gated else (0.0, 0.0, 1.0)
         top = 1.0 + math.exp(-(1.0 - threshold) / width)  # g(1) = 1
-        hypot, exp, array, one = math.hypot, math.exp, np.array, [1.0]
+        hypot, exp, ndarray, one = math.hypot, math.exp, np.ndarray, [1.0]
 
-        # the zips below go without strict=True: the lengths hold by construction, and the
-        # keyword call costs as much as the rest of the comprehension on 2 or 3 numbers
-        def step(xi_e, xi_a, xi_h, phase, dt, speed_a):
+        def step(state, dt, speed_a):
+            if len(state) == 4:
+                xi_e, xi_a, xi_h, phase = state
+            else:
+                xi_e, xi_a, xi_h = state
+                phase = None
+            if not (type(xi_e) is ndarray and type(xi_a) is ndarray and type(xi_h) is ndarray):
+                xi_e, xi_a, xi_h = (np.asarray(s, dtype=float) for s in (xi_e, xi_a, xi_h))
             # gaze; a phase without a gate (a first-order eye) is carried along unchanged
             xe = xi_e.tolist()
             n_e = hypot(*xe)
@@ -480,10 +487,8 @@ class CDS:
                 if timed:
                     z = (threshold - phase) / width
                     g = top / (1.0 + exp(z)) if z < 700.0 else 0.0
-                h = g * dt
-                xe = [x + h * v for x, v in zip(xe, f_e(xe))]  # noqa: B905
-                n_e = hypot(*xe)
-                xi_e = array(xe)
+                xi_e = f_e(xe, xi_e, g * dt)  # xi_e + g dt f_e(xi_e)
+                n_e = hypot(*xi_e.tolist())
             a = 1.0
             if timed:
                 phase = a = 1.0 - (1.0 - phase) * exp(-rate * dt)
@@ -493,19 +498,14 @@ class CDS:
             xa = xi_a.tolist()
             n_a = hypot(*xa)
             if n_a > arm_tol:
-                h = alpha_a * speed_a * dt
-                v_a = f_a(xa + w_ea(psi_e) + one)
-                xa = [x + h * v for x, v in zip(xa, v_a)]  # noqa: B905
-                n_a = hypot(*xa)
-                xi_a = array(xa)
+                xi_a = f_a(xa + w_ea(psi_e) + one, xi_a, alpha_a * speed_a * dt)
+                n_a = hypot(*xi_a.tolist())
             psi_a = n_a if n_a > arm_tol else 0.0
             # arm-hand coupling and hand: f_h at beta_h (xi_h - xi_h~(Psi_a))
             xh = xi_h.tolist()
             if hypot(*xh) > hand_tol:
-                h = alpha_h * dt
-                v_h = f_h(xh + w_ah(psi_a) + one)
-                xi_h = array([x + h * v for x, v in zip(xh, v_h)])  # noqa: B905
-            return xi_e, xi_a, xi_h, phase
+                xi_h = f_h(xh + w_ah(psi_a) + one, xi_h, alpha_h * dt)
+            return (xi_e, xi_a, xi_h, phase) if len(state) == 4 else (xi_e, xi_a, xi_h)
 
         self._fast = (step, self.config)
 
@@ -618,20 +618,11 @@ class CDS:
         taken as open (phase 1): the eye moves as its field alone.
         """
         fast = self.__dict__.get("_fast")
-        if fast is None:
+        if fast is None or fast[1] is not self.config:  # unfitted, or a new config (beta)
             self._check_fitted()
-        if fast[1] is not self.config:  # a new config (beta): rebuild the fast path
             self._bind_fast()
             fast = self._fast
-        if len(state) == 4:
-            xi_e, xi_a, xi_h, phase = state
-        else:
-            xi_e, xi_a, xi_h = state
-            phase = None
-        if not (type(xi_e) is np.ndarray and type(xi_a) is np.ndarray and type(xi_h) is np.ndarray):
-            xi_e, xi_a, xi_h = (np.asarray(s, dtype=float) for s in (xi_e, xi_a, xi_h))
-        out = fast[0](xi_e, xi_a, xi_h, phase, dt, self.speed_a_)
-        return out if len(state) == 4 else out[:3]
+        return fast[0](state, dt, self.speed_a_)
 
     def rollout(
         self,

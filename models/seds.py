@@ -66,7 +66,7 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
 from threadpoolctl import threadpool_limits  # a scikit-learn dependency
 
-from models.gmr import ConditionalGMM, component_weights, condition
+from models.gmr import ConditionalGMM, condition
 
 __all__ = [
     "SEDS",
@@ -910,7 +910,10 @@ class SEDS:
         (so ``log sqrt(V) = log ||C (u - xi*)||``); without ``pre`` the ``u - xi*`` that enters
         it is taken on floats, exactly as :meth:`speed_scale` does. ``with_speed``: return the
         velocity and the profile value ``s`` (1 without a profile), for a caller that adapts its
-        step to it.
+        step to it. ``f(x, xi, h)`` with an array ``xi`` (d,): the forward-Euler step ``xi + h
+        f(x)`` as an array (:meth:`CDS.step`), with ``h`` folded into the K weights (one numpy
+        sum instead of a loop over d floats and an array from a list; the same value to
+        round-off).
         """
         cond = self.conditional_
         k, d, _ = cond._shape
@@ -940,19 +943,24 @@ class SEDS:
         )
         exp, log, hypot, bisect = math.exp, math.log, math.hypot, bisect_right
         one = [1.0]
+        n_z = n_mu + d if profile else kn  # the product's leading entries needed as floats
 
-        def predict_list(x: list) -> list:
+        def predict_list(x: list, xi: np.ndarray | None = None, h: float = 0.0):
             if pre is not None:
                 y = matvec(x)
             elif profile:
                 y = matvec(x + one + [a - b for a, b in zip(x, x_star)])  # noqa: B905
             else:
                 y = matvec(x + one)
-            yl = y.tolist()
-            e, scale = component_weights(yl, blocks)
+            z = y[:n_z].tolist()
+            # component_weights, inlined (a call costs as much as one of its lines here)
+            s = [ln - 0.5 * hypot(*z[a:b]) ** 2 for ln, a, b in blocks]
+            top = max(s)
+            e = [exp(v - top) for v in s]
+            scale = 1.0 / sum(e)
             speed = 1.0
             if profile:
-                r = hypot(*yl[n_mu:])  # sqrt(V(u))
+                r = hypot(*z[n_mu:])  # sqrt(V(u))
                 ln_s = s_lo
                 if r > 0.0:
                     lv = log(r)
@@ -963,7 +971,13 @@ class SEDS:
                         ln_s = slopes[j] * (lv - lr[j]) + ls[j]
                 speed = exp(ln_s)
                 scale *= speed
-            out = y[kn:n_mu].reshape(k, d).T.dot([v * scale for v in e]).tolist()
+            if xi is not None:  # the Euler step: h folded into the weights, on arrays
+                scale *= h
+            w = [v * scale for v in e]
+            regressions = y[kn:n_mu].reshape(k, d).T  # (d, K): c_k + A_k u
+            if xi is not None:
+                return xi + regressions.dot(w)
+            out = regressions.dot(w).tolist()
             return (out, speed) if with_speed else out
 
         return predict_list
