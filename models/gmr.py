@@ -107,8 +107,9 @@ def gmm_bic(X: np.ndarray, n_components: int, *, random_state: int = 0, reg_cova
 def component_weights(z: list[float], blocks: tuple) -> tuple[list[float], float]:
     """The K unnormalised responsibilities of one query on Python floats and 1 / their sum:
     ``exp(log_norm_k - ||z_k||^2 / 2 - max)`` from the whitened inputs ``z`` (the K blocks
-    ``z[a:b]`` of ``blocks = ((log_norm_k, a, b), ...)``; ``z`` may go on beyond them), shared
-    by the single-query paths of :class:`ConditionalGMM` and :class:`models.seds.SEDS`."""
+    ``z[a:b]`` of ``blocks = ((log_norm_k, a, b), ...)``; ``z`` may go on beyond them), for
+    the single-query path of :class:`ConditionalGMM` (:class:`models.seds.SEDS`'s inlines the
+    same lines, where the call would cost as much as one of them)."""
     hypot, exp = math.hypot, math.exp
     s = [ln - 0.5 * hypot(*z[a:b]) ** 2 for ln, a, b in blocks]
     top = max(s)
@@ -201,8 +202,7 @@ class ConditionalGMM:
             top = max(s)
             e = [exp(v - top) for v in s]
             inv = 1.0 / sum(e)
-            h = [v * inv for v in e]
-            return h + [x * v for v in h]
+            return [c * v for c in (inv, x * inv) for v in e]  # h, then x h
 
         return weights
 
