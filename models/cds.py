@@ -455,11 +455,13 @@ class CDS:
         each step (the calibration varies it).
         """
         cfg = self._cfg
-        f_e = self.eye_field_._predict_list
+        f_e = self.eye_field_._make_predict_list(euler=True)
         w_ea = self.coupling_ea_.conditional_.make_scalar_weights()
         w_ah = self.coupling_ah_.conditional_.make_scalar_weights()
-        f_a = self.arm_._make_predict_list(_fold(self.coupling_ea_, self.offset_a_, cfg.beta_a))
-        f_h = self.hand_._make_predict_list(_fold(self.coupling_ah_, self.offset_h_, cfg.beta_h))
+        fold_a = _fold(self.coupling_ea_, self.offset_a_, cfg.beta_a)
+        fold_h = _fold(self.coupling_ah_, self.offset_h_, cfg.beta_h)
+        f_a = self.arm_._make_predict_list(fold_a, euler=True)
+        f_h = self.hand_._make_predict_list(fold_h, euler=True)
         eye_tol, arm_tol, hand_tol = (
             float(t) for t in (self.eye_tol_, self.arm_tol_, self.hand_tol_)
         )
@@ -487,7 +489,7 @@ class CDS:
                 if timed:
                     z = (threshold - phase) / width
                     g = top / (1.0 + exp(z)) if z < 700.0 else 0.0
-                xi_e = f_e(xe, xi_e, g * dt)  # xi_e + g dt f_e(xi_e)
+                xi_e = f_e(xe, g * dt)  # xi_e + g dt f_e(xi_e)
                 n_e = hypot(*xi_e.tolist())
             a = 1.0
             if timed:
@@ -498,13 +500,13 @@ class CDS:
             xa = xi_a.tolist()
             n_a = hypot(*xa)
             if n_a > arm_tol:
-                xi_a = f_a(xa + w_ea(psi_e) + one, xi_a, alpha_a * speed_a * dt)
+                xi_a = f_a(xa + w_ea(psi_e) + one, alpha_a * speed_a * dt)
                 n_a = hypot(*xi_a.tolist())
             psi_a = n_a if n_a > arm_tol else 0.0
             # arm-hand coupling and hand: f_h at beta_h (xi_h - xi_h~(Psi_a))
             xh = xi_h.tolist()
             if hypot(*xh) > hand_tol:
-                xi_h = f_h(xh + w_ah(psi_a) + one, xi_h, alpha_h * dt)
+                xi_h = f_h(xh + w_ah(psi_a) + one, alpha_h * dt)
             return (xi_e, xi_a, xi_h, phase) if len(state) == 4 else (xi_e, xi_a, xi_h)
 
         self._fast = (step, self.config)

@@ -896,7 +896,9 @@ class SEDS:
 
         return predict_one
 
-    def _make_predict_list(self, pre: np.ndarray | None = None, with_speed: bool = False):
+    def _make_predict_list(
+        self, pre: np.ndarray | None = None, with_speed: bool = False, euler: bool = False
+    ):
         """The single-state velocity on Python floats: the GMR (eq. 5) times the speed profile
         if there is one, from one numpy product; the K log weights, their log-sum-exp, the
         weighted sum and ``np.interp`` on the knots (a bisection) run on floats, since numpy's
@@ -910,15 +912,18 @@ class SEDS:
         (so ``log sqrt(V) = log ||C (u - xi*)||``); without ``pre`` the ``u - xi*`` that enters
         it is taken on floats, exactly as :meth:`speed_scale` does. ``with_speed``: return the
         velocity and the profile value ``s`` (1 without a profile), for a caller that adapts its
-        step to it. ``f(x, xi, h)`` with an array ``xi`` (d,): the forward-Euler step ``xi + h
-        f(x)`` as an array (:meth:`CDS.step`), with ``h`` folded into the K weights (one numpy
-        sum instead of a loop over d floats and an array from a list; the same value to
+        step to it.
+
+        ``euler``: ``f(q, h)``, the forward-Euler step ``xi + h f`` as an array (d,) from the
+        state ``xi``, the query's first d numbers (:meth:`CDS.step`): the product also copies
+        ``xi`` (identity columns), and the weighted sum ``sum_k (h w_k) (c_k + A_k u) + 1 xi``
+        is the second product (no loop over d floats, no array from a list; the same value to
         round-off).
         """
         cond = self.conditional_
         k, d, _ = cond._shape
         kn, n_mu = k * d, 2 * k * d
-        W = cond.query_matrix()  # rows: u, 1
+        W = cond.query_matrix()  # rows: u, 1; columns: z_k, then c_k + A_k u
         profile = self.speed_knots_ is not None
         x_star = self.attractor_.tolist()
         if profile:  # rows u - xi*: columns C^T (P = C^T C)
@@ -936,6 +941,14 @@ class SEDS:
             last[-1] = 1.0
             rows = [pre, last] + ([pre - last * self.attractor_] if profile else [])
             W = np.hstack(rows) @ W
+        if euler:  # columns z_k, [C (u - xi*)], c_k + A_k u, xi (the query's first d)
+            W = np.hstack([W[:, :kn], W[:, n_mu:], W[:, kn:n_mu], np.eye(len(W), d)])
+            at_c = kn  # C (u - xi*) in the product
+            rest = slice(kn + d if profile else kn, None)
+        else:  # columns z_k, c_k + A_k u, [C (u - xi*)]
+            at_c = n_mu
+            rest = slice(kn, n_mu)
+        n_z = at_c + d if profile else kn  # the leading entries needed as floats
         # W.T.dot(q) is q @ W, the same BLAS product without np.dot's dispatch
         matvec = np.ascontiguousarray(W).T.dot
         blocks = tuple(
@@ -943,9 +956,9 @@ class SEDS:
         )
         exp, log, hypot, bisect = math.exp, math.log, math.hypot, bisect_right
         one = [1.0]
-        n_z = n_mu + d if profile else kn  # the product's leading entries needed as floats
+        n_sum = k + 1 if euler else k  # rows of the weighted sum
 
-        def predict_list(x: list, xi: np.ndarray | None = None, h: float = 0.0):
+        def predict_list(x: list, h: float = 1.0):
             if pre is not None:
                 y = matvec(x)
             elif profile:
@@ -960,7 +973,7 @@ class SEDS:
             scale = 1.0 / sum(e)
             speed = 1.0
             if profile:
-                r = hypot(*z[n_mu:])  # sqrt(V(u))
+                r = hypot(*z[at_c:])  # sqrt(V(u))
                 ln_s = s_lo
                 if r > 0.0:
                     lv = log(r)
@@ -971,13 +984,11 @@ class SEDS:
                         ln_s = slopes[j] * (lv - lr[j]) + ls[j]
                 speed = exp(ln_s)
                 scale *= speed
-            if xi is not None:  # the Euler step: h folded into the weights, on arrays
+            regressions = y[rest].reshape(n_sum, d).T  # (d, K [+ 1]): c_k + A_k u [, xi]
+            if euler:
                 scale *= h
-            w = [v * scale for v in e]
-            regressions = y[kn:n_mu].reshape(k, d).T  # (d, K): c_k + A_k u
-            if xi is not None:
-                return xi + regressions.dot(w)
-            out = regressions.dot(w).tolist()
+                return regressions.dot([v * scale for v in e] + one)
+            out = regressions.dot([v * scale for v in e]).tolist()
             return (out, speed) if with_speed else out
 
         return predict_list
