@@ -8,7 +8,7 @@ samples.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import pandas as pd
@@ -100,45 +100,56 @@ def anova_rows(a: Mapping[str, Any]) -> list[list[str]]:
     return rows
 
 
+def keyed_rows(
+    a: Mapping[str, Any], path: str, cells: Callable[[Mapping[str, Any]], list[str]]
+) -> list[list[str]]:
+    """One table row per entry of the mapping at ``path`` of ``a`` (none when it is missing):
+    the entry's key, then ``cells(entry)``."""
+    return [[key, *cells(v)] for key, v in (get(a, path, {}) or {}).items()]
+
+
 def tukey_rows(a: Mapping[str, Any]) -> list[list[str]]:
-    return [
-        [
-            pair,
+    """Tukey HSD pairs: mean difference, its interval, adjusted p, rejected."""
+    return keyed_rows(
+        a,
+        "anova.tukey",
+        lambda v: [
             num(v.get("meandiff")),
             f"[{num(v.get('lower'))}, {num(v.get('upper'))}]",
             p_value(v.get("p_adj")),
             num(bool(v.get("reject"))),
-        ]
-        for pair, v in (get(a, "anova.tukey", {}) or {}).items()
-    ]
+        ],
+    )
 
 
 def effort_rows(a: Mapping[str, Any]) -> list[list[str]]:
-    return [
-        [
-            joint,
+    """Per joint: free and obstacle mean ± sd, the test statistic, p, Holm's p, differs."""
+    return keyed_rows(
+        a,
+        "effort.joints",
+        lambda r: [
             pm(r.get("free_mean"), r.get("free_sd"), ".3f"),
             pm(r.get("obstacle_mean"), r.get("obstacle_sd"), ".3f"),
             num(r.get("statistic")),
             p_value(r.get("p")),
             p_value(r.get("p_holm")),
             num(bool(r.get("differs"))),
-        ]
-        for joint, r in (get(a, "effort.joints", {}) or {}).items()
-    ]
+        ],
+    )
 
 
 def truth_rows(a: Mapping[str, Any]) -> list[list[str]]:
-    return [
-        [
-            subj,
+    """Per subject: estimated and true lag, the error (pp), the number of trials."""
+    return keyed_rows(
+        a,
+        "truth.subjects",
+        lambda v: [
             num(v.get("estimated")),
             num(v.get("true")),
             num(v.get("error_pp"), "+.2f"),
             num(v.get("n"), "d"),
-        ]
-        for subj, v in (get(a, "truth.subjects", {}) or {}).items()
-    ]
+        ],
+    )
 
 
 def truth_summary_rows(a: Mapping[str, Any]) -> list[list[str]]:
