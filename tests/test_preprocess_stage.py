@@ -50,6 +50,8 @@ def test_truth_metrics(stage):
 
 def test_onset_error(stage):
     assert stage[2]["onset_error_ms"] <= 40.0
+    # minimum-jerk reaches keep the minimum-jerk start shape (one pass, no refit)
+    assert (stage[0]["onset_start_shape"] == 3.0).all()
 
 
 def test_samples_table(stage):
