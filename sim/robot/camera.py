@@ -112,6 +112,10 @@ class EyeCamera(LinkJoints):
 
     def pose(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Camera position (3,) and axes (3, 3, columns) in the world frame."""
+        pos, rot = self.memo.get(("camera", self.body, self.link), self._read_pose)
+        return pos.copy(), rot.copy()
+
+    def _read_pose(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         s = self.link_state()
         return np.asarray(s[4]), np.array(pb.getMatrixFromQuaternion(s[5])).reshape(3, 3)
 

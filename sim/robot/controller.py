@@ -309,6 +309,10 @@ class CDSController:
 
     def step(self) -> dict[str, Any]:
         """One control step; returns this step's log record (states, commands, timing)."""
+        with self.world.still():  # nothing moves before world.step(): each state read once
+            return self._step()
+
+    def _step(self) -> dict[str, Any]:
         t0 = time.perf_counter()
         w, cfg = self.world, self.config
         dt = w.dt

@@ -218,12 +218,51 @@ class JointInfo:
     link: str
 
 
+class StateMemo:
+    """PyBullet state queries answered once while the simulation stands still.
+
+    Off by default: :meth:`get` runs every query. Between :meth:`start` and :meth:`stop` (a
+    stretch in which nothing steps, resets or moves a body, such as one control step of a
+    controller before the physics steps) each query, by its key, runs once and its result is
+    handed out again; :meth:`clear` forgets them (the owner calls it whenever it changes the
+    simulation). Results must be immutable (PyBullet's tuples) or copied by the caller.
+    """
+
+    def __init__(self) -> None:
+        self._memo: dict[Any, Any] | None = None
+
+    @property
+    def active(self) -> bool:
+        return self._memo is not None
+
+    def start(self) -> None:
+        self._memo = {}
+
+    def stop(self) -> None:
+        self._memo = None
+
+    def clear(self) -> None:
+        if self._memo is not None:
+            self._memo.clear()
+
+    def get(self, key: Any, query: Any) -> Any:
+        """``query()``, or its result from earlier in the still stretch."""
+        memo = self._memo
+        if memo is None:
+            return query()
+        if key in memo:
+            return memo[key]
+        out = memo[key] = query()
+        return out
+
+
 class LinkJoints:
     """A group of joints (the class's ``names``) of one PyBullet body, driven through one of its
     links with the gains ``config``: the base of the gaze controller and of the palm IK.
 
     Parameters: PyBullet ``body`` and physics ``client`` ids, the movable ``joints`` by name
-    (:func:`joint_table`), the ``link`` index and the subclass's ``config``.
+    (:func:`joint_table`), the ``link`` index and the subclass's ``config``; ``memo``: the
+    owner's :class:`StateMemo` for the link state and the joint positions (default: none).
 
     ``dof_indices``: the PyBullet indices of all movable ``joints`` in index order (the order
     of ``getJointStates`` and of the Jacobian's columns); ``columns``: those of ``names`` in
@@ -234,10 +273,17 @@ class LinkJoints:
     names: tuple[str, ...] = ()
 
     def __init__(
-        self, body: int, client: int, joints: dict[str, JointInfo], link: int, config: Any
+        self,
+        body: int,
+        client: int,
+        joints: dict[str, JointInfo],
+        link: int,
+        config: Any,
+        memo: StateMemo | None = None,
     ) -> None:
         self.body = body
         self.client = client
+        self.memo = StateMemo() if memo is None else memo
         self.link = link
         self.config = config
         movable = sorted(joints.values(), key=lambda j: j.index)
@@ -253,8 +299,12 @@ class LinkJoints:
 
     def all_positions(self) -> list[float]:
         """Positions of all movable joints (rad or m), in ``dof_indices`` order."""
+        key = ("positions", self.body, *self.dof_indices)
+        return list(self.memo.get(key, self._read_positions))
+
+    def _read_positions(self) -> tuple[float, ...]:
         states = pb.getJointStates(self.body, self.dof_indices, physicsClientId=self.client)
-        return [s[0] for s in states]
+        return tuple(s[0] for s in states)
 
     def base_rotation(self) -> np.ndarray:
         """The body's base orientation (3, 3), read once: the iCub's base is fixed."""
@@ -266,6 +316,9 @@ class LinkJoints:
 
     def link_state(self):
         """``getLinkState`` of the link, with forward kinematics."""
+        return self.memo.get(("link", self.body, self.link), self._read_link_state)
+
+    def _read_link_state(self):
         return pb.getLinkState(
             self.body, self.link, computeForwardKinematics=True, physicsClientId=self.client
         )

@@ -91,9 +91,14 @@ class PalmIK(LinkJoints):
     def palm_pose(self, state=None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Palm centre (3,) in world frame (m) and the ``r_hand`` rotation matrix (3, 3);
         ``state``: a ``getLinkState`` result of the hand link to reuse."""
-        s = self.link_state() if state is None else state
-        rot = np.array(pb.getMatrixFromQuaternion(s[5])).reshape(3, 3)
-        return np.asarray(s[4]) + rot @ PALM_OFFSET, rot
+        if state is None:  # the current pose: once per still stretch of the memo
+            pos, rot = self.memo.get(("palm", self.body, self.link), self._palm_pose_now)
+            return pos.copy(), rot.copy()
+        rot = np.array(pb.getMatrixFromQuaternion(state[5])).reshape(3, 3)
+        return np.asarray(state[4]) + rot @ PALM_OFFSET, rot
+
+    def _palm_pose_now(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        return self.palm_pose(self.link_state())
 
     def jacobian(
         self, state=None, q: list[float] | None = None

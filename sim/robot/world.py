@@ -45,6 +45,7 @@ from sim.robot.icub_model import (
     HAND_LINKS,
     REACH_JOINTS,
     TORSO_JOINTS,
+    StateMemo,
     icub_dir,
     joint_table,
     link_table,
@@ -181,6 +182,8 @@ class World:
     def __init__(self, config: WorldConfig) -> None:
         self.config = config
         self.client = pb.connect(pb.DIRECT)
+        #: PyBullet state reads shared while the simulation stands still (:meth:`still`)
+        self._memo = StateMemo()
         if self.config.collision_model == "shipped":
             self._urdf = str(icub_dir() / "full.urdf")
             # its mesh paths are package://iCub/...: found from the package's folder
@@ -195,6 +198,7 @@ class World:
         """(Re)create every body in an empty simulation."""
         cfg = self.config
         c = self.client
+        self._memo.clear()
         pb.resetSimulation(physicsClientId=c)
         pb.setGravity(0, 0, -9.81, physicsClientId=c)
         pb.setPhysicsEngineParameter(
@@ -240,8 +244,9 @@ class World:
             "target": self._make_cylinder(cfg.target),
             "obstacle": self._make_cylinder(cfg.obstacle),
         }
-        self.ik = PalmIK(self.robot, c, self.joints, self.links["r_hand"], cfg.ik)
-        self.camera = EyeCamera(self.robot, c, self.joints, self.links["r_eye"], cfg.camera)
+        memo = self._memo
+        self.ik = PalmIK(self.robot, c, self.joints, self.links["r_hand"], cfg.ik, memo)
+        self.camera = EyeCamera(self.robot, c, self.joints, self.links["r_eye"], cfg.camera, memo)
         self._idx = {n: self.joints[n].index for n in ACTIVE_JOINTS}
         self._link_names = {v: k for k, v in self.links.items()}
         self._reach_idx = [self._idx[n] for n in REACH_JOINTS]
@@ -308,6 +313,24 @@ class World:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+    @contextlib.contextmanager
+    def still(self) -> Iterator[None]:
+        """A block in which the simulation stands still (one control step's reads and
+        commands, before :meth:`step`): the robot's link and joint states and the object poses
+        are read from PyBullet once and handed out again, as the same values. Any call that
+        changes the simulation (:meth:`step`, :meth:`reset`, :meth:`place_object`,
+        :meth:`hand_points`) forgets them; PyBullet calls from outside the world must not be
+        made inside the block. Nested blocks share the outer one's reads."""
+        memo = self._memo
+        if memo.active:
+            yield
+            return
+        memo.start()
+        try:
+            yield
+        finally:
+            memo.stop()
+
     # -- reset ------------------------------------------------------------------------------------
     def reset(
         self,
@@ -328,6 +351,7 @@ class World:
         """
         cfg = self.config
         c = self.client
+        self._memo.clear()
         if rebuild:
             self._build()
         if target_xyz is not None and len(target_xyz) == 3:
@@ -367,6 +391,7 @@ class World:
         """
         body = self.objects[name]
         oc = self.config.target if name == "target" else self.config.obstacle
+        self._memo.clear()
         self._present[name] = xyz is not None
         if xyz is None:
             pos = [5.0 + OBJECT_NAMES.index(name), 0.0, -1.0]
@@ -474,6 +499,7 @@ class World:
         the deepest hand-target penetration), so that a touch shorter than a control step is
         not missed.
         """
+        self._memo.clear()
         acc = StepContacts()
         for _ in range(n):
             for k in range(self.config.control_substeps):
@@ -515,8 +541,12 @@ class World:
 
     def object_position(self, name: str) -> NDArray[np.float64]:
         """Centre of object ``name`` (3,), world frame, m."""
-        pos, _ = pb.getBasePositionAndOrientation(self.objects[name], physicsClientId=self.client)
+        body = self.objects[name]
+        pos, _ = self._memo.get(("base", body), functools.partial(self._base_pose, body))
         return np.asarray(pos)
+
+    def _base_pose(self, body: int):
+        return pb.getBasePositionAndOrientation(body, physicsClientId=self.client)
 
     def object_tilt(self, name: str) -> float:
         """Angle (rad) between the object's axis and the vertical."""
@@ -616,6 +646,7 @@ class World:
         cache = self.__dict__.setdefault("_hand_points", {})
         if key in cache:
             return cache[key].copy()
+        self._memo.clear()  # the finger joints are moved and put back
         if self.config.collision_model != "primitive":
             raise ValueError("hand_points needs the primitive collision model")
         from sim.robot.collision_shapes import HAND_EXTENT_LINKS, primitive_points
