@@ -376,7 +376,9 @@ class World:
         self.n_steps = 0
         self._hand_q = self._hand_targets()
         self._hand_goal = self._hand_q
+        self._hand_goal_of = self.q9.tobytes()  # the closures _hand_goal was computed from
         self._hand_sent: list[float] | None = None  # the finger targets last sent to the motors
+        self._hand_still = False  # the finger targets reached _hand_goal and were sent
         self.step_contacts = StepContacts()
         for k, n in zip(self._hand_cols, HAND_DRIVEN_JOINTS, strict=True):
             pb.resetJointState(self.robot, self._idx[n], self._hand_q[k], 0.0, physicsClientId=c)
@@ -471,25 +473,32 @@ class World:
                 forces=self._head_forces,
                 physicsClientId=c,
             )
-            self._hand_goal = self._hand_targets()
+            q9 = self.q9.tobytes()
+            if q9 != self._hand_goal_of:  # the same closures give the same joint targets
+                self._hand_goal = self._hand_targets()
+                self._hand_goal_of = q9
+                self._hand_still = False
+        if self._hand_still:  # at the goal and sent: the step below would change nothing
+            return
         # fingers: a rate-limited target so that closing is slow and contacts stop it
         # (np.minimum / np.maximum: np.clip's result without its Python overhead)
         step = cfg.hand_max_velocity / cfg.physics_hz
         d = np.minimum(np.maximum(self._hand_goal - self._hand_q, -step), step)
         self._hand_q = self._hand_q + d
         targets = self._hand_q[self._hand_cols].tolist()
-        if targets == self._hand_sent:  # the motors hold these targets already
-            return
-        self._hand_sent = targets
-        pb.setJointMotorControlArray(
-            self.robot,
-            self._hand_idx,
-            pb.POSITION_CONTROL,
-            targetPositions=targets,
-            forces=self._hand_forces,
-            positionGains=self._hand_gains,
-            physicsClientId=c,
-        )
+        if targets != self._hand_sent:  # else the motors hold these targets already
+            self._hand_sent = targets
+            pb.setJointMotorControlArray(
+                self.robot,
+                self._hand_idx,
+                pb.POSITION_CONTROL,
+                targetPositions=targets,
+                forces=self._hand_forces,
+                positionGains=self._hand_gains,
+                physicsClientId=c,
+            )
+        # d == 0 (exactly +0.0: the goal reached) leaves _hand_q as it is from now on
+        self._hand_still = not d.any()
 
     def step(self, n: int = 1) -> None:
         """Advance ``n`` control steps (each ``control_substeps`` physics steps).
