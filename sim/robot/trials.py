@@ -27,7 +27,8 @@ so a jump reaches it one frame period and one frame of detection delay later.
 Layout draws read only the home posture of a reset world (palm, grasp point), which is the
 same bit for bit with or without a rebuild of the simulation (checked in
 ``tests/test_robot_world.py``), so they skip the rebuild; every plan and every trial runs in a
-freshly built simulation.
+freshly built simulation (an obstacle trial in the one its layout's plan was made in, which
+nothing has stepped or moved since: a second rebuild would give the same bits).
 
 Success: grasped and lifted by physics alone (:class:`sim.robot.grasp_check.GraspMonitor`:
 thumb and another hand link on the target, lifted ``lift_height``, held ``hold_time``, no
@@ -185,6 +186,9 @@ class Layout:
     obstacle: NDArray[np.float64] | None = None
     #: the fraction of the way (to the grasp point) at which the object jumps
     jump_progress: float | None = None
+    #: the world was rebuilt and reset with this target for the layout's own plan and nothing
+    #: has stepped or moved since: the trial starts in it (a rebuild would give the same bits)
+    fresh: bool = False
 
 
 _WORLDS: dict[WorldConfig, World] = {}
@@ -297,9 +301,9 @@ def _layout_on_predicted_path(
     k = min(max(k, 0), len(path) - 1)
     obstacle = np.array([path[k, 0] + float(rng.uniform(*cfg.obstacle_offset)), c_y])
     if scenario == "obstacle":
-        return Layout(target, obstacle=obstacle)
+        return Layout(target, obstacle=obstacle, fresh=True)
     progress = float(rng.uniform(*cfg.obstacle_jump_progress))
-    return Layout(target, obstacle=obstacle, jump_progress=progress)
+    return Layout(target, obstacle=obstacle, jump_progress=progress, fresh=True)
 
 
 def _target_jump(world: World, rng: np.random.Generator, cfg: TrialConfig) -> NDArray[np.float64]:
@@ -416,7 +420,8 @@ def run_trial(
     events: list[dict[str, Any]] = []
     try:
         lay = layout(world, spec.scenario, rng, cfg, models)
-        world.reset(lay.target, rebuild=True)
+        if not lay.fresh:
+            world.reset(lay.target, rebuild=True)
         if lay.obstacle is not None:
             world.place_object("obstacle", lay.obstacle)
         monitor = GraspMonitor(world, cfg.criteria)
