@@ -454,7 +454,7 @@ def run_trial(
                         events.append({"t": world.time, "kind": "obstacle_jump", "to": to})
                     jump_tick = ctl.tick
             rec = ctl.step()
-            world.step()
+            world.step(clearance_below=clearance)  # distances only resolved below it
             result = monitor.update()
             if world.object_present("obstacle"):  # smallest over every physics step
                 clearance = min(clearance, world.step_contacts.obstacle_clearance)

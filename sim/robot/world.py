@@ -500,13 +500,15 @@ class World:
         # d == 0 (exactly +0.0: the goal reached) leaves _hand_q as it is from now on
         self._hand_still = not d.any()
 
-    def step(self, n: int = 1) -> None:
+    def step(self, n: int = 1, clearance_below: float = math.inf) -> None:
         """Advance ``n`` control steps (each ``control_substeps`` physics steps).
 
         After every physics step the contacts that decide a trial are read
         (:attr:`step_contacts`: robot links touching the obstacle, the robot-obstacle clearance,
         the deepest hand-target penetration), so that a touch shorter than a control step is
-        not missed.
+        not missed. ``clearance_below`` (m): the smallest clearance the caller has seen
+        already; distances are then only resolved below it (the clearance reported is inf
+        when it was not undercut), which spares the narrow phase the links farther away.
         """
         self._memo.clear()
         acc = StepContacts()
@@ -514,13 +516,19 @@ class World:
             for k in range(self.config.control_substeps):
                 self._apply_motors(arm_and_head=k == 0)
                 pb.stepSimulation(physicsClientId=self.client)
-                self._watch_contacts(acc)
+                self._watch_contacts(acc, clearance_below)
             self.time += self.dt
             self.n_steps += 1
         self.step_contacts = acc
 
-    def _watch_contacts(self, acc: StepContacts) -> None:
-        """Fold this physics step's obstacle and target contacts into ``acc``."""
+    def _watch_contacts(self, acc: StepContacts, clearance_below: float = math.inf) -> None:
+        """Fold this physics step's obstacle and target contacts into ``acc``.
+
+        The robot-obstacle distances are asked for only up to the smallest one known (this
+        control step's, ``clearance_below``, ``clearance_range``): a distance above it cannot
+        lower the minimum, and Bullet's GJK gives a pair closer than the limit the same value
+        whatever the limit (its only use of the limit is an early exit for pairs proven
+        farther apart than it), so the minimum is the same bits as with the full range."""
         c, robot = self.client, self.robot
         acc.n_physics_steps += 1
         if self._present["obstacle"]:
@@ -528,9 +536,10 @@ class World:
             pts = pb.getContactPoints(robot, body, physicsClientId=c)
             if pts:
                 acc.obstacle_links |= {self._link_names[p[3]] for p in pts}
-            near = pts or pb.getClosestPoints(
-                robot, body, self.config.clearance_range, physicsClientId=c
-            )
+                near = pts
+            else:
+                known = min(acc.obstacle_clearance, clearance_below, self.config.clearance_range)
+                near = pb.getClosestPoints(robot, body, max(known, 0.0), physicsClientId=c)
             if near:
                 acc.obstacle_clearance = min(acc.obstacle_clearance, min(p[8] for p in near))
         if self._present["target"]:
