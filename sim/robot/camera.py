@@ -146,8 +146,7 @@ class EyeCamera(LinkJoints):
     def image_jacobian(self, point_world: ArrayLike) -> NDArray[np.float64]:
         """d xi_e / d q_gaze (2, 4) for a static world point, q_gaze in GAZE_JOINTS order."""
         s = self.link_state()
-        pos = np.asarray(s[4])
-        rot = np.array(pb.getMatrixFromQuaternion(s[5])).reshape(3, 3)
+        pos, rot = self.pose()  # from the same link state
         twist_world = np.vstack(self.point_jacobian(pos, s))
         twist_cam = np.vstack([rot.T @ twist_world[:3], rot.T @ twist_world[3:]])
         p_cam = rot.T @ (np.asarray(point_world, dtype=float) - pos)

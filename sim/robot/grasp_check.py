@@ -143,6 +143,10 @@ class GraspMonitor:
         """Check the world after a control step; returns the result once terminal."""
         if self.done is not None:
             return self.done
+        with self.world.still():  # reads only: the target's pose is read once
+            return self._update()
+
+    def _update(self) -> GraspResult | None:
         w, cr = self.world, self.criteria
         if w.n_constraints() > 0:
             return self._finish("error", "a constraint exists in the world (welds are forbidden)")

@@ -133,7 +133,7 @@ class PalmIK(LinkJoints):
         q_all = self.all_positions()
         q_meas = np.asarray(q_all)[self.columns]  # REACH_JOINTS, measured
         palm, rot = self.palm_pose(state)
-        jl, ja = self.jacobian(state, q_all)
+        jl, ja = self.point_jacobian(palm, state, q_all)  # self.jacobian, palm computed once
         err = cfg.gain * (np.asarray(target_xyz, dtype=float) - palm)
         jac = jl
         if target_rot is not None:

@@ -258,6 +258,7 @@ class World:
         self._head_forces = [cfg.head_force] * len(self._head_idx)
         self._hand_idx = [self._idx[n] for n in HAND_DRIVEN_JOINTS]
         self._hand_cols = [HAND_JOINTS.index(n) for n in HAND_DRIVEN_JOINTS]
+        self._hand_dofs = [self.ik.dof_indices.index(j) for j in self._hand_idx]
         self._hand_gains = [cfg.hand_position_gain] * len(HAND_DRIVEN_JOINTS)
         self._present = dict.fromkeys(OBJECT_NAMES, False)
         self.step_contacts = StepContacts()
@@ -568,7 +569,8 @@ class World:
 
     def object_tilt(self, name: str) -> float:
         """Angle (rad) between the object's axis and the vertical."""
-        _, quat = pb.getBasePositionAndOrientation(self.objects[name], physicsClientId=self.client)
+        body = self.objects[name]
+        _, quat = self._memo.get(("base", body), functools.partial(self._base_pose, body))
         rot = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
         return float(np.arccos(np.clip(rot[2, 2], -1.0, 1.0)))
 
@@ -580,8 +582,12 @@ class World:
     def hand_closure(self) -> NDArray[np.float64]:
         """Measured 9 hand motor closures (least squares from the 20 finger joints)."""
         q = np.zeros(len(HAND_JOINTS))
-        states = pb.getJointStates(self.robot, self._hand_idx, physicsClientId=self.client)
-        q[self._hand_cols] = [s[0] for s in states]
+        if self._memo.active:  # the joint positions the IK and gaze have read already
+            q_all = self.ik.all_positions()
+            q[self._hand_cols] = [q_all[k] for k in self._hand_dofs]
+        else:
+            states = pb.getJointStates(self.robot, self._hand_idx, physicsClientId=self.client)
+            q[self._hand_cols] = [s[0] for s in states]
         return hand_map.motor_to_closure(hand_map.joints_to_motor(q))
 
     def reach_positions(self) -> NDArray[np.float64]:
