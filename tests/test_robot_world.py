@@ -204,3 +204,90 @@ def test_gaze_controller_foveates_the_target(world):
     e1 = np.linalg.norm(world.eye_retinal_error())
     assert e0 > 20.0
     assert e1 < 0.15 * e0
+
+
+def _drive(world: World, n: int) -> None:
+    """Move the arm, gaze and fingers for ``n`` control steps."""
+    for _ in range(n):
+        world.set_palm_target(world.palm_position() + np.array([0.004, 0.003, -0.002]))
+        world.gaze_step(np.array([20.0, -10.0]))
+        world.step()
+
+
+def test_still_block_hands_out_the_fresh_reads_and_forgets_them_on_change(world):
+    """Inside World.still() each state is read once; the values are those of a fresh read,
+    the results are copies, and a call that changes the simulation forgets them."""
+    world.reset((0.30, -0.05, 0.70))
+    world.set_hand(np.full(9, 0.5))
+    _drive(world, 5)
+
+    def reads():
+        pos, rot = world.camera.pose()
+        return (
+            world.palm_position(),
+            world.palm_rotation(),
+            world.object_position("target"),
+            world.hand_closure(),
+            np.asarray(world.ik.all_positions()),
+            pos,
+            rot,
+        )
+
+    fresh = reads()
+    with world.still():
+        first = reads()
+        first[0][:] = 0.0  # the caller's copy: the memo's stays intact
+        again = reads()
+        world.place_object("target", (0.25, -0.08))  # a change: read again
+        moved = world.object_position("target")
+    for a, b in zip(fresh[1:], again[1:], strict=True):
+        assert a.tobytes() == b.tobytes()
+    assert fresh[0].tobytes() == again[0].tobytes()
+    np.testing.assert_allclose(moved[:2], (0.25, -0.08))
+    _drive(world, 1)
+    with world.still():  # after a step, the new state
+        assert (
+            world.palm_position().tobytes()
+            == world.ik.palm_pose(world.ik.link_state())[0].tobytes()
+        )
+    assert not world._memo.active
+
+
+def test_finger_motors_get_the_rate_limited_targets_until_the_goal(world):
+    """Once the finger targets reach their goal, the skipped rate-limiter steps leave the
+    targets sent to the motors as they were (bit for bit, step after step)."""
+    world.reset((0.30, -0.05, 0.70))
+    world.set_hand(np.full(9, 0.6))
+    sent = []
+    for _ in range(60):
+        world.step()
+        sent.append(list(world._hand_sent))
+    goal = world._hand_goal[world._hand_cols].tolist()
+    assert sent[-1] == goal  # reached (closing at hand_max_velocity takes < 1 s)
+    assert world._hand_still
+    k = sent.index(goal)
+    assert all(s == goal for s in sent[k:])
+    world.set_hand(np.full(9, 0.2))  # a new goal starts the rate limiter again
+    world.step()
+    assert not world._hand_still
+    assert world._hand_sent != goal
+
+
+def test_clearance_below_a_known_minimum_gives_the_same_minimum(world):
+    """World.step(clearance_below=...) resolves the robot-obstacle distance only below the
+    given value: a known minimum above the true one gives the same bits, below it inf."""
+    target = (0.30, -0.05, 0.70)
+
+    def run(below):
+        world.reset(target, rebuild=True)
+        world.place_object("obstacle", world.palm_position()[:2] + np.array([0.0, 0.06]))
+        seen = []
+        for _ in range(4):
+            world.step(clearance_below=below)
+            seen.append(world.step_contacts.obstacle_clearance)
+        return seen
+
+    full = run(np.inf)
+    assert all(np.isfinite(full)) and min(full) > 0.0
+    assert run(max(full) + 1e-3) == full
+    assert run(min(full) - 1e-3) == [np.inf] * 4
