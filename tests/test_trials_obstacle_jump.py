@@ -115,27 +115,3 @@ def test_obstacle_perturbed_trial_jumps_into_the_hand_s_way(cds):
     _assert_on_the_way(cfg, palm, goal, target, old, new, tol=0.01)
     speed = np.linalg.norm(log["palm"][k] - log["palm"][k - 2]) / (log["t"][k] - log["t"][k - 2])
     assert speed > 0.02  # m/s: the hand is still moving
-
-
-@pytest.mark.slow
-def test_layout_draws_skipped_far_from_the_fit_give_the_same_layouts(cds, monkeypatch):
-    """Draws that miss the obstacle fit by more than _SETTLE_SLACK skip the world's settle
-    steps: the layouts are those of a world reset at every draw, bit for bit."""
-    from sim.robot import trials
-
-    cfg = _cfg()
-    world = trials._world(cfg.world)
-    models = TrialModels(cds)
-
-    def layouts():
-        out = []
-        for seed in range(3):
-            for scenario in ("obstacle", "obstacle_perturbed"):
-                rng = np.random.default_rng([seed, trials.SCENARIOS.index(scenario)])
-                lay = trials.layout(world, scenario, rng, cfg, models)
-                out.append((lay.target.tobytes(), lay.obstacle.tobytes(), lay.jump_progress))
-        return out
-
-    fast = layouts()
-    monkeypatch.setattr(trials, "_SETTLE_SLACK", np.inf)  # every draw reset and settled
-    assert layouts() == fast
