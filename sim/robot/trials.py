@@ -192,10 +192,6 @@ class Layout:
 
 
 _WORLDS: dict[WorldConfig, World] = {}
-#: how far (m) a layout draw's grasp point may be from the fit before the world's settle
-#: steps are skipped for it: the 20 settle steps of a reset move the standing target by about
-#: 1e-5 m, and a reset draw that moved it by more than a tenth of this is an error
-_SETTLE_SLACK = 0.005
 
 
 def _world(cfg: WorldConfig) -> World:
@@ -274,30 +270,17 @@ def _layout_on_predicted_path(
     lo = np.asarray(cfg.workspace_lo, dtype=float)
     need_obstacle = scenario in ("obstacle", "obstacle_perturbed")
     lateral = float(rng.uniform(*cfg.obstacle_lateral)) if need_obstacle else 0.0
-
-    def misfit(palm: NDArray[np.float64], goal: NDArray[np.float64]) -> float:
-        """How far (m) the grasp point misses the fit (<= 0: it fits)."""
-        return max(
-            lateral + cfg.obstacle_to_target - (goal[1] - palm[1]),
-            goal[0] - palm[0] - cfg.max_obstacle_depth,
-        )
-
-    palm = None  # the home palm: the same bits after every reset (module docstring)
     for _ in range(cfg.max_layout_draws):
         target = rng.uniform(lo, lo + cfg.workspace_size)
         if not need_obstacle:  # one draw, nothing to check in the world
             break
-        # a draw that misses by more than the settle steps could move the target is rejected
-        # without them: its grasp point from the drawn centre decides
-        if palm is not None and misfit(palm, world.grasp_point(centre=target)) > _SETTLE_SLACK:
-            continue
         world.reset(target, rebuild=False)  # the home posture only is read (module docstring)
         palm = world.palm_position()
         goal = world.grasp_point()
-        settled = float(np.max(np.abs(world.object_position("target") - target)))
-        if settled > 0.1 * _SETTLE_SLACK:
-            raise RuntimeError(f"the target moved {settled:.2e} m while settling: check physics")
-        if misfit(palm, goal) <= 0.0:
+        if (
+            goal[1] - palm[1] >= lateral + cfg.obstacle_to_target
+            and goal[0] - palm[0] <= cfg.max_obstacle_depth
+        ):
             break
     else:
         raise RuntimeError(f"no feasible {scenario} layout in {cfg.max_layout_draws} draws")
