@@ -45,6 +45,7 @@ from sim.robot.icub_model import (
     HAND_LINKS,
     REACH_JOINTS,
     TORSO_JOINTS,
+    StateMemo,
     icub_dir,
     joint_table,
     link_table,
@@ -181,6 +182,8 @@ class World:
     def __init__(self, config: WorldConfig) -> None:
         self.config = config
         self.client = pb.connect(pb.DIRECT)
+        #: PyBullet state reads shared while the simulation stands still (:meth:`still`)
+        self._memo = StateMemo()
         if self.config.collision_model == "shipped":
             self._urdf = str(icub_dir() / "full.urdf")
             # its mesh paths are package://iCub/...: found from the package's folder
@@ -195,6 +198,7 @@ class World:
         """(Re)create every body in an empty simulation."""
         cfg = self.config
         c = self.client
+        self._memo.clear()
         pb.resetSimulation(physicsClientId=c)
         pb.setGravity(0, 0, -9.81, physicsClientId=c)
         pb.setPhysicsEngineParameter(
@@ -240,8 +244,9 @@ class World:
             "target": self._make_cylinder(cfg.target),
             "obstacle": self._make_cylinder(cfg.obstacle),
         }
-        self.ik = PalmIK(self.robot, c, self.joints, self.links["r_hand"], cfg.ik)
-        self.camera = EyeCamera(self.robot, c, self.joints, self.links["r_eye"], cfg.camera)
+        memo = self._memo
+        self.ik = PalmIK(self.robot, c, self.joints, self.links["r_hand"], cfg.ik, memo)
+        self.camera = EyeCamera(self.robot, c, self.joints, self.links["r_eye"], cfg.camera, memo)
         self._idx = {n: self.joints[n].index for n in ACTIVE_JOINTS}
         self._link_names = {v: k for k, v in self.links.items()}
         self._reach_idx = [self._idx[n] for n in REACH_JOINTS]
@@ -253,6 +258,7 @@ class World:
         self._head_forces = [cfg.head_force] * len(self._head_idx)
         self._hand_idx = [self._idx[n] for n in HAND_DRIVEN_JOINTS]
         self._hand_cols = [HAND_JOINTS.index(n) for n in HAND_DRIVEN_JOINTS]
+        self._hand_dofs = [self.ik.dof_indices.index(j) for j in self._hand_idx]
         self._hand_gains = [cfg.hand_position_gain] * len(HAND_DRIVEN_JOINTS)
         self._present = dict.fromkeys(OBJECT_NAMES, False)
         self.step_contacts = StepContacts()
@@ -308,6 +314,24 @@ class World:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+    @contextlib.contextmanager
+    def still(self) -> Iterator[None]:
+        """A block in which the simulation stands still (one control step's reads and
+        commands, before :meth:`step`): the robot's link and joint states and the object poses
+        are read from PyBullet once and handed out again, as the same values. Any call that
+        changes the simulation (:meth:`step`, :meth:`reset`, :meth:`place_object`,
+        :meth:`hand_points`) forgets them; PyBullet calls from outside the world must not be
+        made inside the block. Nested blocks share the outer one's reads."""
+        memo = self._memo
+        if memo.active:
+            yield
+            return
+        memo.start()
+        try:
+            yield
+        finally:
+            memo.stop()
+
     # -- reset ------------------------------------------------------------------------------------
     def reset(
         self,
@@ -328,6 +352,7 @@ class World:
         """
         cfg = self.config
         c = self.client
+        self._memo.clear()
         if rebuild:
             self._build()
         if target_xyz is not None and len(target_xyz) == 3:
@@ -352,7 +377,9 @@ class World:
         self.n_steps = 0
         self._hand_q = self._hand_targets()
         self._hand_goal = self._hand_q
+        self._hand_goal_of = self.q9.tobytes()  # the closures _hand_goal was computed from
         self._hand_sent: list[float] | None = None  # the finger targets last sent to the motors
+        self._hand_still = False  # the finger targets reached _hand_goal and were sent
         self.step_contacts = StepContacts()
         for k, n in zip(self._hand_cols, HAND_DRIVEN_JOINTS, strict=True):
             pb.resetJointState(self.robot, self._idx[n], self._hand_q[k], 0.0, physicsClientId=c)
@@ -367,6 +394,7 @@ class World:
         """
         body = self.objects[name]
         oc = self.config.target if name == "target" else self.config.obstacle
+        self._memo.clear()
         self._present[name] = xyz is not None
         if xyz is None:
             pos = [5.0 + OBJECT_NAMES.index(name), 0.0, -1.0]
@@ -446,46 +474,62 @@ class World:
                 forces=self._head_forces,
                 physicsClientId=c,
             )
-            self._hand_goal = self._hand_targets()
+            q9 = self.q9.tobytes()
+            if q9 != self._hand_goal_of:  # the same closures give the same joint targets
+                self._hand_goal = self._hand_targets()
+                self._hand_goal_of = q9
+                self._hand_still = False
+        if self._hand_still:  # at the goal and sent: the step below would change nothing
+            return
         # fingers: a rate-limited target so that closing is slow and contacts stop it
         # (np.minimum / np.maximum: np.clip's result without its Python overhead)
         step = cfg.hand_max_velocity / cfg.physics_hz
         d = np.minimum(np.maximum(self._hand_goal - self._hand_q, -step), step)
         self._hand_q = self._hand_q + d
         targets = self._hand_q[self._hand_cols].tolist()
-        if targets == self._hand_sent:  # the motors hold these targets already
-            return
-        self._hand_sent = targets
-        pb.setJointMotorControlArray(
-            self.robot,
-            self._hand_idx,
-            pb.POSITION_CONTROL,
-            targetPositions=targets,
-            forces=self._hand_forces,
-            positionGains=self._hand_gains,
-            physicsClientId=c,
-        )
+        if targets != self._hand_sent:  # else the motors hold these targets already
+            self._hand_sent = targets
+            pb.setJointMotorControlArray(
+                self.robot,
+                self._hand_idx,
+                pb.POSITION_CONTROL,
+                targetPositions=targets,
+                forces=self._hand_forces,
+                positionGains=self._hand_gains,
+                physicsClientId=c,
+            )
+        # d == 0 (exactly +0.0: the goal reached) leaves _hand_q as it is from now on
+        self._hand_still = not d.any()
 
-    def step(self, n: int = 1) -> None:
+    def step(self, n: int = 1, clearance_below: float = math.inf) -> None:
         """Advance ``n`` control steps (each ``control_substeps`` physics steps).
 
         After every physics step the contacts that decide a trial are read
         (:attr:`step_contacts`: robot links touching the obstacle, the robot-obstacle clearance,
         the deepest hand-target penetration), so that a touch shorter than a control step is
-        not missed.
+        not missed. ``clearance_below`` (m): the smallest clearance the caller has seen
+        already; distances are then only resolved below it (the clearance reported is inf
+        when it was not undercut), which spares the narrow phase the links farther away.
         """
+        self._memo.clear()
         acc = StepContacts()
         for _ in range(n):
             for k in range(self.config.control_substeps):
                 self._apply_motors(arm_and_head=k == 0)
                 pb.stepSimulation(physicsClientId=self.client)
-                self._watch_contacts(acc)
+                self._watch_contacts(acc, clearance_below)
             self.time += self.dt
             self.n_steps += 1
         self.step_contacts = acc
 
-    def _watch_contacts(self, acc: StepContacts) -> None:
-        """Fold this physics step's obstacle and target contacts into ``acc``."""
+    def _watch_contacts(self, acc: StepContacts, clearance_below: float = math.inf) -> None:
+        """Fold this physics step's obstacle and target contacts into ``acc``.
+
+        The robot-obstacle distances are asked for only up to the smallest one known (this
+        control step's, ``clearance_below``, ``clearance_range``): a distance above it cannot
+        lower the minimum, and Bullet's GJK gives a pair closer than the limit the same value
+        whatever the limit (its only use of the limit is an early exit for pairs proven
+        farther apart than it), so the minimum is the same bits as with the full range."""
         c, robot = self.client, self.robot
         acc.n_physics_steps += 1
         if self._present["obstacle"]:
@@ -493,9 +537,10 @@ class World:
             pts = pb.getContactPoints(robot, body, physicsClientId=c)
             if pts:
                 acc.obstacle_links |= {self._link_names[p[3]] for p in pts}
-            near = pts or pb.getClosestPoints(
-                robot, body, self.config.clearance_range, physicsClientId=c
-            )
+                near = pts
+            else:
+                known = min(acc.obstacle_clearance, clearance_below, self.config.clearance_range)
+                near = pb.getClosestPoints(robot, body, max(known, 0.0), physicsClientId=c)
             if near:
                 acc.obstacle_clearance = min(acc.obstacle_clearance, min(p[8] for p in near))
         if self._present["target"]:
@@ -515,12 +560,17 @@ class World:
 
     def object_position(self, name: str) -> NDArray[np.float64]:
         """Centre of object ``name`` (3,), world frame, m."""
-        pos, _ = pb.getBasePositionAndOrientation(self.objects[name], physicsClientId=self.client)
+        body = self.objects[name]
+        pos, _ = self._memo.get(("base", body), functools.partial(self._base_pose, body))
         return np.asarray(pos)
+
+    def _base_pose(self, body: int):
+        return pb.getBasePositionAndOrientation(body, physicsClientId=self.client)
 
     def object_tilt(self, name: str) -> float:
         """Angle (rad) between the object's axis and the vertical."""
-        _, quat = pb.getBasePositionAndOrientation(self.objects[name], physicsClientId=self.client)
+        body = self.objects[name]
+        _, quat = self._memo.get(("base", body), functools.partial(self._base_pose, body))
         rot = np.array(pb.getMatrixFromQuaternion(quat)).reshape(3, 3)
         return float(np.arccos(np.clip(rot[2, 2], -1.0, 1.0)))
 
@@ -532,8 +582,12 @@ class World:
     def hand_closure(self) -> NDArray[np.float64]:
         """Measured 9 hand motor closures (least squares from the 20 finger joints)."""
         q = np.zeros(len(HAND_JOINTS))
-        states = pb.getJointStates(self.robot, self._hand_idx, physicsClientId=self.client)
-        q[self._hand_cols] = [s[0] for s in states]
+        if self._memo.active:  # the joint positions the IK and gaze have read already
+            q_all = self.ik.all_positions()
+            q[self._hand_cols] = [q_all[k] for k in self._hand_dofs]
+        else:
+            states = pb.getJointStates(self.robot, self._hand_idx, physicsClientId=self.client)
+            q[self._hand_cols] = [s[0] for s in states]
         return hand_map.motor_to_closure(hand_map.joints_to_motor(q))
 
     def reach_positions(self) -> NDArray[np.float64]:
@@ -616,6 +670,7 @@ class World:
         cache = self.__dict__.setdefault("_hand_points", {})
         if key in cache:
             return cache[key].copy()
+        self._memo.clear()  # the finger joints are moved and put back
         if self.config.collision_model != "primitive":
             raise ValueError("hand_points needs the primitive collision model")
         from sim.robot.collision_shapes import HAND_EXTENT_LINKS, primitive_points
