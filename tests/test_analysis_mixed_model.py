@@ -80,7 +80,9 @@ def test_analyze_writes_the_mixed_model_of_a_planted_obstacle_effect():
         FixtureCohort(seed=2, n_trials=8, obstacle_lag_effect=0.08)
     )
     stats = config("analysis.stats", StatsConfig)
-    res, _ = analyze(trials, samples, config("analysis.lag", LagParams), stats)
+    # the fixture's trials tables have no raw-sample arrival: the tail fit on the samples
+    lag = config("analysis.lag", LagParams, arm_arrival_from="samples")
+    res, _ = analyze(trials, samples, lag, stats)
     mm = res["mixed_model"]
     true = 100 * truth.groupby("condition")["gaze_lag_target"].mean()
     # the realised effect of the fixture's trials (planted 8 pp, clipped and sampled)
