@@ -106,7 +106,7 @@ def choose_onset_shapes(results: list[TrialResult], fit: ReachFitConfig) -> dict
     return out
 
 
-def _failed_trial(item: tuple[str, bool], failure: Any) -> TrialResult:
+def _failed_trial(item: tuple[str, bool, float | None], failure: Any) -> TrialResult:
     return TrialResult(
         row=rejected_row(item[0], f"{failure.kind}: {failure.message}"), samples=None
     )

@@ -251,7 +251,7 @@ def fit_reach_shapes(
     """:func:`fit_reach` for each start shape of ``start_shapes`` (key None: minimum jerk,
     without them). Each shape searches the straight and the three via-point starts, unless
     ``init`` = (via, theta) gives a warm start (a neighbouring model's winner, with the end
-    shape's log b last): then one search from there (4x faster)."""
+    shape's log b last): then one search from there instead of four."""
     from scipy.optimize import minimize
 
     ok = np.isfinite(xyz).all(axis=1)

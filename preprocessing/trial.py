@@ -409,7 +409,6 @@ def _refine_onset(
     else:
         mj = segmentation.fit_reach_shapes(t[sel], xyz, t_onset, T_guess)[None]
         t0, rms, shape = mj.t_onset, mj.rms, mj.shape
-        fits: dict[float, tuple[float, float, tuple[float, float]]] = {}
         if evidence is not None and len(shapes) > 1 and noise > 0:
             # each shape from the minimum-jerk winner (a = 3, b = 3 is minimum jerk itself)
             warm = segmentation.fit_reach_shapes(
@@ -417,9 +416,7 @@ def _refine_onset(
                 init=(mj.via, (*mj.theta, float(np.log(3.0)))),
             )  # fmt: skip
             n = 3 * int(head.sum())
-            for a, f in warm.items():
-                fits[a] = (f.t_onset, f.rms, f.shape)
-                evidence[a] = n * f.rms**2 / noise**2
+            evidence.update({a: n * f.rms**2 / noise**2 for a, f in warm.items()})
         if rms > fit.max_misfit * noise:
             t_mj, rms_mj = t0, rms
             t0, rms, shape = head_fit(MIN_JERK_START)
