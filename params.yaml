@@ -327,26 +327,23 @@ validate:
       arm_frame: reach          # reach | table
       eye_gain: -2.0            # robot px -> model px
       arm_scale: null           # robot m per model m; null: per trial, from the start distance
-      hand_open: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.4]       # closures of the 9 motors
-      hand_contact: [0.0, 0.0, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.0]
-      hand_obstacle: [0.0, 0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
-      hand_fingers: [0.0, 0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
-      hand_grasp: [0.9, 0.6, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
-      max_opening: 1.5
-      obstacle_max_opening: 0.0
+      hand:                     # hand attractors of the reach: closures of the 9 motors
+        open: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.4]
+        contact: [0.0, 0.0, 0.0, 0.1, 0.1, 0.1, 0.1, 0.1, 0.0]
+        obstacle: [0.0, 0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
+        max_opening: 1.5
+        obstacle_max_opening: 0.0
       grasp_tol: 0.015          # m, end of Algorithm 1
-      approach_tol: 0.004
-      approach_s: 1.0
-      approach_speed: 0.04      # m/s, last millimetres
-      still_speed: 0.01
       settle_s: 0.5
-      close_fingers_s: 0.5
-      close_thumb_s: 0.6
-      lift: 0.12                # m (success needs criteria.lift_height)
-      lift_speed: 0.15
-      use_rest_posture: true
-      rest_sign: [1.0, 1.0, 1.0, -1.0]     # human rest joints -> iCub: offset + sign * q
-      rest_offset: [0.0, 0.0, 0.35, 0.0]
+      approach: {tol: 0.004, s: 1.0, speed: 0.04, still_speed: 0.01}   # m, s, m/s: last millimetres
+      closing:
+        fingers: [0.0, 0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
+        fingers_s: 0.5
+        grasp: [0.9, 0.6, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
+        thumb_s: 0.6
+      lift: {height_m: 0.12, speed: 0.15}   # m, m/s (success needs criteria.lift_height)
+      # human rest joints -> iCub: offset + sign * q
+      rest_posture: {use: true, sign: [1.0, 1.0, 1.0, -1.0], offset: [0.0, 0.0, 0.35, 0.0]}
       gaze_at_obstacle: true
       gaze_feedback: 5.0        # 1/s
       # object positions from the eye camera: frame rate, detection delay, detector field (px)
@@ -510,18 +507,18 @@ validate_dmp:
       settle_tol: 0.005         # m: the palm this close to the grasp point ends the settle
       settle_s: 0.5
       squeeze: 0.06             # closure a motor's command may lead its measured one (a gentle grip)
-      close_fingers_s: 0.5
-      close_thumb_s: 0.6
-      # the thumb's distal phalanges (motor 2) curl with the fingers: the open thumb's tip is
-      # 9.3 cm above the palm centre, 1.2 cm in front of the palm, so with the palm below
-      # ~1 cm over the target centre it lands on the target's side (not over its top) and,
-      # stuck there, would press the side 8-9 cm above the fingertips, a couple that topples
-      # the target once the lift leaves the stand; curled, it presses the target's front face
-      # toward the fingertips
-      hand_fingers: [0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
-      hand_grasp: [0.9, 0.6, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
-      lift_m: 0.22
-      lift_speed: 0.25
+      closing:
+        # the thumb's distal phalanges (motor 2) curl with the fingers: the open thumb's tip is
+        # 9.3 cm above the palm centre, 1.2 cm in front of the palm, so with the palm below
+        # ~1 cm over the target centre it lands on the target's side (not over its top) and,
+        # stuck there, would press the side 8-9 cm above the fingertips, a couple that topples
+        # the target once the lift leaves the stand; curled, it presses the target's front face
+        # toward the fingertips
+        fingers: [0.0, 0.0, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
+        fingers_s: 0.5
+        grasp: [0.9, 0.6, 0.9, 0.9, 0.9, 0.9, 0.9, 0.9, 0.0]
+        thumb_s: 0.6
+      lift: {height_m: 0.22, speed: 0.25}   # m, m/s (minimum jerk)
       hold_s: 0.5
       rest_q: [0.069, 0.027, 1.007, -0.049]   # IK null space: the home posture's rest joints
     criteria:                   # success: lifted 15 cm clear of the stand, held by friction

@@ -24,6 +24,7 @@ from _common import config, row, write
 from sim.robot.clutter_controllers import METHODS
 from sim.robot.clutter_scene import draw_scenes
 from sim.robot.clutter_trials import (
+    PlanInputs,
     observe,
     plan_approach,
     run_trial,
@@ -73,13 +74,13 @@ def main(argv: list[str] | None = None) -> None:
         t_step.append(c / N)
         dt = wc.control_substeps / wc.physics_hz
         t = np.arange(round(trial.approach.run_s / dt) + 1) * dt
-        desc = {"seen": seen, "oracle": oracle}
+        inputs = PlanInputs(kin, {"seen": seen, "oracle": oracle}, models)
         start, rot = world.palm_position(), world.palm_rotation()
-        plan = partial(plan_approach, "ecvd_dmp", t, start, rot, scene, desc, models, kin)
+        plan = partial(plan_approach, "ecvd_dmp", t, start, rot, scene, inputs)
         _, c, _ = _cpu(partial(plan, trial.approach))
         t_plan.append(c)
         for m in METHODS:
-            trial_fn = partial(run_trial, world, kin, scene, m, desc, models, wc, trial)
+            trial_fn = partial(run_trial, world, scene, m, inputs, wc, trial)
             (r, _), c, w = _cpu(trial_fn)
             per[m].append((r["sim_time_s"], w, c))
     for m, vals in per.items():

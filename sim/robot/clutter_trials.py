@@ -12,7 +12,7 @@ A work item is one scene (:class:`SceneItem`). In a worker process it
 
 A trial: the method's approach plan (:mod:`sim.robot.clutter_controllers`) from the palm's start
 to the grasp point, then the same grasp for every method (settle at the grasp point, close the
-fingers and curl the thumb's tip, then close the thumb, lift ``lift_m``, hold). The World is
+fingers and curl the thumb's tip, then close the thumb, lift ``lift.height_m``, hold). The World is
 stepped one physics step at a time (``control_substeps = 1``); the controller (palm IK step
 and hand command) runs every ``control_substeps`` physics steps of the configured world, the
 controller period of the CDS trials, and after *every* physics step the contacts are logged
@@ -30,7 +30,7 @@ import math
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pybullet as pb
@@ -58,6 +58,7 @@ from sim.robot.clutter_controllers import (
 from sim.robot.clutter_scene import ClutterScene
 from sim.robot.clutter_world import reset_clutter_world
 from sim.robot.grasp_check import GraspCriteria, GraspMonitor, GraspResult
+from sim.robot.grasp_sequence import FingerClosing, Lift
 from sim.robot.hand_kinematics import HandKinematics, hand_kinematics
 from sim.robot.trials import ROW_COLUMNS
 from sim.robot.world import World, WorldConfig
@@ -77,14 +78,13 @@ class GraspPhaseConfig:
     """The grasp after the approach, the same for every method (m, s, closures in [0, 1]).
 
     ``settle_tol``: the palm within this of the grasp point ends the settle, at most
-    ``settle_s``; the fingers close to ``hand_fingers`` over ``close_fingers_s`` (with the
-    thumb's distal phalanges, so a thumb that the approach left on the target's side, when
-    the palm is low on it, presses the target toward the fingertips instead of pinning its side
-    far above them), then the thumb to ``hand_grasp`` over ``close_thumb_s``; a motor's
-    command never leads its measured closure by more than ``squeeze``, so a finger that the
-    target stops presses on it with the force of that lead instead of the motor's full force
-    (and keeps it through the lift); the palm rises ``lift_m`` in ``lift_m / lift_speed``
-    (minimum jerk) and holds for ``hold_s``.
+    ``settle_s``; then the ``closing`` (the fingers' closures include the thumb's distal
+    phalanges, so a thumb that the approach left on the target's side, when the palm is low on
+    it, presses the target toward the fingertips instead of pinning its side far above them); a
+    motor's command never leads its measured closure by more than ``squeeze``, so a finger that
+    the target stops presses on it with the force of that lead instead of the motor's full force
+    (and keeps it through the lift); the ``lift`` follows minimum jerk, then the hand holds for
+    ``hold_s``.
     ``rest_q``: the IK's null-space posture of (torso pitch, torso yaw, shoulder roll, shoulder
     pitch), rad.
     """
@@ -92,12 +92,8 @@ class GraspPhaseConfig:
     settle_tol: float
     settle_s: float
     squeeze: float
-    close_fingers_s: float
-    close_thumb_s: float
-    hand_fingers: tuple[float, ...]
-    hand_grasp: tuple[float, ...]
-    lift_m: float
-    lift_speed: float
+    closing: FingerClosing
+    lift: Lift
     hold_s: float
     rest_q: tuple[float, float, float, float]
 
@@ -140,6 +136,16 @@ class SceneItem:
     @property
     def key(self) -> str:
         return f"seed{self.scene.seed}/scene_{self.scene.index:02d}"
+
+
+class PlanInputs(NamedTuple):
+    """What the methods plan from: the hand's fingertip kinematics, the scene's descriptors
+    (``"seen"``: rendered by the robot's cameras, ``"oracle"``: the scene's true edges) and the
+    DMP models (:func:`load_models`)."""
+
+    kin: HandKinematics
+    descriptors: dict[str, ECVDs]
+    models: dict[str, Any]
 
 
 @dataclass
@@ -223,13 +229,12 @@ def plan_approach(
     start: NDArray,
     start_rotation: NDArray,
     scene: ClutterScene,
-    descriptors: dict[str, ECVDs],
-    models: dict[str, Any],
-    kin: HandKinematics,
+    inputs: PlanInputs,
     cfg: ApproachConfig,
 ) -> ApproachPlan:
     """The approach of ``method`` (:mod:`sim.robot.clutter_controllers`) from the palm's start
     position and axes; the palm turns to the grasp orientation in the same way for all."""
+    kin, models = inputs.kin, inputs.models
     rot = orientation_schedule(t, start_rotation, scene.grasp, cfg.orient_s)
     if method == "via_points":
         return via_point_plan(t, start, rot, scene.grasp, cfg)
@@ -237,17 +242,16 @@ def plan_approach(
         return dmp_plan(t, start, rot, scene.grasp, models["standard"], kin, cfg)
     if method in PARTS:
         parts = PARTS[method]
-        d = descriptors["oracle" if parts.oracle else "seen"]
+        d = inputs.descriptors["oracle" if parts.oracle else "seen"]
         return ecvd_dmp_plan(t, start, rot, scene.grasp, d, models, kin, cfg, parts)
     raise ValueError(f"unknown method {method!r}; known: via_points, dmp, {sorted(PARTS)}")
 
 
 def _schedule(cfg: GraspPhaseConfig, dt: float) -> dict[str, int]:
-    lift_s = cfg.lift_m / cfg.lift_speed
     return {
-        "close_fingers": max(1, round(cfg.close_fingers_s / dt)),
-        "close_thumb": max(1, round(cfg.close_thumb_s / dt)),
-        "lift": max(1, round(lift_s / dt)),
+        "close_fingers": max(1, round(cfg.closing.fingers_s / dt)),
+        "close_thumb": max(1, round(cfg.closing.thumb_s / dt)),
+        "lift": max(1, round(cfg.lift.duration_s / dt)),
         "hold": max(1, round(cfg.hold_s / dt)),
     }
 
@@ -259,13 +263,13 @@ def _references(plan: ApproachPlan, cfg: GraspPhaseConfig, dt: float, settle_tic
     for _ in range(settle_ticks):
         yield "settle", g, r, q_end
     n = _schedule(cfg, dt)
-    fingers = np.maximum(q_end, np.asarray(cfg.hand_fingers, dtype=float))
+    fingers = np.maximum(q_end, np.asarray(cfg.closing.fingers, dtype=float))
     for _ in range(n["close_fingers"]):
         yield "close_fingers", g, r, fingers
-    grasp = np.maximum(fingers, np.asarray(cfg.hand_grasp, dtype=float))
+    grasp = np.maximum(fingers, np.asarray(cfg.closing.grasp, dtype=float))
     for _ in range(n["close_thumb"]):
         yield "close_thumb", g, r, grasp
-    up = np.array([0.0, 0.0, cfg.lift_m])
+    up = np.array([0.0, 0.0, cfg.lift.height_m])
     for k in range(1, n["lift"] + 1):  # minimum jerk: no jolt on the fresh grasp
         yield "lift", g + up * float(min_jerk(k / n["lift"])), r, grasp
     for _ in range(n["hold"]):
@@ -274,11 +278,9 @@ def _references(plan: ApproachPlan, cfg: GraspPhaseConfig, dt: float, settle_tic
 
 def run_trial(
     world: World,
-    kin: HandKinematics,
     scene: ClutterScene,
     method: str,
-    descriptors: dict[str, ECVDs],
-    models: dict[str, Any],
+    inputs: PlanInputs,
     world_cfg: WorldConfig,
     cfg: ClutterTrialConfig,
     keep_log: bool = False,
@@ -309,7 +311,7 @@ def run_trial(
         t = np.arange(round(a.run_s / dt) + 1) * dt
         start, start_rotation = world.palm_position(), world.palm_rotation()
         t0 = time.perf_counter()
-        plan = plan_approach(method, t, start, start_rotation, scene, descriptors, models, kin, a)
+        plan = plan_approach(method, t, start, start_rotation, scene, inputs, a)
         plan_ms = 1e3 * (time.perf_counter() - t0)
         # the windowed check of ContactLog decides penetration, not the monitor's per-step one
         monitor = GraspMonitor(world, replace(cfg.criteria, max_penetration=np.inf))
@@ -488,14 +490,13 @@ def run_scene(item: SceneItem) -> SceneResult:
     models = load_models(item.models_dir)
     world, kin = trial_world(item.world, item.trial.hand_grid)
     seen, oracle, pair = observe(world, item.scene, item.vision, item.trial.oracle_spacing)
-    descriptors = {"seen": seen, "oracle": oracle}
+    inputs = PlanInputs(kin, {"seen": seen, "oracle": oracle}, models)
     vision = vision_errors(seen, item.scene, pair.centre)
     rows, logs = [], {}
     for k, m in enumerate(item.methods):
         row, log = run_trial(
-            world, kin, item.scene, m, descriptors, models, item.world, item.trial,
-            item.keep_logs, fresh=k == 0,
-        )  # fmt: skip
+            world, item.scene, m, inputs, item.world, item.trial, item.keep_logs, fresh=k == 0
+        )
         rows.append(row)
         if log is not None:
             logs[m] = log
@@ -531,6 +532,7 @@ __all__ = [
     "PHASES",
     "ClutterTrialConfig",
     "GraspPhaseConfig",
+    "PlanInputs",
     "SceneItem",
     "SceneResult",
     "failed_rows",

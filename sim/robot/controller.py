@@ -52,6 +52,7 @@ from numpy.typing import NDArray
 
 from models.cds import CDS
 from models.rest_posture import RestPostureModel
+from sim.robot.grasp_sequence import FingerClosing, Lift
 from sim.robot.hand_extent import footprint_of
 from sim.robot.perception import PerceptionConfig, Tracker
 from sim.robot.planning import (
@@ -70,44 +71,64 @@ __all__ = ["CDSController", "ControllerConfig", "model_references"]
 
 
 @dataclass(frozen=True)
+class HandPostures:
+    """The hand attractors of the reach (closures in [0, 1] of the 9 motors): ``open`` the
+    pre-shape the hand opens toward, ``contact`` the attractor near the target, ``obstacle``
+    the flexed configuration while an obstacle is near; the opening is capped at
+    ``max_opening`` (units of the model's hand state at its typical start), and at
+    ``obstacle_max_opening`` while the obstacle configuration is the attractor (segment 1 until
+    the palm has cleared the obstacle): 0 holds the fingers flexed away from it."""
+
+    open: tuple[float, ...]
+    contact: tuple[float, ...]
+    obstacle: tuple[float, ...]
+    max_opening: float
+    obstacle_max_opening: float
+
+
+@dataclass(frozen=True)
+class FinalApproach:
+    """The grasp phase's last millimetres: the palm goes them at ``speed`` (m/s); the fingers
+    close once it is within ``tol`` (m) and slower than ``still_speed`` (m/s), or after ``s``
+    (s)."""
+
+    tol: float
+    s: float
+    speed: float
+    still_speed: float
+
+
+@dataclass(frozen=True)
+class RestMapping:
+    """The rest-posture model's human joints (trunk pitch, trunk yaw, shoulder abduction,
+    shoulder flexion) -> iCub (torso_pitch, torso_yaw, r_shoulder_roll, r_shoulder_pitch):
+    ``q_robot = offset + sign * q_human`` (rad), the IK's null-space posture when ``use``."""
+
+    use: bool
+    sign: tuple[float, float, float, float]
+    offset: tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
 class ControllerConfig:
     """Controller parameters (m, s, px, closures in [0, 1], rad).
 
     ``eye_gain``: robot px -> model px (sign: target-minus-centre -> gaze-minus-target).
-    ``rest_sign`` / ``rest_offset``: human rest joints (trunk pitch, trunk yaw, shoulder
-    abduction, shoulder flexion) -> iCub (torso_pitch, torso_yaw, r_shoulder_roll,
-    r_shoulder_pitch): ``q_robot = offset + sign * q_human``.
+    Algorithm 1 ends with the palm within ``grasp_tol`` of the grasp point, or ``settle_s``
+    after the arm DS converged; then the final approach, the closing and the lift.
     """
 
     arm_frame: str
     eye_gain: float
     #: robot m per model m; None: per trial, start distance / the model's typical start distance
     arm_scale: float | None
-    hand_open: tuple[float, ...]
-    hand_contact: tuple[float, ...]
-    hand_obstacle: tuple[float, ...]
-    hand_fingers: tuple[float, ...]
-    hand_grasp: tuple[float, ...]
-    max_opening: float
-    #: largest hand opening while the obstacle configuration is the hand attractor (segment 1
-    #: until the palm has cleared the obstacle): 0 holds the fingers flexed away from it
-    obstacle_max_opening: float
+    hand: HandPostures
     grasp_tol: float
-    #: grasp phase: the palm goes the last few mm at ``approach_speed`` (m/s); the fingers close
-    #: once it is within ``approach_tol`` (m) and slower than ``still_speed`` (m/s), or after
-    #: ``approach_s`` (s)
-    approach_tol: float
-    approach_s: float
-    approach_speed: float
-    still_speed: float
     settle_s: float
-    close_fingers_s: float
-    close_thumb_s: float
-    lift: float
-    lift_speed: float
-    use_rest_posture: bool
-    rest_sign: tuple[float, float, float, float]
-    rest_offset: tuple[float, float, float, float]
+    approach: FinalApproach
+    closing: FingerClosing
+    lift: Lift
+    rest_posture: RestMapping
     gaze_at_obstacle: bool
     #: feedback gain (1/s) of the gaze on the camera's error to the eye DS state
     gaze_feedback: float
@@ -130,8 +151,8 @@ def hand_extents(world: World, cfg: ControllerConfig, n_between: int = 6) -> Han
     """The planner's footprints of the hand (:class:`~sim.robot.via_planning.HandExtents`):
     the reach pre-shape with the open hand, the obstacle configuration, and every closure on
     the way between the open hand and the obstacle configuration (``n_between`` steps)."""
-    op, contact = np.asarray(cfg.hand_open, float), np.asarray(cfg.hand_contact, float)
-    obst = np.asarray(cfg.hand_obstacle, float)
+    op, contact = np.asarray(cfg.hand.open, float), np.asarray(cfg.hand.contact, float)
+    obst = np.asarray(cfg.hand.obstacle, float)
     reach = np.vstack([world.hand_points(op), world.hand_points(contact)])
     way = [world.hand_points(op + t * (obst - op)) for t in np.linspace(0.0, 1.0, n_between)]
     way += [world.hand_points(contact + t * (obst - contact)) for t in (0.25, 0.5, 0.75)]
@@ -164,7 +185,7 @@ class CDSController:
         self.rest_model = rest_model
         self.config = config
         self.arm_ref_, self.hand_unit_ = model_references(cds)
-        self._open = np.asarray(self.config.hand_open, dtype=float)
+        self._open = np.asarray(self.config.hand.open, dtype=float)
         self._n_sub = stable_substeps(cds, world.dt)
         self._n_sub_eye = stable_substeps(cds, world.dt, ("eye",))
         c = self.config
@@ -204,11 +225,12 @@ class CDSController:
         return StateMap(tuple(map(tuple, rot)), cfg.eye_gain, self.arm_scale_)
 
     def _rest(self, palm_ref: NDArray[np.float64], target: NDArray[np.float64]):
-        if self.rest_model is None or not self.config.use_rest_posture:
+        rp = self.config.rest_posture
+        if self.rest_model is None or not rp.use:
             return None
         x = table_axes().T @ (palm_ref - target)
         q = self.rest_model.predict(x)
-        return np.asarray(self.config.rest_offset) + np.asarray(self.config.rest_sign) * q
+        return np.asarray(rp.offset) + np.asarray(rp.sign) * q
 
     def _opening_of(self, q9: NDArray[np.float64], attr: NDArray[np.float64]) -> float:
         d = self._open - attr
@@ -255,7 +277,7 @@ class CDSController:
             self._enter_segment(1, self.plan.via, rescale=True)
         else:
             self._enter_segment(2, self.grasp_goal, rescale=first)
-            self.hand_attr = np.asarray(self.config.hand_contact, dtype=float)
+            self.hand_attr = np.asarray(self.config.hand.contact, dtype=float)
 
     def _enter_segment(
         self, segment: int, attractor: NDArray[np.float64], rescale: bool = False
@@ -270,7 +292,7 @@ class CDSController:
         self.xi_e = None  # re-read from the camera at the next step (new visual target)
         if segment == 1:
             self.hand_attr = np.asarray(
-                self.config.hand_obstacle if self.plan.flexed else self.config.hand_contact,
+                self.config.hand.obstacle if self.plan.flexed else self.config.hand.contact,
                 dtype=float,
             )
         # xi_h from the current hand command relative to the new attractor (hand "encoders")
@@ -297,7 +319,7 @@ class CDSController:
         self.replan_ticks: list[int] = []
         self.segment_ticks: list[int] = []
         self.tick = 0
-        self.hand_attr = np.asarray(self.config.hand_contact, dtype=float)
+        self.hand_attr = np.asarray(self.config.hand.contact, dtype=float)
         self.hand_released = True
         self._phase_t0 = 0.0
         self.tracker.reset()
@@ -389,7 +411,7 @@ class CDSController:
             self.hand_released = False
             self._enter_segment(2, self.grasp_goal, rescale=True)
             if self.plan.flexed:
-                self.hand_attr = np.asarray(cfg.hand_obstacle, dtype=float)
+                self.hand_attr = np.asarray(cfg.hand.obstacle, dtype=float)
             else:
                 self.hand_released = True
         if self.segment == 2:
@@ -402,7 +424,7 @@ class CDSController:
                 )
                 if far:
                     self.hand_released = True
-                    self.hand_attr = np.asarray(cfg.hand_contact, dtype=float)
+                    self.hand_attr = np.asarray(cfg.hand.contact, dtype=float)
         gaze_point = self.gaze_point(objects)
         if self.xi_e is None:
             self.xi_e = self.smap.eye_to_model(self._retinal(gaze_point))
@@ -411,9 +433,9 @@ class CDSController:
         self.xi_e, xi_a, self.xi_h = self._cds_step((self.xi_e, xi_a, self.xi_h), dt, self._n_sub)
         self._xe_next = self.xi_e
         self.p_ref = self.attractor + self.smap.arm_to_robot(xi_a)
-        o = min(cfg.max_opening, _norm(self.xi_h) / self.hand_unit_)
+        o = min(cfg.hand.max_opening, _norm(self.xi_h) / self.hand_unit_)
         if not self.hand_released:
-            o = min(o, cfg.obstacle_max_opening)
+            o = min(o, cfg.hand.obstacle_max_opening)
         q9 = self.hand_attr + o * (self._open - self.hand_attr)
         self.q9_cmd = np.minimum(np.maximum(q9, 0.0), 1.0)
         if self.segment == 2:
@@ -440,28 +462,28 @@ class CDSController:
         if self.phase == "approach":
             d = self.grasp_at - self.p_ref
             n = _norm(d)
-            step = cfg.approach_speed * dt
+            step = cfg.approach.speed * dt
             self.p_ref = self.grasp_at.copy() if n <= step else self.p_ref + d * (step / n)
             palm = self.world.palm_position()
             speed = _norm(palm - self._last_palm) / dt
             self._last_palm = palm
             err = _norm(palm - self.grasp_at)
-            still = err <= cfg.approach_tol and speed <= cfg.still_speed
-            if still or t >= cfg.approach_s:
+            still = err <= cfg.approach.tol and speed <= cfg.approach.still_speed
+            if still or t >= cfg.approach.s:
                 self.phase = "close"
                 self._phase_t0 = self.world.time
         elif self.phase == "close":
-            if t < cfg.close_fingers_s:
-                self.q9_cmd = np.asarray(cfg.hand_fingers, dtype=float)
+            if t < cfg.closing.fingers_s:
+                self.q9_cmd = np.asarray(cfg.closing.fingers, dtype=float)
             else:
-                self.q9_cmd = np.asarray(cfg.hand_grasp, dtype=float)
-            if t >= cfg.close_fingers_s + cfg.close_thumb_s:
+                self.q9_cmd = np.asarray(cfg.closing.grasp, dtype=float)
+            if t >= cfg.closing.duration_s:
                 self.phase = "lift"
                 self._phase_t0 = self.world.time
         elif self.phase in ("lift", "hold"):
-            rise = min(cfg.lift, cfg.lift_speed * t)
+            rise = min(cfg.lift.height_m, cfg.lift.speed * t)
             self.p_ref = self.grasp_at + np.array([0.0, 0.0, rise])
-            if rise >= cfg.lift:
+            if rise >= cfg.lift.height_m:
                 self.phase = "hold"
 
     # -- results ----------------------------------------------------------------------------
