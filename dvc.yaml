@@ -83,6 +83,7 @@ stages:
       - out/report/analysis.json
       - out/report/lags.parquet
       - out/report/d_safety.json
+      - out/report/human_lag.json
     metrics:
       - out/metrics/analyze.json:
           cache: false
@@ -204,7 +205,7 @@ stages:
           template: linear
           title: Held-out trajectory RMSE over the number of Gaussians, per DS and option
   validate:
-    cmd: pipeline validate --params params.yaml --models out/models --d-safety out/report/d_safety.json --out out/trials --metrics out/metrics/validate_cds.json --rerun out/rerun/validate_cds.rrd --experiment cds --plots out/plots --timing out/timing
+    cmd: pipeline validate --params params.yaml --models out/models --d-safety out/report/d_safety.json --human-lag out/report/human_lag.json --out out/trials --metrics out/metrics/validate_cds.json --rerun out/rerun/validate_cds.rrd --experiment cds --plots out/plots --timing out/timing
     deps:
       - analysis/transitions.py
       - models/gated.py
@@ -213,6 +214,7 @@ stages:
       - out/models/cds.npz
       - out/models/rest_posture.npz
       - out/report/d_safety.json
+      - out/report/human_lag.json
       - sim/robot
       - stages/validate.py
       - views/validate.py
@@ -233,6 +235,7 @@ stages:
     params:
       - validate
       - analysis.convergence
+      - analysis.lag
     outs:
       - out/trials/cds.parquet
       - out/trials/cds_summary.json

@@ -362,6 +362,22 @@ def target_lag(
     }
 
 
+@dataclass(frozen=True)
+class ReachLag:
+    """The lag (%) of one reach whose arm arrival is known, a robot trial's: :func:`target_lag`
+    as a picklable callable (``sim.robot.trials.TrialConfig.target_lag``), so the robot is
+    measured as the humans and the model rollouts are.
+
+    Called as ``lag(t, xi_e, xi_a, t_arm)``: ``t`` (n,) s since the reach's start (the
+    controller's start or a perturbation: a rollout's start, gaze dwell counted from there),
+    ``xi_e`` (n, 2) model px, ``xi_a`` (n, 3) m, ``t_arm`` the arrival (s); NaN when undefined."""
+
+    params: LagParams
+
+    def __call__(self, t: np.ndarray, xi_e: np.ndarray, xi_a: np.ndarray, t_arm: float) -> float:
+        return float(target_lag(t, xi_e, xi_a, self.params, t_arm=t_arm)["lag_target"])
+
+
 def trial_lag(
     trial: pd.DataFrame,
     params: LagParams,

@@ -42,6 +42,8 @@ _SCENARIO_STATS: tuple[tuple[str, str, str], ...] = (
     ("min_clearance_m_min", "min_obstacle_clearance_m", "min"),
     ("gaze_arm_lag_pct_mean", "gaze_arm_lag_pct", "mean"),
     ("gaze_arm_lag_pct_sd", "gaze_arm_lag_pct", "std"),
+    ("gaze_arm_lag_pct_n", "gaze_arm_lag_pct", "n_valid"),
+    ("gaze_arm_lag_conv_pct_mean", "gaze_arm_lag_conv_pct", "mean"),
     ("ctrl_ms_mean", "ctrl_ms_mean", "mean"),
     ("ctrl_ms_max", "ctrl_ms_max", "max"),
     ("replan_latency_steps_mean", "replan_latency_steps", "mean"),
@@ -76,12 +78,57 @@ def _aggregate(s: pd.Series, how: str) -> Any:
     return _AGGREGATES[how](s) if how in _AGGREGATES else _stat(s, how)
 
 
+#: the human condition each scenario's gaze-arm lag is compared with (analysis.json ``lag``)
+HUMAN_CONDITION = {
+    "free": "free",
+    "obstacle": "obstacle",
+    "target_perturbed": "free",
+    "obstacle_perturbed": "obstacle",
+}
+#: the robot's lag in these scenarios must be like the humans' (issue 11): mean within
+#: ``LAG_MEAN_PP`` of theirs, sd under ``LAG_SD_PP``
+LAG_SCENARIOS = ("free", "obstacle")
+LAG_MEAN_PP = 10.0
+LAG_SD_PP = 20.0
+
+
+def _lag_beside_human(
+    ours: pd.DataFrame, human: dict[str, Any] | None
+) -> tuple[dict[str, Any], bool]:
+    """Per scenario: the robot's gaze-arm lag (the humans' definition; mean, sd, n) beside the
+    humans' of the same condition (analysis.json ``lag``, None without it), and the convergence
+    lag; and whether the free and obstacle scenarios are like the humans'."""
+    per, like = {}, human is not None
+    for scenario, g in ours.groupby("scenario", sort=False):
+        h = (human or {}).get(HUMAN_CONDITION.get(scenario, ""), {})
+        mean, sd = _stat(g["gaze_arm_lag_pct"], "mean"), _stat(g["gaze_arm_lag_pct"], "std")
+        per[scenario] = {
+            "mean": mean,
+            "sd": sd,
+            "n": int(pd.to_numeric(g["gaze_arm_lag_pct"], errors="coerce").notna().sum()),
+            "n_trials": len(g),
+            "human_mean": _f(h.get("mean")),
+            "human_sd": _f(h.get("sd")),
+            "conv_mean": _stat(g["gaze_arm_lag_conv_pct"], "mean"),
+        }
+        if scenario in LAG_SCENARIOS:
+            r = per[scenario]
+            like = like and None not in (mean, sd, r["human_mean"])
+            like = like and abs(mean - r["human_mean"]) <= LAG_MEAN_PP and sd < LAG_SD_PP
+    return per, like and all(s in per for s in LAG_SCENARIOS)
+
+
 def summarise(
-    table: pd.DataFrame, failure_classes: tuple[str, ...], control_period_s: float
+    table: pd.DataFrame,
+    failure_classes: tuple[str, ...],
+    control_period_s: float,
+    human_lag: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Per method and scenario: n, success rate, failure counts, clearance, penetration, lag,
     timing, re-plan latency and compute; the real-time factor; and the done criteria of the CDS
-    validation. ``control_period_s``: the controller's period, the budget of a re-plan."""
+    validation. ``control_period_s``: the controller's period, the budget of a re-plan;
+    ``human_lag``: analysis.json's ``lag`` (per condition ``mean``, ``sd``), which the robot's
+    gaze-arm lag is compared with (None: not compared, the criterion fails)."""
     out: dict[str, Any] = {"scenarios": {}}
     derived = table.assign(
         realtime_factor=_ratio(table["sim_time_s"], table["wall_time_s"]),
@@ -118,19 +165,11 @@ def summarise(
         "cpu_median": _stat(rt_cpu, "median"),
         "cpu_min": _stat(rt_cpu, "min"),
     }
-    free = ours[ours["scenario"] == "free"]
+    per_lag, lag_like = _lag_beside_human(ours, human_lag)
     out["gaze_arm_lag_pct"] = {
-        "robot_free_mean": _stat(free["gaze_arm_lag_pct"], "mean"),
-        "robot_free_sd": _stat(free["gaze_arm_lag_pct"], "std"),
-        "robot_all_mean": _stat(ours["gaze_arm_lag_pct"], "mean"),
+        "definition": "analysis.lag (gaze entry on the target / arm arrival, from the start)",
         "paper_human_free": pv.LAG_FREE.mean,
-        "per_scenario": {
-            scenario: {
-                "mean": _stat(g["gaze_arm_lag_pct"], "mean"),
-                "sd": _stat(g["gaze_arm_lag_pct"], "std"),
-            }
-            for scenario, g in ours.groupby("scenario", sort=False)
-        },
+        "per_scenario": per_lag,
     }
     out["done"] = {
         "success_ge_90pct_every_scenario": bool(per) and all(v["success_rate"] >= 0.9 for v in per),
@@ -145,6 +184,7 @@ def summarise(
         "realtime_factor_median_ge_3": (out["realtime_factor"]["median"] or 0.0) >= 3.0,
         "plan_compute_within_control_period": (out["plan_compute_ms"]["worst"] or math.inf)
         <= 1e3 * control_period_s,
+        "gaze_lag_like_humans": lag_like,
     }
     out["n_trials"] = len(table)
     return out

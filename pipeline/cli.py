@@ -59,7 +59,7 @@ OUTPUTS = {
     "preprocess quality": "out/metrics/preprocess.json, out/rerun/preprocess.rrd",
     "trained models": "out/models/ (selection.json, *.npz), out/metrics/train.json",
     "train view": "out/rerun/train.rrd",
-    "analysis": "out/report/analysis.json, out/report/d_safety.json",
+    "analysis": "out/report/analysis.json, out/report/d_safety.json, out/report/human_lag.json",
     "report": "out/report/report.html (and report.md)",
     "robot trials": "out/trials/cds.parquet, out/metrics/validate_cds.json",
     "robot view": "out/rerun/validate_cds.rrd",

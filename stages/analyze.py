@@ -7,8 +7,10 @@ and, for synthetic cohorts, the generator's ground truth from the raw files' met
 * ``analysis.json``: nested figures (``lag.free.mean``, ``anova.subject.p``, ...);
 * ``lags.parquet``: one row per analysed trial, with the true values beside the estimates when
   known;
-* ``d_safety.json``: the human safety distance alone (``mean_m``, ``sd_m``, ``n_trials``), the
-  one figure the robot trials use, so that they rerun only when it changes.
+* ``d_safety.json``: the human safety distance alone (``mean_m``, ``sd_m``, ``n_trials``), and
+  ``human_lag.json``: the gaze-arm lag per condition alone (``free``, ``obstacle``: ``mean``,
+  ``sd``, ``n``), the figures the robot trials use (the via-point distance; the lag the robot's
+  is compared with), so that they rerun only when these change.
 """
 
 from __future__ import annotations
@@ -68,6 +70,12 @@ def run(
     write_json(
         out_dir / "d_safety.json", {"mean_m": ds["mean"], "sd_m": ds["sd"], "n_trials": ds["n"]}
     )
+    human_lag = {
+        c: {k: result["lag"][c][k] for k in ("mean", "sd", "n")}
+        for c in ("free", "obstacle")
+        if c in result["lag"]
+    }
+    write_json(out_dir / "human_lag.json", human_lag)
     if metrics_path is not None:
         write_json(metrics_path, headline(result, HEADLINE), sort_keys=False)
     if plots_dir is not None:
@@ -120,5 +128,5 @@ def main(
     result = run(args.clean, args.out, lag, stats, args.raw, args.metrics, args.plots)
     for line in summary_lines(result):
         print(f"analyze: {line}")
-    print(f"analyze: wrote {Path(args.out) / 'analysis.json'} and d_safety.json")
+    print(f"analyze: wrote {Path(args.out) / 'analysis.json'}, d_safety.json and human_lag.json")
     return 0

@@ -13,7 +13,9 @@ seeded trials per method and scenario (``free``, ``obstacle``, ``target_perturbe
 
 The via-point distance ``d_safety`` is the human one of the analyze stage's ``d_safety.json``
 times ``d_safety_scale`` (1/2, section V), unless ``d_safety`` gives it in metres. The robot's
-convergence lag uses ``analysis.convergence.fraction``, as the train stage does.
+gaze-arm lag is measured in both definitions the train stage uses: ``analysis.lag`` (the
+humans'), compared per scenario with the humans' of the same condition (the analyze stage's
+``human_lag.json``), and ``analysis.convergence``.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from typing import Any
 
 import pandas as pd
 
-from analysis.lag import ConvergenceLag
+from analysis.lag import ConvergenceLag, LagParams, ReachLag
 from analysis.robot_trials import summarise
 from artifacts import headline, write_csv, write_json, write_parquet
 from artifacts.checks import check, check_each
@@ -63,16 +65,24 @@ class ValidateConfig:
 
 
 HELP = "PyBullet trials of the CDS on the simulated iCub"
-PARAMS = {"cfg": ("validate", ValidateConfig), "lag": ("analysis.convergence", ConvergenceLag)}
+PARAMS = {
+    "cfg": ("validate", ValidateConfig),
+    "lag": ("analysis.convergence", ConvergenceLag),
+    "target_lag": ("analysis.lag", LagParams),
+}
 OVERRIDES = {"cfg": {"n_trials": "trials"}}
 USES_EXECUTOR = True
-INPUTS = ("models", "d_safety")
+INPUTS = ("models", "d_safety", "human_lag")
 
 
 def trial_config(
-    cfg: ValidateConfig, lag: ConvergenceLag, human_d_safety: dict | None
+    cfg: ValidateConfig,
+    lag: ConvergenceLag,
+    human_d_safety: dict | None,
+    target_lag: LagParams | None = None,
 ) -> TrialConfig:
-    """The trial setup with the run-time values: the robot's d_safety and the lag threshold."""
+    """The trial setup with the run-time values: the robot's d_safety and both lag
+    definitions (``target_lag`` None: the humans' one is not measured)."""
     if cfg.d_safety is not None:
         d = cfg.d_safety
     elif human_d_safety is None:
@@ -84,6 +94,7 @@ def trial_config(
         cfg.trial,
         controller=replace(ctl, planning=replace(ctl.planning, d_safety=d)),
         lag_rel_threshold=lag.fraction,
+        target_lag=None if target_lag is None else ReachLag(target_lag),
     )
 
 
@@ -96,17 +107,17 @@ def run(
     experiment: str = "cds",
     d_safety_path: Path | str | None = None,
     map_fn: MapFn | None = None,
+    target_lag: LagParams | None = None,
+    human_lag_path: Path | str | None = None,
 ) -> dict[str, Any]:
     """The whole stage; returns the full summary (``<out>/<experiment>_summary.json``), of
     which the headline figures go to ``side.metrics`` and the success per scenario to
     ``side.plots`` (trials in spec order, whatever ``map_fn``). Wall-clock timings go to
-    ``side.timing_dir(out_dir)``."""
-    human = None
-    if d_safety_path is not None:
-        if not Path(d_safety_path).is_file():
-            raise StageError(f"{d_safety_path}: missing (run the analyze stage)")
-        human = json.loads(Path(d_safety_path).read_text())
-    tcfg = trial_config(cfg, lag, human)
+    ``side.timing_dir(out_dir)``. ``human_lag_path``: the analyze stage's ``human_lag.json``,
+    the humans' lags the robot's are compared with."""
+    human = _read_json(d_safety_path)
+    human_lag = _read_json(human_lag_path)
+    tcfg = trial_config(cfg, lag, human, target_lag)
     specs = trial_specs(
         experiment, cfg.methods, cfg.scenarios, cfg.n_trials, cfg.seed, cfg.rerun_trials
     )
@@ -120,7 +131,7 @@ def run(
     write_parquet(timing, timing_dir / f"{experiment}.parquet")
     wc = tcfg.world
     metrics = summarise(
-        table, FAILURE_CLASSES + SWEEP_FAILURES, wc.control_substeps / wc.physics_hz
+        table, FAILURE_CLASSES + SWEEP_FAILURES, wc.control_substeps / wc.physics_hz, human_lag
     )
     metrics["d_safety_m"] = tcfg.controller.planning.d_safety
     metrics["d_safety_source"] = "params validate.d_safety" if human is None else str(d_safety_path)
@@ -144,6 +155,14 @@ def run(
     return metrics
 
 
+def _read_json(path: Path | str | None) -> dict | None:
+    if path is None:
+        return None
+    if not Path(path).is_file():
+        raise StageError(f"{path}: missing (run the analyze stage)")
+    return json.loads(Path(path).read_text())
+
+
 def headline_keys(metrics: dict[str, Any]) -> list[str]:
     """Per method and scenario: n, success rate, obstacle collisions, lag; and the criteria."""
     per = ("n", "success_rate", "failures.obstacle_collision", "gaze_arm_lag_pct_mean")
@@ -165,12 +184,14 @@ def summary_lines(metrics: dict[str, Any]) -> list[str]:
     """One line per scenario for the terminal."""
     lines = []
     nan = float("nan")
+    human = metrics.get("gaze_arm_lag_pct", {}).get("per_scenario", {})
     for name, s in metrics["scenarios"].items():
         fails = {k: v for k, v in s["failures"].items() if v}
         lat = s["replan_latency_steps_max"]
         lines.append(
             f"{name}: {100 * s['success_rate']:.0f} % of {s['n']}, failures {fails or 'none'}, "
-            f"lag {s['gaze_arm_lag_pct_mean'] or nan:.0f} %, "
+            f"lag {s['gaze_arm_lag_pct_mean'] or nan:.0f} ± {s['gaze_arm_lag_pct_sd'] or nan:.0f}"
+            f" % (human {human.get(name, {}).get('human_mean') or nan:.0f} %), "
             f"ctrl {s['ctrl_ms_mean'] or nan:.2f} ms/step, "
             f"re-plan {'-' if lat is None else f'{lat:.0f} step(s)'}, "
             f"penetration max {1e3 * (s['max_penetration_m_max'] or 0.0):.1f} mm, "
@@ -191,14 +212,24 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_trial_outputs(p, "out/metrics/validate_cds.json")
     p.add_argument("--experiment", default="cds", help="name of the trials table")
     p.add_argument("--d-safety", type=Path, default=None, help="the analyze stage's d_safety.json")
+    p.add_argument(
+        "--human-lag", type=Path, default=None,
+        help="the analyze stage's human_lag.json (the lags the robot's are compared with)",
+    )  # fmt: skip
     p.add_argument("--trials", type=int, default=None, help="trials per scenario")
     add_paths(p, "plots", "timing")
 
 
-def main(args: argparse.Namespace, map_fn: MapFn, cfg: ValidateConfig, lag: ConvergenceLag) -> int:
+def main(
+    args: argparse.Namespace,
+    map_fn: MapFn,
+    cfg: ValidateConfig,
+    lag: ConvergenceLag,
+    target_lag: LagParams,
+) -> int:
     m = run(
         args.models, args.out, cfg, lag, SideOutputs.of(args), args.experiment, args.d_safety,
-        map_fn,
+        map_fn, target_lag, args.human_lag,
     )  # fmt: skip
     for line in summary_lines(m):
         print(f"validate: {line}")

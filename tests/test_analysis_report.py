@@ -259,6 +259,9 @@ def test_stages_write_their_outputs(clean, tmp_path):
     assert a["bootstrap"]["n_boot"] == 200 and a["mixed_model"]["n_groups"] == 3
     ds = json.loads((out / "d_safety.json").read_text())
     assert ds["mean_m"] == pytest.approx(a["d_safety"]["mean"]) and ds["n_trials"] > 0
+    human_lag = json.loads((out / "human_lag.json").read_text())
+    assert set(human_lag) == {"free", "obstacle"}
+    assert human_lag["obstacle"]["mean"] == pytest.approx(a["lag"]["obstacle"]["mean"])
     argv = ["report", "--analysis", str(out / "analysis.json"), "--clean", str(clean_dir)]
     argv += ["--models", str(tmp_path / "none"), "--trials", str(tmp_path / "none")]
     assert cli([*argv, "--out", str(out), "--params", str(params)]) == 0

@@ -5,7 +5,8 @@ configuration, then two experiments (``dvc exp run -S``):
 
 * a preprocessing parameter: every stage below ``preprocess`` reruns, ``record`` does not;
 * a statistics parameter of the analysis: ``analyze`` and ``report`` rerun, the robot trials
-  (``validate``, which reads only the analysis' ``d_safety.json``) and the training do not.
+  (``validate``, which reads only the analysis' ``d_safety.json`` and ``human_lag.json``) and the
+  training do not.
 
 Which stages ran is read from DVC's own output (``Running stage 'x'`` / ``Stage 'x' didn't
 change, skipping``); ``dvc status`` must then be clean. The same run checks that
@@ -178,7 +179,7 @@ def test_a_preprocessing_parameter_reruns_exactly_the_stages_below_preprocess(gr
     assert RECORD in exp["skipped"] and RECORD not in exp["ran"]
     # validate reads the CDS, the rest posture and d_safety.json: it reruns if one changed
     validate_inputs = {"out/models/cds.npz", "out/models/rest_posture.npz",
-                       "out/report/d_safety.json"}  # fmt: skip
+                       "out/report/d_safety.json", "out/report/human_lag.json"}  # fmt: skip
     expected = BELOW_PREPROCESS - (set() if exp["changed"] & validate_inputs else {"validate"})
     assert exp["ran"] == expected, exp["output"][-3000:]
     assert exp["status"] == {}
@@ -188,7 +189,8 @@ def test_an_analysis_parameter_reruns_analyze_and_report_not_the_robot(graph):
     exp = graph["analysis"]
     key, value = ANALYSIS_CHANGE
     assert get_dotted(exp["params"], key) == value
-    assert "out/report/d_safety.json" not in exp["changed"]  # alpha decides tests, not d_safety
+    for robot_input in ("out/report/d_safety.json", "out/report/human_lag.json"):
+        assert robot_input not in exp["changed"]  # alpha decides tests, not d_safety or lags
     assert "out/report/analysis.json" in exp["changed"]
     assert exp["ran"] == {"analyze", "report"}, exp["output"][-3000:]
     assert ALL_STAGES - exp["ran"] <= exp["skipped"]

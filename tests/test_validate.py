@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 from _params import config
 
-from analysis.lag import ConvergenceLag
+from analysis.lag import ConvergenceLag, LagParams
 from analysis.robot_trials import summarise
 from artifacts.timing import is_timing, merge_timing, split_timing
 from models.cds import CDS, CDSConfig
@@ -26,6 +26,7 @@ from tests._shapes import make_cds_demos
 from tests.rrd import rrd_components, rrd_has_blueprint, rrd_summary
 
 LAG = config("analysis.convergence", ConvergenceLag)
+TARGET_LAG = config("analysis.lag", LagParams)
 HUMAN = {"mean_m": 0.142, "sd_m": 0.01, "n_trials": 24}
 
 
@@ -131,19 +132,36 @@ def test_summary_counts_and_done_criteria():
     assert m["done"]["replan_within_one_step"] is True
     assert m["done"]["every_perturbed_trial_perturbed"] is True
     assert m["scenarios"]["target_perturbed"]["n_perturbed"] == 3
-    assert m["gaze_arm_lag_pct"]["robot_free_mean"] == pytest.approx(44.5)
+    assert m["gaze_arm_lag_pct"]["per_scenario"]["free"]["mean"] == pytest.approx(44.5)
+    assert m["done"]["gaze_lag_like_humans"] is False  # no human lags to compare with
     # sim 5 s over wall 1..10 s: the median of the per-trial ratios, not a ratio of sums
     assert m["realtime_factor"]["median"] == pytest.approx(
         np.median(5.0 / (1.0 + np.r_[0:10, 0:10, 0:3]))
     )
 
 
-def test_lag_is_reported_per_scenario():
+def test_lag_is_reported_per_scenario_beside_the_humans():
     rows = _rows({"free": [None] * 4, "obstacle": [None] * 4, "obstacle_perturbed": [None] * 2})
-    per = _summary(rows)["gaze_arm_lag_pct"]["per_scenario"]
+    table = pd.DataFrame(rows, columns=list(ROW_COLUMNS))
+    human = {"free": {"mean": 46.6, "sd": 12.0}, "obstacle": {"mean": 30.0, "sd": 10.0}}
+    m = summarise(table, FAILURE_CLASSES + SWEEP_FAILURES, 4 / 240, human)
+    per = m["gaze_arm_lag_pct"]["per_scenario"]
     assert per["free"]["mean"] == pytest.approx(41.5)  # lags 40 + seed
     assert per["free"]["sd"] == pytest.approx(np.std([40, 41, 42, 43], ddof=1))
+    assert per["free"]["human_mean"] == pytest.approx(46.6)
     assert per["obstacle_perturbed"]["mean"] == pytest.approx(40.5)
+    assert per["obstacle_perturbed"]["human_mean"] == pytest.approx(30.0)  # obstacle humans
+    # free: 5.1 pp from the humans; obstacle: 11.5 pp, over the 10 pp bound
+    assert m["done"]["gaze_lag_like_humans"] is False
+    human["obstacle"]["mean"] = 45.0
+    m = summarise(table, FAILURE_CLASSES + SWEEP_FAILURES, 4 / 240, human)
+    assert m["done"]["gaze_lag_like_humans"] is True
+    rows = _rows({"free": [None] * 4, "obstacle": [None] * 4})
+    for r, lag in zip(rows[:4], (10.0, 80.0, 20.0, 70.0), strict=True):
+        r["gaze_arm_lag_pct"] = lag  # mean 45 %, sd 35 pp: too spread to be like the humans
+    table = pd.DataFrame(rows, columns=list(ROW_COLUMNS))
+    m = summarise(table, FAILURE_CLASSES + SWEEP_FAILURES, 4 / 240, human)
+    assert m["done"]["gaze_lag_like_humans"] is False
 
 
 def test_perturbed_trials_without_a_jump_or_a_latency_fail_the_checks():
@@ -199,7 +217,13 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
     side = SideOutputs(
         tmp_path / "metrics" / "validate_cds.json", rerun=tmp_path / "validate_cds.rrd"
     )
-    m = run(models_dir, tmp_path / "trials", cfg, LAG, side, "cds", d_safety, map_fn)
+    human_lag_path = tmp_path / "human_lag.json"
+    human_lag = {"free": {"mean": 46.6, "sd": 12.0}, "obstacle": {"mean": 46.3, "sd": 10.4}}
+    human_lag_path.write_text(json.dumps(human_lag))
+    m = run(
+        models_dir, tmp_path / "trials", cfg, LAG, side, "cds", d_safety, map_fn, TARGET_LAG,
+        human_lag_path,
+    )  # fmt: skip
     assert calls == [4]
     table = pd.read_parquet(tmp_path / "trials" / "cds.parquet")
     timing = pd.read_parquet(tmp_path / "trials" / "timing" / "cds.parquet")
@@ -233,6 +257,14 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
     assert head["done"] == {k: v for k, v in m["done"].items() if not is_timing(k)}
     assert split_timing(head)[1] == {}  # what dvc.lock hashes: results only
     assert metrics["d_safety_m"] == pytest.approx(0.071)
+    # the robot's gaze-arm lag in the humans' definition, beside theirs (of one trial each, the
+    # criterion is the campaign's: a bool, whatever its value on this test model)
+    lags = m["gaze_arm_lag_pct"]["per_scenario"]
+    for scenario in ("free", "obstacle"):
+        assert 0.0 < by.loc[scenario, "gaze_arm_lag_pct"] < 150.0, by.loc[scenario, "cause"]
+        assert lags[scenario]["human_mean"] == human_lag[scenario]["mean"]
+    assert lags["target_perturbed"]["human_mean"] == human_lag["free"]["mean"]
+    assert isinstance(m["done"].pop("gaze_lag_like_humans"), bool)
     timings = ("realtime_factor_median_ge_3", "plan_compute_within_control_period")
     done = {k: v for k, v in m["done"].items() if k not in timings}
     assert set(timings) <= set(timed["done"])

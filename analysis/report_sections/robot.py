@@ -159,13 +159,18 @@ def _failed_rows(t: pd.DataFrame, limit: int) -> list[list[str]]:
 
 
 def _lag_rows(summary: Mapping[str, Any] | None) -> list[list[str]]:
-    lag = get(summary, "gaze_arm_lag_pct") or {}
-    if lag.get("robot_all_mean") is None:
-        return []
+    """Per scenario: the robot's gaze-arm lag (the humans' definition, mean ± sd and n), the
+    humans' of the same condition, and the robot's convergence lag."""
+    per = (get(summary, "gaze_arm_lag_pct") or {}).get("per_scenario") or {}
     return [
-        ["robot, free scenario", pm(lag.get("robot_free_mean"), lag.get("robot_free_sd"), ".1f")],
-        ["robot, every scenario", num(lag.get("robot_all_mean"), ".1f")],
-        ["paper, human free (analysis definition)", num(lag.get("paper_human_free"), ".2f")],
+        [
+            scenario,
+            pm(v.get("mean"), v.get("sd"), ".1f"),
+            f"{v.get('n', 0)} of {v.get('n_trials', 0)}",
+            pm(v.get("human_mean"), v.get("human_sd"), ".1f"),
+            num(v.get("conv_mean"), ".1f"),
+        ]
+        for scenario, v in per.items()
     ]
 
 
@@ -215,7 +220,12 @@ def experiment_blocks(exp: Experiment, level: float, max_failures: int) -> list:
         blocks.append(table(["done criterion of the CDS validation (method cds)", "met"], rows))
     lag = _lag_rows(exp.summary)
     if lag:
-        blocks.append(table(["gaze-arm lag (convergence definition)", "%"], lag))
+        head = ["scenario", "robot lag (%)", "defined", "humans (%)", "robot, convergence (%)"]
+        cap = (
+            "Gaze-arm lag: the gaze's entry on the target in % of the arm's movement time "
+            "(analysis.lag, the humans' definition), beside the humans' of the same condition"
+        )
+        blocks.append(table(head, lag, caption=cap))
     failed = _failed_rows(t, max_failures)
     if failed:
         n_bad = int((~t["success"].astype(bool)).sum())

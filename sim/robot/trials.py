@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal, get_args
 
@@ -83,6 +84,7 @@ ROW_COLUMNS: tuple[str, ...] = (
     "reach_time_s",
     "min_obstacle_clearance_m",
     "gaze_arm_lag_pct",
+    "gaze_arm_lag_conv_pct",
     "ctrl_ms_mean",
     "ctrl_ms_max",
     "replan_latency_steps",
@@ -157,6 +159,11 @@ class TrialConfig:
     criteria: GraspCriteria
     #: set by the validate stage from ``analysis.convergence.fraction`` (not a params leaf)
     lag_rel_threshold: float = field(default=math.nan, metadata={"param": False})
+    #: the humans' lag definition, set by the validate stage (``analysis.lag``; ``sim`` does not
+    #: import ``analysis``): ``fn(t, xi_e, xi_a, t_arm)`` -> lag (%) of one reach, with ``t``
+    #: (n,) s since its start, ``xi_e`` (n, 2) model px, ``xi_a`` (n, 3) m and the arm's
+    #: arrival ``t_arm`` (s); None: no such lag (NaN)
+    target_lag: Callable[..., float] | None = field(default=None, metadata={"param": False})
 
 
 @dataclass(frozen=True)
@@ -527,14 +534,35 @@ def _summarise(
     col = next((c for c in ctl.collisions if c is not None), None)
     row["via_side"] = col.side if col is not None else None
     row["collision_kind"] = col.kind if col is not None else None
-    # gaze-arm lag toward the target from the motion onset (or the perturbation) until the
-    # lift: the arm arrives during the grasp phase, which holds the palm at the goal
-    stop = lift_start if lift_start is not None else len(records) - 1
+    _gaze_lags(row, records, ctl, end, lift_start, jump_tick, cfg)
+
+
+def _gaze_lags(row, records, ctl, end, lift_start, jump_tick, cfg: TrialConfig) -> None:
+    """The gaze-arm lag toward the target from the motion onset (or the perturbation), in the
+    two definitions the humans and the models are measured by.
+
+    ``gaze_arm_lag_pct``: the analysis stage's (``cfg.target_lag``): the gaze enters the target
+    (the retinal error in model px, the humans' units) at this percentage of the arm's movement
+    time, with the arm's arrival at the end of the final approach, when the palm is at the grasp
+    point and the fingers start to close. ``gaze_arm_lag_conv_pct``: convergence times (each
+    state within ``lag_rel_threshold`` of its start norm), until the lift: the arm arrives
+    during the grasp phase, which holds the palm at the goal."""
     k0 = jump_tick if jump_tick is not None and jump_tick <= end else 0
-    xe = np.array([r["xi_e_target"] for r in records[k0 : stop + 1]])
-    xa = np.array([r["xi_a_target"] for r in records[k0 : stop + 1]])
+    stop = lift_start if lift_start is not None else len(records) - 1
+    span = records[k0 : stop + 1]
+    xe = np.array([r["xi_e_target"] for r in span])
+    xa = np.array([r["xi_a_target"] for r in span])
     dt = float(records[1]["t"] - records[0]["t"]) if len(records) > 1 else 1.0
     lag = float(convergence_lag(xe, xa, dt, cfg.lag_rel_threshold)) if len(xe) > 2 else _nan()
+    row["gaze_arm_lag_conv_pct"] = lag if math.isfinite(lag) else _nan()
+    row["gaze_arm_lag_pct"] = _nan()
+    arrive = next((i for i, r in enumerate(span) if r["phase"] == "close"), None)
+    if cfg.target_lag is None or arrive is None or arrive < 2:
+        return
+    t = np.array([r["t"] for r in span]) - span[0]["t"]
+    gain = abs(ctl.config.eye_gain)  # robot px -> model px
+    k = arrive + 1
+    lag = float(cfg.target_lag(t[:k], gain * xe[:k], xa[:k], float(t[arrive])))
     row["gaze_arm_lag_pct"] = lag if math.isfinite(lag) else _nan()
 
 
