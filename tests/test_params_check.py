@@ -41,7 +41,8 @@ def test_the_cli_check_passes_on_the_repository():
     )  # fmt: skip
     assert res.returncode == 0, res.stderr
     lines = dict(line.split("  <- ") for line in res.stdout.splitlines())
-    assert lines["analysis.lag.fixation_threshold_px = 25.0"] == "analyze, train"
+    # the lag definition: the humans', the models' and the robot's lags are measured by it
+    assert lines["analysis.lag.fixation_threshold_px = 25.0"] == "analyze, train, validate"
     assert lines["validate.trial.controller.planning.margin = 0.03"] == "validate"
     assert lines["source.raw = 'data/raw'"] == "dvc.yaml, report"  # the report's banner
 
