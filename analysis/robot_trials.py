@@ -59,6 +59,8 @@ _SCENARIO_STATS: tuple[tuple[str, str, str], ...] = (
     ("max_penetration_m_mean", "max_penetration_m", "mean"),
     ("max_penetration_m_max", "max_penetration_m", "max"),
     ("min_clearance_m_quantiles", "min_obstacle_clearance_m", "quantiles"),
+    ("n_table_contact", "table_contact_s", "n_positive"),
+    ("table_contact_s_max", "table_contact_s", "max"),
     ("realtime_factor_median", "realtime_factor", "median"),
     ("realtime_factor_min", "realtime_factor", "min"),
     ("realtime_factor_cpu_median", "realtime_factor_cpu", "median"),
@@ -71,6 +73,7 @@ _AGGREGATES = {
     "quantiles": _quantiles,
     "n_false": lambda s: int((s == False).sum()),  # noqa: E712
     "n_valid": lambda s: int(pd.to_numeric(s, errors="coerce").notna().sum()),
+    "n_positive": lambda s: int((pd.to_numeric(s, errors="coerce") > 0).sum()),
 }
 
 

@@ -195,6 +195,8 @@ def summary_lines(metrics: dict[str, Any]) -> list[str]:
             f"ctrl {s['ctrl_ms_mean'] or nan:.2f} ms/step, "
             f"re-plan {'-' if lat is None else f'{lat:.0f} step(s)'}, "
             f"penetration max {1e3 * (s['max_penetration_m_max'] or 0.0):.1f} mm, "
+            f"arm on the table before the grasp in {s['n_table_contact']} (max "
+            f"{s['table_contact_s_max'] or 0.0:.2f} s), "
             f"real-time x{s['realtime_factor_median'] or nan:.2f} (median)"
         )
     rt, plan = metrics["realtime_factor"], metrics["plan_compute_ms"]

@@ -308,6 +308,7 @@ def _robot_table():
             "replan_latency_steps": [np.nan, np.nan, 1.0, 2.0, 1.0, np.nan, np.nan],
             "gaze_arm_lag_pct": [40.0, 50.0, 30.0, np.nan, 20.0, 10.0, 30.0],
             "completion_time_s": [5.0, 6.0, 7.0, 8.0, 9.0, 4.0, 6.0],
+            "table_contact_s": [0.0, 0.25, 0.0, 0.0, 0.0, np.nan, np.nan],
         }
     )
 
@@ -333,6 +334,8 @@ def test_outcome_rows_per_method_and_scenario():
     assert obst[3] == "10.7 / 0.0" and obst[4] == "1.33 / 2"
     assert obst[5] == "25.0 ± 7.1" and obst[6] == "8.00"
     assert rows[("dmp", "clutter")][1].startswith("1/2 = 50%")
+    assert free[7] == "1 (max 0.25 s)" and obst[7] == "0 (max 0.00 s)"
+    assert rows[("dmp", "clutter")][7] == "–"  # not recorded
 
 
 def test_robot_section_copes_with_missing_columns_and_lists_failures():

@@ -291,3 +291,23 @@ def test_clearance_below_a_known_minimum_gives_the_same_minimum(world):
     assert all(np.isfinite(full)) and min(full) > 0.0
     assert run(max(full) + 1e-3) == full
     assert run(min(full) - 1e-3) == [np.inf] * 4
+
+
+def test_table_contacts_are_read_at_every_physics_step(world):
+    """The robot on the table: nothing at home; the palm driven down into the table top is seen
+    by the per-step contact read, with the links that touched it."""
+    world.reset((0.30, -0.05))
+    world.step(5)
+    assert world.step_contacts.table_links == set() and world.step_contacts.n_table_steps == 0
+    below = world.palm_position().copy()
+    below[2] = world.table_top - 0.05
+    steps = 0
+    for _ in range(120):
+        world.set_palm_target(below)
+        world.step()
+        steps += world.step_contacts.n_table_steps
+        if world.step_contacts.table_links:
+            break
+    touched = world.step_contacts.table_links
+    assert touched and touched <= set(world.links), touched
+    assert 0 < steps <= world.step_contacts.n_physics_steps * 120

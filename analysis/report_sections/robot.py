@@ -58,7 +58,8 @@ def _failures(g: pd.DataFrame) -> pd.Series:
 
 def outcome_rows(t: pd.DataFrame, level: float) -> list[list[str]]:
     """Per method and scenario: n, successes with the rate and its Wilson interval, failure
-    counts per class, clearance, re-plan latency, gaze-arm lag and completion time."""
+    counts per class, clearance, re-plan latency, gaze-arm lag, completion time, and in how many
+    trials the robot touched the table before the grasp ("–" when not recorded)."""
     rows = []
     for method, scenario, g in _groups(t):
         n = len(g)
@@ -79,9 +80,17 @@ def outcome_rows(t: pd.DataFrame, level: float) -> list[list[str]]:
                 f"{num(_stat(lat, 'mean'), '.2f')} / {num(_stat(lat, 'max'), '.0f')}",
                 pm(_stat(lag, "mean"), _stat(lag, "std"), ".1f"),
                 num(_stat(_col(g, "completion_time_s"), "mean"), ".2f"),
+                _table_contacts(g),
             ]
         )
     return rows
+
+
+def _table_contacts(g: pd.DataFrame) -> str:
+    s = _col(g, "table_contact_s")
+    if not len(s.dropna()):
+        return "–"
+    return f"{int((s > 0).sum())} (max {s.max():.2f} s)"
 
 
 def _short(label: str, n: int = 32) -> str:
@@ -206,6 +215,7 @@ def experiment_blocks(exp: Experiment, level: float, max_failures: int) -> list:
                 "re-plan latency mean / max (steps)",
                 "gaze-arm lag (%)",
                 "completion (s)",
+                "on the table before the grasp (trials)",
             ],
             outcome_rows(t, level),
             left=2,

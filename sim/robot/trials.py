@@ -83,6 +83,8 @@ ROW_COLUMNS: tuple[str, ...] = (
     "completion_time_s",
     "reach_time_s",
     "min_obstacle_clearance_m",
+    "table_contact_s",
+    "table_links",
     "gaze_arm_lag_pct",
     "gaze_arm_lag_conv_pct",
     "ctrl_ms_mean",
@@ -465,6 +467,8 @@ def run_trial(
             result = monitor.update()
             if world.object_present("obstacle"):  # smallest over every physics step
                 clearance = min(clearance, world.step_contacts.obstacle_clearance)
+            touch = world.step_contacts
+            rec["table"] = (touch.n_table_steps, touch.table_links) if touch.n_table_steps else None
             rec["phase_after"] = ctl.phase
             records.append(rec)
             if spec.record_links:
@@ -510,6 +514,11 @@ def _summarise(
     row["reach_time_s"] = float(r_end["t"]) if reach_end is not None else _nan()
     row["completion_time_s"] = float(records[-1]["t"]) if row["success"] else _nan()
     row["min_obstacle_clearance_m"] = float(clearance) if math.isfinite(clearance) else _nan()
+    # the robot on the table before the grasp (reach and final approach, every physics step):
+    # an arm that drags on it sticks and slips
+    before = [r["table"] for r in records if r["phase"] in ("reach", "approach") and r["table"]]
+    row["table_contact_s"] = sum(n for n, _ in before) / cfg.world.physics_hz
+    row["table_links"] = ",".join(sorted(set().union(*(links for _, links in before))))
     ms = np.array([r["ctrl_ms"] for r in records])
     row["ctrl_ms_mean"] = float(ms.mean())
     row["ctrl_ms_max"] = float(ms.max())

@@ -96,12 +96,15 @@ class StepContacts:
     Bullet's contact margin, about a millimetre, counts: conservative); ``obstacle_clearance``:
     the smallest robot-obstacle distance (m; negative = penetration; inf when nothing was within
     ``WorldConfig.clearance_range``); ``target_depth``: the deepest hand-target
-    interpenetration (m, >= 0).
+    interpenetration (m, >= 0); ``table_links``: robot links touching the table, and
+    ``n_table_steps`` the physics steps in which one did.
     """
 
     obstacle_links: set[str] = field(default_factory=set)
     obstacle_clearance: float = math.inf
     target_depth: float = 0.0
+    table_links: set[str] = field(default_factory=set)
+    n_table_steps: int = 0
     n_physics_steps: int = 0
 
 
@@ -505,11 +508,12 @@ class World:
         """Advance ``n`` control steps (each ``control_substeps`` physics steps).
 
         After every physics step the contacts that decide a trial are read
-        (:attr:`step_contacts`: robot links touching the obstacle, the robot-obstacle clearance,
-        the deepest hand-target penetration), so that a touch shorter than a control step is
-        not missed. ``clearance_below`` (m): the smallest clearance the caller has seen
-        already; distances are then only resolved below it (the clearance reported is inf
-        when it was not undercut), which spares the narrow phase the links farther away.
+        (:attr:`step_contacts`: robot links touching the obstacle or the table, the
+        robot-obstacle clearance, the deepest hand-target penetration), so that a touch shorter
+        than a control step is not missed. ``clearance_below`` (m): the smallest clearance the
+        caller has seen already; distances are then only resolved below it (the clearance
+        reported is inf when it was not undercut), which spares the narrow phase the links
+        farther away.
         """
         self._memo.clear()
         acc = StepContacts()
@@ -523,7 +527,7 @@ class World:
         self.step_contacts = acc
 
     def _watch_contacts(self, acc: StepContacts, clearance_below: float = math.inf) -> None:
-        """Fold this physics step's obstacle and target contacts into ``acc``.
+        """Fold this physics step's obstacle, target and table contacts into ``acc``.
 
         The robot-obstacle distances are asked for only up to the smallest one known (this
         control step's, ``clearance_below``, ``clearance_range``): a distance above it cannot
@@ -548,6 +552,10 @@ class World:
             depth = [-p[8] for p in pts if p[3] in self.hand_link_ids]
             if depth:
                 acc.target_depth = max(acc.target_depth, max(depth))
+        pts = pb.getContactPoints(robot, self.table, physicsClientId=c)
+        if pts:
+            acc.table_links |= {self._link_names[p[3]] for p in pts}
+            acc.n_table_steps += 1
 
     # -- state ----------------------------------------------------------------------------------
     def palm_position(self) -> NDArray[np.float64]:
