@@ -33,8 +33,10 @@ nothing has stepped or moved since: a second rebuild would give the same bits).
 Success: grasped and lifted by physics alone (:class:`sim.robot.grasp_check.GraspMonitor`:
 thumb and another hand link on the target, lifted ``lift_height``, held ``hold_time``, no
 constraint). Failures: ``obstacle_collision``, ``target_knocked``, ``missed_grasp``, ``dropped``,
-``timeout``, ``error``, with the cause. :func:`run_trial` returns one row (a dict) and the
-per-step log.
+``timeout``, ``error``, with the cause. Reported beside them: the time the robot touched the
+table before the grasp (read at every physics step; an arm on the table sticks and slips), and
+the gaze-arm lag in the humans' definition and in the convergence one (:func:`_gaze_lags`).
+:func:`run_trial` returns one row (a dict) and the per-step log.
 """
 
 from __future__ import annotations
@@ -546,7 +548,15 @@ def _summarise(
     _gaze_lags(row, records, ctl, end, lift_start, jump_tick, cfg)
 
 
-def _gaze_lags(row, records, ctl, end, lift_start, jump_tick, cfg: TrialConfig) -> None:
+def _gaze_lags(
+    row: dict[str, Any],
+    records: list[dict[str, Any]],
+    ctl: CDSController,
+    end: int,
+    lift_start: int | None,
+    jump_tick: int | None,
+    cfg: TrialConfig,
+) -> None:
     """The gaze-arm lag toward the target from the motion onset (or the perturbation), in the
     two definitions the humans and the models are measured by.
 
