@@ -169,39 +169,103 @@ def _min_jerk_time(h: np.ndarray) -> np.ndarray:
 SHAPE_BOUNDS = (1.0, 8.0)
 """Bounds of the beta-bell end shape b (1: an end at a finite speed)."""
 
+LOGNORMAL = float("inf")
+"""The start shape that stands for the sigma-lognormal speed profile (Plamondon 1995): its speed
+rises from rest flatter than any power (t - t_onset)^(a-1)."""
 
-def reach_progress(u: np.ndarray, shape: tuple[float, float] | None) -> np.ndarray:
-    """Progress of a reach at normalised time u: minimum jerk (``shape`` None), else the
+SIGMA_BOUNDS = (0.1, 1.0)
+"""Bounds of the sigma-lognormal's log-time sd (reaches: 0.1-0.5, Plamondon 1995)."""
+
+SIGMA_GRID = tuple(float(v) for v in np.geomspace(*SIGMA_BOUNDS, 7))
+"""The sds at which a trial's lognormal residual is profiled, to pool the sd over a subject's
+trials (:func:`pooled_sd`)."""
+
+SIGMA_START = 0.15
+"""The log-time sd of the lognormal nearest to minimum jerk (least squares over the reach), the
+warm start of a lognormal fit from a minimum-jerk one."""
+
+
+def _lognormal_progress(u: np.ndarray, sigma: float, quantile: float) -> np.ndarray:
+    """Progress of a sigma-lognormal reach of log-time sd ``sigma`` at u = (t - t_onset) / T:
+    the onset is its ``quantile`` of distance and t_onset + T / 2 its median, i.e.
+    (t - t0) / T = u + k e^(sigma z_q), k = 1 / (2 (1 - e^(sigma z_q))), z_q = ndtri(quantile);
+    0 before the onset, the fraction of the way beyond it after."""
+    from scipy.special import ndtr, ndtri
+
+    e = float(np.exp(sigma * ndtri(quantile)))
+    k = 0.5 / (1.0 - e)
+    z = np.log(np.maximum(u, 0.0) / k + e) / sigma
+    return np.maximum(ndtr(z) - quantile, 0.0) / (1.0 - quantile)
+
+
+def reach_progress(
+    u: np.ndarray, shape: tuple[float, float] | None, onset_quantile: float = 1e-4
+) -> np.ndarray:
+    """Progress of a reach at normalised time u: minimum jerk (``shape`` None), the
     beta-bell speed profile ``u^(a-1) (1-u)^(b-1)`` of ``shape`` = (a, b), whose cumulative is
-    the regularised incomplete beta function (minimum jerk is (3, 3))."""
+    the regularised incomplete beta function (minimum jerk is (3, 3)), or for a = ``LOGNORMAL``
+    the sigma-lognormal of sd b whose onset is its ``onset_quantile`` of distance
+    (:func:`_lognormal_progress`)."""
     from scipy.special import betainc
 
+    if shape is not None and shape[0] == LOGNORMAL:
+        return _lognormal_progress(u, shape[1], onset_quantile)
     u = np.clip(u, 0.0, 1.0)
     return min_jerk(u) if shape is None else betainc(shape[0], shape[1], u)
 
 
-def _reach_sse(theta, t, xyz, via: bool, a_start: float | None):
+def _reach_residual(theta, t, xyz, via: bool, a_start: float | None, onset_quantile: float):
+    """Residuals (n, 3) m of the reach model at ``theta`` = (t_onset, T[, u_v][, log shape]),
+    its linear parameters solved exactly."""
     t0, T = theta[0], theta[1]
     u_v = theta[2] if via else None
     shape = None if a_start is None else (a_start, float(np.exp(theta[-1])))
-    if T <= 0.05 or (via and not 0.15 < u_v < 0.85):
-        return np.inf
-    if shape is not None and not SHAPE_BOUNDS[0] <= shape[1] <= SHAPE_BOUNDS[1]:
-        return np.inf
     u = (t - t0) / T
-    h = reach_progress(u, shape)
+    h = reach_progress(u, shape, onset_quantile)
     cols = [np.ones_like(t), h]
     if via:  # the via-point path in minimum-jerk time, visited with the profile's timing
         cols.append(via_shape(u if shape is None else _min_jerk_time(h), u_v))
     design = np.column_stack(cols)
     coef, *_ = np.linalg.lstsq(design, xyz, rcond=None)
-    r = xyz - design @ coef
+    return xyz - design @ coef
+
+
+def _reach_sse(theta, t, xyz, via: bool, a_start: float | None, onset_quantile: float = 1e-4):
+    T = theta[1]
+    if T <= 0.05 or (via and not 0.15 < theta[2] < 0.85):
+        return np.inf
+    lo, hi = SIGMA_BOUNDS if a_start == LOGNORMAL else SHAPE_BOUNDS
+    if a_start is not None and not lo <= np.exp(theta[-1]) <= hi:
+        return np.inf
+    r = _reach_residual(theta, t, xyz, via, a_start, onset_quantile)
     return float(np.einsum("nd,nd->", r, r))
+
+
+def _lognormal_search(x0, t, xyz, via: bool, fixed: list[float], onset_quantile: float):
+    """(sse, theta) of the sigma-lognormal fit from ``x0`` by bounded least squares
+    (trust-region reflective; its onset, duration and sd trade against each other along a
+    narrow valley, which Nelder-Mead leaves unconverged)."""
+    from scipy.optimize import least_squares
+
+    lo = [-np.inf, 0.05] + ([0.15] if via else []) + [np.log(SIGMA_BOUNDS[0])] * (not fixed)
+    hi = [np.inf, np.inf] + ([0.85] if via else []) + [np.log(SIGMA_BOUNDS[1])] * (not fixed)
+    lo, hi = np.array(lo[: len(x0)]), np.array(hi[: len(x0)])
+    x0 = np.clip(x0, lo + 1e-6, hi - 1e-6)
+    res = least_squares(
+        lambda th: _reach_residual([*th, *fixed], t, xyz, via, LOGNORMAL, onset_quantile).ravel(),
+        x0,
+        bounds=(lo, hi),
+        x_scale=np.array([0.01, 0.05] + [0.05] * via + [0.1] * (not fixed))[: len(x0)],
+        xtol=1e-10,
+        ftol=1e-12,
+    )
+    return 2.0 * float(res.cost), np.concatenate([res.x, fixed])
 
 
 class ReachFit(NamedTuple):
     """One reach fit: onset (s, master clock), duration T (s), rms residual per axis (m), the
-    (a, b) speed-profile shape, and the winner's model (via-point or not) and parameters (for a
+    (a, b) speed-profile shape ((``LOGNORMAL``, sigma) for a sigma-lognormal, whose T is twice
+    its onset-to-median time), and the winner's model (via-point or not) and parameters (for a
     warm start)."""
 
     t_onset: float
@@ -218,6 +282,8 @@ def fit_reach(
     t0_guess: float,
     T_guess: float,
     start_shapes: tuple[float, ...] = (),
+    onset_quantile: float = 1e-4,
+    end_shape: float | None = None,
 ) -> tuple[float, float, float, tuple[float, float]]:
     """Fit a smooth reach, straight or through one via-point, to hand samples.
 
@@ -229,14 +295,19 @@ def fit_reach(
     jerk; with them, h is a beta bell whose start shape a is each of ``start_shapes`` in turn
     (a = 3: the speed grows as (t - t_onset)^2, as in minimum jerk; a = 2: linearly) and whose
     end shape b is fitted, so a skewed reach with a long deceleration is not forced into the
-    symmetric minimum-jerk bell. The start shape is chosen, not fitted: a free one trades with
-    the onset (a flatter start that begins earlier fits noisy data as well). The linear
-    parameters are solved exactly for each (t_onset, T[, u_v][, b]), which Nelder-Mead
-    searches; the via-point model is kept only when BIC prefers it (its extra freedom would
-    otherwise trade the onset for noise), and the start shape of least residual wins. A large
+    symmetric minimum-jerk bell; start shape ``LOGNORMAL`` is the sigma-lognormal of fitted
+    sd, whose speed never is zero after its time origin: its onset is the time it has covered
+    ``onset_quantile`` of its way (:func:`_lognormal_progress`). The start shape is chosen, not
+    fitted: a free one trades with the onset (a flatter start that begins earlier fits noisy
+    data as well). The linear parameters are solved exactly for each (t_onset, T[, u_v][, b]),
+    which Nelder-Mead searches (bounded least squares for the lognormal); the via-point model
+    is kept only when BIC prefers it (its extra freedom would otherwise trade the onset for
+    noise), and the start shape of least residual wins. A large
     residual tells the caller that the reach is not of this family.
     """
-    fits = fit_reach_shapes(t, xyz, t0_guess, T_guess, start_shapes)
+    fits = fit_reach_shapes(
+        t, xyz, t0_guess, T_guess, start_shapes, onset_quantile=onset_quantile, end_shape=end_shape
+    )
     return min(fits.values(), key=lambda f: f.rms)[:4]
 
 
@@ -247,25 +318,32 @@ def fit_reach_shapes(
     T_guess: float,
     start_shapes: tuple[float, ...] = (),
     init: tuple[bool, tuple[float, ...]] | None = None,
+    onset_quantile: float = 1e-4,
+    end_shape: float | None = None,
 ) -> dict[float | None, ReachFit]:
     """:func:`fit_reach` for each start shape of ``start_shapes`` (key None: minimum jerk,
     without them). Each shape searches the straight and the three via-point starts, unless
-    ``init`` = (via, theta) gives a warm start (a neighbouring model's winner, with the end
-    shape's log b last): then one search from there instead of four."""
+    ``init`` = (via, theta) gives a warm start (the minimum-jerk winner's): then one search from
+    there, with the shape parameter's start (log b = log 3: minimum jerk; log sigma =
+    log ``SIGMA_START``) appended, instead of four. With ``end_shape`` the shape parameter (b, or
+    the lognormal's sigma) is that value, not fitted."""
     from scipy.optimize import minimize
 
     ok = np.isfinite(xyz).all(axis=1)
     t, xyz = t[ok], xyz[ok]
     n = 3 * t.size
-    n_shape = 1 if start_shapes else 0
+    n_shape = 1 if start_shapes and end_shape is None else 0
+    fixed = [] if end_shape is None else [float(np.log(end_shape))]
 
     def run(x0, via, a_start):
+        if a_start == LOGNORMAL:
+            return _lognormal_search(np.asarray(x0, float), t, xyz, via, fixed, onset_quantile)
         steps = ([0.05, 0.1] + ([0.1] if via else []) + [0.2] * n_shape)[: len(x0)]
         simplex = [list(x0)] + [
             [v + (steps[i] if j == i else 0.0) for j, v in enumerate(x0)] for i in range(len(x0))
         ]
         res = minimize(
-            lambda th: _reach_sse(th, t, xyz, via, a_start),
+            lambda th: _reach_sse([*th, *fixed], t, xyz, via, a_start, onset_quantile),
             x0=x0,
             method="Nelder-Mead",
             options={
@@ -275,17 +353,17 @@ def fit_reach_shapes(
                 "initial_simplex": simplex,
             },
         )
-        return float(res.fun), res.x
+        return float(res.fun), np.concatenate([res.x, fixed])
 
     def bic(sse: float, via: bool) -> float:
         return n * np.log(sse / n) + ((13 if via else 9) + n_shape) * np.log(n)
 
     out: dict[float | None, ReachFit] = {}
     for a_start in start_shapes or (None,):
-        b0 = [np.log(3.0)] if a_start is not None else []
+        b0 = [np.log(SIGMA_START if a_start == LOGNORMAL else 3.0)][:n_shape]
         if init is not None:
             via, th = init
-            sse, th = run(list(th), via, a_start)
+            sse, th = run([*th, *b0], via, a_start)
             pick = (sse, th, via)
         else:
             cand = []
@@ -301,3 +379,19 @@ def fit_reach_shapes(
             float(th[0]), float(th[1]), float(np.sqrt(sse / n)), shape, via, tuple(map(float, th))
         )
     return out
+
+
+def pooled_sd(profiles: list[dict[float, float]]) -> float:
+    """The log-time sd that minimises the summed residual of a subject's lognormal fits:
+    ``profiles`` holds each trial's residual at the sds of ``SIGMA_GRID``; the minimum of the
+    parabola in log sd through the least sum and its two neighbours (a grid end when the least
+    sum lies there). One trial's noise leaves the sd loose (0.2-0.8 for 0.4), and with it the
+    onset (the extrapolation to the onset quantile), while a subject's reaches share one."""
+    grid = np.array(SIGMA_GRID)
+    total = np.sum([[p[g] for g in SIGMA_GRID] for p in profiles], axis=0)
+    i = int(np.argmin(total))
+    if i in (0, grid.size - 1):
+        return float(grid[i])
+    x, y = np.log(grid[i - 1 : i + 2]), total[i - 1 : i + 2]
+    c2, c1, _ = np.polyfit(x - x[1], y, 2)
+    return float(np.exp(x[1] + np.clip(-c1 / (2 * c2), x[0] - x[1], x[2] - x[1])))
