@@ -22,6 +22,7 @@ from recording.reader import list_recordings, read_recording
 from recording.vocabulary import DEVICES
 
 from .config import PreprocessConfig, ReachFitConfig
+from .segmentation import LOGNORMAL, pooled_sd
 from .trial import (
     MIN_JERK_START,
     TRIAL_COLUMNS,
@@ -34,13 +35,17 @@ from .trial import (
 MapFn = Callable[[Callable, Sequence], list]
 
 
-def _process(item: tuple[str, bool, float | None], cfg: PreprocessConfig) -> TrialResult:
-    path, with_view, start_shape = item
+Item = tuple[str, bool, float | None, float | None]
+"""A trial to process: (path, with the view, the subject's start shape, its end shape)."""
+
+
+def _process(item: Item, cfg: PreprocessConfig) -> TrialResult:
+    path, with_view, start_shape, end_shape = item
     try:
         rec = read_recording(path)
     except RecordingError as exc:
         return TrialResult(row=rejected_row(path, str(exc)), samples=None)
-    return preprocess_trial(rec, cfg, with_view=with_view, start_shape=start_shape)
+    return preprocess_trial(rec, cfg, with_view, start_shape, end_shape)
 
 
 def process_paths(
@@ -51,23 +56,33 @@ def process_paths(
     rejected row naming the failure.
 
     Two passes: the second re-runs the trials of each subject whose reaches start with another
-    shape than minimum jerk (:func:`choose_onset_shapes`), with the onset of that shape; with
+    shape than minimum jerk (:func:`choose_onset_shapes`), with the onset of that shape (a
+    lognormal's of the sd pooled over the subject's trials of the condition,
+    :func:`pooled_onset_sds`); with
     minimum-jerk subjects only it re-runs nothing."""
     files = list_recordings(paths)
-    items = [(str(p), i < cfg.rerun_trials, None) for i, p in enumerate(files)]
+    items: list[Item] = [(str(p), i < cfg.rerun_trials, None, None) for i, p in enumerate(files)]
     results = _map(items, cfg, map_fn)
     shapes = choose_onset_shapes(results, cfg.segmentation.reach_fit)
+    sds = pooled_onset_sds(results, shapes)
     redo = [
         i
         for i, r in enumerate(results)
         if not r.row["rejected"] and shapes.get(r.row["subject"], MIN_JERK_START) != MIN_JERK_START
     ]
     if redo:
+        rows = [results[i].row for i in redo]
         again = _map(
-            [(*items[i][:2], shapes[results[i].row["subject"]]) for i in redo], cfg, map_fn
+            [
+                (*items[i][:2], shapes[r["subject"]], sds.get((r["subject"], r["condition"])))
+                for i, r in zip(redo, rows, strict=True)
+            ],
+            cfg,
+            map_fn,
         )
         for i, r in zip(redo, again, strict=True):
             r.onset_evidence = results[i].onset_evidence
+            r.onset_sd_evidence = results[i].onset_sd_evidence
             results[i] = r
     for r in results:
         r.row["onset_start_shape"] = shapes.get(r.row["subject"], np.nan)
@@ -82,31 +97,47 @@ def _map(items: list, cfg: PreprocessConfig, map_fn: MapFn | None) -> list[Trial
 
 
 def choose_onset_shapes(results: list[TrialResult], fit: ReachFitConfig) -> dict[str, float]:
-    """The start shape of each subject's reaches: the candidate of
-    ``fit.start_shapes`` whose beta-bell onset fits leave the least residual over all
-    the subject's kept trials (the evidence of :func:`preprocessing.trial._refine_onset`, in
-    units of the noise variance). One trial's 3 mm noise hardly tells a linear start (shape 2)
-    from a minimum-jerk one (3) or a flatter one, yet the wrong shape moves the onset by
-    20-70 ms; a subject's reaches start one way, so the evidence is pooled. Minimum jerk is
-    kept unless another shape fits better by ``fit.shape_margin`` per trial. Empty with
-    one candidate."""
-    if len(fit.start_shapes) < 2:
+    """The start shape of each subject's reaches: the candidate of ``fit.candidates`` whose
+    beta-bell (or lognormal) head fits leave the least residual over all the subject's kept
+    trials (the evidence of :func:`preprocessing.trial._refine_onset`, in units of the noise
+    variance). One trial's 3 mm noise hardly tells a linear start (shape 2) from a minimum-jerk
+    one (3) or a flatter one, yet the wrong shape moves the onset by 20-70 ms; a subject's
+    reaches start one way, so the evidence is pooled. Minimum jerk is kept unless another shape
+    fits better by ``fit.shape_margin`` per trial. Empty with one candidate."""
+    shapes = fit.candidates
+    if len(shapes) < 2:
         return {}
     pooled: dict[str, list[dict[float, float]]] = {}
     for r in results:
-        if r.row["rejected"] or len(r.onset_evidence) != len(fit.start_shapes):
+        if r.row["rejected"] or len(r.onset_evidence) != len(shapes):
             continue
         pooled.setdefault(r.row["subject"], []).append(r.onset_evidence)
     out = {}
     for subject, ev in pooled.items():
-        total = {a: float(sum(e[a] for e in ev)) for a in fit.start_shapes}
+        total = {a: float(sum(e[a] for e in ev)) for a in shapes}
         best = min(total, key=total.get)
         gain = total.get(MIN_JERK_START, np.inf) - total[best]
         out[subject] = best if gain > fit.shape_margin * len(ev) else MIN_JERK_START
     return out
 
 
-def _failed_trial(item: tuple[str, bool, float | None], failure: Any) -> TrialResult:
+def pooled_onset_sds(
+    results: list[TrialResult], shapes: dict[str, float]
+) -> dict[tuple[str, str], float]:
+    """The log-time sd of the reaches of each (subject, condition) whose subject's start shape
+    is the lognormal's (``segmentation.LOGNORMAL``): the one that fits all their kept trials
+    best (:func:`preprocessing.segmentation.pooled_sd` of their ``onset_sd_evidence``). Per
+    condition: reaches around an obstacle (the via-point model) come out with another sd than
+    free ones (0.34-0.38 against 0.38-0.41, in each subject of three synthetic cohorts)."""
+    pooled: dict[tuple[str, str], list[dict[float, float]]] = {}
+    for r in results:
+        subject = r.row["subject"]
+        if shapes.get(subject) == LOGNORMAL and not r.row["rejected"] and r.onset_sd_evidence:
+            pooled.setdefault((subject, r.row["condition"]), []).append(r.onset_sd_evidence)
+    return {k: pooled_sd(p) for k, p in pooled.items()}
+
+
+def _failed_trial(item: Item, failure: Any) -> TrialResult:
     return TrialResult(
         row=rejected_row(item[0], f"{failure.kind}: {failure.message}"), samples=None
     )

@@ -164,7 +164,12 @@ class ReachFitConfig:
     ``max_rms_m`` is not used (flagged). The start shape of each subject's reaches: the one of
     ``start_shapes`` (3 = minimum jerk among them) whose beta bells fit the subject's trials
     best, by ``shape_margin`` noise variances a trial to leave 3
-    (:func:`preprocessing.cohort.choose_onset_shapes`)."""
+    (:func:`preprocessing.cohort.choose_onset_shapes`), by fits until the hand has covered
+    ``shape_fraction`` of its way. With ``lognormal_onset_quantile`` a sigma-lognormal speed
+    (Plamondon 1995) is a candidate too (start shape inf: it rises from rest flatter than any
+    power), its onset the time it has covered that fraction of its way, its sd pooled over the
+    subject's trials of a condition, fitted until ``shape_fraction`` of the way; None: not a
+    candidate."""
 
     pre_s: float
     max_rms_m: float
@@ -172,10 +177,13 @@ class ReachFitConfig:
     onset_fraction: float
     start_shapes: tuple[float, ...]
     shape_margin: float
+    lognormal_onset_quantile: float | None
+    shape_fraction: float
 
     def __post_init__(self) -> None:
         check(self.max_misfit >= 1, "max_misfit", "must be >= 1", self.max_misfit)
         check_in(self, "onset_fraction", 0.2, 1)
+        check_in(self, "shape_fraction", 0.2, 1)
         shapes = self.start_shapes
         check(
             3.0 in shapes and all(1 <= a <= 6 for a in shapes),
@@ -184,6 +192,15 @@ class ReachFitConfig:
             shapes,
         )
         check(self.shape_margin >= 0, "shape_margin", "must be >= 0", self.shape_margin)
+        q = self.lognormal_onset_quantile
+        check(q is None or 0 < q <= 0.01, "lognormal_onset_quantile", "must be in (0, 0.01]", q)
+
+    @property
+    def candidates(self) -> tuple[float, ...]:
+        """The start shapes compared per subject: ``start_shapes``, and inf (the
+        sigma-lognormal) with ``lognormal_onset_quantile``."""
+        lognormal = () if self.lognormal_onset_quantile is None else (float("inf"),)
+        return (*self.start_shapes, *lognormal)
 
 
 @dataclass(frozen=True)

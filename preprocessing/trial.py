@@ -130,7 +130,8 @@ class TrialResult:
     raw-vs-clean series for the Rerun view, and the margins: rows of the samples' form before
     the onset (t < 0) and after the grasp (``margins.parquet``), for the lag analysis to see a
     gaze that arrives before the onset and the hand at rest after the grasp; the onset fit's
-    residual per candidate start shape (:func:`_refine_onset`)."""
+    residual per candidate start shape, and per lognormal sd of ``segmentation.SIGMA_GRID``
+    (:func:`_refine_onset`)."""
 
     row: dict[str, Any]
     samples: pd.DataFrame | None
@@ -139,6 +140,7 @@ class TrialResult:
     view: dict[str, Any] | None = None
     margins: pd.DataFrame | None = None
     onset_evidence: dict[float, float] = field(default_factory=dict)
+    onset_sd_evidence: dict[float, float] = field(default_factory=dict)
 
 
 class _Timer:
@@ -358,6 +360,8 @@ def _refine_onset(
     flags: list[str],
     start_shape: float | None = None,
     evidence: dict[float, float] | None = None,
+    end_shape: float | None = None,
+    sd_evidence: dict[float, float] | None = None,
 ) -> float:
     """The onset of a smooth reach model fitted to the spike-free raw hand samples from
     ``fit.pre_s`` before the cue (``segmentation.fit_reach``).
@@ -370,10 +374,15 @@ def _refine_onset(
     the object, left out). With ``start_shape`` (the subject's, chosen over all their trials
     by :func:`preprocessing.cohort.choose_onset_shapes`) the onset is that beta bell's, with no
     gate: one trial's noise does not tell a start shape apart, and the minimum-jerk bell on a
-    reach whose speed grows linearly starts 50 ms early. ``evidence``, when given, receives
-    the residual sum of squares (units of the noise variance) of the beta-bell head fit of each
-    start shape of ``fit.start_shapes`` (when there are several). The speed-based
-    onset is kept, and the reason flagged, when the fit's rms residual exceeds
+    reach whose speed grows linearly starts 50 ms early. Start shape ``segmentation.LOGNORMAL``
+    is a sigma-lognormal, whose onset is the time it has covered ``fit.lognormal_onset_quantile``
+    of its way; it is fitted until the hand has covered ``fit.shape_fraction`` of its way, with
+    the sd ``end_shape`` (pooled over the subject's trials of the condition). ``evidence``, when
+    given, receives the residual sum of squares (units of the noise variance) of the head fit
+    of each candidate of ``fit.candidates`` (when there are several), until
+    ``fit.shape_fraction`` of the way, and ``sd_evidence`` that of the lognormal at each sd of
+    ``segmentation.SIGMA_GRID``. The speed-based onset is kept, and the reason flagged, when
+    the fit's rms residual exceeds
     ``fit.max_rms_m`` or its onset lies outside [cue - ``fit.pre_s``, grasp).
     """
     t = stereo.t_master
@@ -390,33 +399,51 @@ def _refine_onset(
     grid = np.arange(t_cue, t_grasp, 0.005)
     hand = stereo.spline(grid)[:, 0:3]
     travelled = np.linalg.norm(hand - hand[0], axis=1)
-    far = (travelled >= fit.onset_fraction * travelled[-1]) & (grid > t_onset)
-    t_head = float(grid[np.flatnonzero(far)[0]]) if far.any() else t_grasp
-    head = sel & (t <= t_head)
+
+    def until(fraction: float) -> np.ndarray:
+        far = (travelled >= fraction * travelled[-1]) & (grid > t_onset)
+        return sel & (t <= (float(grid[np.flatnonzero(far)[0]]) if far.any() else t_grasp))
+
+    head, head_ln = until(fit.onset_fraction), until(fit.shape_fraction)
 
     def head_fit(a: float) -> tuple[float, float, tuple[float, float]]:
+        h = head_ln if a == segmentation.LOGNORMAL else head
         t0, _, rms, shape = segmentation.fit_reach(
-            t[head], stereo.raw[head, 0:3], t_onset, T_guess, (a,)
+            t[h], stereo.raw[h, 0:3], t_onset, T_guess, (a,), q, end_shape
         )
         return t0, rms, shape
 
-    shapes = fit.start_shapes
+    shapes = fit.candidates
+    q = fit.lognormal_onset_quantile or 1e-4
     if start_shape is not None:
         t0, rms, shape = head_fit(start_shape)
-        flags.append(
-            f"onset from a beta bell ({shape[0]:g}, {shape[1]:.2f}): the subject's start shape"
+        model = (
+            f"a sigma-lognormal (sd {shape[1]:.2f})"
+            if shape[0] == segmentation.LOGNORMAL
+            else f"a beta bell ({shape[0]:g}, {shape[1]:.2f})"
         )
+        flags.append(f"onset from {model}: the subject's start shape")
     else:
         mj = segmentation.fit_reach_shapes(t[sel], xyz, t_onset, T_guess)[None]
         t0, rms, shape = mj.t_onset, mj.rms, mj.shape
         if evidence is not None and len(shapes) > 1 and noise > 0:
             # each shape from the minimum-jerk winner (a = 3, b = 3 is minimum jerk itself)
             warm = segmentation.fit_reach_shapes(
-                t[head], stereo.raw[head, 0:3], t_onset, T_guess, shapes,
-                init=(mj.via, (*mj.theta, float(np.log(3.0)))),
+                t[head_ln], stereo.raw[head_ln, 0:3], t_onset, T_guess, shapes,
+                init=(mj.via, mj.theta), onset_quantile=q,
             )  # fmt: skip
-            n = 3 * int(head.sum())
+            n = 3 * int(head_ln.sum())
             evidence.update({a: n * f.rms**2 / noise**2 for a, f in warm.items()})
+            lognormal = warm.get(segmentation.LOGNORMAL)
+            if lognormal is not None and sd_evidence is not None:
+                # the residual at each sd, from the trial's own lognormal fit
+                init = (lognormal.via, lognormal.theta[:-1])
+                for sd in segmentation.SIGMA_GRID:
+                    f = segmentation.fit_reach_shapes(
+                        t[head_ln], stereo.raw[head_ln, 0:3], t_onset, T_guess,
+                        (segmentation.LOGNORMAL,), init=init, onset_quantile=q, end_shape=sd,
+                    )[segmentation.LOGNORMAL]  # fmt: skip
+                    sd_evidence[sd] = n * f.rms**2 / noise**2
         if rms > fit.max_misfit * noise:
             t_mj, rms_mj = t0, rms
             t0, rms, shape = head_fit(MIN_JERK_START)
@@ -625,9 +652,11 @@ def _segment(
     flags: list[str],
     start_shape: float | None = None,
     evidence: dict[float, float] | None = None,
+    end_shape: float | None = None,
+    sd_evidence: dict[float, float] | None = None,
 ) -> tuple[float, float, float]:
-    """(start cue, motion onset, grasp) in master-clock seconds; ``start_shape`` and
-    ``evidence``: see :func:`_refine_onset`."""
+    """(start cue, motion onset, grasp) in master-clock seconds; ``start_shape``,
+    ``evidence``, ``end_shape`` and ``sd_evidence``: see :func:`_refine_onset`."""
     events = rec.frames["/events"]
     ev_t = events["log_time_ns"].to_numpy(dtype=np.int64) * 1e-9
     ev = events["event"].astype(str).to_numpy()
@@ -671,8 +700,9 @@ def _segment(
         )
     if sc.refine_onset:
         t_onset = _refine_onset(
-            stereo, t_cue, t_onset, t_grasp, sc.reach_fit, flags, start_shape, evidence
-        )
+            stereo, t_cue, t_onset, t_grasp, sc.reach_fit, flags, start_shape, evidence,
+            end_shape, sd_evidence,
+        )  # fmt: skip
     return t_cue, t_onset, t_grasp
 
 
@@ -726,19 +756,22 @@ def preprocess_trial(
     cfg: PreprocessConfig,
     with_view: bool = False,
     start_shape: float | None = None,
+    end_shape: float | None = None,
 ) -> TrialResult:
     """Clean, synchronise, segment and resample one trial (see the module docstring).
 
     ``start_shape``: the start shape of the subject's reaches, when known (the onset comes
-    from that beta bell, :func:`_refine_onset`); None on the first pass, which returns the
-    evidence for each candidate shape in ``onset_evidence``. Never raises for data problems: a
-    bad trial returns ``row["rejected"] = True`` and the reason.
+    from that beta bell or lognormal, :func:`_refine_onset`), and ``end_shape`` the pooled sd
+    of a lognormal; None on the first pass, which returns the evidence for each candidate
+    shape in ``onset_evidence`` and for each lognormal sd in ``onset_sd_evidence``. Never
+    raises for data problems: a bad trial returns ``row["rejected"] = True`` and the reason.
     """
     timer = _Timer()
     row = _empty_row(rec.path, rec.metadata)
     row["partial"] = bool(rec.partial)
     flags: list[str] = []
     evidence: dict[float, float] = {}
+    sd_evidence: dict[float, float] = {}
     truth: dict[str, Any] | None = None
     streams: dict[str, Stream] = {}
     try:
@@ -758,7 +791,9 @@ def preprocess_trial(
         for st in streams.values():
             st.spline = _device_spline(st, cfg, pinv)
         timer.lap("splines")
-        t_cue, t_onset, t_grasp = _segment(rec, streams, cfg, flags, start_shape, evidence)
+        t_cue, t_onset, t_grasp = _segment(
+            rec, streams, cfg, flags, start_shape, evidence, end_shape, sd_evidence
+        )
         row["t_onset_s"], row["t_grasp_s"] = t_onset, t_grasp
         row["duration_s"] = t_grasp - t_onset
         row.update(
@@ -801,6 +836,7 @@ def preprocess_trial(
         view=view,
         margins=margins,
         onset_evidence=evidence,
+        onset_sd_evidence=sd_evidence,
     )
 
 
