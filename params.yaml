@@ -195,11 +195,12 @@ preprocess:
                  # the start shapes (speed ~ (t - t_onset)^(a-1)) compared per subject over all
                  # their trials (residual in noise variances; 3 = minimum jerk, kept unless another
                  # fits better by shape_margin a trial), by fits to shape_fraction of the way
-                 # (2 vs 3 differ by 8-13 a trial there, 3 vs lognormal by 1-7); and a
+                 # (2 vs 3 differ by 0.5-5 a trial on beta reaches, by 8-16 on others; the
+                 # lognormal vs 3 by 1.5-6 on lognormal reaches, 3-9 on others); and a
                  # sigma-lognormal speed (Plamondon; null: not a candidate), which never starts
                  # from rest: its onset is the time it has covered lognormal_onset_quantile of its
                  # way (1e-4: 0.03 mm of a 0.3 m reach, the convention of the rig's truth), its sd
-                 # pooled per subject and condition, fitted to shape_fraction of the way
+                 # pooled per condition, fitted to shape_fraction of the way
                  reach_fit: {pre_s: 0.3, max_rms_m: 0.01, max_misfit: 1.15, onset_fraction: 0.7,
                              start_shapes: [2.0, 3.0], shape_margin: 0.5,
                              lognormal_onset_quantile: 1.0e-4, shape_fraction: 0.9},

@@ -57,7 +57,7 @@ def process_paths(
 
     Two passes: the second re-runs the trials of each subject whose reaches start with another
     shape than minimum jerk (:func:`choose_onset_shapes`), with the onset of that shape (a
-    lognormal's of the sd pooled over the subject's trials of the condition,
+    lognormal's of the sd pooled over the lognormal subjects' trials of the condition,
     :func:`pooled_onset_sds`); with
     minimum-jerk subjects only it re-runs nothing."""
     files = list_recordings(paths)
@@ -74,7 +74,7 @@ def process_paths(
         rows = [results[i].row for i in redo]
         again = _map(
             [
-                (*items[i][:2], shapes[r["subject"]], sds.get((r["subject"], r["condition"])))
+                (*items[i][:2], shapes[r["subject"]], sds.get(r["condition"]))
                 for i, r in zip(redo, rows, strict=True)
             ],
             cfg,
@@ -121,20 +121,21 @@ def choose_onset_shapes(results: list[TrialResult], fit: ReachFitConfig) -> dict
     return out
 
 
-def pooled_onset_sds(
-    results: list[TrialResult], shapes: dict[str, float]
-) -> dict[tuple[str, str], float]:
-    """The log-time sd of the reaches of each (subject, condition) whose subject's start shape
-    is the lognormal's (``segmentation.LOGNORMAL``): the one that fits all their kept trials
-    best (:func:`preprocessing.segmentation.pooled_sd` of their ``onset_sd_evidence``). Per
-    condition: reaches around an obstacle (the via-point model) come out with another sd than
-    free ones (0.34-0.38 against 0.38-0.41, in each subject of three synthetic cohorts)."""
-    pooled: dict[tuple[str, str], list[dict[float, float]]] = {}
+def pooled_onset_sds(results: list[TrialResult], shapes: dict[str, float]) -> dict[str, float]:
+    """The log-time sd of the lognormal reaches of each condition: the one that fits best all
+    the kept trials of the condition whose subject's start shape is the lognormal's
+    (``segmentation.LOGNORMAL``; :func:`preprocessing.segmentation.pooled_sd` of their
+    ``onset_sd_evidence``). Per condition: reaches around an obstacle (the via-point model)
+    come out with another sd than free ones (0.34-0.37 against 0.38-0.41 in every subject of
+    three synthetic cohorts of 8 trials a condition). Over the subjects: one subject's trials of
+    a condition pin the sd only with many of them (one or two trials: 0.49 and 0.56 where the
+    condition's pool gives 0.41), and the sd moves the onset by about 10 ms per 0.05."""
+    pooled: dict[str, list[dict[float, float]]] = {}
     for r in results:
         subject = r.row["subject"]
         if shapes.get(subject) == LOGNORMAL and not r.row["rejected"] and r.onset_sd_evidence:
-            pooled.setdefault((subject, r.row["condition"]), []).append(r.onset_sd_evidence)
-    return {k: pooled_sd(p) for k, p in pooled.items()}
+            pooled.setdefault(r.row["condition"], []).append(r.onset_sd_evidence)
+    return {c: pooled_sd(p) for c, p in pooled.items()}
 
 
 def _failed_trial(item: Item, failure: Any) -> TrialResult:

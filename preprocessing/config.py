@@ -168,8 +168,8 @@ class ReachFitConfig:
     ``shape_fraction`` of its way. With ``lognormal_onset_quantile`` a sigma-lognormal speed
     (Plamondon 1995) is a candidate too (start shape inf: it rises from rest flatter than any
     power), its onset the time it has covered that fraction of its way, its sd pooled over the
-    subject's trials of a condition, fitted until ``shape_fraction`` of the way; None: not a
-    candidate."""
+    lognormal subjects' trials of a condition, fitted until ``shape_fraction`` of the way;
+    None: not a candidate."""
 
     pre_s: float
     max_rms_m: float

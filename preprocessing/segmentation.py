@@ -174,7 +174,8 @@ LOGNORMAL = float("inf")
 rises from rest flatter than any power (t - t_onset)^(a-1)."""
 
 SIGMA_BOUNDS = (0.1, 1.0)
-"""Bounds of the sigma-lognormal's log-time sd (reaches: 0.1-0.5, Plamondon 1995)."""
+"""Bounds of the sigma-lognormal's log-time sd (0.1: a nearly symmetric bell; 1: a peak early
+in a long deceleration)."""
 
 SIGMA_GRID = tuple(float(v) for v in np.geomspace(*SIGMA_BOUNDS, 7))
 """The sds at which a trial's lognormal residual is profiled, to pool the sd over a subject's
@@ -214,7 +215,9 @@ def reach_progress(
     return min_jerk(u) if shape is None else betainc(shape[0], shape[1], u)
 
 
-def _reach_residual(theta, t, xyz, via: bool, a_start: float | None, onset_quantile: float):
+def _reach_residual(
+    theta, t: np.ndarray, xyz: np.ndarray, via: bool, a_start: float | None, onset_quantile: float
+) -> np.ndarray:
     """Residuals (n, 3) m of the reach model at ``theta`` = (t_onset, T[, u_v][, log shape]),
     its linear parameters solved exactly."""
     t0, T = theta[0], theta[1]
@@ -241,7 +244,14 @@ def _reach_sse(theta, t, xyz, via: bool, a_start: float | None, onset_quantile: 
     return float(np.einsum("nd,nd->", r, r))
 
 
-def _lognormal_search(x0, t, xyz, via: bool, fixed: list[float], onset_quantile: float):
+def _lognormal_search(
+    x0: np.ndarray,
+    t: np.ndarray,
+    xyz: np.ndarray,
+    via: bool,
+    fixed: list[float],
+    onset_quantile: float,
+) -> tuple[float, np.ndarray]:
     """(sse, theta) of the sigma-lognormal fit from ``x0`` by bounded least squares
     (trust-region reflective; its onset, duration and sd trade against each other along a
     narrow valley, which Nelder-Mead leaves unconverged)."""
@@ -385,8 +395,9 @@ def pooled_sd(profiles: list[dict[float, float]]) -> float:
     """The log-time sd that minimises the summed residual of a subject's lognormal fits:
     ``profiles`` holds each trial's residual at the sds of ``SIGMA_GRID``; the minimum of the
     parabola in log sd through the least sum and its two neighbours (a grid end when the least
-    sum lies there). One trial's noise leaves the sd loose (0.2-0.8 for 0.4), and with it the
-    onset (the extrapolation to the onset quantile), while a subject's reaches share one."""
+    sum lies there). One trial's 3 mm noise leaves the sd loose (its minima 0.16-1.0 for the
+    rig's 0.4), and with it the onset, the extrapolation to the onset quantile; a subject's
+    reaches share one."""
     grid = np.array(SIGMA_GRID)
     total = np.sum([[p[g] for g in SIGMA_GRID] for p in profiles], axis=0)
     i = int(np.argmin(total))

@@ -377,7 +377,7 @@ def _refine_onset(
     reach whose speed grows linearly starts 50 ms early. Start shape ``segmentation.LOGNORMAL``
     is a sigma-lognormal, whose onset is the time it has covered ``fit.lognormal_onset_quantile``
     of its way; it is fitted until the hand has covered ``fit.shape_fraction`` of its way, with
-    the sd ``end_shape`` (pooled over the subject's trials of the condition). ``evidence``, when
+    the sd ``end_shape`` (pooled over the condition's lognormal trials). ``evidence``, when
     given, receives the residual sum of squares (units of the noise variance) of the head fit
     of each candidate of ``fit.candidates`` (when there are several), until
     ``fit.shape_fraction`` of the way, and ``sd_evidence`` that of the lognormal at each sd of
