@@ -199,7 +199,7 @@ preprocess:
                  # lognormal vs 3 by 1.5-6 on lognormal reaches, 3-9 on others); and a
                  # sigma-lognormal speed (Plamondon; null: not a candidate), which never starts
                  # from rest: its onset is the time it has covered lognormal_onset_quantile of its
-                 # way (1e-4: 0.03 mm of a 0.3 m reach, the convention of the rig's truth), its sd
+                 # way (1e-4: 0.03 mm of a 0.3 m reach, below any tracker; the rig's truth too), its sd
                  # pooled per condition, fitted to shape_fraction of the way
                  reach_fit: {pre_s: 0.3, max_rms_m: 0.01, max_misfit: 1.15, onset_fraction: 0.7,
                              start_shapes: [2.0, 3.0], shape_margin: 0.5,

@@ -427,23 +427,8 @@ def _refine_onset(
         mj = segmentation.fit_reach_shapes(t[sel], xyz, t_onset, T_guess)[None]
         t0, rms, shape = mj.t_onset, mj.rms, mj.shape
         if evidence is not None and len(shapes) > 1 and noise > 0:
-            # each shape from the minimum-jerk winner (a = 3, b = 3 is minimum jerk itself)
-            warm = segmentation.fit_reach_shapes(
-                t[head_ln], stereo.raw[head_ln, 0:3], t_onset, T_guess, shapes,
-                init=(mj.via, mj.theta), onset_quantile=q,
-            )  # fmt: skip
-            n = 3 * int(head_ln.sum())
-            evidence.update({a: n * f.rms**2 / noise**2 for a, f in warm.items()})
-            lognormal = warm.get(segmentation.LOGNORMAL)
-            if lognormal is not None and sd_evidence is not None:
-                # the residual at each sd, from the trial's own lognormal fit
-                init = (lognormal.via, lognormal.theta[:-1])
-                for sd in segmentation.SIGMA_GRID:
-                    f = segmentation.fit_reach_shapes(
-                        t[head_ln], stereo.raw[head_ln, 0:3], t_onset, T_guess,
-                        (segmentation.LOGNORMAL,), init=init, onset_quantile=q, end_shape=sd,
-                    )[segmentation.LOGNORMAL]  # fmt: skip
-                    sd_evidence[sd] = n * f.rms**2 / noise**2
+            head_xyz = (t[head_ln], stereo.raw[head_ln, 0:3])
+            _shape_evidence(head_xyz, t_onset, T_guess, mj, shapes, q, noise, evidence, sd_evidence)
         if rms > fit.max_misfit * noise:
             t_mj, rms_mj = t0, rms
             t0, rms, shape = head_fit(MIN_JERK_START)
@@ -465,6 +450,40 @@ def _refine_onset(
         )
         return t_onset
     return float(t0)
+
+
+def _shape_evidence(
+    head: tuple[np.ndarray, np.ndarray],
+    t_onset: float,
+    T_guess: float,
+    mj: segmentation.ReachFit,
+    shapes: tuple[float, ...],
+    q: float,
+    noise: float,
+    evidence: dict[float, float],
+    sd_evidence: dict[float, float] | None,
+) -> None:
+    """The residual sum of squares (units of the noise variance ``noise**2``) of each start
+    shape's fit to the head of the reach (``head``: times (n,) s, raw hand samples (n, 3) m),
+    each from the minimum-jerk winner ``mj`` (a = 3, b = 3 is minimum jerk itself), into
+    ``evidence``; with a lognormal among ``shapes`` and ``sd_evidence``, that of the lognormal
+    at each sd of ``segmentation.SIGMA_GRID``, from the trial's own lognormal fit."""
+    t, xyz = head
+    warm = segmentation.fit_reach_shapes(
+        t, xyz, t_onset, T_guess, shapes, init=(mj.via, mj.theta), onset_quantile=q
+    )
+    n = 3 * len(t)
+    evidence.update({a: n * f.rms**2 / noise**2 for a, f in warm.items()})
+    lognormal = warm.get(segmentation.LOGNORMAL)
+    if lognormal is None or sd_evidence is None:
+        return
+    init = (lognormal.via, lognormal.theta[:-1])
+    for sd in segmentation.SIGMA_GRID:
+        f = segmentation.fit_reach_shapes(
+            t, xyz, t_onset, T_guess, (segmentation.LOGNORMAL,), init=init, onset_quantile=q,
+            end_shape=sd,
+        )[segmentation.LOGNORMAL]  # fmt: skip
+        sd_evidence[sd] = n * f.rms**2 / noise**2
 
 
 ARRIVAL_ENDS = ("smooth", "stop")
