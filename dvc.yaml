@@ -43,6 +43,7 @@ stages:
       - data/clean/trials.parquet
       - data/clean/samples.parquet
       - data/clean/margins.parquet
+      - data/clean/gaze.parquet
     metrics:
       - out/metrics/preprocess.json:
           cache: false
@@ -53,6 +54,7 @@ stages:
       - data/clean/trials.parquet
       - data/clean/samples.parquet
       - data/clean/margins.parquet
+      - data/clean/gaze.parquet
       - ${source.raw}
       - stages/analyze.py
       - analysis/cohort_analysis.py
@@ -155,6 +157,7 @@ stages:
       - data/clean/trials.parquet
       - data/clean/samples.parquet
       - data/clean/margins.parquet
+      - data/clean/gaze.parquet
       - stages/train.py
       - learning
       - views/train.py

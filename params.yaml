@@ -151,6 +151,10 @@ analysis:
     # trials the default cohort's movement-time bias is 0 ms (samples +23), but the clean
     # gaze's ~+12 ms entry shows: lag error 1.5 pp (samples 0.5)
     arm_arrival_from: trials
+    # tracker (gaze.parquet: the eye tracker's own samples) | grid (the clean samples, whose
+    # spline through a saccade shorter than a sample period crosses the threshold late:
+    # +12 ms on the default cohort, 0.9 ms between the tracker's samples)
+    gaze_from: tracker
   convergence:                  # the convergence lag of model rollouts and robot trials
     fraction: 0.05              # a state has arrived at this fraction of its start norm
   stats:

@@ -101,13 +101,15 @@ def analyze(
     stats: StatsConfig,
     truths: Mapping[str, Mapping[str, Any]] | None = None,
     margins: pd.DataFrame | None = None,
+    gaze: pd.DataFrame | None = None,
 ) -> tuple[dict[str, Any], pd.DataFrame]:
     """The whole analysis of one cohort: ``(analysis dict, per-trial table)``.
 
     ``truths``: the rig's truth dict per trial_id (synthetic cohorts) or None; ``margins``: the
-    samples before the onset and after the grasp (``margins.parquet``) or None.
+    samples before the onset and after the grasp (``margins.parquet``) or None; ``gaze``: the
+    gaze at the eye tracker's samples (``gaze.parquet``) or None.
     """
-    lags = trial_lags(samples, trials, lag, margins)
+    lags = trial_lags(samples, trials, lag, margins, gaze)
     if lags.empty:
         raise ValueError("no kept trial with samples to analyse")
     safety = min_obstacle_distance(samples)

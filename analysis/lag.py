@@ -43,6 +43,7 @@ from artifacts.checks import check, check_fields
 ARM_METHODS = ("tail", "speed", "grasp")
 ONSET_METHODS = ("fit", "clean")
 CROSSINGS = ("linear", "midpoint")
+GAZE_SOURCES = ("tracker", "grid")
 ARRIVAL_SOURCES = ("samples", "trials")
 
 
@@ -65,7 +66,11 @@ class LagParams:
     between two samples (:func:`first_entry_time`); ``arm_arrival_from``: where a recorded
     trial's ``"tail"`` arrival comes from: ``"samples"`` fits it here to the clean samples,
     ``"trials"`` takes ``trials.parquet`` ``t_arrival_s``, fitted by the preprocessing to the
-    raw hand samples (a model's rollout always gets its own fit).
+    raw hand samples (a model's rollout always gets its own fit); ``gaze_from``: where a
+    recorded trial's gaze entries are placed: ``"tracker"`` between the eye tracker's own
+    samples (``gaze.parquet``), ``"grid"`` between the clean samples (``samples.parquet``,
+    whose spline through a saccade shorter than a sample period crosses a threshold near the
+    saccade's end a grid step late, +12 ms on average at 25 Hz).
     """
 
     fixation_threshold_px: float
@@ -78,6 +83,7 @@ class LagParams:
     onset_method: Literal["fit", "clean"]
     gaze_crossing: Literal["linear", "midpoint"]
     arm_arrival_from: Literal["samples", "trials"]
+    gaze_from: Literal["tracker", "grid"]
 
     def __post_init__(self) -> None:
         checks = (
@@ -91,6 +97,7 @@ class LagParams:
                 "arm_arrival_from",
                 f"must be one of {ARRIVAL_SOURCES}",
             ),
+            (self.gaze_from in GAZE_SOURCES, "gaze_from", f"must be one of {GAZE_SOURCES}"),
             (0.05 <= self.arm_tail_fraction <= 0.9, "arm_tail_fraction", "must be in [0.05, 0.9]"),
             (0 < self.arm_speed_fraction < 0.5, "arm_speed_fraction", "must be in (0, 0.5)"),
             (
@@ -317,6 +324,7 @@ def target_lag(
     t_end: float | None = None,
     dwell_at_start: bool = True,
     t_arm: float | None = None,
+    gaze: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> dict[str, float | str]:
     """The gaze-to-target lag of one reach, human or model (the definition of the module).
 
@@ -324,14 +332,17 @@ def target_lag(
     before the onset (t < 0) and after the grasp at ``t_end`` (default: the last sample);
     ``dwell_at_start``: see :func:`gaze_entry`; ``t_arm``: the arm arrival (s, same origin as
     ``t``) when it is known already (a recording's, fitted by the preprocessing to the raw hand
-    samples: ``trials.parquet`` ``t_arrival_s``); NaN gives no lag, with the reason flagged.
+    samples: ``trials.parquet`` ``t_arrival_s``); NaN gives no lag, with the reason flagged;
+    ``gaze``: the gaze entry's own samples (times (m,) s, same origin, and retinal errors
+    (m, 2) px: the eye tracker's), instead of ``t``, ``xi_e``.
     Returns ``t_onset``, ``t_gaze_target``, ``t_arm_at_target``, ``movement_time_s`` (s),
     ``lag_target`` (%) and ``lag_flags`` (why a figure is missing; ``""`` when none is).
     """
     t = np.asarray(t, dtype=float)
     t_end = float(t[-1]) if t_end is None else float(t_end)
+    t_e, e = (t, xi_e) if gaze is None else (np.asarray(gaze[0], float), np.asarray(gaze[1]))
     t_g, g_flag = gaze_entry(
-        t, np.hypot(xi_e[:, 0], xi_e[:, 1]), params, t_end, "target", dwell_at_start
+        t_e, np.hypot(e[:, 0], e[:, 1]), params, t_end, "target", dwell_at_start
     )
     after = t >= 0
     reach = after & (t <= t_end)
@@ -383,11 +394,13 @@ def trial_lag(
     params: LagParams,
     margins: pd.DataFrame | None = None,
     t_arm: float | None = None,
+    gaze: pd.DataFrame | None = None,
 ) -> dict[str, float | str]:
     """Lag figures of one clean trial (rows of ``samples.parquet`` of one ``trial_id``, and its
     rows of ``margins.parquet`` when given: the gaze before the onset, the hand after the
     grasp); ``t_arm``: the preprocessing's arm arrival (s since the onset), None to fit it
-    here (:func:`arm_arrival`).
+    here (:func:`arm_arrival`); ``gaze``: its rows of ``gaze.parquet`` (the eye tracker's
+    samples), which then place the gaze entries, None: the clean samples do.
 
     Returns ``t_onset``, ``t_gaze_target``, ``t_arm_at_target``, ``movement_time_s``,
     ``lag_target`` (percent, from the onset), and for obstacle
@@ -403,7 +416,14 @@ def trial_lag(
     t_all = full["t"].to_numpy(float)
     xi_e = full[["xi_e_u", "xi_e_v"]].to_numpy(float)
     xi_a = full[["xi_a_x", "xi_a_y", "xi_a_z"]].to_numpy(float)
-    target = target_lag(t_all, xi_e, xi_a, params, t_end, dwell_at_start=False, t_arm=t_arm)
+    if gaze is not None:
+        gaze = gaze.sort_values("t")
+        t_gz = gaze["t"].to_numpy(float)
+    src = full if gaze is None else gaze
+    seen = (t_all, xi_e) if gaze is None else (t_gz, gaze[["xi_e_u", "xi_e_v"]].to_numpy(float))
+    target = target_lag(
+        t_all, xi_e, xi_a, params, t_end, dwell_at_start=False, t_arm=t_arm, gaze=seen
+    )
     t0 = target["t_onset"]
     out = {
         **target,
@@ -418,9 +438,10 @@ def trial_lag(
         hand = trial[["hand_x", "hand_y", "hand_z"]].to_numpy(float)
         t_c, d_min = closest_approach_time(t, np.linalg.norm(hand - obstacle, axis=1))
         g_o = np.hypot(
-            full["gaze_obstacle_u"].to_numpy(float), full["gaze_obstacle_v"].to_numpy(float)
+            src["gaze_obstacle_u"].to_numpy(float), src["gaze_obstacle_v"].to_numpy(float)
         )
-        t_go, o_flag = gaze_entry(t_all, g_o, params, t_end, "obstacle", dwell_at_start=False)
+        t_src = seen[0]
+        t_go, o_flag = gaze_entry(t_src, g_o, params, t_end, "obstacle", dwell_at_start=False)
         out.update(
             t_gaze_obstacle=t_go,
             t_closest_obstacle=t_c,
@@ -436,6 +457,7 @@ def trial_lags(
     trials: pd.DataFrame,
     params: LagParams,
     margins: pd.DataFrame | None = None,
+    gaze: pd.DataFrame | None = None,
 ) -> pd.DataFrame:
     """One row per kept trial: ids, condition, movement time and the lag figures.
 
@@ -444,7 +466,8 @@ def trial_lags(
     subject, trial, condition, duration_s, and those of :func:`trial_lag`. With
     ``params.arm_method == "tail"`` and ``params.arm_arrival_from == "trials"`` the arm arrival
     is the trials table's ``t_arrival_s`` (fitted by the preprocessing to the raw hand samples);
-    else it is fitted here to the clean samples.
+    else it is fitted here to the clean samples. With ``params.gaze_from == "tracker"`` the
+    gaze entries are placed between the samples of ``gaze`` (``gaze.parquet``).
     """
     use_arrival = params.arm_method == "tail" and params.arm_arrival_from == "trials"
     if use_arrival and "t_arrival_s" not in trials.columns:
@@ -452,10 +475,18 @@ def trial_lags(
             "analysis.lag.arm_arrival_from is 'trials' but the trials table has no t_arrival_s "
             "column (written by the preprocess stage since the raw-sample arrival fit)"
         )
+    if params.gaze_from == "tracker" and gaze is None:
+        raise ValueError(
+            "analysis.lag.gaze_from is 'tracker' but there is no gaze table (gaze.parquet, "
+            "written by the preprocess stage since the gaze at the tracker's samples)"
+        )
     kept = trials[~trials["rejected"].astype(bool)]
     rows = []
     groups = dict(tuple(samples.groupby("trial_id", sort=False)))
     extra = {} if margins is None else dict(tuple(margins.groupby("trial_id", sort=False)))
+    tracked = {}
+    if params.gaze_from == "tracker":
+        tracked = dict(tuple(gaze.groupby("trial_id", sort=False)))
     for rec in kept.itertuples(index=False):
         g = groups.get(rec.trial_id)
         if g is None or len(g) == 0:
@@ -468,7 +499,8 @@ def trial_lags(
             "duration_s": float(rec.duration_s),
         }
         t_arm = float(rec.t_arrival_s) - float(rec.t_onset_s) if use_arrival else None
-        row.update(trial_lag(g, params, extra.get(rec.trial_id), t_arm))
+        seen = tracked.get(rec.trial_id, gaze.iloc[:0]) if params.gaze_from == "tracker" else None
+        row.update(trial_lag(g, params, extra.get(rec.trial_id), t_arm, seen))
         rows.append(row)
     cols = [
         "trial_id",

@@ -314,10 +314,11 @@ def learn(
     lag: LagDefinitions,
     map_fn: MapFn | None = None,
     margins: pd.DataFrame | None = None,
+    gaze: pd.DataFrame | None = None,
 ) -> LearnedModels:
     """Select, fit and evaluate every model from the clean tables (steps 1-4). ``margins``
-    (``margins.parquet``) give the human lag the hand at rest after the grasp, as in the
-    analyze stage."""
+    (``margins.parquet``) give the human lag the hand at rest after the grasp and ``gaze``
+    (``gaze.parquet``) the eye tracker's samples, as in the analyze stage."""
     t_start = time.perf_counter()
     map_fn = map_fn or _serial
     demos_all = build_demos(samples, trials)
@@ -337,7 +338,7 @@ def learn(
     rest, rest_metrics = fit_rest_posture(rest_demos, cfg)
     ids = {d["trial_id"] for d in demos}
     human_analysis = trial_lags(
-        samples[samples["trial_id"].isin(ids)], trials, lag.analysis, margins
+        samples[samples["trial_id"].isin(ids)], trials, lag.analysis, margins, gaze
     ).set_index("trial_id")["lag_target"]
     metrics = model_metrics(model, demos, selection, folds_res, final, lag, human_analysis)
     metrics["models"]["rest_posture"] = rest_metrics

@@ -24,6 +24,7 @@ from recording.vocabulary import DEVICES
 from .config import PreprocessConfig, ReachFitConfig
 from .segmentation import LOGNORMAL, pooled_sd
 from .trial import (
+    GAZE_COLUMNS,
     MIN_JERK_START,
     TRIAL_COLUMNS,
     TrialResult,
@@ -276,6 +277,19 @@ def margin_table(results: list[TrialResult]) -> pd.DataFrame:
     the onset with t < 0 and after the grasp)."""
     parts = [r.margins for r in results if r.margins is not None and r.samples is not None]
     return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=sample_columns())
+
+
+def gaze_table(results: list[TrialResult]) -> pd.DataFrame:
+    """The gaze of the kept trials at the eye tracker's own samples (``gaze.parquet``,
+    :data:`preprocessing.trial.GAZE_COLUMNS`), over the span of their samples and margins."""
+    parts = [r.gaze for r in results if r.gaze is not None and r.samples is not None]
+    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=GAZE_COLUMNS)
+
+
+def read_gaze(clean_dir: Path | str) -> pd.DataFrame | None:
+    """``gaze.parquet`` of a clean folder, or None when the folder has none (older runs)."""
+    path = Path(clean_dir) / "gaze.parquet"
+    return pd.read_parquet(path) if path.is_file() else None
 
 
 def read_margins(clean_dir: Path | str) -> pd.DataFrame | None:

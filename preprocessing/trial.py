@@ -64,6 +64,11 @@ TRIAL_COLUMNS: tuple[str, ...] = (
 )
 
 
+#: columns of ``gaze.parquet``: the gaze at the eye tracker's own samples (t: s since the onset,
+#: master clock; retinal errors to the target and to the obstacle, px)
+GAZE_COLUMNS = ["trial_id", "t", "xi_e_u", "xi_e_v", "gaze_obstacle_u", "gaze_obstacle_v"]
+
+
 def sample_columns() -> list[str]:
     """Column order of ``samples.parquet``."""
     cols = [
@@ -129,9 +134,10 @@ class TrialResult:
     comparison with the ground truth (None without truth), per-step times (s), on request the
     raw-vs-clean series for the Rerun view, and the margins: rows of the samples' form before
     the onset (t < 0) and after the grasp (``margins.parquet``), for the lag analysis to see a
-    gaze that arrives before the onset and the hand at rest after the grasp; the onset fit's
-    residual per candidate start shape, and per lognormal sd of ``segmentation.SIGMA_GRID``
-    (:func:`_refine_onset`)."""
+    gaze that arrives before the onset and the hand at rest after the grasp; the gaze at the
+    eye tracker's own samples over the same span (``gaze.parquet``, :func:`_tracker_gaze`); the
+    onset fit's residual per candidate start shape, and per lognormal sd of
+    ``segmentation.SIGMA_GRID`` (:func:`_refine_onset`)."""
 
     row: dict[str, Any]
     samples: pd.DataFrame | None
@@ -139,6 +145,7 @@ class TrialResult:
     timings: dict[str, float] = field(default_factory=dict)
     view: dict[str, Any] | None = None
     margins: pd.DataFrame | None = None
+    gaze: pd.DataFrame | None = None
     onset_evidence: dict[float, float] = field(default_factory=dict)
     onset_sd_evidence: dict[float, float] = field(default_factory=dict)
 
@@ -825,17 +832,17 @@ def preprocess_trial(
         t_grid = t_onset + np.arange(0.0, t_grasp - t_onset + 1e-9, 1.0 / cfg.grid_hz)
         samples = _samples(streams, row, t_grid, t_onset, t_grasp, offset, pinv)
         row["n_samples"] = len(samples)
-        margins = _samples(
-            streams, row, _margin_grid(streams, cfg, t_onset, t_grid), t_onset, t_grasp,
-            offset, pinv,
-        )  # fmt: skip
+        t_margins = _margin_grid(streams, cfg, t_onset, t_grid)
+        margins = _samples(streams, row, t_margins, t_onset, t_grasp, offset, pinv)
+        span = (min(t_onset, *t_margins[:1]), max(t_grid[-1], *t_margins[-1:]))
+        gaze = _tracker_gaze(streams["gaze"], row["trial_id"], t_onset, span)
         timer.lap("states")
     except (TrialRejected, segmentation.SegmentationError, clk.ClockError) as exc:
         row.update(rejected=True, reason=str(exc), n_samples=0)
-        samples = margins = None
+        samples = margins = gaze = None
     except (ValueError, np.linalg.LinAlgError) as exc:  # numerical trouble with odd data
         row.update(rejected=True, reason=f"{type(exc).__name__}: {exc}", n_samples=0)
-        samples = margins = None
+        samples = margins = gaze = None
     row["flags"] = "; ".join(flags)
 
     if (
@@ -854,8 +861,36 @@ def preprocess_trial(
         timings=timer.times,
         view=view,
         margins=margins,
+        gaze=gaze,
         onset_evidence=evidence,
         onset_sd_evidence=sd_evidence,
+    )
+
+
+def _tracker_gaze(
+    st: Stream, trial_id: str, t_onset: float, span: tuple[float, float]
+) -> pd.DataFrame:
+    """The gaze at the eye tracker's own samples within ``span`` (master clock, s), without the
+    samples the spike filter flagged: the retinal errors to the target and the obstacle (px),
+    ``t`` since the onset. A gaze entry is placed between two of these samples: the spline
+    through a saccade shorter than a sample period, read on the output grid, crosses a
+    threshold near the saccade's end a grid step late (+12 ms on average at 25 Hz)."""
+    t = st.t_master
+    ok = ~st.spikes[:, 0:4].any(axis=1) & np.isfinite(st.x[:, 0:4]).all(axis=1)
+    ok &= (t >= span[0]) & (t <= span[1])
+    x = st.x[ok]
+    xi_e, to_obstacle = states.eye_state(x[:, 0:2], x[:, 2:4]), x[:, 0:2] - x[:, 4:6]
+    to_obstacle[st.spikes[ok, 4:6].any(axis=1)] = np.nan  # no obstacle: NaN already
+    return pd.DataFrame(
+        {
+            "trial_id": trial_id,
+            "t": t[ok] - t_onset,
+            "xi_e_u": xi_e[:, 0],
+            "xi_e_v": xi_e[:, 1],
+            "gaze_obstacle_u": to_obstacle[:, 0],
+            "gaze_obstacle_v": to_obstacle[:, 1],
+        },
+        columns=GAZE_COLUMNS,
     )
 
 

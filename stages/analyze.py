@@ -24,7 +24,7 @@ from analysis.cohort_analysis import StatsConfig, analyze
 from analysis.lag import LagParams
 from analysis.truth import read_truths
 from artifacts import headline, json_ready, write_csv, write_json, write_parquet
-from preprocessing.cohort import read_margins, read_tables
+from preprocessing.cohort import read_gaze, read_margins, read_tables
 from stages import StageError, add_paths
 
 HELP = "eye-arm lag, two-way ANOVA, joint effort, safety distance"
@@ -55,10 +55,10 @@ def run(
     """Read the clean tables (and truth), analyse, write the outputs; the headline figures to
     ``metrics_path`` and the per-trial lags as a plot table into ``plots_dir``."""
     trials, samples = read_tables(clean_dir)
-    margins = read_margins(clean_dir)
+    margins, gaze = read_margins(clean_dir), read_gaze(clean_dir)
     try:
         result, lags = analyze(
-            trials, samples, lag, stats, read_truths(trials, raw_dir), margins=margins
+            trials, samples, lag, stats, read_truths(trials, raw_dir), margins=margins, gaze=gaze
         )
     except ValueError as exc:
         raise StageError(f"analyze: {exc}") from None

@@ -2,8 +2,10 @@
 
 Every recording of ``--raw`` goes through :mod:`preprocessing` (spikes, gaps, smoothing, splines,
 clocks, segmentation, glove calibration, states); writes ``trials.parquet`` (every trial, with the
-reason of each rejection), ``samples.parquet`` (the kept trials) and ``margins.parquet`` (their
-samples before the onset and after the grasp, for the lag analysis) into ``--out``, the quality
+reason of each rejection), ``samples.parquet`` (the kept trials), ``margins.parquet`` (their
+samples before the onset and after the grasp, for the lag analysis) and ``gaze.parquet`` (their
+gaze at the eye tracker's own samples, where the lag analysis places gaze entries) into
+``--out``, the quality
 figures (against the ground truth of synthetic recordings) and the Rerun view of the first
 ``rerun_trials`` trials.
 """
@@ -17,7 +19,7 @@ from typing import Any
 
 from artifacts import write_json, write_parquet
 from preprocessing import PreprocessConfig
-from preprocessing.cohort import margin_table, metrics, process_paths, tables
+from preprocessing.cohort import gaze_table, margin_table, metrics, process_paths, tables
 from stages import StageError, add_paths
 
 HELP = "clean, synchronise, segment and resample trials"
@@ -52,6 +54,7 @@ def run(
     write_parquet(trials, Path(out_dir) / "trials.parquet")
     write_parquet(samples, Path(out_dir) / "samples.parquet")
     write_parquet(margin_table(results), Path(out_dir) / "margins.parquet")
+    write_parquet(gaze_table(results), Path(out_dir) / "gaze.parquet")
     m = metrics(results)
     # the DVC metrics hold the scalar figures; rejections and their reasons are in trials.parquet
     write_json(metrics_path, {k: v for k, v in m.items() if not isinstance(v, dict | list)})

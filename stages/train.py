@@ -27,7 +27,7 @@ from learning.config import TrainConfig
 from learning.evaluation import LagDefinitions
 from learning.procedure import LearnedModels, learn
 from models.model_io import save_model
-from preprocessing.cohort import read_margins, read_tables
+from preprocessing.cohort import read_gaze, read_margins, read_tables
 from stages import SideOutputs, StageError
 
 HELP = "fit SEDS, the CDS, the rest-posture model; model selection"
@@ -87,7 +87,9 @@ def run(
     the evaluation. Wall-clock times go to ``side.timing_dir(models_dir)``."""
     trials, samples = read_tables(clean_dir)
     try:
-        learned = learn(samples, trials, cfg, lag, map_fn, margins=read_margins(clean_dir))
+        learned = learn(
+            samples, trials, cfg, lag, map_fn, read_margins(clean_dir), read_gaze(clean_dir)
+        )
     except ValueError as exc:
         raise StageError(str(exc)) from None
     files = save_models(learned, models_dir)

@@ -1,6 +1,6 @@
 """The chain record -> preprocess -> analyze on a synthetic cohort, trial by trial, with the
-``params.yaml`` settings and the margins (samples before the onset and after the grasp) that the
-preprocess stage writes."""
+``params.yaml`` settings, the margins (samples before the onset and after the grasp) and the gaze
+at the tracker's samples that the preprocess stage writes."""
 
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -12,7 +12,7 @@ from analysis.cohort_analysis import StatsConfig, analyze
 from analysis.lag import LagParams
 from analysis.truth import read_truths
 from preprocessing import PreprocessConfig
-from preprocessing.cohort import margin_table, process_paths, tables
+from preprocessing.cohort import gaze_table, margin_table, process_paths, tables
 from sim.human import CohortConfig
 from stages.record import record_cohort
 
@@ -31,8 +31,9 @@ def analyze_chain(c: Chain, **lag_overrides: Any) -> tuple[dict[str, Any], pd.Da
     """(results, lags) of the analysis of ``c``'s tables with ``analysis.lag`` overridden."""
     lag = config("analysis.lag", LagParams, **lag_overrides)
     stats = config("analysis.stats", StatsConfig)
-    margins = margin_table(c.results)
-    return analyze(c.trials, c.samples, lag, stats, read_truths(c.trials, c.raw), margins=margins)
+    margins, gaze = margin_table(c.results), gaze_table(c.results)
+    truths = read_truths(c.trials, c.raw)
+    return analyze(c.trials, c.samples, lag, stats, truths, margins=margins, gaze=gaze)
 
 
 def record_and_analyze(cohort: CohortConfig, raw: Path) -> Chain:

@@ -149,6 +149,7 @@ def _params(path: Path) -> None:
         "analysis.stats.n_boot": 200,
         # the fixture's tables have no raw-sample arrival (t_arrival_s): the tail fit on them
         "analysis.lag.arm_arrival_from": "samples",
+        "analysis.lag.gaze_from": "grid",
         "report.profile_points": 51,
         "report.field_grid_points": 12,
         "report.rollout_demos": 2,

@@ -11,7 +11,7 @@ from analysis.anova import balanced_two_way_ss, two_way_anova
 from analysis.lag import LagParams, trial_lags
 
 # the fixture's trials tables have no raw-sample arrival: the tail fit on the samples
-LAG = config("analysis.lag", LagParams, arm_arrival_from="samples")
+LAG = config("analysis.lag", LagParams, arm_arrival_from="samples", gaze_from="grid")
 
 
 def _balanced(rng, a=3, b=2, n=8, eff_a=(0.0, 4.0, 8.0), eff_b=(0.0, 0.0), sd=5.0):

@@ -17,7 +17,7 @@ from analysis.lag import (
 from pipeline.config import ConfigError
 
 # the fixture's trials tables have no raw-sample arrival: the tail fit on the samples
-LAG = config("analysis.lag", LagParams, arm_arrival_from="samples")
+LAG = config("analysis.lag", LagParams, arm_arrival_from="samples", gaze_from="grid")
 
 
 def _min_jerk(s):
@@ -95,7 +95,9 @@ def test_trial_lags_recover_the_fixture_truth():
     # the fixture's reaches end exactly as minimum jerk; offering the flatter end (power 4) too
     # costs some precision there (it wins by chance now and then, and ends later)
     assert mt.median() < 0.03
-    lag_mj = config("analysis.lag", LagParams, arm_tail_orders=[3], arm_arrival_from="samples")
+    lag_mj = config(
+        "analysis.lag", LagParams, arm_tail_orders=[3], arm_arrival_from="samples", gaze_from="grid"
+    )
     mj = trial_lags(samples, trials, lag_mj)
     mt_mj = (mj["movement_time_s"].to_numpy() - d["movement_time"].to_numpy()).__abs__()
     assert np.median(mt_mj) < 0.02

@@ -81,7 +81,7 @@ def test_analyze_writes_the_mixed_model_of_a_planted_obstacle_effect():
     )
     stats = config("analysis.stats", StatsConfig)
     # the fixture's trials tables have no raw-sample arrival: the tail fit on the samples
-    lag = config("analysis.lag", LagParams, arm_arrival_from="samples")
+    lag = config("analysis.lag", LagParams, arm_arrival_from="samples", gaze_from="grid")
     res, _ = analyze(trials, samples, lag, stats)
     mm = res["mixed_model"]
     true = 100 * truth.groupby("condition")["gaze_lag_target"].mean()

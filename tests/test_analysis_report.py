@@ -20,7 +20,7 @@ from pipeline.cli import main as cli
 from pipeline.config import ConfigError
 
 # the fixture's trials tables have no raw-sample arrival: the tail fit on the samples
-LAG = config("analysis.lag", LagParams, arm_arrival_from="samples")
+LAG = config("analysis.lag", LagParams, arm_arrival_from="samples", gaze_from="grid")
 STATS = config("analysis.stats", StatsConfig)
 SECTIONS = ("provenance", "cohort", "human", "stats", "models", "robot", "bench", "inputs")
 FIGURES = (

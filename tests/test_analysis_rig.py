@@ -44,8 +44,13 @@ def test_default_cohort_effort_finds_the_posture_joints(default_cohort):
 
 
 def test_default_cohort_lag_matches_the_truth(default_cohort):
-    res, _ = default_cohort
+    res, lags = default_cohort
     assert res["truth"]["lag_error_pp_max"] <= 2.0
+    # the gaze's entry placed between the eye tracker's samples (analysis.lag.gaze_from:
+    # tracker) is unbiased; between the clean 25 Hz samples it came ~12 ms late
+    t_true = lags["lag_target_true"] / 100.0 * lags["movement_time_true"]
+    error_ms = 1e3 * (lags["t_gaze_target"] - lags["t_onset"] - t_true)
+    assert abs(error_ms.mean()) < 5.0, error_ms.describe()
 
 
 def test_cohort_with_an_obstacle_effect(tmp_path):

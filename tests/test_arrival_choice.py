@@ -1,5 +1,6 @@
 """The per-subject choice of the arm arrival's end shape (``preprocessing.cohort.choose_arrivals``)
-and the analysis's use of ``trials.parquet`` ``t_arrival_s`` (``analysis.lag.arm_arrival_from``)."""
+and the analysis's use of ``trials.parquet`` ``t_arrival_s`` (``analysis.lag.arm_arrival_from``) and
+of ``gaze.parquet`` (``analysis.lag.gaze_from``)."""
 
 import numpy as np
 import pandas as pd
@@ -53,4 +54,13 @@ def test_the_trials_arrival_without_its_column_is_an_error():
         dict(trial_id=["a"], subject=["S01"], trial=[1], condition=["free"], rejected=[False])
     )
     with pytest.raises(ValueError, match="t_arrival_s"):
+        trial_lags(pd.DataFrame(columns=["trial_id", "t"]), trials, lag)
+
+
+def test_the_trackers_gaze_without_its_table_is_an_error():
+    lag = config("analysis.lag", LagParams, arm_arrival_from="samples", gaze_from="tracker")
+    trials = pd.DataFrame(
+        dict(trial_id=["a"], subject=["S01"], trial=[1], condition=["free"], rejected=[False])
+    )
+    with pytest.raises(ValueError, match=r"gaze_from.*gaze\.parquet"):
         trial_lags(pd.DataFrame(columns=["trial_id", "t"]), trials, lag)

@@ -14,7 +14,7 @@ from analysis.report_sections import ReportConfig, build_report
 from analysis.truth import read_truths
 from artifacts import json_ready
 from preprocessing import PreprocessConfig
-from preprocessing.cohort import margin_table, metrics, process_paths, tables
+from preprocessing.cohort import gaze_table, margin_table, metrics, process_paths, tables
 from recording.check import check_recordings
 from recording.reader import read_recording, read_truth
 from recording.writer import output_path, write_recording
@@ -54,6 +54,7 @@ def test_preprocessing_and_analysis_run_without_truth(raw):
         config("analysis.stats", StatsConfig),
         read_truths(trials, raw) or None,
         margins=margin_table(results),  # the hand at rest after the grasp, for the tail fit
+        gaze=gaze_table(results),  # the gaze at the tracker's samples
     )
     assert len(lags) == 8 and lags["lag_target"].notna().all()
     # the report of these: the human sections drawn, the truth comparison absent, not failed

@@ -26,7 +26,7 @@ from models.rest_posture import RestPostureModel
 from models.seds import SEDS
 from models.selection import kfold
 from pipeline.config import ConfigError
-from preprocessing.cohort import read_margins
+from preprocessing.cohort import read_gaze, read_margins
 from stages import SideOutputs
 from stages.train import run
 from tests.rrd import rrd_has_blueprint, rrd_summary
@@ -137,7 +137,7 @@ def test_metrics_keys_and_lag_reported(trained, clean_dir):
     # the human lag of train is the analyze stage's (with the margins), on the same free trials
     trials, samples = (pd.read_parquet(clean_dir / f) for f in ("trials.parquet",
                                                                  "samples.parquet"))  # fmt: skip
-    lags = trial_lags(samples, trials, LAGS.analysis, read_margins(clean_dir))
+    lags = trial_lags(samples, trials, LAGS.analysis, read_margins(clean_dir), read_gaze(clean_dir))
     free = lags.loc[lags.condition == "free", "lag_target"]
     assert lag["human_analysis_pct"] == pytest.approx(free.mean(), abs=1e-9)
     assert np.isfinite(lag["rollout_held_out_conv_pct"]) and lag["rollout_held_out_conv_pct"] > 0
