@@ -99,21 +99,13 @@ def test_onset_error(chain):
     assert abs(m["onset_error_ms_mean"]) <= 12.0
 
 
-def test_per_subject_lag_error(chain, request):
+def test_per_subject_lag_error(chain):
     """The arrival fitted by the preprocessing to the raw hand samples (``analysis.lag.
-    arm_arrival_from: trials``), its end shape (smooth or a stop) chosen per subject, and the
-    onset of the subject's start shape."""
+    arm_arrival_from: trials``), its end shape (smooth or a stop) chosen per subject, the
+    onset of the subject's start shape, and the gaze's entry between the eye tracker's samples
+    (``analysis.lag.gaze_from: tracker``; between the clean samples it came ~12 ms late, which
+    the lognormal cohort's unbiased onsets uncovered: 2.03 pp)."""
     profile, _, _, trials, res, lags, _ = chain
-    if profile == "lognormal":
-        request.applymarker(
-            pytest.mark.xfail(
-                reason="not the onset's: with each trial's true onset the lag error of this "
-                "cohort's S01 is 2.06 pp (2.03 with the lognormal onsets, 1.26 with the 25 ms "
-                "late ones of start shape 3, which hid it); the lag of the gaze and the arrival "
-                "is 1.5 pp high on average",
-                strict=False,
-            )
-        )
     kept = trials[~trials["rejected"]]
     assert set(kept["arrival_end"]) <= {"smooth", "stop"}
     # every missing arrival is flagged, in the trial and in its lag
