@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -148,6 +148,24 @@ class TrialResult:
     gaze: pd.DataFrame | None = None
     onset_evidence: dict[float, float] = field(default_factory=dict)
     onset_sd_evidence: dict[float, float] = field(default_factory=dict)
+
+
+class SubjectShape(NamedTuple):
+    """The start shape of a subject's reaches (:func:`preprocessing.cohort.choose_onset_shapes`)
+    and, for a sigma-lognormal, its pooled sd; None: not known yet (the first pass)."""
+
+    start: float | None = None
+    sd: float | None = None
+
+
+@dataclass
+class OnsetEvidence:
+    """What a first pass collects for the per-subject choice, in units of the noise variance:
+    the residual sum of squares of each candidate start shape (``shapes``) and of the
+    lognormal at each sd of ``segmentation.SIGMA_GRID`` (``sds``)."""
+
+    shapes: dict[float, float] = field(default_factory=dict)
+    sds: dict[float, float] = field(default_factory=dict)
 
 
 class _Timer:
@@ -365,10 +383,8 @@ def _refine_onset(
     t_grasp: float,
     fit: ReachFitConfig,
     flags: list[str],
-    start_shape: float | None = None,
-    evidence: dict[float, float] | None = None,
-    end_shape: float | None = None,
-    sd_evidence: dict[float, float] | None = None,
+    subject: SubjectShape,
+    found: OnsetEvidence,
 ) -> float:
     """The onset of a smooth reach model fitted to the spike-free raw hand samples from
     ``fit.pre_s`` before the cue (``segmentation.fit_reach``).
@@ -378,19 +394,18 @@ def _refine_onset(
     differences), the reach is not minimum jerk: that is flagged and the onset taken from a
     beta bell of start shape 3 instead, with a fitted end shape, over the reach until the hand
     has covered ``fit.onset_fraction`` of its way (its end, where a reach may stop against
-    the object, left out). With ``start_shape`` (the subject's, chosen over all their trials
+    the object, left out). With ``subject.start`` (the subject's, chosen over all their trials
     by :func:`preprocessing.cohort.choose_onset_shapes`) the onset is that beta bell's, with no
     gate: one trial's noise does not tell a start shape apart, and the minimum-jerk bell on a
     reach whose speed grows linearly starts 50 ms early. Start shape ``segmentation.LOGNORMAL``
     is a sigma-lognormal, whose onset is the time it has covered ``fit.lognormal_onset_quantile``
     of its way; it is fitted until the hand has covered ``fit.shape_fraction`` of its way, with
-    the sd ``end_shape`` (pooled over the condition's lognormal trials). ``evidence``, when
-    given, receives the residual sum of squares (units of the noise variance) of the head fit
-    of each candidate of ``fit.candidates`` (when there are several), until
-    ``fit.shape_fraction`` of the way, and ``sd_evidence`` that of the lognormal at each sd of
-    ``segmentation.SIGMA_GRID``. The speed-based onset is kept, and the reason flagged, when
-    the fit's rms residual exceeds
-    ``fit.max_rms_m`` or its onset lies outside [cue - ``fit.pre_s``, grasp).
+    the sd ``subject.sd`` (pooled over the condition's lognormal trials). Without a subject's
+    shape, ``found`` receives the evidence of the head fits of the candidates of
+    ``fit.candidates`` (when there are several), until ``fit.shape_fraction`` of the way
+    (:func:`_shape_evidence`). The speed-based onset is kept, and the reason flagged, when the
+    fit's rms residual exceeds ``fit.max_rms_m`` or its onset lies outside [cue - ``fit.pre_s``,
+    grasp).
     """
     t = stereo.t_master
     # raw samples, with every sample that the spike filter flagged left out (not interpolated)
@@ -416,14 +431,14 @@ def _refine_onset(
     def head_fit(a: float) -> tuple[float, float, tuple[float, float]]:
         h = head_ln if a == segmentation.LOGNORMAL else head
         t0, _, rms, shape = segmentation.fit_reach(
-            t[h], stereo.raw[h, 0:3], t_onset, T_guess, (a,), q, end_shape
+            t[h], stereo.raw[h, 0:3], t_onset, T_guess, (a,), q, subject.sd
         )
         return t0, rms, shape
 
     shapes = fit.candidates
     q = fit.lognormal_onset_quantile or 1e-4
-    if start_shape is not None:
-        t0, rms, shape = head_fit(start_shape)
+    if subject.start is not None:
+        t0, rms, shape = head_fit(subject.start)
         model = (
             f"a sigma-lognormal (sd {shape[1]:.2f})"
             if shape[0] == segmentation.LOGNORMAL
@@ -433,9 +448,9 @@ def _refine_onset(
     else:
         mj = segmentation.fit_reach_shapes(t[sel], xyz, t_onset, T_guess)[None]
         t0, rms, shape = mj.t_onset, mj.rms, mj.shape
-        if evidence is not None and len(shapes) > 1 and noise > 0:
+        if len(shapes) > 1 and noise > 0:
             head_xyz = (t[head_ln], stereo.raw[head_ln, 0:3])
-            _shape_evidence(head_xyz, t_onset, T_guess, mj, shapes, q, noise, evidence, sd_evidence)
+            _shape_evidence(head_xyz, t_onset, T_guess, mj, shapes, q, noise, found)
         if rms > fit.max_misfit * noise:
             t_mj, rms_mj = t0, rms
             t0, rms, shape = head_fit(MIN_JERK_START)
@@ -467,22 +482,21 @@ def _shape_evidence(
     shapes: tuple[float, ...],
     q: float,
     noise: float,
-    evidence: dict[float, float],
-    sd_evidence: dict[float, float] | None,
+    found: OnsetEvidence,
 ) -> None:
     """The residual sum of squares (units of the noise variance ``noise**2``) of each start
     shape's fit to the head of the reach (``head``: times (n,) s, raw hand samples (n, 3) m),
     each from the minimum-jerk winner ``mj`` (a = 3, b = 3 is minimum jerk itself), into
-    ``evidence``; with a lognormal among ``shapes`` and ``sd_evidence``, that of the lognormal
-    at each sd of ``segmentation.SIGMA_GRID``, from the trial's own lognormal fit."""
+    ``found.shapes``; with a lognormal among ``shapes``, that of the lognormal at each sd of
+    ``segmentation.SIGMA_GRID``, from the trial's own lognormal fit, into ``found.sds``."""
     t, xyz = head
     warm = segmentation.fit_reach_shapes(
         t, xyz, t_onset, T_guess, shapes, init=(mj.via, mj.theta), onset_quantile=q
     )
     n = 3 * len(t)
-    evidence.update({a: n * f.rms**2 / noise**2 for a, f in warm.items()})
+    found.shapes.update({a: n * f.rms**2 / noise**2 for a, f in warm.items()})
     lognormal = warm.get(segmentation.LOGNORMAL)
-    if lognormal is None or sd_evidence is None:
+    if lognormal is None:
         return
     init = (lognormal.via, lognormal.theta[:-1])
     for sd in segmentation.SIGMA_GRID:
@@ -490,7 +504,7 @@ def _shape_evidence(
             t, xyz, t_onset, T_guess, (segmentation.LOGNORMAL,), init=init, onset_quantile=q,
             end_shape=sd,
         )[segmentation.LOGNORMAL]  # fmt: skip
-        sd_evidence[sd] = n * f.rms**2 / noise**2
+        found.sds[sd] = n * f.rms**2 / noise**2
 
 
 ARRIVAL_ENDS = ("smooth", "stop")
@@ -676,13 +690,11 @@ def _segment(
     streams: dict[str, Stream],
     cfg: PreprocessConfig,
     flags: list[str],
-    start_shape: float | None = None,
-    evidence: dict[float, float] | None = None,
-    end_shape: float | None = None,
-    sd_evidence: dict[float, float] | None = None,
+    subject: SubjectShape,
+    found: OnsetEvidence,
 ) -> tuple[float, float, float]:
-    """(start cue, motion onset, grasp) in master-clock seconds; ``start_shape``,
-    ``evidence``, ``end_shape`` and ``sd_evidence``: see :func:`_refine_onset`."""
+    """(start cue, motion onset, grasp) in master-clock seconds; ``subject`` and ``found``:
+    see :func:`_refine_onset`."""
     events = rec.frames["/events"]
     ev_t = events["log_time_ns"].to_numpy(dtype=np.int64) * 1e-9
     ev = events["event"].astype(str).to_numpy()
@@ -726,9 +738,8 @@ def _segment(
         )
     if sc.refine_onset:
         t_onset = _refine_onset(
-            stereo, t_cue, t_onset, t_grasp, sc.reach_fit, flags, start_shape, evidence,
-            end_shape, sd_evidence,
-        )  # fmt: skip
+            stereo, t_cue, t_onset, t_grasp, sc.reach_fit, flags, subject, found
+        )
     return t_cue, t_onset, t_grasp
 
 
@@ -796,8 +807,7 @@ def preprocess_trial(
     row = _empty_row(rec.path, rec.metadata)
     row["partial"] = bool(rec.partial)
     flags: list[str] = []
-    evidence: dict[float, float] = {}
-    sd_evidence: dict[float, float] = {}
+    found = OnsetEvidence()
     truth: dict[str, Any] | None = None
     streams: dict[str, Stream] = {}
     try:
@@ -818,7 +828,7 @@ def preprocess_trial(
             st.spline = _device_spline(st, cfg, pinv)
         timer.lap("splines")
         t_cue, t_onset, t_grasp = _segment(
-            rec, streams, cfg, flags, start_shape, evidence, end_shape, sd_evidence
+            rec, streams, cfg, flags, SubjectShape(start_shape, end_shape), found
         )
         row["t_onset_s"], row["t_grasp_s"] = t_onset, t_grasp
         row["duration_s"] = t_grasp - t_onset
@@ -862,8 +872,8 @@ def preprocess_trial(
         view=view,
         margins=margins,
         gaze=gaze,
-        onset_evidence=evidence,
-        onset_sd_evidence=sd_evidence,
+        onset_evidence=found.shapes,
+        onset_sd_evidence=found.sds,
     )
 
 
