@@ -416,14 +416,16 @@ def trial_lag(
     t_all = full["t"].to_numpy(float)
     xi_e = full[["xi_e_u", "xi_e_v"]].to_numpy(float)
     xi_a = full[["xi_a_x", "xi_a_y", "xi_a_z"]].to_numpy(float)
-    if gaze is not None:
-        gaze = gaze.sort_values("t")
-        t_gz = gaze["t"].to_numpy(float)
-    src = full if gaze is None else gaze
-    seen = (t_all, xi_e) if gaze is None else (t_gz, gaze[["xi_e_u", "xi_e_v"]].to_numpy(float))
+    src = full if gaze is None else gaze.sort_values("t")  # where the gaze entries are placed
+    t_src = src["t"].to_numpy(float)
+    seen = (t_src, src[["xi_e_u", "xi_e_v"]].to_numpy(float))
     target = target_lag(
         t_all, xi_e, xi_a, params, t_end, dwell_at_start=False, t_arm=t_arm, gaze=seen
     )
+    if gaze is not None and not len(gaze):
+        target["lag_flags"] = "; ".join(
+            f for f in ("no eye-tracker samples in gaze.parquet", target["lag_flags"]) if f
+        )
     t0 = target["t_onset"]
     out = {
         **target,
@@ -440,7 +442,6 @@ def trial_lag(
         g_o = np.hypot(
             src["gaze_obstacle_u"].to_numpy(float), src["gaze_obstacle_v"].to_numpy(float)
         )
-        t_src = seen[0]
         t_go, o_flag = gaze_entry(t_src, g_o, params, t_end, "obstacle", dwell_at_start=False)
         out.update(
             t_gaze_obstacle=t_go,
@@ -484,9 +485,9 @@ def trial_lags(
     rows = []
     groups = dict(tuple(samples.groupby("trial_id", sort=False)))
     extra = {} if margins is None else dict(tuple(margins.groupby("trial_id", sort=False)))
-    tracked = {}
+    tracked, none = {}, None
     if params.gaze_from == "tracker":
-        tracked = dict(tuple(gaze.groupby("trial_id", sort=False)))
+        tracked, none = dict(tuple(gaze.groupby("trial_id", sort=False))), gaze.iloc[:0]
     for rec in kept.itertuples(index=False):
         g = groups.get(rec.trial_id)
         if g is None or len(g) == 0:
@@ -499,7 +500,7 @@ def trial_lags(
             "duration_s": float(rec.duration_s),
         }
         t_arm = float(rec.t_arrival_s) - float(rec.t_onset_s) if use_arrival else None
-        seen = tracked.get(rec.trial_id, gaze.iloc[:0]) if params.gaze_from == "tracker" else None
+        seen = tracked.get(rec.trial_id, none) if params.gaze_from == "tracker" else None
         row.update(trial_lag(g, params, extra.get(rec.trial_id), t_arm, seen))
         rows.append(row)
     cols = [

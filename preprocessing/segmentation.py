@@ -392,12 +392,13 @@ def fit_reach_shapes(
 
 
 def pooled_sd(profiles: list[dict[float, float]]) -> float:
-    """The log-time sd that minimises the summed residual of a subject's lognormal fits:
+    """The log-time sd that minimises the summed residual of a set of lognormal fits (one
+    condition's trials of the lognormal subjects, :func:`preprocessing.cohort.pooled_onset_sds`):
     ``profiles`` holds each trial's residual at the sds of ``SIGMA_GRID``; the minimum of the
     parabola in log sd through the least sum and its two neighbours (a grid end when the least
     sum lies there). One trial's 3 mm noise leaves the sd loose (its minima 0.16-1.0 for the
-    rig's 0.4), and with it the onset, the extrapolation to the onset quantile; a subject's
-    reaches share one."""
+    rig's 0.4), and with it the onset, the extrapolation to the onset quantile; the pooled
+    trials share one."""
     grid = np.array(SIGMA_GRID)
     total = np.sum([[p[g] for g in SIGMA_GRID] for p in profiles], axis=0)
     i = int(np.argmin(total))

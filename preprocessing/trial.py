@@ -436,7 +436,7 @@ def _refine_onset(
         return t0, rms, shape
 
     shapes = fit.candidates
-    q = fit.lognormal_onset_quantile or 1e-4
+    q = fit.lognormal_onset_quantile  # None: the lognormal is not a candidate
     if subject.start is not None:
         t0, rms, shape = head_fit(subject.start)
         model = (
@@ -844,7 +844,8 @@ def preprocess_trial(
         row["n_samples"] = len(samples)
         t_margins = _margin_grid(streams, cfg, t_onset, t_grid)
         margins = _samples(streams, row, t_margins, t_onset, t_grasp, offset, pinv)
-        span = (min(t_onset, *t_margins[:1]), max(t_grid[-1], *t_margins[-1:]))
+        t_all = np.r_[t_grid, t_margins]
+        span = (float(t_all.min()), float(t_all.max()))
         gaze = _tracker_gaze(streams["gaze"], row["trial_id"], t_onset, span)
         timer.lap("states")
     except (TrialRejected, segmentation.SegmentationError, clk.ClockError) as exc:
@@ -880,8 +881,9 @@ def preprocess_trial(
 def _tracker_gaze(
     st: Stream, trial_id: str, t_onset: float, span: tuple[float, float]
 ) -> pd.DataFrame:
-    """The gaze at the eye tracker's own samples within ``span`` (master clock, s), without the
-    samples the spike filter flagged: the retinal errors to the target and the obstacle (px),
+    """The gaze at the eye tracker's own samples within ``span`` (master clock, s; the cleaned
+    values, which are the raw ones while ``smoothing.window_s.gaze`` is 0), without the samples
+    the spike filter flagged: the retinal errors to the target and the obstacle (px),
     ``t`` since the onset. A gaze entry is placed between two of these samples: the spline
     through a saccade shorter than a sample period, read on the output grid, crosses a
     threshold near the saccade's end a grid step late (+12 ms on average at 25 Hz)."""

@@ -12,10 +12,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from artifacts.checks import check, check_each
+from sim.robot.hand import N_MOTORS
 
 __all__ = ["FingerClosing", "Lift"]
-
-N_MOTORS = 9
 
 
 @dataclass(frozen=True)

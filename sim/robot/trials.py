@@ -545,7 +545,9 @@ def _summarise(
     col = next((c for c in ctl.collisions if c is not None), None)
     row["via_side"] = col.side if col is not None else None
     row["collision_kind"] = col.kind if col is not None else None
-    _gaze_lags(row, records, ctl, end, lift_start, jump_tick, cfg)
+    # the lag toward the target runs from its jump; an obstacle's jump leaves the reach's onset
+    target_jump = jump_tick if row["scenario"] == "target_perturbed" else None
+    _gaze_lags(row, records, ctl, end, lift_start, target_jump, cfg)
 
 
 def _gaze_lags(
@@ -557,13 +559,14 @@ def _gaze_lags(
     jump_tick: int | None,
     cfg: TrialConfig,
 ) -> None:
-    """The gaze-arm lag toward the target from the motion onset (or the perturbation), in the
-    two definitions the humans and the models are measured by.
+    """The gaze-arm lag toward the target from the motion onset (or from ``jump_tick``, the
+    target's jump), in the two definitions the humans and the models are measured by.
 
     ``gaze_arm_lag_pct``: the analysis stage's (``cfg.target_lag``): the gaze enters the target
     (the retinal error in model px, the humans' units) at this percentage of the arm's movement
-    time, with the arm's arrival at the end of the final approach, when the palm is at the grasp
-    point and the fingers start to close. ``gaze_arm_lag_conv_pct``: convergence times (each
+    time, with the arm's arrival at the end of the final approach, when the fingers start to
+    close (the palm at the grasp point, or the approach's time limit reached).
+    ``gaze_arm_lag_conv_pct``: convergence times (each
     state within ``lag_rel_threshold`` of its start norm), until the lift: the arm arrives
     during the grasp phase, which holds the palm at the goal."""
     k0 = jump_tick if jump_tick is not None and jump_tick <= end else 0
@@ -579,9 +582,9 @@ def _gaze_lags(
     if cfg.target_lag is None or arrive is None or arrive < 2:
         return
     t = np.array([r["t"] for r in span]) - span[0]["t"]
-    gain = abs(ctl.config.eye_gain)  # robot px -> model px
     k = arrive + 1
-    lag = float(cfg.target_lag(t[:k], gain * xe[:k], xa[:k], float(t[arrive])))
+    xe_model = ctl.smap.eye_to_model(xe[:k])  # robot px -> model px, the humans' units
+    lag = float(cfg.target_lag(t[:k], xe_model, xa[:k], float(t[arrive])))
     row["gaze_arm_lag_pct"] = lag if math.isfinite(lag) else _nan()
 
 
