@@ -294,6 +294,11 @@ validate:
       table_size: [0.4, 0.7, 0.04]
       table_height: 0.58
       table_friction: 0.6
+      # a target higher than the table stands on a column (and the obstacle on another), not on
+      # a raised table: a table raised to the highest targets' base meets the forearm (7 of 20
+      # free trials dragged on it, stick-slip knocks); "table" raises the table instead
+      support: stands
+      stand_length: 0.2
       target:                   # wine glass (m, kg)
         radius: 0.02
         height: 0.18

@@ -122,7 +122,7 @@ def test_target_rests_on_the_table_and_moves_when_placed(world):
     world.reset((0.30, -0.05))
     world.step(20)
     p = world.object_position("target")
-    expected_z = world.table_top + world.config.target.height / 2.0
+    expected_z = world.support_top + world.config.target.height / 2.0
     assert p[2] == pytest.approx(expected_z, abs=2e-3)
     assert world.touching("target", "table")
     assert world.object_tilt("target") < 0.01
@@ -133,11 +133,57 @@ def test_target_rests_on_the_table_and_moves_when_placed(world):
     assert world.hand_contacts("target") == set()
 
 
-def test_reset_with_3d_target_moves_the_table(world):
-    world.reset((0.28, -0.05, 0.72))
-    assert world.table_top == pytest.approx(0.72 - world.config.target.height / 2.0)
+def test_a_low_3d_target_moves_the_table_a_high_one_stands_on_a_stand(world):
+    """A target whose base is below ``table_height`` moves the table down to it; a higher one
+    stands on its stand (the table stays, the obstacle gets a stand at the same height, and
+    both stands follow their objects when these are placed again)."""
+    h = world.config.target.height
+    low = world.config.table_height + h / 2.0 - 0.03
+    world.reset((0.28, -0.05, low))
+    assert world.support_top == pytest.approx(low - h / 2.0)
     world.step(10)
-    assert world.object_position("target")[2] == pytest.approx(0.72, abs=2e-3)
+    assert world.object_position("target")[2] == pytest.approx(low, abs=2e-3)
+    assert world.touching("target", "table")
+    high = world.config.table_height + h / 2.0 + 0.08
+    world.reset((0.28, -0.05, high), obstacle_xyz=(0.25, 0.05))
+    assert world.support_top == pytest.approx(high - h / 2.0)
+    world.step(10)
+    for name in ("target", "obstacle"):
+        p = world.object_position(name)
+        oc = world.config.target if name == "target" else world.config.obstacle
+        assert p[2] == pytest.approx(world.support_top + oc.height / 2.0, abs=2e-3), name
+        assert not world.touching(name, "table"), name  # 8 cm above it, on the stand
+        stand = world.stands[name]
+        assert world.min_distance(name, "table") > 0.07
+        top = world.stand_top(name)
+        np.testing.assert_allclose(top[:2], p[:2], atol=2e-3)
+        assert top[2] == pytest.approx(p[2] - oc.height / 2.0, abs=2e-3), (name, stand)
+    world.place_object("target", (0.22, -0.10))
+    world.step(10)
+    np.testing.assert_allclose(world.stand_top("target")[:2], (0.22, -0.10), atol=1e-6)
+    np.testing.assert_allclose(world.object_position("target")[:2], (0.22, -0.10), atol=2e-3)
+
+
+def test_the_obstacle_stand_counts_as_the_obstacle_the_target_stand_as_table(world):
+    """The per-step contact read folds the obstacle's stand into the obstacle's contacts and
+    the target's stand into the support's: each object is put 12 cm above the palm, so that its
+    stand (alone) runs through the palm."""
+    h = world.config.target.height
+    high = world.config.table_height + h / 2.0 + 0.1
+    for name, field, other in (
+        ("obstacle", "obstacle_links", "table_links"),
+        ("target", "table_links", "obstacle_links"),
+    ):
+        world.reset((0.28, -0.05, high), obstacle_xyz=(0.25, 0.05))
+        world.place_object("obstacle" if name == "target" else "target", None)
+        palm = world.palm_position()
+        oc = world.config.target if name == "target" else world.config.obstacle
+        world.place_object(name, (palm[0], palm[1], palm[2] + 0.12 + oc.height / 2.0))
+        assert world.min_distance("robot", name) > 0.0, name  # the object itself is clear
+        world.step()
+        seen = getattr(world.step_contacts, field)
+        assert seen and seen <= set(world.links), (name, seen)
+        assert not getattr(world.step_contacts, other), name
 
 
 def test_reset_without_rebuild_gives_the_rebuilt_home_posture(world):
@@ -300,7 +346,7 @@ def test_table_contacts_are_read_at_every_physics_step(world):
     world.step(5)
     assert world.step_contacts.table_links == set() and world.step_contacts.n_table_steps == 0
     below = world.palm_position().copy()
-    below[2] = world.table_top - 0.05
+    below[2] = world.support_top - 0.05
     steps = 0
     for _ in range(120):
         world.set_palm_target(below)

@@ -15,7 +15,7 @@ detections reach the controller ``delay_frames`` frames later (detection takes o
 
 Cartesian positions come from one camera and what the robot knows of its scene: every object
 stands upright on the table, whose top plane (height) is known, and its height is known, so its
-centre lies on the horizontal plane ``z = table_top + height / 2``. The pixel's viewing ray,
+centre lies on the horizontal plane ``z = support_top + height / 2``. The pixel's viewing ray,
 from the camera pose of the frame (the robot's own head kinematics), is intersected with that
 plane. (Triangulation with the second eye would need no table model but a second camera; with
 noise-free projections both give the object's centre.) An object not detected keeps its last
@@ -142,7 +142,7 @@ class Tracker:
             oc = w.config.target if name == "target" else w.config.obstacle
             p = ray_plane_point(
                 px, frame.cam_pos, frame.cam_rot, w.config.camera.focal_px, self._centre,
-                w.table_top + oc.height / 2.0,
+                w.support_top + oc.height / 2.0,
             )  # fmt: skip
             if p is None:
                 continue

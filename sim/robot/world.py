@@ -5,10 +5,16 @@ Frames and units
 World frame: metres, radians, z up, origin on the ground plane right below the iCub root link
 (pelvis); the robot faces +x and its right arm is on the -y side. The table is a static box whose
 top is horizontal; objects are upright cylinders whose position is their centre (3D, world
-frame). The table frame is the world frame translated up to the table top (``World.table_top``,
-m; the robot root is at 0.64 m): every position, also "on the table", is reported in the world
-frame. Default workspace of the target centre: the 15 cm cube x in [0.20, 0.35], y in
-[-0.13, 0.02], z in [0.62, 0.77] (a 3-vector target moves the table so the cylinder stands on it).
+frame). Objects stand on the support surface at ``World.support_top`` (m; the robot root is at
+0.64 m): the table top, or the top of the stands under a high target; every position, also "on
+the table", is reported in the world frame. Default workspace of the target centre: the 15 cm
+cube x in [0.20, 0.35], y in [-0.13, 0.02], z in [0.62, 0.77]. A 3-vector target whose base is
+above ``table_height`` stands on a stand (``support = "stands"``: a static column of the
+object's own radius, one under the target and one under the obstacle, which therefore stand at
+the same height as on a raised table) while the table stays at ``table_height``; below it, and
+always with ``support = "table"``, the table itself is moved to the target's base. A raised
+table reaches the height of the arm's elbow for the highest targets, and the forearm then rests
+and drags on it (measured: 7 of 20 free trials, up to 0.86 s, stick-slip knocks).
 
 Control (a controller-agnostic API for the CDS, one call of each per control step):
 ``set_palm_target(xyz, rest_q)`` (palm centre, world m; rest posture of the 4 rest joints, rad),
@@ -97,7 +103,8 @@ class StepContacts:
     the smallest robot-obstacle distance (m; negative = penetration; inf when nothing was within
     ``WorldConfig.clearance_range``); ``target_depth``: the deepest hand-target
     interpenetration (m, >= 0); ``table_links``: robot links touching the table, and
-    ``n_table_steps`` the physics steps in which one did.
+    ``n_table_steps`` the physics steps in which one did (the target's stand is part of the
+    support and counts as table; the obstacle's stand counts as the obstacle).
     """
 
     obstacle_links: set[str] = field(default_factory=set)
@@ -122,6 +129,11 @@ class WorldConfig:
     table_size: tuple[float, float, float]
     table_height: float
     table_friction: float
+    #: what a high 3-D target stands on: "stands" (the table stays at ``table_height``, a
+    #: column under each object) or "table" (the table moved up to the target's base)
+    support: Literal["table", "stands"]
+    #: length of a stand column (m); at least the height of the workspace above the table
+    stand_length: float
     target: ObjectConfig
     obstacle: ObjectConfig
     finger_friction: float
@@ -247,6 +259,12 @@ class World:
             "target": self._make_cylinder(cfg.target),
             "obstacle": self._make_cylinder(cfg.obstacle),
         }
+        #: the static column under each object when the objects stand above the table
+        self.stands = {
+            "target": self._make_stand(cfg.target),
+            "obstacle": self._make_stand(cfg.obstacle),
+        }
+        self._stands_used = False
         memo = self._memo
         self.ik = PalmIK(self.robot, c, self.joints, self.links["r_hand"], cfg.ik, memo)
         self.camera = EyeCamera(self.robot, c, self.joints, self.links["r_eye"], cfg.camera, memo)
@@ -277,7 +295,7 @@ class World:
         )
         self._gaze_lower = self.camera.lower
         self._gaze_upper = self.camera.upper
-        self.table_top = cfg.table_height
+        self.support_top = cfg.table_height
         for name in OBJECT_NAMES:
             self.place_object(name, None)
 
@@ -303,6 +321,20 @@ class World:
             rollingFriction=oc.rolling_friction,
             physicsClientId=c,
         )
+        return body
+
+    def _make_stand(self, oc: ObjectConfig) -> int:
+        c = self.client
+        length = self.config.stand_length
+        col = pb.createCollisionShape(
+            pb.GEOM_CYLINDER, radius=oc.radius, height=length, physicsClientId=c
+        )
+        vis = pb.createVisualShape(
+            pb.GEOM_CYLINDER, radius=oc.radius, length=length, rgbaColor=[0.35, 0.35, 0.38, 1],
+            physicsClientId=c,
+        )  # fmt: skip
+        body = pb.createMultiBody(0, col, vis, [0, 0, -1], physicsClientId=c)
+        pb.changeDynamics(body, -1, lateralFriction=self.config.table_friction, physicsClientId=c)
         return body
 
     def close(self) -> None:
@@ -346,22 +378,30 @@ class World:
     ) -> None:
         """Robot to the home posture, table and objects placed, commands cleared.
 
-        ``target_xyz`` / ``obstacle_xyz``: (x, y) on the table or (x, y, z) cylinder centres
-        (world, m); with a 3-vector for the target, the table top is moved to
-        ``z - height / 2`` so that the target stands on it (a 3-D workspace). None parks the
-        object away from the scene (below the ground plane, frozen). ``rebuild`` recreates the
-        simulation from scratch (about 1 s) so that a trial never depends on the trials before
-        it (PyBullet's saveState / restoreState does not restore the contact-pair cache order).
+        ``target_xyz`` / ``obstacle_xyz``: (x, y) on the support or (x, y, z) cylinder centres
+        (world, m); with a 3-vector for the target, the support top is ``z - height / 2`` so
+        that the target stands on it (a 3-D workspace; on stands or a moved table, module
+        docstring). ``table_height`` (m): the support top when the target is not a 3-vector.
+        None parks the object away from the scene (below the ground plane, frozen).
+        ``rebuild`` recreates the simulation from scratch (about 1 s) so that a trial never
+        depends on the trials before it (PyBullet's saveState / restoreState does not restore
+        the contact-pair cache order).
         """
         cfg = self.config
         c = self.client
         self._memo.clear()
         if rebuild:
             self._build()
+        if cfg.support not in ("table", "stands"):
+            raise ValueError(f"support must be 'table' or 'stands', got {cfg.support!r}")
+        on_stands = False
         if target_xyz is not None and len(target_xyz) == 3:
             table_height = float(target_xyz[2]) - cfg.target.height / 2.0
-        self.table_top = cfg.table_height if table_height is None else float(table_height)
-        tz = self.table_top - cfg.table_size[2] / 2.0
+            on_stands = cfg.support == "stands" and table_height > cfg.table_height
+        self.support_top = cfg.table_height if table_height is None else float(table_height)
+        self._stands_used = on_stands
+        table_top = cfg.table_height if on_stands else self.support_top
+        tz = table_top - cfg.table_size[2] / 2.0
         pb.resetBasePositionAndOrientation(
             self.table, [*cfg.table_center_xy, tz], [0, 0, 0, 1], physicsClientId=c
         )
@@ -391,11 +431,13 @@ class World:
             pb.stepSimulation(physicsClientId=c)
 
     def place_object(self, name: str, xyz: ArrayLike | None) -> None:
-        """Put an object at ``xyz`` (centre, world m; 2-vector = standing on the table), at rest.
+        """Put an object at ``xyz`` (centre, world m; 2-vector = standing on the support), at
+        rest; on stands, its stand moves under it.
 
         None parks it below the ground, out of reach. Used for perturbations (object jumps).
         """
         body = self.objects[name]
+        stand = self.stands.get(name)
         oc = self.config.target if name == "target" else self.config.obstacle
         self._memo.clear()
         self._present[name] = xyz is not None
@@ -405,14 +447,28 @@ class World:
             pb.changeDynamics(body, -1, mass=0.0, physicsClientId=self.client)
         else:
             p = np.asarray(xyz, dtype=float)
-            z = self.table_top + oc.height / 2.0 + 1e-4 if len(p) == 2 else p[2]
+            z = self.support_top + oc.height / 2.0 + 1e-4 if len(p) == 2 else p[2]
             pb.changeDynamics(body, -1, mass=oc.mass, physicsClientId=self.client)
             pb.resetBasePositionAndOrientation(
                 body, [p[0], p[1], z], [0, 0, 0, 1], physicsClientId=self.client
             )
+        if stand is not None:
+            if xyz is None or not self._stands_used:
+                spos = [5.0 + OBJECT_NAMES.index(name), 1.0, -1.0]
+            else:
+                top = z - oc.height / 2.0 - 1e-4
+                spos = [p[0], p[1], top - self.config.stand_length / 2.0]
+            pb.resetBasePositionAndOrientation(
+                stand, spos, [0, 0, 0, 1], physicsClientId=self.client
+            )
         pb.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
 
     move_object = place_object
+
+    def stand_top(self, name: str) -> NDArray[np.float64]:
+        """Centre of the top face of object ``name``'s stand (3,), world m."""
+        pos, _ = self._base_pose(self.stands[name])
+        return np.array([pos[0], pos[1], pos[2] + self.config.stand_length / 2.0])
 
     # -- commands -----------------------------------------------------------------------------
     def set_palm_target(
@@ -552,7 +608,12 @@ class World:
             depth = [-p[8] for p in pts if p[3] in self.hand_link_ids]
             if depth:
                 acc.target_depth = max(acc.target_depth, max(depth))
+        if self._stands_used and self._present["obstacle"]:
+            pts = pb.getContactPoints(robot, self.stands["obstacle"], physicsClientId=c)
+            acc.obstacle_links |= {self._link_names[p[3]] for p in pts}
         pts = pb.getContactPoints(robot, self.table, physicsClientId=c)
+        if self._stands_used:
+            pts = pts + pb.getContactPoints(robot, self.stands["target"], physicsClientId=c)
         if pts:
             acc.table_links |= {self._link_names[p[3]] for p in pts}
             acc.n_table_steps += 1
