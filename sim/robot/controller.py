@@ -322,6 +322,8 @@ class CDSController:
         self.hand_attr = np.asarray(self.config.hand.contact, dtype=float)
         self.hand_released = True
         self._phase_t0 = 0.0
+        #: the gated eye's phase accumulator, 0 at the motion onset
+        self.eye_phase = 0.0
         self.tracker.reset()
         self.tracker.prime()
         #: ticks at which a delivered camera frame changed an object's estimate
@@ -430,7 +432,8 @@ class CDSController:
             self.xi_e = self.smap.eye_to_model(self._retinal(gaze_point))
         xi_a = self.smap.arm_to_model(self.p_ref - self.attractor)
         self._xe_prev = self.xi_e
-        self.xi_e, xi_a, self.xi_h = self._cds_step((self.xi_e, xi_a, self.xi_h), dt, self._n_sub)
+        state = (self.xi_e, xi_a, self.xi_h, self.eye_phase)
+        self.xi_e, xi_a, self.xi_h, self.eye_phase = self._cds_step(state, dt, self._n_sub)
         self._xe_next = self.xi_e
         self.p_ref = self.attractor + self.smap.arm_to_robot(xi_a)
         o = min(cfg.hand.max_opening, _norm(self.xi_h) / self.hand_unit_)
@@ -456,7 +459,8 @@ class CDSController:
     def _grasp_step(self, dt: float) -> None:
         cfg = self.config
         self._xe_prev = self.xi_e
-        self.xi_e, _, _ = self._cds_step((self.xi_e, np.zeros(3), np.zeros(9)), dt, self._n_sub_eye)
+        state = (self.xi_e, np.zeros(3), np.zeros(9), self.eye_phase)
+        self.xi_e, _, _, self.eye_phase = self._cds_step(state, dt, self._n_sub_eye)
         self._xe_next = self.xi_e
         t = self.world.time - self._phase_t0
         if self.phase == "approach":
