@@ -361,7 +361,10 @@ validate:
       # human rest joints -> iCub: offset + sign * q
       rest_posture: {use: true, sign: [1.0, 1.0, 1.0, -1.0], offset: [0.0, 0.0, 0.35, 0.0]}
       gaze_at_obstacle: true
-      gaze_feedback: 5.0        # 1/s
+      # 1/s; the gaze servo's error follows the torso's motion at rate / gain: at 5 the retinal
+      # error stayed at 30-36 model px (the lag's threshold is 25) while the torso moved, and the
+      # free lag (gated eye) was 58 +- 18 %; at 30 it is 44 +- 5 % (seed 0, humans 45.5 +- 12.5)
+      gaze_feedback: 30.0
       # object positions from the eye camera: frame rate, detection delay, detector field (px)
       perception: {camera_hz: 30.0, delay_frames: 1, field_px: [560.0, 480.0]}
       planning:                 # section IV.B.3, with the hand's extent (sim.robot.via_planning)
