@@ -361,6 +361,10 @@ validate:
       # human rest joints -> iCub: offset + sign * q
       rest_posture: {use: true, sign: [1.0, 1.0, 1.0, -1.0], offset: [0.0, 0.0, 0.35, 0.0]}
       gaze_at_obstacle: true
+      # the gaze leaves the obstacle for the target once the camera has held it within the
+      # humans' fixation threshold (25 model px) for their shortest fixation (0.08 s, both from
+      # analysis.lag); dwell_s null holds it until segment 2 (obstacle lag 60 +- 3 %, seed 0)
+      obstacle_glance: {dwell_s: 0.08, fixation_px: 25.0}
       # 1/s; the gaze servo's error follows the torso's motion at rate / gain: at 5 the retinal
       # error stayed at 30-36 model px (the lag's threshold is 25) while the torso moved, and the
       # free lag (gated eye) was 58 +- 18 %; at 30 it is 44 +- 5 % (seed 0, humans 45.5 +- 12.5)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pandas as pd
@@ -299,3 +300,31 @@ def test_stage_one_trial_per_scenario(models_dir, tmp_path):
         assert rrd[f"/states/free_seed0/{key}"]["rows"] > 50
     assert "/obstacle_perturbed_seed0/perturbation" in rrd
     assert "/obstacle_seed0/gaze_ray" in rrd
+
+
+@pytest.mark.parametrize("dwell", [0.08, None])
+def test_the_gaze_glances_at_the_obstacle_then_goes_on_to_the_target(cds, dwell):
+    """Segment 1: the gaze first fixates the obstacle (the intermediary target); with a dwell
+    it leaves for the target once the camera has held the obstacle that long, while the arm
+    is still in segment 1; without one it holds the obstacle until segment 2."""
+    cfg = _trial_cfg(**{"trial.timeout_s": 2.5})  # an override of None means "not given"
+    ctl = cfg.controller
+    glance = replace(ctl.obstacle_glance, dwell_s=dwell)
+    cfg = replace(cfg, controller=replace(ctl, obstacle_glance=glance))
+    _, log = run_trial(TrialSpec("cds", "cds", "obstacle", 0), TrialModels(cds), cfg)
+    seg1 = np.flatnonzero(log["segment"] == 1)
+    assert len(seg1) > 10
+    gaze, obst = log["gaze_point"][seg1], log["obstacle"][seg1]
+    on_obstacle = np.linalg.norm(gaze - obst, axis=1) < 0.02
+    assert on_obstacle[0]
+    if dwell is None:
+        assert on_obstacle.all()
+        return
+    left = int(np.flatnonzero(~on_obstacle)[0])  # the first segment-1 tick looking elsewhere
+    np.testing.assert_allclose(gaze[left], log["target"][seg1][left], atol=0.02)
+    assert (~on_obstacle[left:]).all()  # it does not come back
+    dt = float(log["t"][1] - log["t"][0])
+    assert left * dt >= dwell  # it fixated the obstacle first
+    # the camera's error to the target shrinks during segment 1 after the gaze left
+    err = np.linalg.norm(log["xi_e_target"][seg1], axis=1)
+    assert err[-1] < 0.5 * err[left]

@@ -110,6 +110,24 @@ class RestMapping:
 
 
 @dataclass(frozen=True)
+class ObstacleGlance:
+    """The gaze's visit to the obstacle in segment 1 (the paper's intermediary target): once the
+    camera has held the obstacle within ``fixation_px`` (model px) for ``dwell_s`` (s), the
+    gaze goes on to the target while the arm finishes segment 1, as the humans' gaze does
+    (it enters the target before the hand passes the obstacle). ``dwell_s`` None: the gaze
+    holds the obstacle until segment 2."""
+
+    dwell_s: float | None
+    fixation_px: float
+
+    def __post_init__(self) -> None:
+        if self.dwell_s is not None and not self.dwell_s >= 0.0:
+            raise ValueError(f"obstacle_glance.dwell_s: must be >= 0 or None, got {self.dwell_s}")
+        if not self.fixation_px > 0.0:
+            raise ValueError(f"obstacle_glance.fixation_px: must be > 0, got {self.fixation_px}")
+
+
+@dataclass(frozen=True)
 class ControllerConfig:
     """Controller parameters (m, s, px, closures in [0, 1], rad).
 
@@ -130,6 +148,7 @@ class ControllerConfig:
     lift: Lift
     rest_posture: RestMapping
     gaze_at_obstacle: bool
+    obstacle_glance: ObstacleGlance
     #: feedback gain (1/s) of the gaze on the camera's error to the eye DS state
     gaze_feedback: float
     planning: PlanningConfig
@@ -243,10 +262,14 @@ class CDSController:
         w, smap_gain = self.world, self.config.eye_gain
         obstacles = self._obstacles(objects)
         xi_e = {"target": smap_gain * self._retinal(objects["target"])}
+        glance = self.config.obstacle_glance.dwell_s is not None
         for cyl in obstacles:
             xi_e[cyl.name] = smap_gain * self._retinal(cyl.c)
-            xi_e[f"target@{cyl.name}"] = smap_gain * w.camera.retinal_error_fixating(
-                objects["target"], cyl.c
+            # segment 2 starts with the eye on the obstacle, or on the target after a glance
+            xi_e[f"target@{cyl.name}"] = (
+                np.zeros(2)
+                if glance
+                else smap_gain * w.camera.retinal_error_fixating(objects["target"], cyl.c)
             )
         tc = w.config.target
         target = Cylinder(tuple(objects["target"]), tc.radius, tc.height, "target")
@@ -290,6 +313,10 @@ class CDSController:
         self.smap = self._smap(self.p_ref, self.attractor)
         self.converged_since: float | None = None
         self.xi_e = None  # re-read from the camera at the next step (new visual target)
+        #: the glance (segment 1): since when the camera holds the obstacle, and the gaze's own
+        #: eye state toward the target once it has left it (None: still on the obstacle)
+        self._fixated_since: float | None = None
+        self.xi_g: NDArray[np.float64] | None = None
         if segment == 1:
             self.hand_attr = np.asarray(
                 self.config.hand.obstacle if self.plan.flexed else self.config.hand.contact,
@@ -394,12 +421,44 @@ class CDSController:
         self.tick += 1
         return rec
 
-    def gaze_point(self, objects: dict[str, NDArray[np.float64]]) -> NDArray[np.float64]:
-        """The visual target: the obstacle during segment 1 (an intermediary target), else the
-        object to grasp."""
+    def eye_point(self, objects: dict[str, NDArray[np.float64]]) -> NDArray[np.float64]:
+        """The eye DS's visual target, the one the arm is coupled to: the obstacle during
+        segment 1 (an intermediary target), else the object to grasp."""
         if self.segment == 1 and self.config.gaze_at_obstacle and "obstacle" in objects:
             return objects["obstacle"]
         return objects["target"]
+
+    def gaze_point(self, objects: dict[str, NDArray[np.float64]]) -> NDArray[np.float64]:
+        """Where the eyes look: the eye DS's target, or the object to grasp once the gaze has
+        left the obstacle (:class:`ObstacleGlance`)."""
+        return objects["target"] if self.xi_g is not None else self.eye_point(objects)
+
+    def _glance_step(self, objects: dict[str, NDArray[np.float64]], dt: float, phase) -> None:
+        """Segment 1: after the dwell on the obstacle, the gaze's own eye state goes to the
+        target (the eye DS alone, at the phase the coupled step started from), while the
+        coupled eye state stays on the obstacle (converged: the arm ends segment 1 as
+        planned). Sets the gaze command's DS states ``_xe_prev`` / ``_xe_next``."""
+        cfg = self.config
+        gl = cfg.obstacle_glance
+        if gl.dwell_s is None or self.segment != 1 or not cfg.gaze_at_obstacle:
+            return
+        if "obstacle" not in objects:
+            return
+        w = self.world
+        if self.xi_g is None:
+            on = _norm(self.smap.eye_to_model(self._retinal(objects["obstacle"])))
+            if on > gl.fixation_px:
+                self._fixated_since = None
+                return
+            if self._fixated_since is None:
+                self._fixated_since = w.time
+            if w.time - self._fixated_since < gl.dwell_s:
+                return
+            self.xi_g = self.smap.eye_to_model(self._retinal(objects["target"]))
+        self._xe_prev = self.xi_g
+        state = (self.xi_g, np.zeros(3), np.zeros(9), phase)
+        self.xi_g = self._cds_step(state, dt, self._n_sub_eye)[0]
+        self._xe_next = self.xi_g
 
     def _reach_step(self, objects: dict[str, NDArray[np.float64]], dt: float) -> None:
         w, cfg, cds = self.world, self.config, self.cds
@@ -427,14 +486,15 @@ class CDSController:
                 if far:
                     self.hand_released = True
                     self.hand_attr = np.asarray(cfg.hand.contact, dtype=float)
-        gaze_point = self.gaze_point(objects)
         if self.xi_e is None:
-            self.xi_e = self.smap.eye_to_model(self._retinal(gaze_point))
+            self.xi_e = self.smap.eye_to_model(self._retinal(self.eye_point(objects)))
         xi_a = self.smap.arm_to_model(self.p_ref - self.attractor)
         self._xe_prev = self.xi_e
-        state = (self.xi_e, xi_a, self.xi_h, self.eye_phase)
+        phase = self.eye_phase
+        state = (self.xi_e, xi_a, self.xi_h, phase)
         self.xi_e, xi_a, self.xi_h, self.eye_phase = self._cds_step(state, dt, self._n_sub)
         self._xe_next = self.xi_e
+        self._glance_step(objects, dt, phase)
         self.p_ref = self.attractor + self.smap.arm_to_robot(xi_a)
         o = min(cfg.hand.max_opening, _norm(self.xi_h) / self.hand_unit_)
         if not self.hand_released:
