@@ -2,13 +2,15 @@
 
 One :meth:`CDSController.step` per control step (``World.dt``, 60 Hz by default; physics 240 Hz):
 
-* General: object positions from the simulator, the eye state ``xi_e`` from the eye camera
-  (retinal error of the current visual target), the palm from forward kinematics;
+* General: object positions from the eye camera (:mod:`sim.robot.perception`), the eye state
+  ``xi_e`` from it too (retinal error of the current visual target), the palm from forward
+  kinematics;
   ``xi_a = palm_ref - attractor`` (target grasp point or via-point), ``xi_h`` the hand state.
   Any object that moved since the plan was made triggers an instant re-plan at this step
   (:func:`sim.robot.planning.make_plan`), so the states are recomputed from the new positions.
 * Gaze: the eye DS gives ``xi_e_dot``; the world's gaze controller realises it with the eye and
-  neck joints.
+  neck joints. The eye DS is the learned gated one: its phase (0 at the motion onset) is carried
+  from step to step, so the gaze first holds, then saccades, as the humans' does.
 * Arm: ``xi_a`` follows the eye-arm coupling and the arm DS (``alpha_a``, ``beta_a`` of the
   model); the new Cartesian palm reference ``attractor + xi_a`` goes to the world's IK with the
   rest posture ``E[q | x]`` of the learned :class:`~models.rest_posture.RestPostureModel` as the
@@ -25,12 +27,15 @@ axes) and scaled by start distance / model start distance, per reach segment (th
 is shorter than the adult's: the paper's amplitude tuning). The eye state is the camera's
 retinal error times ``eye_gain``; it is integrated by the eye DS from the camera's value at each
 (re)plan, and the gaze command is the DS rate plus ``gaze_feedback`` times the camera's residual
-(the coupling then sees the DS's converging gaze, not the servo's few-pixel residual). Every
+(the coupling then sees the DS's converging gaze, not the servo's few-pixel residual; the
+feedback also holds the gaze while the torso moves the head). Every
 control step is split into Euler sub-steps that keep the stiffest DS stable
 (:func:`~sim.robot.planning.stable_substeps`).
 
-Obstacle (section IV.B.3): segment 1 drives the arm to the via-point with the gaze on the
-obstacle (an intermediary target) and the hand at the obstacle configuration (fingers flexed,
+Obstacle (section IV.B.3): segment 1 drives the arm to the via-point with the eye DS on the
+obstacle (an intermediary target; the gaze itself glances at it and goes on to the target
+once it has fixated it, :class:`ObstacleGlance`, while the arm stays coupled to the eye state
+on the obstacle) and the hand at the obstacle configuration (fingers flexed,
 so that the hand is short: the open iCub fingers reach 8 cm in front of the palm centre, more
 than d_safety minus the obstacle radius); segment 2 drives it to the target; the hand keeps
 the obstacle configuration until the palm is ``hand_release_distance`` past the obstacle.
