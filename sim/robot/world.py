@@ -456,7 +456,7 @@ class World:
             if xyz is None or not self._stands_used:
                 spos = [5.0 + OBJECT_NAMES.index(name), 1.0, -1.0]
             else:
-                top = z - oc.height / 2.0 - 1e-4
+                top = self.support_top if len(p) == 2 else z - oc.height / 2.0
                 spos = [p[0], p[1], top - self.config.stand_length / 2.0]
             pb.resetBasePositionAndOrientation(
                 stand, spos, [0, 0, 0, 1], physicsClientId=self.client
