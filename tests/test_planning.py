@@ -336,3 +336,51 @@ def test_preshape_plan_keeps_the_hand_off_the_target(cds):
     tgt = Cylinder((on[0], on[1], 0.70), 0.02, 0.20, "target")
     hit, *_ = planner.evaluate(dataclasses.replace(base, target=tgt), cyl, via, False)
     assert hit[0] < cfg.hand_clearance
+
+
+def test_lookup_integrates_the_gated_eye_from_its_start_phase(human_timed_cds):
+    """With a start phase the lookup integrates what the controller's ``CDS.step`` does with
+    4-tuples: the eye held by its gate, then the saccade, as the open-gate flow under the
+    warped time, and the coupling's boost ``1 + lambda (1 - a)``. Sample for sample, segment
+    paths (the table at the onset, integrated while the gate holds the eye, interpolated
+    past its opening) and mid-reach rollouts stay within 3 % of the start distance of
+    Algorithm 1's Euler sub-steps from the same phase (measured <= 2.5 %; Euler in warped time
+    against Euler in real time), and arrive within a sample of them; the open-gate lookup is
+    more than 10 % away from the gated reach (measured 126 %). Phase 1 is the open gate, as
+    None is."""
+    cds = human_timed_cds
+    ref = model_references(cds)[0]
+    look = EyeArmLookup(cds, ref, dt=0.04, horizon_s=8.0, eye_grid_px=480.0, eye_grid_n=33)
+    rng = np.random.default_rng(3)
+    worst, open_gap = 0.0, 0.0
+    for _ in range(4):
+        xi_e = np.clip(rng.normal(size=2) * 150.0, -400.0, 400.0)
+        for phase in (0.0, 0.5, 0.9):
+            for start, path in (
+                (ref, look.segment_paths(xi_e[None], phase)[0]),
+                (0.6 * ref, look.rollout(xi_e[None], 0.6 * ref[None], phase)[0]),
+            ):
+                euler, _ = predict_arm_path(cds, xi_e, start, 0.04, 8.0, phase=phase)
+                n = min(len(euler), len(path))
+                err = np.linalg.norm(euler[:n] - path[:n], axis=1).max() / np.linalg.norm(start)
+                worst = max(worst, err)
+                assert err <= 0.03, (phase, err)
+                assert abs(len(euler) - len(path)) <= 1
+        gated, _ = predict_arm_path(cds, xi_e, ref, 0.04, 8.0, phase=0.0)
+        free = look.segment_paths(xi_e[None])[0]
+        n = min(len(gated), len(free))
+        gap = np.linalg.norm(gated[:n] - free[:n], axis=1).max() / np.linalg.norm(ref)
+        open_gap = max(open_gap, gap)
+    assert open_gap > 0.10, open_gap  # the phase matters: the bound above can fail
+    # phase 1 (and None) is the open gate, in the lookup and in Algorithm 1's Euler steps
+    e, a = np.array([[120.0, -60.0]]), np.array([0.7 * ref])
+    for f in (
+        lambda p: look.segment_paths(e, p)[0],
+        lambda p: look.rollout(e, a, p)[0],
+        lambda p: predict_arm_path(cds, e[0], a[0], 0.04, 8.0, phase=p)[0],
+        lambda p: predict_arm_path(cds, e[0], a[0], 0.04, 8.0, integrator="multirate", phase=p)[0],
+    ):
+        np.testing.assert_array_equal(f(1.0), f(None))
+    # many starts of the same eye state and phase are integrated once: the same paths
+    both = look.segment_paths(np.repeat(e, 2, 0), 0.3)
+    np.testing.assert_array_equal(both[0], both[1])

@@ -39,8 +39,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from models.cds import CDS
+from models.gated import gate
 
-__all__ = ["EyeArmLookup", "lookup_for"]
+__all__ = ["EyeArmLookup", "EyeClock", "lookup_for"]
 
 #: the longest arm step, in table sub-steps ``h_a``, where the speed profile is slow: 3 keeps
 #: the rollout within 1.1 % of the start distance of Algorithm 1's fixed-step Euler path on
@@ -48,8 +49,72 @@ __all__ = ["EyeArmLookup", "lookup_for"]
 MAX_STRIDE = 3
 
 
+#: the gate counts as open (for the segment-start table) from ``g(a) = GATE_OPEN``: from there
+#: on the start phase acts through the coupling's boost ``1 + lambda (1 - a)`` alone, and the
+#: paths are linear enough in ``1 - a0`` to interpolate between that phase and the open gate
+#: (within 0.3 % of the start distance of the exact integration on the trained model; between
+#: the onset and there they are not: 6 % off with nodes 0.15 s apart, which is why those starts
+#: are integrated)
+GATE_OPEN = 0.95
+
+
 def _substeps(dt: float, stable: float) -> int:
     return max(1, math.ceil(dt / stable))
+
+
+class EyeClock:
+    """The gated eye's clock of one CDS: phase, gate and eye time from a start phase.
+
+    :meth:`models.cds.CDS.step` moves the eye at ``g(a) f_e(xi_e)`` with the phase ``a(t) =
+    1 - (1 - a0) exp(-k t)``: the open-gate flow under the warped time ``tau(t) = int_0^t
+    g(a(s)) ds`` (s). The phase from ``a0`` is the phase from 0 shifted by the onset time
+    ``t0 = -ln(1 - a0) / k``, so one table of ``T(s) = tau(s; a0 = 0)`` gives every warp:
+    ``tau(t; a0) = T(t0 + t) - T(t0)``. Past ``t_open`` (the gate within 1e-9 of open) the warp
+    is the identity; an ungated eye (or ``a0`` None, 1) has ``t0 = inf``: open gate, no boost.
+    """
+
+    def __init__(self, cds: CDS, horizon_s: float, step: float) -> None:
+        self.lam = float(cds.get_config()["coupling_phase_gain"])
+        self.gated = cds.gated
+        if not self.gated:
+            self.rate, self.t_open, self.t_gate = 0.0, 0.0, 0.0
+            return
+        eye = cds.eye_
+        self.rate = float(eye.rate_)
+        thr, width = float(eye.threshold_), float(eye.width_)
+        a_open = min(thr + 25.0 * width, 1.0 - 1e-12)
+        #: onset time (s) past which the warp is the identity, and at which g = GATE_OPEN
+        self.t_open = -math.log1p(-a_open) / self.rate
+        top = 1.0 + math.exp(-(1.0 - thr) / width)
+        a_g = min(thr - width * math.log(top / GATE_OPEN - 1.0), 1.0 - 1e-12)
+        self.t_gate = max(0.0, -math.log1p(-a_g) / self.rate)
+        s = np.arange(0.0, self.t_open + horizon_s + 2.0 * step, step)
+        g = gate(1.0 - np.exp(-self.rate * s), thr, width)
+        self._s = s
+        self._T = np.concatenate([[0.0], np.cumsum(0.5 * step * (g[1:] + g[:-1]))])
+
+    def onset_time(self, phase: ArrayLike | None) -> NDArray[np.float64]:
+        """Time since the onset (s) of phases ``a0`` (B,) (None or >= 1: inf, the gate open)."""
+        if phase is None or not self.gated:
+            return np.full(np.size(phase) if phase is not None else 1, math.inf)
+        a0 = np.atleast_1d(np.asarray(phase, dtype=float))
+        with np.errstate(divide="ignore"):
+            return np.where(a0 >= 1.0, math.inf, -np.log1p(-np.minimum(a0, 1.0)) / self.rate)
+
+    def phase(self, t0: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Phase (B, J) at times ``t`` (J,) after starts at onset times ``t0`` (B,)."""
+        if not self.gated:
+            return np.ones((len(t0), len(t)))
+        return 1.0 - np.exp(-self.rate * (t0[:, None] + t[None]))
+
+    def warp(self, t0: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Eye time ``tau`` (B, J) (s) at times ``t`` (J,) after starts at ``t0`` (B,)."""
+        tau = np.repeat(np.asarray(t, dtype=float)[None], len(t0), axis=0)
+        warped = np.flatnonzero(t0 < self.t_open)
+        if len(warped):
+            a = t0[warped][:, None]
+            tau[warped] = np.interp(a + t[None], self._s, self._T) - np.interp(a, self._s, self._T)
+        return tau
 
 
 class EyeArmLookup:
@@ -102,42 +167,69 @@ class EyeArmLookup:
         self.h_a = self.dt / self.n_arm
         self.n_eye = _substeps(self.h_a, cds.stable_dt(("eye",)))
         self.n_samples = max(1, math.ceil(horizon_s / dt))
+        #: real time (s) at the end of every arm sub-step
+        self.t_sub = self.h_a * np.arange(1, self.n_samples * self.n_arm + 1)
+        self.clock = EyeClock(cds, self.n_samples * self.dt + 1.0, self.h_a / 16.0)
         self.axis = np.linspace(-eye_grid_px, eye_grid_px, eye_grid_n)
         g1, g2 = np.meshgrid(self.axis, self.axis, indexing="ij")
         nodes = np.column_stack([g1.ravel(), g2.ravel()])
-        #: desired arm state (G*G, J, 3) at the end of every arm sub-step until every node's
-        #: eye is at its attractor (after which it is ``des_final``)
-        self.des = self._tabulate_eye(nodes)
+        #: the open-gate eye's norm (G*G, J + 1) at eye times ``j h_a`` from every node, 0
+        #: once it is at its attractor (the last column: every node is, or the horizon)
+        self.norms = self._tabulate_eye(nodes)
         self.des_final = self.c_ea(np.zeros((1, 1)))[0] - self.offset_a
-        #: model arm paths (G*G, n + 1, 3) from ``arm_ref``, every ``dt``
-        self.paths = self._arm(
-            np.repeat(self.arm_ref[None], len(nodes), axis=0), self.des, hold=True
+        #: start onset times (P,) (s) of the segment-start table: the onset, the gate's opening
+        #: and the gate open (the last alone for an ungated eye); its model arm paths
+        #: (P, G*G, n + 1, 3) from ``arm_ref``, every ``dt``
+        gated = self.clock.gated
+        self.phase_t0 = np.array([0.0, self.clock.t_gate, math.inf] if gated else [math.inf])
+        a = np.repeat(self.arm_ref[None], len(nodes), axis=0)
+        self.paths = np.stack(
+            [
+                self._arm(a, self._desired(self.norms, np.full(len(nodes), t0)), hold=True)
+                for t0 in self.phase_t0
+            ]
         )
 
     # -- tabulation -----------------------------------------------------------------------------
     def _tabulate_eye(self, e: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Integrate the eye DS from every node (batch Euler); the desired arm state per arm
-        sub-step."""
+        """Integrate the open-gate eye DS from every node (batch Euler); its norm (N, J + 1)
+        at the start and the end of every arm sub-step of eye time, 0 at the attractor."""
         e = e.copy()
         h_e = self.h_a / self.n_eye
-        psis = []
-        n_max = self.n_samples * self.n_arm
         done = np.sqrt((e * e).sum(axis=1)) <= self.eye_tol
-        for _ in range(n_max):
+        norms = [np.where(done, 0.0, np.sqrt((e * e).sum(axis=1)))]
+        for _ in range(self.n_samples * self.n_arm):
             for _ in range(self.n_eye):
                 live = ~done
                 if not live.any():
                     break
                 e[live] = e[live] + h_e * self.f_e(e[live])
                 done = np.sqrt((e * e).sum(axis=1)) <= self.eye_tol
-            # Psi_e of CDS.step with the gate open: max(0, ||xi_e|| - r), 0 at the target
-            n_e = np.sqrt((e * e).sum(axis=1)) - self.eye_deadzone
-            psis.append(np.where(done, 0.0, np.maximum(n_e, 0.0)))
+            norms.append(np.where(done, 0.0, np.sqrt((e * e).sum(axis=1))))
             if done.all():
                 break
-        psi = np.stack(psis, axis=1)  # (N, J)
+        return np.stack(norms, axis=1)
+
+    def _desired(self, norms: NDArray[np.float64], t0: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Desired arm states (B, J, 3) at the end of every arm sub-step (real time) until
+        every eye is at its attractor (``des_final`` after), from eye-norm rows ``norms``
+        (B, J_e + 1) of :meth:`_tabulate_eye` and start onset times ``t0`` (B,) (s): the norm
+        read at the eye time :meth:`EyeClock.warp`, ``Psi_e = max(0, ||xi_e|| - r) (1 + lam
+        (1 - a(t)))`` as in :meth:`models.cds.CDS.step`, then the eye-arm coupling."""
+        clock, last = self.clock, norms.shape[1] - 1
+        tau = clock.warp(t0, self.t_sub) / self.h_a  # eye time in table columns
+        live = (tau < last).any(axis=0) | (norms[:, last] > 0.0).any()
+        n_j = min(len(self.t_sub), int(np.flatnonzero(live)[-1]) + 2) if live.any() else 1
+        u = np.minimum(tau[:, :n_j], last)
+        i = np.minimum(u.astype(int), max(last - 1, 0))
+        f = u - i
+        rows = np.arange(len(norms))[:, None]
+        j1 = np.minimum(i + 1, last)
+        n_e = (1.0 - f) * norms[rows, i] + f * norms[rows, j1]
+        boost = 1.0 + clock.lam * (1.0 - clock.phase(t0, self.t_sub[:n_j]))
+        psi = np.maximum(n_e - self.eye_deadzone, 0.0) * boost
         des = self.c_ea(psi.reshape(-1, 1)) - self.offset_a
-        return des.reshape(psi.shape[0], psi.shape[1], 3)
+        return des.reshape(len(norms), n_j, 3)
 
     def _arm(
         self, a: NDArray[np.float64], des: NDArray[np.float64], hold: bool = False
@@ -227,26 +319,75 @@ class EyeArmLookup:
         w = np.stack([(1 - f0) * (1 - f1), f0 * (1 - f1), (1 - f0) * f1, f0 * f1], axis=1)
         return idx, w
 
-    def desired_arm(self, xi_e: ArrayLike) -> NDArray[np.float64]:
+    def _norm_rows(self, xi_e: ArrayLike) -> NDArray[np.float64]:
+        """The tabulated eye norms (B, J + 1) from start eye states ``xi_e`` (B, 2) (bilinear)."""
+        idx, w = self._weights(np.atleast_2d(np.asarray(xi_e, dtype=float)))
+        return np.einsum("bc,bcj->bj", w, self.norms[idx])
+
+    def _onsets(self, phase: ArrayLike | None, n: int) -> NDArray[np.float64]:
+        """Onset times (n,) (s) of start phases ``phase`` (None: the gate open)."""
+        return np.broadcast_to(self.clock.onset_time(phase), (n,)).astype(float)
+
+    def desired_arm(self, xi_e: ArrayLike, phase: ArrayLike | None = None) -> NDArray[np.float64]:
         """The eye-arm coupling's desired arm state (B, J, 3) per arm sub-step from start eye
-        states ``xi_e`` (B, 2) (model px)."""
-        idx, w = self._weights(np.atleast_2d(np.asarray(xi_e, dtype=float)))
-        return np.einsum("bc,bcjk->bjk", w, self.des[idx])
+        states ``xi_e`` (B, 2) (model px) and start phases ``phase`` (B,) or one (None: the
+        gate open)."""
+        rows = self._norm_rows(xi_e)
+        return self._desired(rows, self._onsets(phase, len(rows)))
 
-    def segment_paths(self, xi_e: ArrayLike) -> list[NDArray[np.float64]]:
+    def segment_paths(
+        self, xi_e: ArrayLike, phase: ArrayLike | None = None
+    ) -> list[NDArray[np.float64]]:
         """Model arm paths (one (n_i, 3) array per start) of reach segments starting at
-        ``arm_ref`` with start eye states ``xi_e`` (B, 2); each ends at its first sample within
-        the stop tolerance."""
-        idx, w = self._weights(np.atleast_2d(np.asarray(xi_e, dtype=float)))
-        paths = np.einsum("bc,bcjk->bjk", w, self.paths[idx])
-        return [self._trim(p) for p in paths]
+        ``arm_ref`` with start eye states ``xi_e`` (B, 2) and start phases ``phase`` (B,) or
+        one (None: the gate open); each ends at its first sample within the stop tolerance.
 
-    def rollout(self, xi_e: ArrayLike, xi_a: ArrayLike) -> list[NDArray[np.float64]]:
-        """Model arm paths from any start states ``xi_e`` (B, 2), ``xi_a`` (B, 3): the arm DS
-        integrated in one batch under the tabulated eye."""
+        Read from the table (bilinear in the start eye state) at the onset (``a0 = 0``) and
+        from the gate's opening on (linear in ``1 - a0`` between it and the open gate); a
+        start in between, with the eye still held, is integrated (:meth:`rollout`, once per
+        distinct start: the arm DS alone, on floats for one)."""
         e = np.atleast_2d(np.asarray(xi_e, dtype=float))
+        t0 = self._onsets(phase, len(e))
+        out: list[NDArray[np.float64] | None] = [None] * len(e)
+        held = (t0 > 0.0) & (t0 < self.phase_t0[1 if len(self.phase_t0) > 1 else 0])
+        if held.any():
+            keys = np.column_stack([e[held], t0[held]])
+            uniq, inv = np.unique(keys, axis=0, return_inverse=True)
+            a0 = 1.0 - np.exp(-self.clock.rate * uniq[:, 2])
+            starts = np.repeat(self.arm_ref[None], len(uniq), axis=0)
+            paths = self.rollout(uniq[:, :2], starts, a0)
+            for i, k in zip(np.flatnonzero(held), inv.ravel(), strict=True):
+                out[i] = paths[k]
+        rest = np.flatnonzero(~held)
+        if len(rest):
+            for i, p in zip(rest, self._table_paths(e[rest], t0[rest]), strict=True):
+                out[i] = self._trim(p)
+        return out
+
+    def _table_paths(self, e: NDArray[np.float64], t0: NDArray[np.float64]) -> NDArray:
+        """Segment-start paths (B, n + 1, 3) from the table at start onset times ``t0`` (B,)
+        of 0 or at least the gate's opening (:meth:`segment_paths`)."""
+        idx, w = self._weights(e)
+        if len(self.phase_t0) == 1:  # an ungated eye: the open gate alone
+            return np.einsum("bc,bcjk->bjk", w, self.paths[0][idx])
+        u = np.exp(-self.clock.rate * t0)  # 1 - a0: 1 at the onset, 0 with the gate open
+        u_gate = math.exp(-self.clock.rate * self.phase_t0[1])
+        f = np.clip(u / u_gate, 0.0, 1.0)  # the gate's opening's share against the open gate
+        lo = np.where(t0 <= 0.0, 0, 1)
+        hi = np.where(t0 <= 0.0, 0, 2)
+        f = np.where(t0 <= 0.0, 1.0, f)
+        a = np.einsum("bc,bcjk->bjk", w, self.paths[lo[:, None], idx])
+        b = np.einsum("bc,bcjk->bjk", w, self.paths[hi[:, None], idx])
+        return f[:, None, None] * a + (1.0 - f)[:, None, None] * b
+
+    def rollout(
+        self, xi_e: ArrayLike, xi_a: ArrayLike, phase: ArrayLike | None = None
+    ) -> list[NDArray[np.float64]]:
+        """Model arm paths from any start states ``xi_e`` (B, 2), ``xi_a`` (B, 3) and start
+        phases ``phase`` (B,) or one (None: the gate open): the arm DS integrated in one batch
+        under the tabulated eye, warped to the phase."""
         a = np.atleast_2d(np.asarray(xi_a, dtype=float))
-        paths = self._arm(a, self.desired_arm(e))
+        paths = self._arm(a, self.desired_arm(xi_e, phase))
         return [self._trim(p) for p in paths]
 
     def _trim(self, path: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -206,22 +206,30 @@ def stable_substeps(cds: CDS, dt: float, parts: tuple[str, ...] = ("eye", "arm",
     return max(1, math.ceil(dt / cds.stable_dt(parts)))
 
 
-def _euler_sampler(cds: CDS, dt: float, e: NDArray, a: NDArray):
+def _euler_sampler(cds: CDS, dt: float, e: NDArray, a: NDArray, phase: float | None = None):
     """One sample ``dt`` of Algorithm 1 without the hand: Euler sub-steps at the stiffest
-    eye-arm DS's stable step (:func:`stable_substeps`)."""
+    eye-arm DS's stable step (:func:`stable_substeps`); with a start ``phase``, the gated eye
+    as :meth:`models.cds.CDS.step` runs it from there (4-tuples), else its gate open."""
     h = np.zeros(9)  # norm 0 <= hand tolerance: the hand DS is skipped
     n_sub = stable_substeps(cds, dt, ("eye", "arm"))
     h_dt = dt / n_sub
+    clock = [phase]
 
     def sample(e, a):
+        if clock[0] is None:
+            for _ in range(n_sub):
+                e, a, _ = cds.step((e, a, h), h_dt)
+            return e, a
+        ph = clock[0]
         for _ in range(n_sub):
-            e, a, _ = cds.step((e, a, h), h_dt)
+            e, a, _, ph = cds.step((e, a, h, ph), h_dt)
+        clock[0] = ph
         return e, a
 
     return sample
 
 
-def _multirate_sampler(cds: CDS, dt: float, e: NDArray, a: NDArray):
+def _multirate_sampler(cds: CDS, dt: float, e: NDArray, a: NDArray, phase: float | None = None):
     """One sample ``dt`` with each DS at its own stable Euler step (multirate).
 
     Algorithm 1's sub-steps are set by the stiffest DS, the eye (about 3.5 ms against the
@@ -230,11 +238,16 @@ def _multirate_sampler(cds: CDS, dt: float, e: NDArray, a: NDArray):
     its own stable step (at most ``dt``), reading the eye state at its step's end, as
     Algorithm 1 does. The eye needs a few hundred cheap 2-D evaluations once, the arm one or two
     per sample: about 5x less compute; the distance to the Euler path is bounded in the tests.
+    With a start ``phase`` (and a gated eye) the eye moves at ``g(a) f_e`` and ``Psi_e`` takes
+    the boost ``1 + lambda (1 - a)``, the phase ``a`` in closed form; else the gate is open.
     """
     cfg = cds.get_config()
     gain = float(cfg["alpha_a"]) * float(cds.speed_a_)
     beta = float(cfg["beta_a"])
-    # the fields CDS.step integrates (speed profiles included), the gated eye's gate open
+    lam = float(cfg["coupling_phase_gain"])
+    timed = phase is not None and cds.gated
+    rate = float(cds.eye_.rate_) if timed else 0.0
+    a0 = float(phase) if timed else 1.0
     f_e, f_a = cds.eye_field_.predict_one, cds.arm_.predict_one
     c_ea = cds.coupling_ea_.conditional_.predict_one
     deadzone = float(cds.eye_deadzone_)
@@ -244,14 +257,19 @@ def _multirate_sampler(cds: CDS, dt: float, e: NDArray, a: NDArray):
     # the eye state is integrated up to time t_eye; the arm up to t
     clock = {"t": 0.0, "t_eye": 0.0, "eye_done": math.sqrt(float(e @ e)) <= cds.eye_tol_}
 
+    def phase_at(t: float) -> float:
+        return 1.0 - (1.0 - a0) * math.exp(-rate * t)
+
     def sample(e, a):
         for _ in range(n_arm):
             clock["t"] += h_a
             while not clock["eye_done"] and clock["t_eye"] < clock["t"] - 1e-12:
-                e = e + h_e * f_e(e)
+                g = float(cds.eye_gate(phase_at(clock["t_eye"]))) if timed else 1.0
+                e = e + (g * h_e) * f_e(e)
                 clock["t_eye"] += h_e
                 clock["eye_done"] = math.sqrt(float(e @ e)) <= cds.eye_tol_
             psi = 0.0 if clock["eye_done"] else max(0.0, math.sqrt(float(e @ e)) - deadzone)
+            psi *= 1.0 + lam * (1.0 - phase_at(clock["t"]))
             if math.sqrt(float(a @ a)) > cds.arm_tol_:
                 des = c_ea(np.array([psi])) - cds.offset_a_
                 a = a + (gain * h_a) * f_a(beta * (a - des))
@@ -272,17 +290,20 @@ def predict_arm_path(
     horizon_s: float,
     stop_fraction: float = 0.005,
     integrator: str = "euler",
+    phase: float | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Integrate the eye-arm part of the CDS (Algorithm 1 without the hand) from model states
     ``xi_e`` (2,) and ``xi_a`` (3,) until the arm is within its tolerance (or ``stop_fraction``
     of its start distance) or ``horizon_s`` (samples every ``dt``, by the ``integrator`` of
     :data:`INTEGRATORS`: Euler sub-steps from :func:`stable_substeps`, or multirate).
+    ``phase``: the gated eye's phase at the start (0: the motion onset; the controller's
+    ``eye_phase``); None: the gate open, as if the phase were 1.
 
     Returns the predicted model arm states (n, 3) (first row = the start) and eye states (n, 2).
     """
     e = np.asarray(xi_e, dtype=float).copy()
     a = np.asarray(xi_a, dtype=float).copy()
-    sample = INTEGRATORS[integrator](cds, dt, e, a)
+    sample = INTEGRATORS[integrator](cds, dt, e, a, phase)
     n_max = max(1, math.ceil(horizon_s / dt))
     arm = [a]
     eye = [e]

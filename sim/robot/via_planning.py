@@ -50,6 +50,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from models.cds import CDS
+from models.gated import phase_at
 from sim.robot.forward_model import lookup_for
 from sim.robot.hand_extent import Footprint, cylinder_clearance, polygon_distance, prepare
 from sim.robot.planning import (
@@ -100,6 +101,8 @@ class Scene:
     xi_e: dict[str, NDArray[np.float64]]
     #: the target's cylinder: the flexed or opening hand must not touch it either
     target: Cylinder | None = None
+    #: the gated eye's phase now (0 at the motion onset; None: the gate open)
+    phase: float | None = None
 
 
 @dataclass(frozen=True)
@@ -229,28 +232,44 @@ class ReachPlanner:
         self._n_transition = max(1, round(cfg.transition_s / cfg.dt))
 
     # -- forward model --------------------------------------------------------------------------
-    def model_paths(self, xi_e: ArrayLike, xi_a: ArrayLike | None) -> list[NDArray[np.float64]]:
+    def model_paths(
+        self, xi_e: ArrayLike, xi_a: ArrayLike | None, phase: ArrayLike | None = None
+    ) -> list[NDArray[np.float64]]:
         """Predicted model arm paths from eye states (B, 2) and arm states (B, 3) (None: the
-        segment start ``arm_ref``)."""
+        segment start ``arm_ref``), the gated eye from start phases ``phase`` (B,) or one
+        (None: the gate open)."""
         e = np.atleast_2d(np.asarray(xi_e, dtype=float))
         cfg = self.cfg
         if self.lookup is not None:
             if xi_a is None:
-                return self.lookup.segment_paths(e)
-            return self.lookup.rollout(e, np.atleast_2d(np.asarray(xi_a, dtype=float)))
+                return self.lookup.segment_paths(e, phase)
+            return self.lookup.rollout(e, np.atleast_2d(np.asarray(xi_a, dtype=float)), phase)
         a = np.repeat(self.arm_ref[None], len(e), 0) if xi_a is None else np.atleast_2d(xi_a)
         how = cfg.forward_model  # "euler" or "multirate" (the lookup is above)
+        ph = [None] * len(e) if phase is None else np.broadcast_to(phase, (len(e),)).tolist()
         return [
-            predict_arm_path(self.cds, ei, ai, cfg.dt, cfg.horizon_s, integrator=how)[0]
-            for ei, ai in zip(e, a, strict=True)
+            predict_arm_path(self.cds, ei, ai, cfg.dt, cfg.horizon_s, integrator=how, phase=p)[0]
+            for ei, ai, p in zip(e, a, ph, strict=True)
         ]
 
+    def phase_after(self, phase: float | None, seconds: ArrayLike) -> NDArray | None:
+        """The gated eye's phase (B,) ``seconds`` (B,) after it was ``phase`` (closed form;
+        None stays None: the gate open)."""
+        if phase is None or not self.cds.gated:
+            return None
+        return phase_at(np.asarray(seconds, dtype=float), float(self.cds.eye_.rate_), phase)
+
     def segment_paths(
-        self, starts: NDArray[np.float64], ends: NDArray[np.float64], xi_e: NDArray[np.float64]
+        self,
+        starts: NDArray[np.float64],
+        ends: NDArray[np.float64],
+        xi_e: NDArray[np.float64],
+        phase: ArrayLike | None = None,
     ) -> list[NDArray[np.float64]]:
         """Predicted palm paths (world) of reach segments ``starts`` (B, 3) -> ``ends`` (B, 3)
-        with start eye states ``xi_e`` (B, 2), each in its own reach frame."""
-        model = self.model_paths(xi_e, None)
+        with start eye states ``xi_e`` (B, 2) and the gated eye's start phases ``phase`` (B,)
+        or one (None: the gate open), each in its own reach frame."""
+        model = self.model_paths(xi_e, None, phase)
         rots, scales = segment_frames(starts, ends, self.arm_ref)
         return [g + (m @ r.T) * sc for m, g, r, sc in zip(model, ends, rots, scales, strict=True)]
 
@@ -345,8 +364,18 @@ class ReachPlanner:
         n = len(vias)
         e1 = np.repeat(scene.xi_e[cyl.name][None], n, 0)
         e2 = np.repeat(scene.xi_e[f"target@{cyl.name}"][None], n, 0)
-        seg1 = self.segment_paths(np.repeat(scene.palm[None], n, 0), vias, e1)
-        seg2 = self.segment_paths(vias, np.repeat(scene.goal[None], n, 0), e2)
+        seg1 = self.segment_paths(np.repeat(scene.palm[None], n, 0), vias, e1, scene.phase)
+        # segment 2 starts when the palm is within via_tol of the via-point: the eye's phase
+        # then is the one at the first such sample of the predicted segment 1
+        phase2 = None
+        if scene.phase is not None:
+            near = [
+                np.linalg.norm(s - v, axis=1) <= cfg.via_tol
+                for s, v in zip(seg1, vias, strict=True)
+            ]
+            t1 = [cfg.dt * (int(np.argmax(k)) if k.any() else len(k) - 1) for k in near]
+            phase2 = self.phase_after(scene.phase, t1)
+        seg2 = self.segment_paths(vias, np.repeat(scene.goal[None], n, 0), e2, phase2)
         p1, i1, s1 = _densify_many(seg1, 0.004)
         p2, i2, s2 = _densify_many(seg2, 0.004)
         bounds1, bounds2 = np.append(s1, len(p1)), np.append(s2, len(p2))
@@ -429,10 +458,12 @@ class ReachPlanner:
         goal = np.asarray(scene.goal, dtype=float)
         objects = {k: np.asarray(v, dtype=float).copy() for k, v in scene.objects.items()}
         if reach is None:
-            path = self.segment_paths(scene.palm[None], goal[None], scene.xi_e["target"][None])[0]
+            path = self.segment_paths(
+                scene.palm[None], goal[None], scene.xi_e["target"][None], scene.phase
+            )[0]
         else:
             smap, xi_a = reach
-            model = self.model_paths(scene.xi_e["target"][None], xi_a[None])[0]
+            model = self.model_paths(scene.xi_e["target"][None], xi_a[None], scene.phase)[0]
             path = goal + (model @ smap.r.T) * smap.arm_scale
         if not cfg.enabled:
             return Plan(None, None, path, objects)
