@@ -250,7 +250,10 @@ class CDSController:
             )
         tc = w.config.target
         target = Cylinder(tuple(objects["target"]), tc.radius, tc.height, "target")
-        return Scene(self.p_ref.copy(), self.grasp_goal.copy(), objects, obstacles, xi_e, target)
+        return Scene(
+            self.p_ref.copy(), self.grasp_goal.copy(), objects, obstacles, xi_e, target,
+            phase=self.eye_phase,
+        )  # fmt: skip
 
     def _replan(self, objects: dict[str, NDArray[np.float64]]) -> None:
         w = self.world
