@@ -8,7 +8,9 @@ model-free layout rule (on the straight start-to-grasp segment, at a seeded frac
 seeded lateral offset) as the eye camera sees them. Two plans per scene: the first one, from the
 start posture (before the motion; it starts a new segment), and a re-plan in mid-reach, 40 % of
 the way, as the controller makes it after an object moved (the reach goes on in its frame, the
-obstacle check and the via-point search run again). Ours: the tabulated eye-arm forward model
+obstacle check and the via-point search run again), timed twice: with the eye's phase at the
+onset (the table) and half-way to the gate's opening (the eye still held: segment 1 is
+integrated). Ours: the tabulated eye-arm forward model
 (``forward_model="lookup"``, the default); peers: Algorithm 1's Euler sub-steps at the stiffest
 DS's step (``"euler"``) and each DS at its own stable step (``"multirate"``). Times are the
 process's CPU time (one core). Ratios peer/ours (higher: ours faster). Rows to
@@ -17,6 +19,7 @@ process's CPU time (one core). Ratios peer/ours (higher: ours faster). Rows to
 
 from __future__ import annotations
 
+import math
 import statistics
 import sys
 from dataclasses import replace
@@ -53,8 +56,13 @@ def _scenes(world: World, trial: TrialConfig, n: int = 20):
 
 
 def time_plans(world: World, cds, ctl_cfg: ControllerConfig, scenes) -> tuple[list, list]:
-    """CPU ms of the first plans and of the mid-reach re-plans over ``scenes``."""
+    """CPU ms of the first plans and of the mid-reach re-plans over ``scenes`` (each at the
+    onset's phase and at a held eye's)."""
     ctl = CDSController(world, cds, None, ctl_cfg)
+    lookup = ctl.planner.lookup
+    held = 0.0
+    if lookup is not None and lookup.clock.gated:  # half-way to the gate's opening
+        held = 1.0 - math.exp(-0.5 * lookup.clock.rate * lookup.clock.t_gate)
     first, again = [], []
     for target, obstacle in scenes:
         world.reset(target, obstacle, rebuild=False)
@@ -62,6 +70,9 @@ def time_plans(world: World, cds, ctl_cfg: ControllerConfig, scenes) -> tuple[li
         first.append(ctl.plan_ms[0])
         objects = ctl._objects()
         ctl.p_ref = ctl.p_ref + 0.4 * (ctl.grasp_goal - ctl.p_ref)  # 40 % of the way
+        ctl._replan(objects)
+        again.append(ctl.plan_ms[-1])
+        ctl.eye_phase = held
         ctl._replan(objects)
         again.append(ctl.plan_ms[-1])
     return first, again
