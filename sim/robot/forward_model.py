@@ -17,9 +17,11 @@ attractor. Integrated step by step that is some 2,000 Euler sub-steps at the eye
    Any other start (a re-plan in the middle of a reach) integrates the arm DS alone for a
    batch of starts at once, or on Python floats for one (:meth:`EyeArmLookup.rollout`).
 
-It integrates what :meth:`models.cds.CDS.step` does, as the controller calls it (the gated
-eye's gate open): the arm's speed profile and calibrated speed ``s_a``, and the coupling's dead
-zone, ``Psi_e = max(0, ||xi_e|| - r)``. (Without them the predicted reach arrived 1.6x too late
+It integrates what :meth:`models.cds.CDS.step` does, as the controller calls it (4-tuples:
+the gated eye from its phase ``a0``, :class:`EyeClock`): the open-gate eye tabulated over eye
+time and read at the warped time ``tau(t; a0)``, the coupling's boost, ``Psi_e = max(0,
+||xi_e|| - r) (1 + lambda (1 - a(t)))``, the arm's speed profile and calibrated speed
+``s_a``. (Without the dead zone and the profile the predicted reach arrived 1.6x too late
 and strayed 19-30 % of its start distance from Algorithm 1's in time.) The arm runs at its own
 stable step ``h_a`` (``dt / n_arm``, which assumes the profile's peak speed), up to
 :data:`MAX_STRIDE` of them at once where the profile is slower, reading the eye's desired arm
