@@ -162,6 +162,9 @@ def test_a_low_3d_target_moves_the_table_a_high_one_stands_on_a_stand(world):
     world.step(10)
     np.testing.assert_allclose(world.stand_top("target")[:2], (0.22, -0.10), atol=1e-6)
     np.testing.assert_allclose(world.object_position("target")[:2], (0.22, -0.10), atol=2e-3)
+    too_high = world.config.table_height + h / 2.0 + world.config.stand_length + 0.01
+    with pytest.raises(ValueError, match="stand_length"):
+        world.reset((0.28, -0.05, too_high))
 
 
 def test_the_obstacle_stand_counts_as_the_obstacle_the_target_stand_as_table(world):

@@ -399,6 +399,12 @@ class World:
             table_height = float(target_xyz[2]) - cfg.target.height / 2.0
             on_stands = cfg.support == "stands" and table_height > cfg.table_height
         self.support_top = cfg.table_height if table_height is None else float(table_height)
+        if on_stands and self.support_top - cfg.table_height > cfg.stand_length:
+            raise ValueError(
+                f"a target at z = {float(target_xyz[2]):.3f} m stands "
+                f"{self.support_top - cfg.table_height:.3f} m above the table: longer than "
+                f"stand_length ({cfg.stand_length} m)"
+            )
         self._stands_used = on_stands
         table_top = cfg.table_height if on_stands else self.support_top
         tz = table_top - cfg.table_size[2] / 2.0
