@@ -450,7 +450,7 @@ class CDSController:
         gl = cfg.obstacle_glance
         if gl.dwell_s is None or self.segment != 1 or not cfg.gaze_at_obstacle:
             return
-        if "obstacle" not in objects:
+        if "obstacle" not in objects:  # not (yet) detected: no intermediary target to glance at
             return
         w = self.world
         if self.xi_g is None:

@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from models.cds import CDS
-from models.gated import gate
+from models.gated import gate, phase_at
 
 __all__ = ["EyeArmLookup", "EyeClock", "lookup_for"]
 
@@ -107,7 +107,7 @@ class EyeClock:
         """Phase (B, J) at times ``t`` (J,) after starts at onset times ``t0`` (B,)."""
         if not self.gated:
             return np.ones((len(t0), len(t)))
-        return 1.0 - np.exp(-self.rate * (t0[:, None] + t[None]))
+        return phase_at(t0[:, None] + t[None], self.rate)
 
     def warp(self, t0: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
         """Eye time ``tau`` (B, J) (s) at times ``t`` (J,) after starts at ``t0`` (B,)."""

@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from models.cds import CDS
+from models.gated import phase_at
 
 __all__ = [
     "Collision",
@@ -257,19 +258,19 @@ def _multirate_sampler(cds: CDS, dt: float, e: NDArray, a: NDArray, phase: float
     # the eye state is integrated up to time t_eye; the arm up to t
     clock = {"t": 0.0, "t_eye": 0.0, "eye_done": math.sqrt(float(e @ e)) <= cds.eye_tol_}
 
-    def phase_at(t: float) -> float:
-        return 1.0 - (1.0 - a0) * math.exp(-rate * t)
+    def phase_of(t: float) -> float:
+        return float(phase_at(t, rate, a0))
 
     def sample(e, a):
         for _ in range(n_arm):
             clock["t"] += h_a
             while not clock["eye_done"] and clock["t_eye"] < clock["t"] - 1e-12:
-                g = float(cds.eye_gate(phase_at(clock["t_eye"]))) if timed else 1.0
+                g = float(cds.eye_gate(phase_of(clock["t_eye"]))) if timed else 1.0
                 e = e + (g * h_e) * f_e(e)
                 clock["t_eye"] += h_e
                 clock["eye_done"] = math.sqrt(float(e @ e)) <= cds.eye_tol_
             psi = 0.0 if clock["eye_done"] else max(0.0, math.sqrt(float(e @ e)) - deadzone)
-            psi *= 1.0 + lam * (1.0 - phase_at(clock["t"]))
+            psi *= 1.0 + lam * (1.0 - phase_of(clock["t"]))
             if math.sqrt(float(a @ a)) > cds.arm_tol_:
                 des = c_ea(np.array([psi])) - cds.offset_a_
                 a = a + (gain * h_a) * f_a(beta * (a - des))
