@@ -261,11 +261,13 @@ validate:
     max_obstacle_depth: 0.02
     jump_progress: [0.3, 0.7]            # target_perturbed: jumps at this fraction of the way
     jump_distance: [0.04, 0.08]          # m
-    # obstacle_perturbed: at this fraction of the way to the grasp point the obstacle jumps onto
-    # the palm-to-grasp segment (then), at a seeded fraction of it and offset beside it (m, + =
-    # away from the body, where the open fingers sweep), redrawn until it stands this far from
-    # the robot, from the target axis and from its old place (m); no model is consulted
-    obstacle_jump_progress: [0.1, 0.3]
+    # obstacle_perturbed: at this time (s after the start, the hand moving; not a fraction of the
+    # distance covered, which a posterior detour keeps near 0 until the turn to the target) the
+    # obstacle jumps onto the palm-to-grasp segment (then), at a seeded fraction of it and offset
+    # beside it (m, + = away from the body, where the open fingers sweep), redrawn until it
+    # stands this far from the robot, from the target axis and from its old place (m; none in
+    # max_layout_draws: tried again at the next control step); no model is consulted
+    obstacle_jump_time: [0.2, 0.5]
     obstacle_jump_fraction: [0.45, 0.65]
     obstacle_jump_side_offset: [0.0, 0.04]
     obstacle_jump_clearance: 0.04

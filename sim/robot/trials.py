@@ -12,17 +12,22 @@ Scenarios (the target at a seeded random position in a 15 cm cube of the workspa
   sixth of its footprint, all heights);
 * ``target_perturbed``: the target jumps by ``jump_distance`` (seeded direction) once the palm
   has covered a seeded fraction ``jump_progress`` of its way (so always while it moves);
-* ``obstacle_perturbed``: the obstacle stands as in ``obstacle`` and, once the palm has covered
-  a seeded fraction ``obstacle_jump_progress`` of its start distance to the grasp point (the
-  same rule for every method, so early that the hand is still moving), jumps back onto the
-  path: by the layout rule that consults no model (:func:`obstacle_on_segment`), on the
-  straight horizontal segment from the palm's position at the jump to the grasp point, at a
-  seeded fraction ``obstacle_jump_fraction`` of it, a seeded ``obstacle_jump_side_offset``
+* ``obstacle_perturbed``: the obstacle stands as in ``obstacle`` and, at a seeded time
+  ``obstacle_jump_time`` after the start (the same rule for every method; a clock, not the
+  distance covered, which a detour away from the target leaves near zero until the hand turns
+  toward it, so that a jump at a fraction of it fell in the last part of the reach), jumps back
+  onto the path: by the layout rule that consults no model (:func:`obstacle_on_segment`), on
+  the straight horizontal segment from the palm's position at the jump to the grasp point, at
+  a seeded fraction ``obstacle_jump_fraction`` of it, a seeded ``obstacle_jump_side_offset``
   beside it. The plan is made again for its new place, in the hand's way.
 
 A jump that cannot land as drawn (outside the workspace, onto the hand or the target) is
-redrawn. The controller sees objects only through the eye camera (:mod:`sim.robot.perception`),
-so a jump reaches it one frame period and one frame of detection delay later.
+redrawn; an obstacle jump that finds no admissible place in ``max_layout_draws`` draws is
+tried again at the next control step (its time redrawn), as long as the hand still moves
+(faster than ``controller.still_speed``) in the reach, so that every perturbed trial jumps
+while the hand moves or ends as an ``error``. The controller sees objects only through the eye
+camera (:mod:`sim.robot.perception`), so a jump reaches it one frame period and one frame of
+detection delay later.
 
 Layout draws read only the home posture of a reset world (palm, grasp point), which is the
 same bit for bit with or without a rebuild of the simulation (checked in
@@ -134,14 +139,14 @@ class TrialConfig:
     #: a seeded fraction ``jump_progress`` of its start distance to the grasp point
     jump_progress: tuple[float, float]
     jump_distance: tuple[float, float]
-    #: obstacle_perturbed: once the palm has covered a seeded fraction ``obstacle_jump_progress``
-    #: of its start distance to the grasp point, the obstacle jumps onto the horizontal segment
-    #: from the palm (then) to the grasp point, at a seeded fraction ``obstacle_jump_fraction``
-    #: of it and ``obstacle_jump_side_offset`` (m) beside it (:func:`obstacle_on_segment`);
-    #: redrawn until it lands on the table, at least ``obstacle_jump_clearance`` (m) from every
-    #: robot link, ``obstacle_jump_to_target`` (m) from the target axis and
-    #: ``obstacle_jump_min`` (m) from where it stood
-    obstacle_jump_progress: tuple[float, float]
+    #: obstacle_perturbed: at a seeded time ``obstacle_jump_time`` (s after the start, while
+    #: the hand moves), the obstacle jumps onto the horizontal segment from the palm (then) to
+    #: the grasp point, at a seeded fraction ``obstacle_jump_fraction`` of it and
+    #: ``obstacle_jump_side_offset`` (m) beside it (:func:`obstacle_on_segment`); redrawn until
+    #: it lands on the table, at least ``obstacle_jump_clearance`` (m) from every robot link,
+    #: ``obstacle_jump_to_target`` (m) from the target axis and ``obstacle_jump_min`` (m) from
+    #: where it stood (none in ``max_layout_draws``: tried again at the next control step)
+    obstacle_jump_time: tuple[float, float]
     obstacle_jump_fraction: tuple[float, float]
     obstacle_jump_side_offset: tuple[float, float]
     obstacle_jump_clearance: float
@@ -195,8 +200,10 @@ class Layout:
 
     target: NDArray[np.float64]
     obstacle: NDArray[np.float64] | None = None
-    #: the fraction of the way (to the grasp point) at which the object jumps
+    #: the fraction of the way (to the grasp point) at which the target jumps
     jump_progress: float | None = None
+    #: the time (s after the start) at which the obstacle jumps
+    jump_time: float | None = None
     #: the world was rebuilt and reset with this target for the layout's own plan and nothing
     #: has stepped or moved since: the trial starts in it (a rebuild would give the same bits)
     fresh: bool = False
@@ -265,8 +272,7 @@ def layout(
     obstacle = obstacle_on_segment(start, goal, fraction, side)
     if scenario == "obstacle":
         return Layout(target, obstacle=obstacle)
-    progress = float(rng.uniform(*cfg.obstacle_jump_progress))
-    return Layout(target, obstacle=obstacle, jump_progress=progress)
+    return Layout(target, obstacle=obstacle, jump_time=float(rng.uniform(*cfg.obstacle_jump_time)))
 
 
 def _layout_on_predicted_path(
@@ -313,8 +319,8 @@ def _layout_on_predicted_path(
     obstacle = np.array([path[k, 0] + float(rng.uniform(*cfg.obstacle_offset)), c_y])
     if scenario == "obstacle":
         return Layout(target, obstacle=obstacle, fresh=True)
-    progress = float(rng.uniform(*cfg.obstacle_jump_progress))
-    return Layout(target, obstacle=obstacle, jump_progress=progress, fresh=True)
+    jump_time = float(rng.uniform(*cfg.obstacle_jump_time))
+    return Layout(target, obstacle=obstacle, jump_time=jump_time, fresh=True)
 
 
 def _target_jump(world: World, rng: np.random.Generator, cfg: TrialConfig) -> NDArray[np.float64]:
@@ -340,14 +346,16 @@ def _target_jump(world: World, rng: np.random.Generator, cfg: TrialConfig) -> ND
     raise RuntimeError(f"no admissible target jump in {cfg.max_layout_draws} draws")
 
 
-def _obstacle_jump(world: World, rng: np.random.Generator, cfg: TrialConfig) -> NDArray[np.float64]:
+def _obstacle_jump(
+    world: World, rng: np.random.Generator, cfg: TrialConfig
+) -> NDArray[np.float64] | None:
     """A new obstacle centre (x, y) for a perturbation, by the model-free layout rule
     (:func:`obstacle_on_segment`) on the horizontal segment from the palm (now) to the grasp
     point: at a seeded fraction ``obstacle_jump_fraction`` of it, ``obstacle_jump_side_offset``
     beside it. Redrawn until it stands on the table, at least ``obstacle_jump_clearance`` from
     every robot link (the obstacle is tried there), ``obstacle_jump_to_target`` from the target
-    axis and ``obstacle_jump_min`` from its old place; a RuntimeError after
-    ``max_layout_draws`` (the obstacle back where it stood)."""
+    axis and ``obstacle_jump_min`` from its old place; None after ``max_layout_draws`` (the
+    obstacle back where it stood: the caller tries again later)."""
     wc = world.config
     old = world.object_position("obstacle")[:2]
     palm = world.palm_position()
@@ -369,7 +377,7 @@ def _obstacle_jump(world: World, rng: np.random.Generator, cfg: TrialConfig) -> 
         if world.min_distance("robot", "obstacle", 0.5) >= cfg.obstacle_jump_clearance:
             return new
     world.place_object("obstacle", old)
-    raise RuntimeError(f"no admissible obstacle jump in {cfg.max_layout_draws} draws")
+    return None
 
 
 def _link_poses(world: World) -> NDArray[np.float64]:
@@ -447,23 +455,34 @@ def run_trial(
         lift_start = None
         result = None
         # the perturbation fires once the palm has covered a seeded fraction of its start
-        # distance to the grasp point (the same rule with or without obstacle handling)
+        # distance to the grasp point (target_perturbed), the obstacle at a seeded time
+        # (obstacle_perturbed): the same rules with or without obstacle handling
         jump_ref = world.grasp_point()
         jump_d0 = float(np.linalg.norm(world.palm_position() - jump_ref))
+        palm_before = world.palm_position()
         while result is None and world.time < cfg.timeout_s:
             if lay.jump_progress is not None and jump_tick is None and ctl.phase == "reach":
                 left = float(np.linalg.norm(world.palm_position() - jump_ref))
                 if left <= (1.0 - lay.jump_progress) * jump_d0:
-                    if spec.scenario == "target_perturbed":
-                        new = _target_jump(world, rng, cfg)
-                        world.place_object("target", new)
-                        monitor.rebase()
-                        events.append({"t": world.time, "kind": "target_jump", "to": new})
-                    else:
-                        world.place_object("obstacle", _obstacle_jump(world, rng, cfg))
-                        to = world.object_position("obstacle")
-                        events.append({"t": world.time, "kind": "obstacle_jump", "to": to})
+                    new = _target_jump(world, rng, cfg)
+                    world.place_object("target", new)
+                    monitor.rebase()
+                    events.append({"t": world.time, "kind": "target_jump", "to": new})
                     jump_tick = ctl.tick
+            if lay.jump_time is not None and jump_tick is None and world.time >= lay.jump_time:
+                speed = float(np.linalg.norm(world.palm_position() - palm_before)) / world.dt
+                if ctl.phase != "reach" or speed < ccfg.still_speed:
+                    raise RuntimeError(
+                        f"no admissible obstacle jump from {lay.jump_time:.2f} s while the "
+                        f"hand moved (until {world.time:.2f} s)"
+                    )
+                new = _obstacle_jump(world, rng, cfg)
+                if new is not None:  # else: tried again at the next control step
+                    world.place_object("obstacle", new)
+                    to = world.object_position("obstacle")
+                    events.append({"t": world.time, "kind": "obstacle_jump", "to": to})
+                    jump_tick = ctl.tick
+            palm_before = world.palm_position()
             rec = ctl.step()
             world.step(clearance_below=clearance)  # distances only resolved below it
             result = monitor.update()
