@@ -282,7 +282,15 @@ validate:
     # the only open one, 12 of 20 plans of seed 0 keep < hand_clearance), obstacle_perturbed 1 / 5 of 20
     # (10 / 10 "no admissible obstacle jump": behind a posterior detour the palm-to-grasp segment
     # lies within the hand's reach; 9 / 5 collisions); before it (be4767f) obstacle 12 of 20,
-    # obstacle_perturbed 0 of 20 (seed 0)
+    # obstacle_perturbed 0 of 20 (seed 0). With the jump at a seeded time (obstacle_jump_time):
+    # obstacle_perturbed 1 / 6 of 20, jumped 18 / 17 (2 / 2 "no admissible obstacle jump" from
+    # 0.33-0.45 s on, 1 / 1 collision before the jump), 17 / 12 obstacle collisions: after the
+    # jump no posterior re-plan keeps hand_clearance (the full candidate search neither, seeds 1, 6,
+    # 10: best -5 .. -0.7 mm), segment 2 (via-point -> grasp) is the binding part; anterior and
+    # superior fail the forearm check (the obstacle between the palm and the body; over the top
+    # the forearm hangs 13 cm below the palm). obstacle seed 0: 18 of 20, 2 r_forearm touches at
+    # the grasp pose itself (the forearm slants to -y behind the wrist, the slice check models it
+    # along -x at the palm's y)
     obstacle_fraction: [0.4, 0.6]
     obstacle_side_offset: [-0.03, 0.03]
     obstacle_layout: predicted_path

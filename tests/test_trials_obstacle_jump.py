@@ -115,3 +115,35 @@ def test_obstacle_perturbed_trial_jumps_into_the_hand_s_way(cds):
     _assert_on_the_way(cfg, palm, goal, target, old, new, tol=0.01)
     speed = np.linalg.norm(log["palm"][k] - log["palm"][k - 2]) / (log["t"][k] - log["t"][k - 2])
     assert speed > 0.02  # m/s: the hand is still moving
+
+
+def test_obstacle_perturbed_layout_draws_a_jump_time_in_its_range():
+    """The obstacle jumps at a seeded time (s after the start) of ``obstacle_jump_time``, not
+    at a fraction of the distance covered, which a detour away from the target leaves near 0."""
+    from dataclasses import replace
+
+    from sim.robot.trials import layout
+
+    cfg = replace(_cfg(), obstacle_layout="segment")
+    lo, hi = cfg.obstacle_jump_time
+    with World(cfg.world) as world:
+        for seed in range(4):
+            lay = layout(world, "obstacle_perturbed", np.random.default_rng(seed), cfg)
+            assert lay.jump_progress is None
+            assert lo <= lay.jump_time <= hi
+
+
+def test_obstacle_jump_without_an_admissible_place_returns_none_and_restores():
+    """A jump that finds no admissible place says so (the trial tries again at the next control
+    step) and leaves the obstacle where it stood."""
+    from dataclasses import replace
+
+    cfg = replace(_cfg(), obstacle_jump_clearance=10.0, max_layout_draws=5)  # unreachable
+    lo = np.asarray(cfg.workspace_lo)
+    with World(cfg.world) as world:
+        target = lo + cfg.workspace_size / 2.0
+        world.reset(target, rebuild=False)
+        old = np.asarray(target)[:2] + np.array([0.12, 0.05])
+        world.place_object("obstacle", old)
+        assert _obstacle_jump(world, np.random.default_rng(0), cfg) is None
+        np.testing.assert_allclose(world.object_position("obstacle")[:2], old, atol=1e-9)
