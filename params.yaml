@@ -267,7 +267,7 @@ validate:
     # beside it (m, + = away from the body, where the open fingers sweep), redrawn until it
     # stands this far from the robot, from the target axis and from its old place (m; none in
     # max_layout_draws: tried again at the next control step); no model is consulted
-    obstacle_jump_time: [0.2, 0.5]
+    obstacle_jump_time: [0.08, 0.16]  # before the ablation meets the old place (0.18-0.30 s)
     obstacle_jump_fraction: [0.45, 0.65]
     obstacle_jump_side_offset: [0.0, 0.04]
     obstacle_jump_clearance: 0.04
@@ -282,15 +282,15 @@ validate:
     # the only open one, 12 of 20 plans of seed 0 keep < hand_clearance), obstacle_perturbed 1 / 5 of 20
     # (10 / 10 "no admissible obstacle jump": behind a posterior detour the palm-to-grasp segment
     # lies within the hand's reach; 9 / 5 collisions); before it (be4767f) obstacle 12 of 20,
-    # obstacle_perturbed 0 of 20 (seed 0). With the jump at a seeded time (obstacle_jump_time):
-    # obstacle_perturbed 1 / 6 of 20, jumped 18 / 17 (2 / 2 "no admissible obstacle jump" from
-    # 0.33-0.45 s on, 1 / 1 collision before the jump), 17 / 12 obstacle collisions: after the
-    # jump no posterior re-plan keeps hand_clearance (the full candidate search neither, seeds 1, 6,
-    # 10: best -5 .. -0.7 mm), segment 2 (via-point -> grasp) is the binding part; anterior and
-    # superior fail the forearm check (the obstacle between the palm and the body; over the top
-    # the forearm hangs 13 cm below the palm). obstacle seed 0: 18 of 20, 2 r_forearm touches at
-    # the grasp pose itself (the forearm slants to -y behind the wrist, the slice check models it
-    # along -x at the palm's y)
+    # obstacle_perturbed 0 of 20 (seed 0). With the jump at a seeded time, obstacle_jump_time
+    # [0.08, 0.16] s: obstacle_perturbed 14 / 13 of 20, jumped 20 / 19, 5 / 6 obstacle collisions,
+    # no error; cds_no_avoidance (seed 0) jumped 19 of 20, collided 20 of 20 (obstacle: 20 of 20).
+    # ([0.2, 0.5] s: 1 / 6 of 20, and the ablation hit the old place first, jumped 0 of 20.)
+    # Remaining: posterior plans below hand_clearance (segment 2, via-point -> grasp, binds;
+    # anterior and superior fail the forearm check: the obstacle between palm and body, the
+    # forearm 13 cm below the palm over the top); obstacle seed 0: 18 of 20, 2 r_forearm touches
+    # at the grasp pose itself (the forearm slants to -y behind the wrist; the slice check
+    # models it along -x at the palm's y)
     obstacle_fraction: [0.4, 0.6]
     obstacle_side_offset: [-0.03, 0.03]
     obstacle_layout: predicted_path
