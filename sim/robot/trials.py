@@ -24,7 +24,7 @@ Scenarios (the target at a seeded random position in a 15 cm cube of the workspa
 A jump that cannot land as drawn (outside the workspace, onto the hand or the target) is
 redrawn; an obstacle jump that finds no admissible place in ``max_layout_draws`` draws is
 tried again at the next control step (its time redrawn), as long as the hand still moves
-(faster than ``controller.still_speed``) in the reach, so that every perturbed trial jumps
+(faster than ``controller.approach.still_speed``) in the reach, so that every perturbed trial jumps
 while the hand moves or ends as an ``error``. The controller sees objects only through the eye
 camera (:mod:`sim.robot.perception`), so a jump reaches it one frame period and one frame of
 detection delay later.
@@ -471,7 +471,7 @@ def run_trial(
                     jump_tick = ctl.tick
             if lay.jump_time is not None and jump_tick is None and world.time >= lay.jump_time:
                 speed = float(np.linalg.norm(world.palm_position() - palm_before)) / world.dt
-                if ctl.phase != "reach" or speed < ccfg.still_speed:
+                if ctl.phase != "reach" or speed < ccfg.approach.still_speed:
                     raise RuntimeError(
                         f"no admissible obstacle jump from {lay.jump_time:.2f} s while the "
                         f"hand moved (until {world.time:.2f} s)"
