@@ -271,7 +271,11 @@ validate:
     obstacle_jump_fraction: [0.45, 0.65]
     obstacle_jump_side_offset: [0.0, 0.04]
     obstacle_jump_clearance: 0.04
-    obstacle_jump_to_target: 0.08
+    # 0.10 m from the target axis: the back of the hand at the grasp pose is 4.4 cm behind the
+    # palm, 2.3 cm from the axis; + the obstacle radius and 1.5 cm (at 0.08 the grasp pose itself
+    # could overlap the obstacle). Segment layout, seed 0: obstacle_perturbed 15 of 20 (4
+    # collisions, 1 'no admissible obstacle jump'), was 14 (6); seed 1000: 18 of 20 (2)
+    obstacle_jump_to_target: 0.10
     obstacle_jump_min: 0.03
     max_layout_draws: 200
     # obstacle_layout segment (a rule that consults no model): the obstacle on the start-to-grasp
@@ -290,7 +294,10 @@ validate:
     # anterior and superior fail the forearm check: the obstacle between palm and body, the
     # forearm 13 cm below the palm over the top); obstacle seed 0: 18 of 20, 2 r_forearm touches
     # at the grasp pose itself (the forearm slants to -y behind the wrist; the slice check
-    # models it along -x at the palm's y)
+    # models it along -x at the palm's y): seed 0 trials 0 and 2 (and obstacle_perturbed 4, 11)
+    # touch the obstacle's top rim in the lift and hold (forearm 8.5-10 mm from it at the grasp,
+    # 1.9 mm at the end of the hold; a lift 3 cm away from the obstacle's axis left the contact
+    # point in place: the elbow end)
     obstacle_fraction: [0.4, 0.6]
     obstacle_side_offset: [-0.03, 0.03]
     obstacle_layout: predicted_path
