@@ -297,7 +297,9 @@ validate:
     # models it along -x at the palm's y): seed 0 trials 0 and 2 (and obstacle_perturbed 4, 11)
     # touch the obstacle's top rim in the lift and hold (forearm 8.5-10 mm from it at the grasp,
     # 1.9 mm at the end of the hold; a lift 3 cm away from the obstacle's axis left the contact
-    # point in place: the elbow end)
+    # point in place: the elbow end). Removed by the IK's arm clearance in the grasp phases
+    # (controller.arm_clearance, world.ik.avoid_*): seed 0 trials 0 / 2 forearm 5.8 / 9.3 mm
+    # from it in the hold
     obstacle_fraction: [0.4, 0.6]
     obstacle_side_offset: [-0.03, 0.03]
     obstacle_layout: predicted_path
@@ -348,7 +350,8 @@ validate:
       grasp_height: 0.045       # m, palm centre above the target centre
       grasp_gap: 0.003          # m, palm to cylinder surface
       ik: {gain: 0.5, orientation_gain: 0.5, orientation_weight: 0.3, damping: 0.02,
-           null_gain: 0.05, max_dq: 0.05, max_lead: 0.25}
+           null_gain: 0.05, max_dq: 0.05, max_lead: 0.25, avoid_clearance: 0.03,
+           avoid_gain: 1.0}       # m, 1/step: the arm off the obstacle (controller.arm_clearance)
       camera: {width: 320, height: 240, focal_px: 257.0, eye_weight: 1.0, neck_weight: 0.3,
                damping: 1.0}
       cache_dir: null           # folder of the rewritten URDF; null: the system temp folder
@@ -388,6 +391,7 @@ validate:
       gaze_feedback: 30.0
       # object positions from the eye camera: frame rate, detection delay, detector field (px)
       perception: {camera_hz: 30.0, delay_frames: 1, field_px: [560.0, 480.0]}
+      arm_clearance: grasp      # off | grasp | always: the IK keeps the arm off the obstacle
       planning:                 # section IV.B.3, with the hand's extent (sim.robot.via_planning)
         margin: 0.03            # m, the forearm's half-width in the forearm-slice check
         margin_z: 0.03          # m, above the cylinder top

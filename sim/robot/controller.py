@@ -159,6 +159,9 @@ class ControllerConfig:
     planning: PlanningConfig
     #: the eye camera's frame rate and detection delay (object positions come from it)
     perception: PerceptionConfig
+    #: when the IK keeps the arm off the obstacle (``ik.avoid_clearance``, in the palm's null
+    #: space): "off", "grasp" (approach, close, lift, hold) or "always"
+    arm_clearance: str = "off"
 
 
 def model_references(cds: CDS) -> tuple[NDArray[np.float64], float]:
@@ -400,7 +403,10 @@ class CDSController:
         xe_cam = self.smap.eye_to_model(xi_e_meas)
         rate = (self._xe_next - self._xe_prev) / dt + cfg.gaze_feedback * (self._xe_next - xe_cam)
         w.gaze_step(self.smap.eye_rate_to_robot(rate), point=gaze_point)
-        w.set_palm_target(self.p_ref, self._rest(self.p_ref, target))
+        keep_clear = self.config.arm_clearance == "always" or (
+            self.config.arm_clearance == "grasp" and self.phase != "reach"
+        )
+        w.set_palm_target(self.p_ref, self._rest(self.p_ref, target), keep_clear=keep_clear)
         w.set_hand(self.q9_cmd)
         ctrl_ms = 1e3 * (time.perf_counter() - t0)
         palm = w.palm_position()

@@ -39,6 +39,11 @@ for _m in _EYE.values():
     _m.flags.writeable = False
 
 
+def _eye(n: int) -> NDArray[np.float64]:
+    """Identity (n, n), from :data:`_EYE` when it has that size."""
+    return _EYE[n] if n in _EYE else np.eye(n)
+
+
 @dataclass(frozen=True)
 class IKConfig:
     """Gains of the palm IK (units: 1/control step for gains, rad for damping and limits)."""
@@ -50,6 +55,12 @@ class IKConfig:
     null_gain: float
     max_dq: float
     max_lead: float
+    #: the arm (upper arm, elbow, forearm, wrist) is kept this far from the body given to
+    #: :meth:`PalmIK.update` as ``avoid`` (m; the obstacle): nearer, a task in the palm's null
+    #: space moves each link's closest point along the contact normal by ``avoid_gain`` of
+    #: its shortfall per step
+    avoid_clearance: float = 0.0
+    avoid_gain: float = 0.0
 
 
 def rotation_error(r_current: NDArray[np.float64], r_target: NDArray[np.float64]) -> NDArray:
@@ -82,6 +93,9 @@ class PalmIK(LinkJoints):
 
     names = REACH_JOINTS
     config: IKConfig
+    #: link indices of the upper arm, elbow, forearm and wrist (set by the world), for the
+    #: ``avoid`` task
+    arm_links: tuple[int, ...] = ()
 
     def _prepare(self, joints: dict[str, JointInfo]) -> None:
         self.joint_indices = [joints[n].index for n in REACH_JOINTS]
@@ -114,18 +128,54 @@ class PalmIK(LinkJoints):
         return np.array([s[0] for s in states])
 
     # -- control --------------------------------------------------------------------------------
+    def _arm_clear(self, avoid: int | None, q_all) -> NDArray[np.float64] | None:
+        """Joint step (10,) moving every arm link nearer than ``avoid_clearance`` to the body
+        ``avoid`` away from it along the contact normal (a damped-least-squares step of those
+        points' normal coordinates), None when the arm is that far already."""
+        cfg = self.config
+        if avoid is None or not self.arm_links or cfg.avoid_gain <= 0.0:
+            return None
+        rows, errs = [], []
+        zeros = [0.0] * len(q_all)
+        r_base = self.base_rotation()
+        for link in self.arm_links:
+            near = pb.getClosestPoints(
+                self.body, avoid, cfg.avoid_clearance, linkIndexA=link, physicsClientId=self.client
+            )
+            if not near:
+                continue
+            p = min(near, key=lambda c: c[8])
+            state = pb.getLinkState(
+                self.body, link, computeForwardKinematics=True, physicsClientId=self.client
+            )
+            com_rot = np.array(pb.getMatrixFromQuaternion(state[1])).reshape(3, 3)
+            local = com_rot.T @ (np.asarray(p[5]) - np.asarray(state[0]))
+            lin, _ = pb.calculateJacobian(
+                self.body, link, local.tolist(), list(q_all), zeros, zeros,
+                physicsClientId=self.client,
+            )  # fmt: skip
+            normal = np.asarray(p[7])  # on the avoided body, toward the arm
+            rows.append(normal @ (r_base @ np.asarray(lin))[:, self.columns])
+            errs.append(cfg.avoid_gain * (cfg.avoid_clearance - p[8]))
+        if not rows:
+            return None
+        jn, e = np.asarray(rows), np.asarray(errs)
+        return jn.T @ np.linalg.solve(jn @ jn.T + cfg.damping**2 * _eye(len(e)), e)
+
     def update(
         self,
         q_cmd: ArrayLike,
         target_xyz: ArrayLike,
         rest_q: ArrayLike | None = None,
         target_rot: ArrayLike | None = None,
+        avoid: int | None = None,
     ) -> NDArray[np.float64]:
         """One DLS step; returns the new joint command (10,) in REACH_JOINTS order (rad).
 
         ``target_xyz``: palm centre target (world, m). ``rest_q``: (4,) rest posture of
         REST_JOINTS (rad) or None for no null-space term. ``target_rot``: (3, 3) desired
-        ``r_hand`` orientation or None for position only.
+        ``r_hand`` orientation or None for position only. ``avoid``: a body (the obstacle) the
+        arm keeps ``avoid_clearance`` from, in the palm task's null space, or None.
         """
         cfg = self.config
         q_cmd = np.asarray(q_cmd, dtype=float)
@@ -145,10 +195,16 @@ class PalmIK(LinkJoints):
         jjt = jac @ jac.T + cfg.damping**2 * eye
         j_pinv = jac.T @ np.linalg.solve(jjt, eye)
         dq = j_pinv @ err
+        pull = np.zeros(len(q_meas))
         if rest_q is not None:
-            pull = np.zeros(len(q_meas))
-            pull[self.rest_select] = np.asarray(rest_q, dtype=float) - q_meas[self.rest_select]
-            dq = dq + (_EYE[len(q_meas)] - j_pinv @ jac) @ (cfg.null_gain * pull)
+            pull[self.rest_select] = cfg.null_gain * (
+                np.asarray(rest_q, dtype=float) - q_meas[self.rest_select]
+            )
+        clear = self._arm_clear(avoid, q_all)
+        if clear is not None:
+            pull = pull + clear
+        if rest_q is not None or clear is not None:
+            dq = dq + (_EYE[len(q_meas)] - j_pinv @ jac) @ pull
         # np.minimum / np.maximum: np.clip's result without its Python overhead
         dq = np.minimum(np.maximum(dq, -cfg.max_dq), cfg.max_dq)
         # anti wind-up: the command never leads the measured joints by more than max_lead

@@ -267,6 +267,9 @@ class World:
         self._stands_used = False
         memo = self._memo
         self.ik = PalmIK(self.robot, c, self.joints, self.links["r_hand"], cfg.ik, memo)
+        self.ik.arm_links = tuple(
+            self.links[n] for n in ("r_shoulder_3", "r_elbow_1", "r_forearm", "r_wrist_1")
+        )
         self.camera = EyeCamera(self.robot, c, self.joints, self.links["r_eye"], cfg.camera, memo)
         self._idx = {n: self.joints[n].index for n in ACTIVE_JOINTS}
         self._link_names = {v: k for k, v in self.links.items()}
@@ -482,8 +485,12 @@ class World:
         xyz: ArrayLike,
         rest_q: ArrayLike | None = None,
         rotation: ArrayLike | str | None = "grasp",
+        keep_clear: bool = False,
     ) -> None:
         """One IK step toward palm centre ``xyz`` (world, m); see :class:`sim.robot.ik.PalmIK`.
+
+        ``keep_clear``: the arm keeps the IK's ``avoid_clearance`` from the obstacle (when it is
+        present) in the palm task's null space.
 
         ``rest_q``: (4,) rest posture of (torso pitch, torso yaw, shoulder roll, shoulder pitch),
         rad, or None. ``rotation``: (3, 3) desired ``r_hand`` frame, ``"grasp"`` (default) for
@@ -495,7 +502,8 @@ class World:
                     f"rotation must be a 3x3 matrix, 'grasp' or None, not {rotation!r}"
                 )
             rotation = _grasp_rotation(float(self.config.approach_yaw))  # read only: no copy
-        self.q_reach = self.ik.update(self.q_reach, xyz, rest_q, rotation)
+        avoid = self.objects["obstacle"] if keep_clear and self._present["obstacle"] else None
+        self.q_reach = self.ik.update(self.q_reach, xyz, rest_q, rotation, avoid)
 
     def set_hand(self, q9: ArrayLike, closure: bool = True) -> None:
         """Command the 9 hand motors: closures in [0, 1] (default) or motor angles (rad)."""
