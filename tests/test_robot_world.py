@@ -360,3 +360,44 @@ def test_table_contacts_are_read_at_every_physics_step(world):
     touched = world.step_contacts.table_links
     assert touched and touched <= set(world.links), touched
     assert 0 < steps <= world.step_contacts.n_physics_steps * 120
+
+
+def test_the_arm_clearance_task_moves_the_forearm_off_an_obstacle_not_the_palm(world):
+    """``avoid`` (the IK's arm-clearance task in the palm's null space): an obstacle 7 mm from
+    the forearm is pushed to at least 1.5 cm (``avoid_clearance`` 3 cm) while the palm stays
+    within 3 mm; without it the arm stays put. Kinematic: the joints are set, not simulated."""
+    import pybullet as pb
+
+    world.reset((0.30, -0.05, 0.70))
+    for _ in range(60):
+        world.set_palm_target(world.grasp_point())
+        world.step()
+    ik, c = world.ik, world.client
+    forearm = np.array(pb.getLinkState(world.robot, world.links["r_forearm"], physicsClientId=c)[4])
+    world.place_object("obstacle", (forearm[0], forearm[1] - 0.065, forearm[2]))
+    obstacle = world.objects["obstacle"]
+    q0, palm0, rot0 = world.reach_positions().copy(), world.palm_position(), world.palm_rotation()
+
+    def set_joints(q):
+        for j, v in zip(world._reach_idx, q, strict=True):
+            pb.resetJointState(world.robot, j, v, physicsClientId=c)
+        world._memo.clear()
+
+    def arm_clearance():
+        return min(
+            p[8]
+            for link in ik.arm_links
+            for p in pb.getClosestPoints(world.robot, obstacle, 0.1, link, physicsClientId=c)
+        )
+
+    before = arm_clearance()
+    assert 0.0 < before < 0.012
+    for avoid, low, high in ((None, before - 1e-4, before + 1e-4), (obstacle, 0.015, 0.05)):
+        set_joints(q0)
+        q = q0.copy()
+        for _ in range(80):
+            q = ik.update(q, palm0, None, rot0, avoid)
+            set_joints(q)
+        assert low <= arm_clearance() <= high, avoid
+        assert np.linalg.norm(world.palm_position() - palm0) < 0.003
+    set_joints(q0)
