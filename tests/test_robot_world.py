@@ -401,3 +401,52 @@ def test_the_arm_clearance_task_moves_the_forearm_off_an_obstacle_not_the_palm(w
         assert low <= arm_clearance() <= high, avoid
         assert np.linalg.norm(world.palm_position() - palm0) < 0.003
     set_joints(q0)
+
+
+def test_the_hand_guard_stops_the_hand_at_the_perceived_obstacle_and_only_there(world):
+    """``guard_clearance`` (the IK's hand task, stacked with the palm's): a palm target 4 cm
+    inside the *perceived* obstacle (:meth:`World.set_obstacle_estimate`, a body nothing
+    collides with) leaves the hand links at least ~guard_clearance from it, while without the
+    guard the hand goes into it; the guard reads the estimate, not the simulator's obstacle
+    (parked). Kinematic: the joints are set, not simulated."""
+    import pybullet as pb
+
+    world.reset((0.30, -0.05, 0.70))
+    for _ in range(60):
+        world.set_palm_target(world.grasp_point())
+        world.step()
+    ik, c = world.ik, world.client
+    assert ik.config.guard_clearance > 0.0 and ik.hand_links
+    palm0, rot0 = world.palm_position(), world.palm_rotation()
+    q0 = world.reach_positions().copy()
+    radius = world.config.obstacle.radius
+    est = palm0 + np.array([radius + 0.03, 0.0, 0.0])  # in front of the palm, along +x
+    world.set_obstacle_estimate(est)
+    assert not world.object_present("obstacle")
+    ghost = world.obstacle_estimate
+    goal = palm0 + np.array([0.07, 0.0, 0.0])  # 4 cm past the estimate's near surface
+
+    def set_joints(q):
+        for j, v in zip(world._reach_idx, q, strict=True):
+            pb.resetJointState(world.robot, j, v, physicsClientId=c)
+        world._memo.clear()
+
+    def hand_clearance():
+        pts = pb.getClosestPoints(world.robot, ghost, 0.2, physicsClientId=c)
+        return min(p[8] for p in pts if p[3] in ik.hand_links)
+
+    reached = {}
+    for avoid in (None, ghost):
+        set_joints(q0)
+        q = q0.copy()
+        for _ in range(120):
+            q = ik.update(q, goal, None, rot0, avoid, arm=False)
+            set_joints(q)
+        reached[avoid is not None] = (hand_clearance(), world.palm_position())
+    unguarded, guarded = reached[False][0], reached[True][0]
+    assert unguarded < 0.0  # the hand in the obstacle without the guard
+    assert guarded > 0.5 * ik.config.guard_clearance, guarded
+    # the guard holds the palm back along the push only: it still moves toward the goal
+    assert reached[True][1][0] - palm0[0] > 0.005
+    world.set_obstacle_estimate(None)
+    set_joints(q0)

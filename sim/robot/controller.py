@@ -159,9 +159,17 @@ class ControllerConfig:
     planning: PlanningConfig
     #: the eye camera's frame rate and detection delay (object positions come from it)
     perception: PerceptionConfig
-    #: when the IK keeps the arm off the obstacle (``ik.avoid_clearance``, in the palm's null
-    #: space): "off", "grasp" (approach, close, lift, hold) or "always"
+    #: when the IK keeps the arm off the perceived obstacle (``ik.avoid_clearance``, in the
+    #: palm's null space): "off", "grasp" (approach, close, lift, hold) or "always"; the hand
+    #: is kept ``ik.guard_clearance`` from it always (both only with obstacle handling on,
+    #: ``planning.enabled``)
     arm_clearance: str = "off"
+
+    def __post_init__(self) -> None:
+        if self.arm_clearance not in ("off", "grasp", "always"):
+            raise ValueError(
+                f"arm_clearance must be 'off', 'grasp' or 'always', not {self.arm_clearance!r}"
+            )
 
 
 def model_references(cds: CDS) -> tuple[NDArray[np.float64], float]:
@@ -403,10 +411,8 @@ class CDSController:
         xe_cam = self.smap.eye_to_model(xi_e_meas)
         rate = (self._xe_next - self._xe_prev) / dt + cfg.gaze_feedback * (self._xe_next - xe_cam)
         w.gaze_step(self.smap.eye_rate_to_robot(rate), point=gaze_point)
-        keep_clear = self.config.arm_clearance == "always" or (
-            self.config.arm_clearance == "grasp" and self.phase != "reach"
-        )
-        w.set_palm_target(self.p_ref, self._rest(self.p_ref, target), keep_clear=keep_clear)
+        w.set_obstacle_estimate(objects.get("obstacle"))
+        w.set_palm_target(self.p_ref, self._rest(self.p_ref, target), keep_clear=self._keep_clear())
         w.set_hand(self.q9_cmd)
         ctrl_ms = 1e3 * (time.perf_counter() - t0)
         palm = w.palm_position()
@@ -434,6 +440,17 @@ class CDSController:
         }
         self.tick += 1
         return rec
+
+    def _keep_clear(self) -> str:
+        """The IK's clearance tasks now (:meth:`World.set_palm_target`): none without obstacle
+        handling; the hand's guard; and the arm's in the phases of ``arm_clearance``."""
+        cfg = self.config
+        if not cfg.planning.enabled:
+            return "off"
+        arm = cfg.arm_clearance == "always" or (
+            cfg.arm_clearance == "grasp" and self.phase != "reach"
+        )
+        return "arm" if arm else "hand"
 
     def eye_point(self, objects: dict[str, NDArray[np.float64]]) -> NDArray[np.float64]:
         """The eye DS's visual target, the one the arm is coupled to: the obstacle during

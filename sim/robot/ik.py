@@ -13,6 +13,14 @@ rest posture (e.g. the posterior mean of P(q | x)). The command is integrated,
 Cartesian loop. Per-step joint displacement is limited to ``max_dq`` (rad) and the command may
 lead the measured joints by at most ``max_lead`` (rad, anti wind-up when the arm is blocked).
 
+Clearance from an obstacle (``avoid``, the robot's estimate of it: a body nothing collides with,
+:meth:`sim.robot.world.World.set_obstacle_estimate`): every hand link nearer than
+``guard_clearance`` adds a row ``n^T J_c`` (contact normal ``n``, Jacobian ``J_c`` of its closest
+point) with the error ``guard_gain (guard_clearance - d)`` to the task, weighted by
+``guard_weight``, so the palm waits at the boundary rather than touch the obstacle (a safety
+layer under the plan, which keeps ``hand_clearance`` where its forward model is right); every
+arm link nearer than ``avoid_clearance`` is pushed out in the palm task's null space.
+
 Frames: world frame, metres; the palm centre is a fixed point of the ``r_hand`` link frame
 (:data:`PALM_OFFSET`), the palm normal is the ``-y`` axis of that frame, the fingers point along
 ``-x`` and the index-to-little axis is ``-z``.
@@ -61,6 +69,13 @@ class IKConfig:
     #: its shortfall per step
     avoid_clearance: float = 0.0
     avoid_gain: float = 0.0
+    #: the hand (``r_hand`` and the finger links) is kept this far from ``avoid`` (m): nearer,
+    #: each link's closest point moves along the contact normal by ``guard_gain`` of its
+    #: shortfall per step, a task stacked with the palm's at ``guard_weight`` (so it wins: the
+    #: palm waits at the obstacle's boundary rather than touch it); 0 switches it off
+    guard_clearance: float = 0.0
+    guard_gain: float = 0.0
+    guard_weight: float = 10.0
 
 
 def rotation_error(r_current: NDArray[np.float64], r_target: NDArray[np.float64]) -> NDArray:
@@ -94,8 +109,10 @@ class PalmIK(LinkJoints):
     names = REACH_JOINTS
     config: IKConfig
     #: link indices of the upper arm, elbow, forearm and wrist (set by the world), for the
-    #: ``avoid`` task
+    #: ``avoid`` task in the null space
     arm_links: tuple[int, ...] = ()
+    #: link indices of the hand (palm and fingers, set by the world), for the ``avoid`` guard
+    hand_links: frozenset[int] = frozenset()
 
     def _prepare(self, joints: dict[str, JointInfo]) -> None:
         self.joint_indices = [joints[n].index for n in REACH_JOINTS]
@@ -128,23 +145,30 @@ class PalmIK(LinkJoints):
         return np.array([s[0] for s in states])
 
     # -- control --------------------------------------------------------------------------------
-    def _arm_clear(self, avoid: int | None, q_all) -> NDArray[np.float64] | None:
-        """Joint step (10,) moving every arm link nearer than ``avoid_clearance`` to the body
-        ``avoid`` away from it along the contact normal (a damped-least-squares step of those
-        points' normal coordinates), None when the arm is that far already."""
+    def _near_rows(self, avoid: int, q_all, arm: bool) -> tuple[list, list, list, list]:
+        """Normal Jacobian rows (each (10,)) and errors (m per step) of the hand links nearer
+        than ``guard_clearance`` to the body ``avoid`` and, with ``arm``, of the arm links
+        nearer than ``avoid_clearance``: (hand rows, hand errors, arm rows, arm errors)."""
         cfg = self.config
-        if avoid is None or not self.arm_links or cfg.avoid_gain <= 0.0:
-            return None
-        rows, errs = [], []
+        reach = max(cfg.guard_clearance, cfg.avoid_clearance if arm else 0.0)
+        out: tuple[list, list, list, list] = ([], [], [], [])
+        if reach <= 0.0:
+            return out
+        nearest: dict[int, tuple] = {}
+        for p in pb.getClosestPoints(self.body, avoid, reach, physicsClientId=self.client):
+            if p[3] not in nearest or p[8] < nearest[p[3]][8]:
+                nearest[p[3]] = p
         zeros = [0.0] * len(q_all)
-        r_base = self.base_rotation()
-        for link in self.arm_links:
-            near = pb.getClosestPoints(
-                self.body, avoid, cfg.avoid_clearance, linkIndexA=link, physicsClientId=self.client
-            )
-            if not near:
+        r_base = None
+        for link, p in nearest.items():
+            if link in self.hand_links and p[8] < cfg.guard_clearance:
+                rows, errs, err = out[0], out[1], cfg.guard_gain * (cfg.guard_clearance - p[8])
+            elif arm and link in self.arm_links and p[8] < cfg.avoid_clearance:
+                rows, errs, err = out[2], out[3], cfg.avoid_gain * (cfg.avoid_clearance - p[8])
+            else:
                 continue
-            p = min(near, key=lambda c: c[8])
+            if r_base is None:
+                r_base = self.base_rotation()
             state = pb.getLinkState(
                 self.body, link, computeForwardKinematics=True, physicsClientId=self.client
             )
@@ -154,13 +178,10 @@ class PalmIK(LinkJoints):
                 self.body, link, local.tolist(), list(q_all), zeros, zeros,
                 physicsClientId=self.client,
             )  # fmt: skip
-            normal = np.asarray(p[7])  # on the avoided body, toward the arm
+            normal = np.asarray(p[7])  # on the avoided body, toward the robot
             rows.append(normal @ (r_base @ np.asarray(lin))[:, self.columns])
-            errs.append(cfg.avoid_gain * (cfg.avoid_clearance - p[8]))
-        if not rows:
-            return None
-        jn, e = np.asarray(rows), np.asarray(errs)
-        return jn.T @ np.linalg.solve(jn @ jn.T + cfg.damping**2 * _eye(len(e)), e)
+            errs.append(err)
+        return out
 
     def update(
         self,
@@ -169,13 +190,15 @@ class PalmIK(LinkJoints):
         rest_q: ArrayLike | None = None,
         target_rot: ArrayLike | None = None,
         avoid: int | None = None,
+        arm: bool = True,
     ) -> NDArray[np.float64]:
         """One DLS step; returns the new joint command (10,) in REACH_JOINTS order (rad).
 
         ``target_xyz``: palm centre target (world, m). ``rest_q``: (4,) rest posture of
         REST_JOINTS (rad) or None for no null-space term. ``target_rot``: (3, 3) desired
-        ``r_hand`` orientation or None for position only. ``avoid``: a body (the obstacle) the
-        arm keeps ``avoid_clearance`` from, in the palm task's null space, or None.
+        ``r_hand`` orientation or None for position only. ``avoid``: a body (the perceived
+        obstacle) the hand keeps ``guard_clearance`` from (stacked with the palm task) and,
+        with ``arm``, the arm keeps ``avoid_clearance`` from (in its null space), or None.
         """
         cfg = self.config
         q_cmd = np.asarray(q_cmd, dtype=float)
@@ -191,7 +214,14 @@ class PalmIK(LinkJoints):
             e_rot = cfg.orientation_gain * rotation_error(rot, np.asarray(target_rot, dtype=float))
             err = np.concatenate([err, w * e_rot])
             jac = np.vstack([jl, w * ja])
-        eye = _EYE[jac.shape[0]]
+        hand_rows, hand_errs, arm_rows, arm_errs = (
+            self._near_rows(avoid, q_all, arm) if avoid is not None else ([], [], [], [])
+        )
+        if hand_rows:
+            w = cfg.guard_weight
+            jac = np.vstack([jac, w * np.asarray(hand_rows)])
+            err = np.concatenate([err, w * np.asarray(hand_errs)])
+        eye = _eye(jac.shape[0])
         jjt = jac @ jac.T + cfg.damping**2 * eye
         j_pinv = jac.T @ np.linalg.solve(jjt, eye)
         dq = j_pinv @ err
@@ -200,10 +230,10 @@ class PalmIK(LinkJoints):
             pull[self.rest_select] = cfg.null_gain * (
                 np.asarray(rest_q, dtype=float) - q_meas[self.rest_select]
             )
-        clear = self._arm_clear(avoid, q_all)
-        if clear is not None:
-            pull = pull + clear
-        if rest_q is not None or clear is not None:
+        if arm_rows:  # the arm's clearance step, a damped least squares of its normal rows
+            jn, e = np.asarray(arm_rows), np.asarray(arm_errs)
+            pull = pull + jn.T @ np.linalg.solve(jn @ jn.T + cfg.damping**2 * _eye(len(e)), e)
+        if rest_q is not None or arm_rows:
             dq = dq + (_EYE[len(q_meas)] - j_pinv @ jac) @ pull
         # np.minimum / np.maximum: np.clip's result without its Python overhead
         dq = np.minimum(np.maximum(dq, -cfg.max_dq), cfg.max_dq)

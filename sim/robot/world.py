@@ -265,11 +265,17 @@ class World:
             "obstacle": self._make_stand(cfg.obstacle),
         }
         self._stands_used = False
+        #: the obstacle as the robot perceives it (:meth:`set_obstacle_estimate`): a copy of its
+        #: cylinder, extended down by a stand's length, that touches nothing (no collision
+        #: group): the IK's distances to it are the robot's own knowledge, not the simulator's
+        self.obstacle_estimate = self._make_estimate(cfg.obstacle)
+        self._estimate_set = False
         memo = self._memo
         self.ik = PalmIK(self.robot, c, self.joints, self.links["r_hand"], cfg.ik, memo)
         self.ik.arm_links = tuple(
             self.links[n] for n in ("r_shoulder_3", "r_elbow_1", "r_forearm", "r_wrist_1")
         )
+        self.ik.hand_links = frozenset(self.hand_link_ids)
         self.camera = EyeCamera(self.robot, c, self.joints, self.links["r_eye"], cfg.camera, memo)
         self._idx = {n: self.joints[n].index for n in ACTIVE_JOINTS}
         self._link_names = {v: k for k, v in self.links.items()}
@@ -339,6 +345,29 @@ class World:
         body = pb.createMultiBody(0, col, vis, [0, 0, -1], physicsClientId=c)
         pb.changeDynamics(body, -1, lateralFriction=self.config.table_friction, physicsClientId=c)
         return body
+
+    def _make_estimate(self, oc: ObjectConfig) -> int:
+        c = self.client
+        col = pb.createCollisionShape(
+            pb.GEOM_CYLINDER, radius=oc.radius, height=oc.height + self.config.stand_length,
+            physicsClientId=c,
+        )  # fmt: skip
+        body = pb.createMultiBody(0, col, -1, [7.0, 0.0, -1.0], physicsClientId=c)
+        pb.setCollisionFilterGroupMask(body, -1, 0, 0, physicsClientId=c)
+        return body
+
+    def set_obstacle_estimate(self, xyz: ArrayLike | None) -> None:
+        """Where the robot believes the obstacle's centre is (world m), for the IK's clearance
+        tasks (``set_palm_target(keep_clear=...)``); None: no obstacle known."""
+        self._estimate_set = xyz is not None
+        if xyz is None:
+            pos = [7.0, 0.0, -1.0]
+        else:
+            p = np.asarray(xyz, dtype=float)
+            pos = [p[0], p[1], p[2] - self.config.stand_length / 2.0]  # the top at the object's
+        pb.resetBasePositionAndOrientation(
+            self.obstacle_estimate, pos, [0, 0, 0, 1], physicsClientId=self.client
+        )
 
     def close(self) -> None:
         """Disconnect the physics client."""
@@ -416,6 +445,7 @@ class World:
         )
         for name, xyz in (("target", target_xyz), ("obstacle", obstacle_xyz)):
             self.place_object(name, xyz)
+        self.set_obstacle_estimate(None)
         for k, n in enumerate(REACH_JOINTS):
             pb.resetJointState(self.robot, self._idx[n], cfg.home_q[k], 0.0, physicsClientId=c)
         for n in HAND_DRIVEN_JOINTS + GAZE_JOINTS:
@@ -485,12 +515,13 @@ class World:
         xyz: ArrayLike,
         rest_q: ArrayLike | None = None,
         rotation: ArrayLike | str | None = "grasp",
-        keep_clear: bool = False,
+        keep_clear: str = "hand",
     ) -> None:
         """One IK step toward palm centre ``xyz`` (world, m); see :class:`sim.robot.ik.PalmIK`.
 
-        ``keep_clear``: the arm keeps the IK's ``avoid_clearance`` from the obstacle (when it is
-        present) in the palm task's null space.
+        ``keep_clear``: with an obstacle estimate set (:meth:`set_obstacle_estimate`), "hand"
+        keeps the hand the IK's ``guard_clearance`` from it, "arm" also keeps the arm
+        ``avoid_clearance`` from it in the palm task's null space; "off" neither.
 
         ``rest_q``: (4,) rest posture of (torso pitch, torso yaw, shoulder roll, shoulder pitch),
         rad, or None. ``rotation``: (3, 3) desired ``r_hand`` frame, ``"grasp"`` (default) for
@@ -502,8 +533,12 @@ class World:
                     f"rotation must be a 3x3 matrix, 'grasp' or None, not {rotation!r}"
                 )
             rotation = _grasp_rotation(float(self.config.approach_yaw))  # read only: no copy
-        avoid = self.objects["obstacle"] if keep_clear and self._present["obstacle"] else None
-        self.q_reach = self.ik.update(self.q_reach, xyz, rest_q, rotation, avoid)
+        if keep_clear not in ("off", "hand", "arm"):
+            raise ValueError(f"keep_clear must be 'off', 'hand' or 'arm', not {keep_clear!r}")
+        avoid = self.obstacle_estimate if keep_clear != "off" and self._estimate_set else None
+        self.q_reach = self.ik.update(
+            self.q_reach, xyz, rest_q, rotation, avoid, arm=keep_clear == "arm"
+        )
 
     def set_hand(self, q9: ArrayLike, closure: bool = True) -> None:
         """Command the 9 hand motors: closures in [0, 1] (default) or motor angles (rad)."""
