@@ -450,3 +450,23 @@ def test_the_hand_guard_stops_the_hand_at_the_perceived_obstacle_and_only_there(
     assert reached[True][1][0] - palm0[0] > 0.005
     world.set_obstacle_estimate(None)
     set_joints(q0)
+
+
+def test_the_grasp_posture_puts_the_palm_at_the_grasp_point_and_leaves_the_robot_as_it_was(world):
+    """:meth:`World.grasp_posture`: the palm IK iterated kinematically reaches the grasp point
+    (within 2 mm, in the grasp rotation) from the home posture, and the robot's joints are the
+    ones it had before; a goal out of the arm's reach raises."""
+    world.reset((0.28, -0.06, 0.68))
+    q_home, palm_home = world.reach_positions().copy(), world.palm_position()
+    goal = world.grasp_point()
+    assert np.linalg.norm(palm_home - goal) > 0.1  # the home palm is far from it
+    q = world.grasp_posture()
+    np.testing.assert_allclose(world.reach_positions(), q_home, atol=1e-9)
+    with world.posed(q):
+        assert np.linalg.norm(world.palm_position() - goal) <= 0.002
+        rot = world.grasp_rotation(world.config.approach_yaw)
+        assert np.linalg.norm(world.palm_rotation() - rot) < 0.1
+    np.testing.assert_allclose(world.palm_position(), palm_home, atol=1e-9)
+    world.reset((0.95, -0.06, 0.68))  # 95 cm in front of the robot
+    with pytest.raises(RuntimeError, match="grasp posture"):
+        world.grasp_posture()

@@ -749,6 +749,41 @@ class World:
         """Number of user constraints in the world (always 0: no welds)."""
         return pb.getNumConstraints(physicsClientId=self.client)
 
+    @contextlib.contextmanager
+    def posed(self, q_reach: ArrayLike) -> Iterator[None]:
+        """The arm and torso set to ``q_reach`` (REACH_JOINTS, rad) inside the block, for
+        kinematic queries (distances); positions and velocities restored after it."""
+        c, body = self.client, self.robot
+        saved = pb.getJointStates(body, self._reach_idx, physicsClientId=c)
+        self._memo.clear()
+        try:
+            for j, q in zip(self._reach_idx, np.asarray(q_reach, dtype=float), strict=True):
+                pb.resetJointState(body, j, float(q), 0.0, physicsClientId=c)
+            yield
+        finally:
+            for j, st in zip(self._reach_idx, saved, strict=True):
+                pb.resetJointState(body, j, st[0], st[1], physicsClientId=c)
+            self._memo.clear()
+
+    def grasp_posture(self, iterations: int = 150, tol: float = 0.002) -> NDArray[np.float64]:
+        """REACH_JOINTS (10,) that put the palm at :meth:`grasp_point` in the grasp rotation:
+        the palm IK iterated kinematically from the current posture (the robot's own geometry,
+        no learned model); the robot is left as it was. Raises when the palm stays farther
+        than ``tol`` (m) from the grasp point."""
+        goal = self.grasp_point()
+        rot = _grasp_rotation(float(self.config.approach_yaw))
+        q = self.reach_positions()
+        for _ in range(iterations):
+            with self.posed(q):
+                if float(np.linalg.norm(self.palm_position() - goal)) <= tol:
+                    return q
+                q = self.ik.update(q, goal, None, rot)
+        with self.posed(q):
+            err = float(np.linalg.norm(self.palm_position() - goal))
+        if err > tol:
+            raise RuntimeError(f"the grasp posture's palm stays {err * 1e3:.1f} mm from the goal")
+        return q
+
     # -- grasp geometry -----------------------------------------------------------------------
     @staticmethod
     def grasp_rotation(approach_yaw: float) -> NDArray[np.float64]:
