@@ -147,3 +147,39 @@ def test_obstacle_jump_without_an_admissible_place_returns_none_and_restores():
         world.place_object("obstacle", old)
         assert _obstacle_jump(world, np.random.default_rng(0), cfg) is None
         np.testing.assert_allclose(world.object_position("obstacle")[:2], old, atol=1e-9)
+
+
+def test_obstacle_jump_keeps_clear_of_the_robot_s_grasp_posture():
+    """With the grasp posture given, a jump never lands within ``obstacle_jump_clearance`` of
+    the robot in that posture (a place the grasp itself would reach), where the same draws
+    without it do: jumps drawn near the grasp point (fraction 0.5-0.95, 5 cm from the target
+    axis allowed)."""
+    from dataclasses import replace
+
+    cfg = replace(
+        _cfg(), obstacle_jump_fraction=(0.5, 0.95), obstacle_jump_to_target=0.05,
+        obstacle_jump_side_offset=(-0.06, 0.06),
+    )  # fmt: skip
+    lo = np.asarray(cfg.workspace_lo)
+    near_without, checked = 0, 0
+    with World(cfg.world) as world:
+        rng = np.random.default_rng(5)
+        for _ in range(5):
+            target = rng.uniform(lo, lo + cfg.workspace_size)
+            world.reset(target, rebuild=False)
+            grasp_q = world.grasp_posture()
+            old = np.asarray(target)[:2] + np.array([0.12, 0.05])
+            for posture in (None, grasp_q):
+                world.place_object("obstacle", old)
+                new = _obstacle_jump(world, np.random.default_rng(1), cfg, posture)
+                if new is None:
+                    continue
+                world.place_object("obstacle", new)
+                with world.posed(grasp_q):
+                    d = world.min_distance("robot", "obstacle")
+                if posture is None:
+                    near_without += d < cfg.obstacle_jump_clearance
+                else:
+                    checked += 1
+                    assert d >= cfg.obstacle_jump_clearance - 1e-6, d
+    assert near_without >= 2 and checked >= 2, (near_without, checked)

@@ -21,11 +21,11 @@ Scenarios (the target at a seeded random position in a 15 cm cube of the workspa
   a seeded fraction ``obstacle_jump_fraction`` of it, a seeded ``obstacle_jump_side_offset``
   beside it. The plan is made again for its new place, in the hand's way.
 
-A jump that cannot land as drawn (outside the workspace, onto the hand or the target) is
-redrawn; an obstacle jump that finds no admissible place in ``max_layout_draws`` draws is
-tried again at the next control step (its time redrawn), as long as the hand still moves
-(faster than ``controller.approach.still_speed``) in the reach, so that every perturbed trial jumps
-while the hand moves or ends as an ``error``. The controller sees objects only through the eye
+A jump that cannot land as drawn (outside the workspace, onto the hand, the target or the
+robot in its grasp posture) is redrawn; an obstacle jump that finds no admissible place in
+``max_layout_draws`` draws is tried again at the next control step (its time redrawn), as
+long as the hand still moves (faster than ``controller.approach.still_speed``) in the reach, so
+that every perturbed trial jumps while the hand moves or ends as an ``error``. The controller sees objects only through the eye
 camera (:mod:`sim.robot.perception`), so a jump reaches it one frame period and one frame of
 detection delay later.
 
@@ -347,15 +347,21 @@ def _target_jump(world: World, rng: np.random.Generator, cfg: TrialConfig) -> ND
 
 
 def _obstacle_jump(
-    world: World, rng: np.random.Generator, cfg: TrialConfig
+    world: World,
+    rng: np.random.Generator,
+    cfg: TrialConfig,
+    grasp_q: NDArray[np.float64] | None = None,
 ) -> NDArray[np.float64] | None:
     """A new obstacle centre (x, y) for a perturbation, by the model-free layout rule
     (:func:`obstacle_on_segment`) on the horizontal segment from the palm (now) to the grasp
     point: at a seeded fraction ``obstacle_jump_fraction`` of it, ``obstacle_jump_side_offset``
     beside it. Redrawn until it stands on the table, at least ``obstacle_jump_clearance`` from
     every robot link (the obstacle is tried there), ``obstacle_jump_to_target`` from the target
-    axis and ``obstacle_jump_min`` from its old place; None after ``max_layout_draws`` (the
-    obstacle back where it stood: the caller tries again later)."""
+    axis and ``obstacle_jump_min`` from its old place, and ``obstacle_jump_clearance`` from
+    every link of the robot in its grasp posture ``grasp_q`` (:meth:`World.grasp_posture`, the
+    robot's own kinematics: a place the grasp itself would reach cannot be avoided); None
+    after ``max_layout_draws`` (the obstacle back where it stood: the caller tries again
+    later)."""
     wc = world.config
     old = world.object_position("obstacle")[:2]
     palm = world.palm_position()
@@ -374,8 +380,13 @@ def _obstacle_jump(
         if float(np.hypot(*(new - old))) < cfg.obstacle_jump_min:
             continue
         world.place_object("obstacle", new)
-        if world.min_distance("robot", "obstacle", 0.5) >= cfg.obstacle_jump_clearance:
+        if world.min_distance("robot", "obstacle", 0.5) < cfg.obstacle_jump_clearance:
+            continue
+        if grasp_q is None:
             return new
+        with world.posed(grasp_q):
+            if world.min_distance("robot", "obstacle", 0.5) >= cfg.obstacle_jump_clearance:
+                return new
     world.place_object("obstacle", old)
     return None
 
@@ -450,6 +461,7 @@ def run_trial(
         if lay.obstacle is not None:
             row["obstacle_x"], row["obstacle_y"] = (float(v) for v in lay.obstacle)
         jump_tick = None
+        grasp_q = None  # the robot's grasp posture, for the obstacle jump's admissible places
         clearance = math.inf
         reach_end = None
         lift_start = None
@@ -476,7 +488,9 @@ def run_trial(
                         f"no admissible obstacle jump from {lay.jump_time:.2f} s while the "
                         f"hand moved (until {world.time:.2f} s)"
                     )
-                new = _obstacle_jump(world, rng, cfg)
+                if grasp_q is None:
+                    grasp_q = world.grasp_posture()
+                new = _obstacle_jump(world, rng, cfg, grasp_q)
                 if new is not None:  # else: tried again at the next control step
                     world.place_object("obstacle", new)
                     to = world.object_position("obstacle")
