@@ -22,10 +22,18 @@ Scenarios (the target at a seeded random position in a 15 cm cube of the workspa
   beside it. The plan is made again for its new place, in the hand's way.
 
 A jump that cannot land as drawn (outside the workspace, onto the hand or the target) is
-redrawn; an obstacle jump that finds no admissible place in ``max_layout_draws`` draws is
-tried again at the next control step (its time redrawn), as long as the hand still moves
-(faster than ``controller.approach.still_speed``) in the reach, so that every perturbed trial jumps
-while the hand moves or ends as an ``error``. The controller sees objects only through the eye
+redrawn. The obstacle's is redrawn first by the rule itself, then, when none of
+``max_layout_draws`` draws is admissible (a palm-to-grasp segment too short for the fraction
+rule to keep ``obstacle_jump_to_target`` from the target and ``obstacle_jump_clearance`` from
+the robot, or the old place where the rule would put it), by ``max_layout_draws`` seeded draws
+on the same segment with the side offset on either side and the fraction clamped to where the
+place comes ``obstacle_jump_to_target`` near the target axis (:func:`_obstacle_jump`; still
+between the hand and the target, the draws of a trial whose rule finds a place unchanged). An
+obstacle jump that finds no admissible place in either is tried again at the next control step
+(its place redrawn), as long as the hand still moves (faster than
+``controller.approach.still_speed``) in the reach, so that every perturbed trial jumps while
+the hand moves or ends as an ``error`` (its cause: the palm-to-grasp distance and the rejected
+draws by condition). The controller sees objects only through the eye
 camera (:mod:`sim.robot.perception`), so a jump reaches it one frame period and one frame of
 detection delay later.
 
@@ -145,7 +153,9 @@ class TrialConfig:
     #: ``obstacle_jump_side_offset`` (m) beside it (:func:`obstacle_on_segment`); redrawn until
     #: it lands on the table, at least ``obstacle_jump_clearance`` (m) from every robot link,
     #: ``obstacle_jump_to_target`` (m) from the target axis and ``obstacle_jump_min`` (m) from
-    #: where it stood (none in ``max_layout_draws``: tried again at the next control step)
+    #: where it stood; none in ``max_layout_draws``: as many seeded redraws with the offset on
+    #: either side and the fraction clamped to keep ``obstacle_jump_to_target`` (none in them
+    #: either: tried again at the next control step)
     obstacle_jump_time: tuple[float, float]
     obstacle_jump_fraction: tuple[float, float]
     obstacle_jump_side_offset: tuple[float, float]
@@ -346,16 +356,56 @@ def _target_jump(world: World, rng: np.random.Generator, cfg: TrialConfig) -> ND
     raise RuntimeError(f"no admissible target jump in {cfg.max_layout_draws} draws")
 
 
+def _fraction_before(
+    start: NDArray[np.float64],
+    goal: NDArray[np.float64],
+    side_offset: float,
+    centre: NDArray[np.float64],
+    radius: float,
+) -> float | None:
+    """The largest fraction ``f`` in [0, 1] of the horizontal segment ``start`` -> ``goal`` such
+    that every place :func:`obstacle_on_segment` gives (``side_offset`` beside it) from the
+    start up to ``f`` is at least ``radius`` (m) from ``centre`` (x, y); None when the start's
+    place itself is nearer."""
+    seg = np.asarray(goal, dtype=float)[:2] - np.asarray(start, dtype=float)[:2]
+    length2 = float(seg @ seg)
+    a = obstacle_on_segment(start, goal, 0.0, side_offset) - np.asarray(centre, dtype=float)[:2]
+    c = float(a @ a) - radius * radius
+    if c < 0.0:
+        return None
+    # |a + f seg| = radius: f^2 |seg|^2 + 2 f (a . seg) + c = 0, both roots of one sign (c >= 0)
+    b = float(a @ seg)
+    disc = b * b - length2 * c
+    if b >= 0.0 or disc < 0.0:  # moving away from the centre, or passing farther than radius
+        return 1.0
+    return min((-b - math.sqrt(disc)) / length2, 1.0)
+
+
 def _obstacle_jump(
-    world: World, rng: np.random.Generator, cfg: TrialConfig
+    world: World,
+    rng: np.random.Generator,
+    cfg: TrialConfig,
+    rejected: dict[str, int] | None = None,
 ) -> NDArray[np.float64] | None:
     """A new obstacle centre (x, y) for a perturbation, by the model-free layout rule
     (:func:`obstacle_on_segment`) on the horizontal segment from the palm (now) to the grasp
-    point: at a seeded fraction ``obstacle_jump_fraction`` of it, ``obstacle_jump_side_offset``
-    beside it. Redrawn until it stands on the table, at least ``obstacle_jump_clearance`` from
+    point, admissible when it stands on the table, at least ``obstacle_jump_clearance`` from
     every robot link (the obstacle is tried there), ``obstacle_jump_to_target`` from the target
-    axis and ``obstacle_jump_min`` from its old place; None after ``max_layout_draws`` (the
-    obstacle back where it stood: the caller tries again later)."""
+    axis and ``obstacle_jump_min`` from its old place.
+
+    First ``max_layout_draws`` draws of the rule: a seeded fraction ``obstacle_jump_fraction``
+    of the segment, ``obstacle_jump_side_offset`` to its right. When none is admissible (a
+    segment too short for the fraction rule to keep ``obstacle_jump_to_target``, or the old
+    place where the rule would put it), ``max_layout_draws`` seeded redraws on the same
+    segment, still between the hand and the target: the offset on either side (a seeded sign
+    times a seeded ``obstacle_jump_side_offset``), the fraction a seeded
+    ``obstacle_jump_fraction`` clamped to at most the one where the place comes
+    ``obstacle_jump_to_target`` near the target axis (:func:`_fraction_before`). A trial whose
+    rule draws find a place draws the same numbers as without the redraws.
+
+    None when neither finds one (the obstacle back where it stood: the caller tries again
+    later). ``rejected``: counts of the rejected draws by condition (``table``, ``to_target``,
+    ``moved``, ``clearance``) are added to it."""
     wc = world.config
     old = world.object_position("obstacle")[:2]
     palm = world.palm_position()
@@ -363,18 +413,44 @@ def _obstacle_jump(
     tgt = world.object_position("target")[:2]
     half = np.asarray(wc.table_size[:2]) / 2.0 - wc.obstacle.radius
     centre = np.asarray(wc.table_center_xy)
-    for _ in range(cfg.max_layout_draws):
+    counts = rejected if rejected is not None else {}
+
+    def reject(new: NDArray[np.float64]) -> str | None:
+        if np.any(np.abs(new - centre) > half):
+            return "table"
+        if float(np.hypot(*(new - tgt))) < cfg.obstacle_jump_to_target:
+            return "to_target"
+        if float(np.hypot(*(new - old))) < cfg.obstacle_jump_min:
+            return "moved"
+        world.place_object("obstacle", new)
+        if world.min_distance("robot", "obstacle", 0.5) < cfg.obstacle_jump_clearance:
+            return "clearance"
+        return None
+
+    def admissible(new: NDArray[np.float64]) -> bool:
+        why = reject(new)
+        if why is not None:
+            counts[why] = counts.get(why, 0) + 1
+        return why is None
+
+    for _ in range(cfg.max_layout_draws):  # the rule
         fraction = float(rng.uniform(*cfg.obstacle_jump_fraction))
         side = float(rng.uniform(*cfg.obstacle_jump_side_offset))
         new = obstacle_on_segment(palm, goal, fraction, side)
-        if np.any(np.abs(new - centre) > half):
+        if admissible(new):
+            return new
+    # the redraws: either side, the fraction no nearer the target than obstacle_jump_to_target
+    # (a micrometre inside, against rounding)
+    for _ in range(cfg.max_layout_draws):
+        sign = 1.0 if rng.random() < 0.5 else -1.0
+        side = sign * float(rng.uniform(*cfg.obstacle_jump_side_offset))
+        fraction = float(rng.uniform(*cfg.obstacle_jump_fraction))
+        cap = _fraction_before(palm, goal, side, tgt, cfg.obstacle_jump_to_target + 1e-6)
+        if cap is None:
+            counts["to_target"] = counts.get("to_target", 0) + 1
             continue
-        if float(np.hypot(*(new - tgt))) < cfg.obstacle_jump_to_target:
-            continue
-        if float(np.hypot(*(new - old))) < cfg.obstacle_jump_min:
-            continue
-        world.place_object("obstacle", new)
-        if world.min_distance("robot", "obstacle", 0.5) >= cfg.obstacle_jump_clearance:
+        new = obstacle_on_segment(palm, goal, min(fraction, cap), side)
+        if admissible(new):
             return new
     world.place_object("obstacle", old)
     return None
@@ -450,6 +526,7 @@ def run_trial(
         if lay.obstacle is not None:
             row["obstacle_x"], row["obstacle_y"] = (float(v) for v in lay.obstacle)
         jump_tick = None
+        jump_rejected: dict[str, int] = {}  # obstacle jump draws, by condition
         clearance = math.inf
         reach_end = None
         lift_start = None
@@ -472,11 +549,13 @@ def run_trial(
             if lay.jump_time is not None and jump_tick is None and world.time >= lay.jump_time:
                 speed = float(np.linalg.norm(world.palm_position() - palm_before)) / world.dt
                 if ctl.phase != "reach" or speed < ccfg.approach.still_speed:
+                    seg = float(np.hypot(*(world.grasp_point() - world.palm_position())[:2]))
                     raise RuntimeError(
                         f"no admissible obstacle jump from {lay.jump_time:.2f} s while the "
-                        f"hand moved (until {world.time:.2f} s)"
+                        f"hand moved (until {world.time:.2f} s; palm-to-grasp {seg:.3f} m, "
+                        f"draws rejected: {jump_rejected})"
                     )
-                new = _obstacle_jump(world, rng, cfg)
+                new = _obstacle_jump(world, rng, cfg, jump_rejected)
                 if new is not None:  # else: tried again at the next control step
                     world.place_object("obstacle", new)
                     to = world.object_position("obstacle")
