@@ -16,6 +16,7 @@ from models.cds import CDS, CDSConfig
 from sim.robot.trials import (
     TrialModels,
     TrialSpec,
+    _fraction_before,
     _obstacle_jump,
     obstacle_on_segment,
     run_trial,
@@ -147,3 +148,129 @@ def test_obstacle_jump_without_an_admissible_place_returns_none_and_restores():
         world.place_object("obstacle", old)
         assert _obstacle_jump(world, np.random.default_rng(0), cfg) is None
         np.testing.assert_allclose(world.object_position("obstacle")[:2], old, atol=1e-9)
+
+
+def _rule_only(world, rng, cfg):
+    """The jump by the fraction rule alone (the draws before the redraws of
+    :func:`_obstacle_jump`): a place, or None when none of ``max_layout_draws`` is admissible."""
+    wc = world.config
+    old = world.object_position("obstacle")[:2]
+    palm, goal = world.palm_position(), world.grasp_point()
+    tgt = world.object_position("target")[:2]
+    half = np.asarray(wc.table_size[:2]) / 2.0 - wc.obstacle.radius
+    centre = np.asarray(wc.table_center_xy)
+    found = None
+    for _ in range(cfg.max_layout_draws):
+        fraction = float(rng.uniform(*cfg.obstacle_jump_fraction))
+        side = float(rng.uniform(*cfg.obstacle_jump_side_offset))
+        new = obstacle_on_segment(palm, goal, fraction, side)
+        if np.any(np.abs(new - centre) > half):
+            continue
+        if np.hypot(*(new - tgt)) < cfg.obstacle_jump_to_target:
+            continue
+        if np.hypot(*(new - old)) < cfg.obstacle_jump_min:
+            continue
+        world.place_object("obstacle", new)
+        if world.min_distance("robot", "obstacle", 0.5) >= cfg.obstacle_jump_clearance:
+            found = new
+            break
+    world.place_object("obstacle", old)
+    return found
+
+
+def _assert_admissible_between(cfg, world, palm, goal, target, old, new):
+    """Every condition of the jump, and between the hand and the target: on the segment's
+    stretch from the palm to the grasp point, within the side-offset bound on either side."""
+    frac, side = _segment_coords(palm, goal, new)
+    assert 0.0 < frac < 1.0, frac
+    assert abs(side) <= cfg.obstacle_jump_side_offset[1] + 1e-9, side
+    assert abs(side) < CORRIDOR, side
+    assert np.hypot(*(new - np.asarray(target)[:2])) >= cfg.obstacle_jump_to_target
+    assert np.hypot(*(new - np.asarray(old)[:2])) >= cfg.obstacle_jump_min
+    wc = world.config
+    half = np.asarray(wc.table_size[:2]) / 2.0 - wc.obstacle.radius
+    assert np.all(np.abs(new - np.asarray(wc.table_center_xy)) <= half)
+    world.place_object("obstacle", new)
+    assert world.min_distance("robot", "obstacle") >= cfg.obstacle_jump_clearance
+
+
+def test_fraction_before_is_where_the_segment_enters_the_circle():
+    start, goal = np.array([0.2, -0.3, 0.7]), np.array([0.24, -0.14, 0.7])
+    centre = np.array([0.245, -0.12])
+    for side in (-0.04, 0.0, 0.03):
+        f = _fraction_before(start, goal, side, centre, 0.10)
+        assert 0.0 < f < 1.0
+        on = obstacle_on_segment(start, goal, f, side)
+        assert np.hypot(*(on - centre)) == pytest.approx(0.10, abs=1e-9)
+        for g in np.linspace(0.0, f, 7):  # the stretch before it is outside
+            assert np.hypot(*(obstacle_on_segment(start, goal, g, side) - centre)) >= 0.10 - 1e-9
+        g = min(f + 0.02, 1.0)
+        assert np.hypot(*(obstacle_on_segment(start, goal, g, side) - centre)) < 0.10
+    assert _fraction_before(start, goal, 0.0, start[:2], 0.10) is None  # the start inside
+    assert _fraction_before(start, goal, 0.0, np.array([0.6, 0.3]), 0.10) == 1.0  # far away
+
+
+def test_obstacle_jump_keeps_the_rule_s_draws_where_the_rule_finds_a_place():
+    """Where the fraction rule finds a place, the jump is the rule's, draw for draw (the
+    redraws change no trial the rule serves)."""
+    cfg = _cfg()
+    rng = np.random.default_rng(5)
+    lo = np.asarray(cfg.workspace_lo)
+    with World(cfg.world) as world:
+        for k in range(5):
+            target = rng.uniform(lo, lo + cfg.workspace_size)
+            world.reset(target, rebuild=False)
+            old = np.asarray(target)[:2] + np.array([0.12, 0.05])
+            world.place_object("obstacle", old)
+            ref = _rule_only(world, np.random.default_rng(k), cfg)
+            assert ref is not None
+            new = _obstacle_jump(world, np.random.default_rng(k), cfg)
+            np.testing.assert_array_equal(new, ref)
+
+
+def test_obstacle_jump_clamps_the_fraction_on_a_segment_too_short_for_the_rule():
+    """A palm-to-grasp segment too short for the fraction rule (every fraction of its range
+    comes nearer the target than ``obstacle_jump_to_target``: here the range raised to
+    [0.6, 0.8] of the home posture's 15.5 cm segment): the rule finds none, the redraws place
+    the obstacle between the hand and the target, at ``obstacle_jump_to_target`` from it."""
+    from dataclasses import replace
+
+    cfg = replace(_cfg(), obstacle_jump_fraction=(0.6, 0.8))
+    target = np.array([0.20, -0.13, 0.70])  # the cube's near right corner: the shortest reach
+    with World(cfg.world) as world:
+        world.reset(target, rebuild=False)
+        palm, goal = world.palm_position(), world.grasp_point()
+        assert np.hypot(*(goal - palm)[:2]) < 0.16
+        old = target[:2] + np.array([0.12, 0.05])
+        world.place_object("obstacle", old)
+        assert _rule_only(world, np.random.default_rng(0), cfg) is None
+        rejected = {}
+        new = _obstacle_jump(world, np.random.default_rng(0), cfg, rejected)
+        assert new is not None, rejected
+        assert rejected["to_target"] >= cfg.max_layout_draws  # every rule draw
+        frac, _ = _segment_coords(palm, goal, new)
+        assert frac < cfg.obstacle_jump_fraction[0]  # clamped
+        assert np.hypot(*(new - target[:2])) == pytest.approx(cfg.obstacle_jump_to_target, abs=1e-5)
+        _assert_admissible_between(cfg, world, palm, goal, target, old, new)
+
+
+def test_obstacle_jump_redraws_on_the_other_side_when_the_old_place_blocks_the_rule():
+    """As in seed 0's obstacle_perturbed trial 9 (segment layout; here in the home posture): a
+    short segment whose places that keep ``obstacle_jump_to_target`` (fractions up to ~0.5) lie
+    within ``obstacle_jump_min`` of the old place, which the layout put on the same segment. The
+    rule finds none (that trial ended as an error); the redraws find one on the other side."""
+    cfg = _cfg()
+    target = np.array([0.20, -0.13, 0.70])
+    with World(cfg.world) as world:
+        world.reset(target, rebuild=False)
+        palm, goal = world.palm_position(), world.grasp_point()
+        old = obstacle_on_segment(palm, goal, 0.48, 0.02)  # where the rule would put it
+        world.place_object("obstacle", old)
+        assert _rule_only(world, np.random.default_rng(1), cfg) is None
+        rejected = {}
+        new = _obstacle_jump(world, np.random.default_rng(1), cfg, rejected)
+        assert new is not None, rejected
+        assert rejected["moved"] > 0
+        _, side = _segment_coords(palm, goal, new)
+        assert side < 0.0  # the rule's offsets are all >= 0
+        _assert_admissible_between(cfg, world, palm, goal, target, old, new)
