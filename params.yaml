@@ -277,6 +277,11 @@ validate:
     # collisions, 1 'no admissible obstacle jump'), was 14 (6); seed 1000: 18 of 20 (2)
     obstacle_jump_to_target: 0.10
     obstacle_jump_min: 0.03
+    # no admissible draw of the rule (a palm-to-grasp segment too short to keep the distances
+    # above, or the old place where the rule puts it): redrawn with the offset on either side
+    # and the fraction clamped to obstacle_jump_to_target from the target, then with the offset
+    # up to this (m) on either side
+    obstacle_jump_redraw_offset: 0.06
     max_layout_draws: 200
     # obstacle_layout segment (a rule that consults no model): the obstacle on the start-to-grasp
     # segment at a seeded fraction of it, displaced perpendicular by a seeded offset (m, + = away

@@ -274,3 +274,33 @@ def test_obstacle_jump_redraws_on_the_other_side_when_the_old_place_blocks_the_r
         _, side = _segment_coords(palm, goal, new)
         assert side < 0.0  # the rule's offsets are all >= 0
         _assert_admissible_between(cfg, world, palm, goal, target, old, new)
+
+
+def test_obstacle_jump_widens_the_offset_when_both_sides_are_blocked():
+    """The redraws within ``obstacle_jump_side_offset`` of either side all blocked (here a 5 mm
+    range and the old place on the segment where they land): the wider redraws, up to
+    ``obstacle_jump_redraw_offset`` on either side, find an admissible place."""
+    from dataclasses import replace
+
+    cfg = replace(_cfg(), obstacle_jump_side_offset=(0.0, 0.005))
+    target = np.array([0.20, -0.13, 0.70])
+    with World(cfg.world) as world:
+        world.reset(target, rebuild=False)
+        palm, goal = world.palm_position(), world.grasp_point()
+        old = obstacle_on_segment(palm, goal, 0.48, 0.0)
+        world.place_object("obstacle", old)
+        assert _rule_only(world, np.random.default_rng(2), cfg) is None
+        rejected = {}
+        new = _obstacle_jump(world, np.random.default_rng(2), cfg, rejected)
+        assert new is not None, rejected
+        assert (
+            sum(rejected.values()) >= 2 * cfg.max_layout_draws
+        )  # the rule's and the first redraws
+        _, side = _segment_coords(palm, goal, new)
+        assert 0.005 < abs(side) <= cfg.obstacle_jump_redraw_offset
+        frac, _ = _segment_coords(palm, goal, new)
+        assert 0.0 < frac < 1.0
+        assert np.hypot(*(new - target[:2])) >= cfg.obstacle_jump_to_target
+        assert np.hypot(*(new - old[:2])) >= cfg.obstacle_jump_min
+        world.place_object("obstacle", new)
+        assert world.min_distance("robot", "obstacle") >= cfg.obstacle_jump_clearance

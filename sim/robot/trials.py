@@ -27,9 +27,10 @@ redrawn. The obstacle's is redrawn first by the rule itself, then, when none of
 rule to keep ``obstacle_jump_to_target`` from the target and ``obstacle_jump_clearance`` from
 the robot, or the old place where the rule would put it), by ``max_layout_draws`` seeded draws
 on the same segment with the side offset on either side and the fraction clamped to where the
-place comes ``obstacle_jump_to_target`` near the target axis (:func:`_obstacle_jump`; still
-between the hand and the target, the draws of a trial whose rule finds a place unchanged). An
-obstacle jump that finds no admissible place in either is tried again at the next control step
+place comes ``obstacle_jump_to_target`` near the target axis, then as many with the offset up
+to ``obstacle_jump_redraw_offset`` (:func:`_obstacle_jump`; still between the hand and the
+target, the draws of a trial whose rule finds a place unchanged). An obstacle jump that finds
+no admissible place in any is tried again at the next control step
 (its place redrawn), as long as the hand still moves (faster than
 ``controller.approach.still_speed``) in the reach, so that every perturbed trial jumps while
 the hand moves or ends as an ``error`` (its cause: the palm-to-grasp distance and the rejected
@@ -154,7 +155,8 @@ class TrialConfig:
     #: it lands on the table, at least ``obstacle_jump_clearance`` (m) from every robot link,
     #: ``obstacle_jump_to_target`` (m) from the target axis and ``obstacle_jump_min`` (m) from
     #: where it stood; none in ``max_layout_draws``: as many seeded redraws with the offset on
-    #: either side and the fraction clamped to keep ``obstacle_jump_to_target`` (none in them
+    #: either side and the fraction clamped to keep ``obstacle_jump_to_target``, then as many
+    #: with the offset up to ``obstacle_jump_redraw_offset`` (m) on either side (none in them
     #: either: tried again at the next control step)
     obstacle_jump_time: tuple[float, float]
     obstacle_jump_fraction: tuple[float, float]
@@ -162,6 +164,7 @@ class TrialConfig:
     obstacle_jump_clearance: float
     obstacle_jump_to_target: float
     obstacle_jump_min: float
+    obstacle_jump_redraw_offset: float
     max_layout_draws: int
     #: obstacle layouts (a rule that consults no model): the obstacle's axis stands on the
     #: horizontal segment from the start palm to the grasp point, at this fraction of its
@@ -400,10 +403,13 @@ def _obstacle_jump(
     segment, still between the hand and the target: the offset on either side (a seeded sign
     times a seeded ``obstacle_jump_side_offset``), the fraction a seeded
     ``obstacle_jump_fraction`` clamped to at most the one where the place comes
-    ``obstacle_jump_to_target`` near the target axis (:func:`_fraction_before`). A trial whose
-    rule draws find a place draws the same numbers as without the redraws.
+    ``obstacle_jump_to_target`` near the target axis (:func:`_fraction_before`); when none of
+    those either, ``max_layout_draws`` more with the offset uniform in
+    +-``obstacle_jump_redraw_offset`` (the body's side can be too cramped, the rule's side
+    blocked by the old place). A trial whose rule draws find a place draws the same numbers as
+    without the redraws, and one whose first redraws find one as without the wider ones.
 
-    None when neither finds one (the obstacle back where it stood: the caller tries again
+    None when none finds one (the obstacle back where it stood: the caller tries again
     later). ``rejected``: counts of the rejected draws by condition (``table``, ``to_target``,
     ``moved``, ``clearance``) are added to it."""
     wc = world.config
@@ -440,10 +446,14 @@ def _obstacle_jump(
         if admissible(new):
             return new
     # the redraws: either side, the fraction no nearer the target than obstacle_jump_to_target
-    # (a micrometre inside, against rounding)
-    for _ in range(cfg.max_layout_draws):
-        sign = 1.0 if rng.random() < 0.5 else -1.0
-        side = sign * float(rng.uniform(*cfg.obstacle_jump_side_offset))
+    # (a micrometre inside, against rounding); then a wider offset
+    wide = cfg.obstacle_jump_redraw_offset
+    for k in range(2 * cfg.max_layout_draws):
+        if k < cfg.max_layout_draws:
+            sign = 1.0 if rng.random() < 0.5 else -1.0
+            side = sign * float(rng.uniform(*cfg.obstacle_jump_side_offset))
+        else:
+            side = float(rng.uniform(-wide, wide))
         fraction = float(rng.uniform(*cfg.obstacle_jump_fraction))
         cap = _fraction_before(palm, goal, side, tgt, cfg.obstacle_jump_to_target + 1e-6)
         if cap is None:
