@@ -271,11 +271,16 @@ validate:
     obstacle_jump_fraction: [0.45, 0.65]
     obstacle_jump_side_offset: [0.0, 0.04]
     obstacle_jump_clearance: 0.04
-    # 0.10 m from the target axis: the back of the hand at the grasp pose is 4.4 cm behind the
-    # palm, 2.3 cm from the axis; + the obstacle radius and 1.5 cm (at 0.08 the grasp pose itself
-    # could overlap the obstacle). Segment layout, seed 0: obstacle_perturbed 15 of 20 (4
-    # collisions, 1 'no admissible obstacle jump'), was 14 (6); seed 1000: 18 of 20 (2)
-    obstacle_jump_to_target: 0.10
+    # the robot's grasp posture (world.grasp_posture: its own kinematics, no learned model) keeps
+    # this far (m) from the jumped obstacle: at 0.10 m from the target axis alone a jump still
+    # landed inside the grasp posture's forearm (seed 0 trial 5: -34 mm) or 2.5 mm from the back
+    # of its hand (12), a grasp no plan can make; 0.04 (the clearance from the robot now) left
+    # 5 of 40 trials with no admissible place; 0.02 keeps the hand's guard (8 mm) and the arm's
+    # clearance task (3 cm) from deciding the grasp pose
+    obstacle_jump_grasp_clearance: 0.02
+    # from the target axis (m): the target's and the obstacle's radii and 4 cm between them; the
+    # back of the hand at the grasp pose is the grasp posture's check above (it was 0.10 m here)
+    obstacle_jump_to_target: 0.08
     obstacle_jump_min: 0.03
     # no admissible draw of the rule (a palm-to-grasp segment too short to keep the distances
     # above, or the old place where the rule puts it): redrawn with the offset on either side

@@ -151,7 +151,7 @@ def test_obstacle_jump_without_an_admissible_place_returns_none_and_restores():
 
 
 def test_obstacle_jump_keeps_clear_of_the_robot_s_grasp_posture():
-    """With the grasp posture given, a jump never lands within ``obstacle_jump_clearance`` of
+    """With the grasp posture given, a jump never lands within ``obstacle_jump_grasp_clearance`` of
     the robot in that posture (a place the grasp itself would reach), where the same draws
     without it do: jumps drawn near the grasp point (fraction 0.5-0.95, 5 cm from the target
     axis allowed)."""
@@ -179,10 +179,10 @@ def test_obstacle_jump_keeps_clear_of_the_robot_s_grasp_posture():
                 with world.posed(grasp_q):
                     d = world.min_distance("robot", "obstacle")
                 if posture is None:
-                    near_without += d < cfg.obstacle_jump_clearance
+                    near_without += d < cfg.obstacle_jump_grasp_clearance
                 else:
                     checked += 1
-                    assert d >= cfg.obstacle_jump_clearance - 1e-6, d
+                    assert d >= cfg.obstacle_jump_grasp_clearance - 1e-6, d
     assert near_without >= 2 and checked >= 2, (near_without, checked)
 
 
@@ -267,11 +267,12 @@ def test_obstacle_jump_keeps_the_rule_s_draws_where_the_rule_finds_a_place():
 def test_obstacle_jump_clamps_the_fraction_on_a_segment_too_short_for_the_rule():
     """A palm-to-grasp segment too short for the fraction rule (every fraction of its range
     comes nearer the target than ``obstacle_jump_to_target``: here the range raised to
-    [0.6, 0.8] of the home posture's 15.5 cm segment): the rule finds none, the redraws place
-    the obstacle between the hand and the target, at ``obstacle_jump_to_target`` from it."""
+    [0.6, 0.8] of the home posture's 15.5 cm segment, 10 cm from the target): the rule finds
+    none, the redraws place the obstacle between the hand and the target, at
+    ``obstacle_jump_to_target`` from it."""
     from dataclasses import replace
 
-    cfg = replace(_cfg(), obstacle_jump_fraction=(0.6, 0.8))
+    cfg = replace(_cfg(), obstacle_jump_fraction=(0.6, 0.8), obstacle_jump_to_target=0.10)
     target = np.array([0.20, -0.13, 0.70])  # the cube's near right corner: the shortest reach
     with World(cfg.world) as world:
         world.reset(target, rebuild=False)

@@ -157,7 +157,8 @@ class TrialConfig:
     #: where it stood; none in ``max_layout_draws``: as many seeded redraws with the offset on
     #: either side and the fraction clamped to keep ``obstacle_jump_to_target``, then as many
     #: with the offset up to ``obstacle_jump_redraw_offset`` (m) on either side (none in them
-    #: either: tried again at the next control step)
+    #: either: tried again at the next control step); every draw also keeps
+    #: ``obstacle_jump_grasp_clearance`` (m) from the robot in its grasp posture
     obstacle_jump_time: tuple[float, float]
     obstacle_jump_fraction: tuple[float, float]
     obstacle_jump_side_offset: tuple[float, float]
@@ -165,6 +166,7 @@ class TrialConfig:
     obstacle_jump_to_target: float
     obstacle_jump_min: float
     obstacle_jump_redraw_offset: float
+    obstacle_jump_grasp_clearance: float
     max_layout_draws: int
     #: obstacle layouts (a rule that consults no model): the obstacle's axis stands on the
     #: horizontal segment from the start palm to the grasp point, at this fraction of its
@@ -394,10 +396,11 @@ def _obstacle_jump(
     """A new obstacle centre (x, y) for a perturbation, by the model-free layout rule
     (:func:`obstacle_on_segment`) on the horizontal segment from the palm (now) to the grasp
     point, admissible when it stands on the table, at least ``obstacle_jump_clearance`` from
-    every robot link (the obstacle is tried there) and from every link of the robot in its
-    grasp posture ``grasp_q`` when given (:meth:`World.grasp_posture`, the robot's own
-    kinematics: a place the grasp itself reaches cannot be avoided), ``obstacle_jump_to_target``
-    from the target axis and ``obstacle_jump_min`` from its old place.
+    every robot link (the obstacle is tried there) and ``obstacle_jump_grasp_clearance`` from
+    every link of the robot in its grasp posture ``grasp_q`` when given
+    (:meth:`World.grasp_posture`, the robot's own kinematics: a place the grasp itself reaches
+    cannot be avoided), ``obstacle_jump_to_target`` from the target axis and
+    ``obstacle_jump_min`` from its old place.
 
     First ``max_layout_draws`` draws of the rule: a seeded fraction ``obstacle_jump_fraction``
     of the segment, ``obstacle_jump_side_offset`` to its right. When none is admissible (a
@@ -436,7 +439,8 @@ def _obstacle_jump(
             return "clearance"
         if grasp_q is not None:
             with world.posed(grasp_q):
-                if world.min_distance("robot", "obstacle", 0.5) < cfg.obstacle_jump_clearance:
+                d = world.min_distance("robot", "obstacle", 0.5)
+                if d < cfg.obstacle_jump_grasp_clearance:
                     return "grasp_posture"
         return None
 
