@@ -290,7 +290,7 @@ validate:
     # 5, 12 touch as before), seed 1000 16 of 20, jumped 20 (1009, 1016 jumped late, 0.15 /
     # 0.42 s, and succeeded; now at their drawn time, forearm / thumb touches); cds_no_avoidance
     # seed 0 jumped 20 of 20 (trial 1 did not: met the old place at 0.30 s), collided 20 of 20
-    obstacle_jump_redraw_offset: 0.06
+    obstacle_jump_redraw_offset: 0.10
     max_layout_draws: 200
     # obstacle_layout segment (a rule that consults no model): the obstacle on the start-to-grasp
     # segment at a seeded fraction of it, displaced perpendicular by a seeded offset (m, + = away
@@ -366,7 +366,9 @@ validate:
       ik: {gain: 0.5, orientation_gain: 0.5, orientation_weight: 0.3, damping: 0.02,
            null_gain: 0.05, max_dq: 0.05, max_lead: 0.25, avoid_clearance: 0.03,
            avoid_gain: 1.0,       # m, 1/step: the arm off the obstacle (controller.arm_clearance)
-           guard_clearance: 0.008, guard_gain: 0.5, guard_weight: 10.0}  # the hand off it
+           # the guard: hand and arm approach the perceived obstacle by at most 3 mm per step
+           # at 3 cm from it, falling to 0 at 8 mm (m, m/step; sim.robot.ik)
+           guard_clearance: 0.008, guard_influence: 0.03, guard_gain: 0.003, guard_weight: 10.0}
       camera: {width: 320, height: 240, focal_px: 257.0, eye_weight: 1.0, neck_weight: 0.3,
                damping: 1.0}
       cache_dir: null           # folder of the rewritten URDF; null: the system temp folder
@@ -406,7 +408,7 @@ validate:
       gaze_feedback: 30.0
       # object positions from the eye camera: frame rate, detection delay, detector field (px)
       perception: {camera_hz: 30.0, delay_frames: 1, field_px: [560.0, 480.0]}
-      arm_clearance: grasp      # off | grasp | always: the IK keeps the arm off the obstacle
+      arm_clearance: always     # off | grasp | always: the IK keeps the arm off the obstacle
       planning:                 # section IV.B.3, with the hand's extent (sim.robot.via_planning)
         margin: 0.03            # m, the forearm's half-width in the forearm-slice check
         margin_z: 0.03          # m, above the cylinder top
