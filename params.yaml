@@ -366,9 +366,7 @@ validate:
       ik: {gain: 0.5, orientation_gain: 0.5, orientation_weight: 0.3, damping: 0.02,
            null_gain: 0.05, max_dq: 0.05, max_lead: 0.25, avoid_clearance: 0.03,
            avoid_gain: 1.0,       # m, 1/step: the arm off the obstacle (controller.arm_clearance)
-           # the guard: hand and arm approach the perceived obstacle by at most 3 mm per step
-           # at 3 cm from it, falling to 0 at 8 mm (m, m/step; sim.robot.ik)
-           guard_clearance: 0.008, guard_influence: 0.03, guard_gain: 0.003, guard_weight: 10.0}
+           guard_clearance: 0.008, guard_gain: 0.5, guard_weight: 10.0}  # the hand off it
       camera: {width: 320, height: 240, focal_px: 257.0, eye_weight: 1.0, neck_weight: 0.3,
                damping: 1.0}
       cache_dir: null           # folder of the rewritten URDF; null: the system temp folder

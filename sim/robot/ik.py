@@ -14,17 +14,12 @@ Cartesian loop. Per-step joint displacement is limited to ``max_dq`` (rad) and t
 lead the measured joints by at most ``max_lead`` (rad, anti wind-up when the arm is blocked).
 
 Clearance from an obstacle (``avoid``, the robot's estimate of it: a body nothing collides with,
-:meth:`sim.robot.world.World.set_obstacle_estimate`), for each hand or arm link at distance
-``d`` from it with the normal row ``n^T J_c`` (contact normal ``n``, Jacobian ``J_c`` of its
-closest point): a velocity damper (the guard). Within ``guard_influence`` the link may approach
-by at most ``guard_gain (d - guard_clearance) / (guard_influence - guard_clearance)`` per step
-(it is pushed out below ``guard_clearance``), the command's lead over the measured joints
-and their velocity over one control period included (the servos still go there); a link
-whose step would approach faster adds its row, weighted by ``guard_weight``, to the palm task
-and the step is solved again, so the palm waits at the boundary rather than touch the
-obstacle (a safety layer under the plan, which keeps ``hand_clearance`` where its forward
-model is right). With ``arm``, every arm link nearer than ``avoid_clearance`` is also pushed
-out in the palm task's null space.
+:meth:`sim.robot.world.World.set_obstacle_estimate`): every hand link nearer than
+``guard_clearance`` adds a row ``n^T J_c`` (contact normal ``n``, Jacobian ``J_c`` of its closest
+point) with the error ``guard_gain (guard_clearance - d)`` to the task, weighted by
+``guard_weight``, so the palm waits at the boundary rather than touch the obstacle (a safety
+layer under the plan, which keeps ``hand_clearance`` where its forward model is right); every
+arm link nearer than ``avoid_clearance`` is pushed out in the palm task's null space.
 
 Frames: world frame, metres; the palm centre is a fixed point of the ``r_hand`` link frame
 (:data:`PALM_OFFSET`), the palm normal is the ``-y`` axis of that frame, the fingers point along
@@ -74,13 +69,11 @@ class IKConfig:
     #: its shortfall per step
     avoid_clearance: float = 0.0
     avoid_gain: float = 0.0
-    #: the guard (module docstring): the hand (``r_hand``, the finger links) and the arm links
-    #: stop approaching ``avoid`` at ``guard_clearance`` (m); within ``guard_influence`` (m;
-    #: 0 switches the guard off) they approach by at most ``guard_gain`` (m per control step,
-    #: at the influence distance) falling linearly to 0 there; rows of ``guard_weight`` (so it
-    #: wins over the palm)
+    #: the hand (``r_hand`` and the finger links) is kept this far from ``avoid`` (m): nearer,
+    #: each link's closest point moves along the contact normal by ``guard_gain`` of its
+    #: shortfall per step, a task stacked with the palm's at ``guard_weight`` (so it wins: the
+    #: palm waits at the obstacle's boundary rather than touch it); 0 switches it off
     guard_clearance: float = 0.0
-    guard_influence: float = 0.0
     guard_gain: float = 0.0
     guard_weight: float = 10.0
 
@@ -120,8 +113,6 @@ class PalmIK(LinkJoints):
     arm_links: tuple[int, ...] = ()
     #: link indices of the hand (palm and fingers, set by the world), for the ``avoid`` guard
     hand_links: frozenset[int] = frozenset()
-    #: the control period (s, set by the world): the guard's look-ahead of the joints' motion
-    control_dt: float = 0.0
 
     def _prepare(self, joints: dict[str, JointInfo]) -> None:
         self.joint_indices = [joints[n].index for n in REACH_JOINTS]
@@ -154,19 +145,27 @@ class PalmIK(LinkJoints):
         return np.array([s[0] for s in states])
 
     # -- control --------------------------------------------------------------------------------
-    def _near(self, avoid: int, q_all, reach: float) -> list[tuple[int, float, NDArray]]:
-        """(link, distance m, normal Jacobian row (10,)) of every hand and arm link nearer
-        than ``reach`` to the body ``avoid``: the row maps a joint step onto the link's closest
-        point's motion along the contact normal (away from ``avoid``)."""
+    def _near_rows(self, avoid: int, q_all, arm: bool) -> tuple[list, list, list, list]:
+        """Normal Jacobian rows (each (10,)) and errors (m per step) of the hand links nearer
+        than ``guard_clearance`` to the body ``avoid`` and, with ``arm``, of the arm links
+        nearer than ``avoid_clearance``: (hand rows, hand errors, arm rows, arm errors)."""
+        cfg = self.config
+        reach = max(cfg.guard_clearance, cfg.avoid_clearance if arm else 0.0)
+        out: tuple[list, list, list, list] = ([], [], [], [])
+        if reach <= 0.0:
+            return out
         nearest: dict[int, tuple] = {}
         for p in pb.getClosestPoints(self.body, avoid, reach, physicsClientId=self.client):
             if p[3] not in nearest or p[8] < nearest[p[3]][8]:
                 nearest[p[3]] = p
         zeros = [0.0] * len(q_all)
         r_base = None
-        out = []
         for link, p in nearest.items():
-            if link not in self.hand_links and link not in self.arm_links:
+            if link in self.hand_links and p[8] < cfg.guard_clearance:
+                rows, errs, err = out[0], out[1], cfg.guard_gain * (cfg.guard_clearance - p[8])
+            elif arm and link in self.arm_links and p[8] < cfg.avoid_clearance:
+                rows, errs, err = out[2], out[3], cfg.avoid_gain * (cfg.avoid_clearance - p[8])
+            else:
                 continue
             if r_base is None:
                 r_base = self.base_rotation()
@@ -180,17 +179,9 @@ class PalmIK(LinkJoints):
                 physicsClientId=self.client,
             )  # fmt: skip
             normal = np.asarray(p[7])  # on the avoided body, toward the robot
-            out.append((link, float(p[8]), normal @ (r_base @ np.asarray(lin))[:, self.columns]))
+            rows.append(normal @ (r_base @ np.asarray(lin))[:, self.columns])
+            errs.append(err)
         return out
-
-    def _solve(self, jac, err, pull) -> NDArray[np.float64]:
-        """Damped least squares of ``jac dq = err`` plus ``pull`` (or None) in its null space."""
-        eye = _eye(jac.shape[0])
-        j_pinv = jac.T @ np.linalg.solve(jac @ jac.T + self.config.damping**2 * eye, eye)
-        dq = j_pinv @ err
-        if pull is not None:
-            dq = dq + (_EYE[jac.shape[1]] - j_pinv @ jac) @ pull
-        return dq
 
     def update(
         self,
@@ -223,41 +214,27 @@ class PalmIK(LinkJoints):
             e_rot = cfg.orientation_gain * rotation_error(rot, np.asarray(target_rot, dtype=float))
             err = np.concatenate([err, w * e_rot])
             jac = np.vstack([jl, w * ja])
-        lead = q_cmd - q_meas  # where the servos still go
-        reach = max(cfg.guard_influence, cfg.avoid_clearance if arm else 0.0)
-        near = self._near(avoid, q_all, reach) if avoid is not None and reach > 0 else []
-        pull = None
+        hand_rows, hand_errs, arm_rows, arm_errs = (
+            self._near_rows(avoid, q_all, arm) if avoid is not None else ([], [], [], [])
+        )
+        if hand_rows:
+            w = cfg.guard_weight
+            jac = np.vstack([jac, w * np.asarray(hand_rows)])
+            err = np.concatenate([err, w * np.asarray(hand_errs)])
+        eye = _eye(jac.shape[0])
+        jjt = jac @ jac.T + cfg.damping**2 * eye
+        j_pinv = jac.T @ np.linalg.solve(jjt, eye)
+        dq = j_pinv @ err
+        pull = np.zeros(len(q_meas))
         if rest_q is not None:
-            pull = np.zeros(len(q_meas))
             pull[self.rest_select] = cfg.null_gain * (
                 np.asarray(rest_q, dtype=float) - q_meas[self.rest_select]
             )
-        push = [
-            (d, r) for k, d, r in near if arm and k in self.arm_links and d < cfg.avoid_clearance
-        ]
-        if push:  # the arm's clearance step in the null space: a DLS of its normal rows
-            jn = np.asarray([r for _, r in push])
-            e = cfg.avoid_gain * (cfg.avoid_clearance - np.asarray([d for d, _ in push]))
-            e = e - np.minimum(0.0, jn @ lead)
-            step = jn.T @ np.linalg.solve(jn @ jn.T + cfg.damping**2 * _eye(len(e)), e)
-            pull = step if pull is None else pull + step
-        dq = self._solve(jac, err, pull)
-        guard = [(d, r) for _, d, r in near if d < cfg.guard_influence]
-        if guard:  # the guard: a link's approach (lead and step) no faster than its floor
-            d = np.asarray([g[0] for g in guard])
-            rows = np.asarray([g[1] for g in guard])
-            span = cfg.guard_influence - cfg.guard_clearance
-            floor = -cfg.guard_gain * (d - cfg.guard_clearance) / span  # m/step, > 0 inside
-            states = pb.getJointStates(self.body, self.joint_indices, physicsClientId=self.client)
-            ahead = lead + self.control_dt * np.array([st[1] for st in states])  # + momentum
-            bad = rows @ (ahead + dq) < floor
-            if bad.any():
-                w = cfg.guard_weight
-                jac = np.vstack([jac, w * rows[bad]])
-                err = np.concatenate([err, w * (floor[bad] - rows[bad] @ ahead)])
-                dq = self._solve(jac, err, pull)
-                # limited as a whole: a joint-wise clip would turn the step into the obstacle
-                dq = dq * min(1.0, cfg.max_dq / max(float(np.abs(dq).max()), 1e-12))
+        if arm_rows:  # the arm's clearance step, a damped least squares of its normal rows
+            jn, e = np.asarray(arm_rows), np.asarray(arm_errs)
+            pull = pull + jn.T @ np.linalg.solve(jn @ jn.T + cfg.damping**2 * _eye(len(e)), e)
+        if rest_q is not None or arm_rows:
+            dq = dq + (_EYE[len(q_meas)] - j_pinv @ jac) @ pull
         # np.minimum / np.maximum: np.clip's result without its Python overhead
         dq = np.minimum(np.maximum(dq, -cfg.max_dq), cfg.max_dq)
         # anti wind-up: the command never leads the measured joints by more than max_lead

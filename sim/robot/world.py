@@ -276,7 +276,6 @@ class World:
             self.links[n] for n in ("r_shoulder_3", "r_elbow_1", "r_forearm", "r_wrist_1")
         )
         self.ik.hand_links = frozenset(self.hand_link_ids)
-        self.ik.control_dt = self.dt
         self.camera = EyeCamera(self.robot, c, self.joints, self.links["r_eye"], cfg.camera, memo)
         self._idx = {n: self.joints[n].index for n in ACTIVE_JOINTS}
         self._link_names = {v: k for k, v in self.links.items()}
