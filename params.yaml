@@ -292,31 +292,20 @@ validate:
     # seed 0 jumped 20 of 20 (trial 1 did not: met the old place at 0.30 s), collided 20 of 20
     obstacle_jump_redraw_offset: 0.10
     max_layout_draws: 200
-    # obstacle_layout segment (a rule that consults no model): the obstacle on the start-to-grasp
-    # segment at a seeded fraction of it, displaced perpendicular by a seeded offset (m, + = away
-    # from the body); predicted_path: the issue-7 layouts above, beside the model's predicted path.
-    # segment stays opt-in until it passes. Seed 0 / 1000 with the forward model that follows
-    # CDS.step (05310b4): obstacle 17 / 17 of 20 (2 / 1 obstacle collisions: the posterior side is
-    # the only open one, 12 of 20 plans of seed 0 keep < hand_clearance), obstacle_perturbed 1 / 5 of 20
-    # (10 / 10 "no admissible obstacle jump": behind a posterior detour the palm-to-grasp segment
-    # lies within the hand's reach; 9 / 5 collisions); before it (be4767f) obstacle 12 of 20,
-    # obstacle_perturbed 0 of 20 (seed 0). With the jump at a seeded time, obstacle_jump_time
-    # [0.08, 0.16] s: obstacle_perturbed 14 / 13 of 20, jumped 20 / 19, 5 / 6 obstacle collisions,
-    # no error; cds_no_avoidance (seed 0) jumped 19 of 20, collided 20 of 20 (obstacle: 20 of 20).
-    # ([0.2, 0.5] s: 1 / 6 of 20, and the ablation hit the old place first, jumped 0 of 20.)
-    # Remaining: posterior plans below hand_clearance (segment 2, via-point -> grasp, binds;
-    # anterior and superior fail the forearm check: the obstacle between palm and body, the
-    # forearm 13 cm below the palm over the top); obstacle seed 0: 18 of 20, 2 r_forearm touches
-    # at the grasp pose itself (the forearm slants to -y behind the wrist; the slice check
-    # models it along -x at the palm's y): seed 0 trials 0 and 2 (and obstacle_perturbed 4, 11)
-    # touch the obstacle's top rim in the lift and hold (forearm 8.5-10 mm from it at the grasp,
-    # 1.9 mm at the end of the hold; a lift 3 cm away from the obstacle's axis left the contact
-    # point in place: the elbow end). Removed by the IK's arm clearance in the grasp phases
-    # (controller.arm_clearance, world.ik.avoid_*): seed 0 trials 0 / 2 forearm 5.8 / 9.3 mm
-    # from it in the hold
+    # obstacle_layout segment (the default; a rule that consults no model): the obstacle on the
+    # start-to-grasp segment at a seeded fraction of it, displaced perpendicular by a seeded
+    # offset (m, + = away from the body), the target uniform in the workspace cube with no
+    # redraw; predicted_path: the issue-7 layouts above, beside the model's predicted path.
+    # What made it pass (seeds 0 / 1000, cds): the jump at a seeded time (obstacle_perturbed
+    # 14 / 13 of 20 before the rest); the arm's clearance task in the IK (forearm touches of the
+    # lift and hold, the elbow end on the obstacle's top rim); the hand guard from the perceived
+    # obstacle (world.ik.guard_*: hand touches after plans below hand_clearance, 12 of 20 plans of
+    # seed 0 keep less: the posterior side is the only open one); the jump kept off the robot's
+    # grasp posture (obstacle_jump_grasp_clearance) and its redraws. Obstacle 19 / 18 of 20,
+    # obstacle_perturbed 20 / 19 of 20 (failures: 2 drops, a knock, one forearm touch)
     obstacle_fraction: [0.4, 0.6]
     obstacle_side_offset: [-0.03, 0.03]
-    obstacle_layout: predicted_path
+    obstacle_layout: segment
     world:
       physics_hz: 240.0
       control_substeps: 4

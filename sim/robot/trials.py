@@ -38,10 +38,10 @@ the rejected draws by condition). The controller sees objects only through the e
 (:mod:`sim.robot.perception`), so a jump reaches it one frame period and one frame of
 detection delay later.
 
-Layout draws read only the home posture of a reset world (palm, grasp point), which is the
-same bit for bit with or without a rebuild of the simulation (checked in
-``tests/test_robot_world.py``), so they skip the rebuild; every plan and every trial runs in a
-freshly built simulation (an obstacle trial in the one its layout's plan was made in, which
+Obstacle layouts read the home posture (palm, grasp point) of the trial's own freshly built
+simulation (after a reset without a rebuild it depends on the trials run before in the
+process by ~1e-8 m, and so did the first trial of a process); every plan and every trial runs
+in a freshly built simulation (an obstacle trial in the one its layout was drawn in, which
 nothing has stepped or moved since: a second rebuild would give the same bits).
 
 Success: grasped and lifted by physics alone (:class:`sim.robot.grasp_check.GraspMonitor`:
@@ -67,7 +67,7 @@ from numpy.typing import NDArray
 
 from models.cds import CDS, convergence_lag
 from models.rest_posture import RestPostureModel
-from sim.robot.controller import CDSController, ControllerConfig
+from sim.robot.controller import CDSController, ControllerConfig, hand_extents
 from sim.robot.grasp_check import GraspCriteria, GraspMonitor
 from sim.robot.world import World, WorldConfig
 
@@ -280,14 +280,17 @@ def layout(
         return Layout(target)
     if scenario == "target_perturbed":
         return Layout(target, jump_progress=float(rng.uniform(*cfg.jump_progress)))
-    world.reset(target, rebuild=False)  # the home posture only is read (module docstring)
+    # the trial's own world: rebuilt, so that the home posture read here does not depend on the
+    # trials run before in the process (after a reset without a rebuild it differs by ~1e-8 m)
+    world.reset(target, rebuild=True)
     start, goal = world.palm_position(), world.grasp_point()
     fraction = float(rng.uniform(*cfg.obstacle_fraction))
     side = float(rng.uniform(*cfg.obstacle_side_offset))
     obstacle = obstacle_on_segment(start, goal, fraction, side)
     if scenario == "obstacle":
-        return Layout(target, obstacle=obstacle)
-    return Layout(target, obstacle=obstacle, jump_time=float(rng.uniform(*cfg.obstacle_jump_time)))
+        return Layout(target, obstacle=obstacle, fresh=True)
+    jump_time = float(rng.uniform(*cfg.obstacle_jump_time))
+    return Layout(target, obstacle=obstacle, jump_time=jump_time, fresh=True)
 
 
 def _layout_on_predicted_path(
@@ -535,6 +538,9 @@ def run_trial(
     links: list[NDArray[np.float64]] = []
     events: list[dict[str, Any]] = []
     try:
+        # the hand's footprints are cached per world, computed by moving the fingers and back:
+        # done before the trial's reset, so that a process's first trial runs like the others
+        hand_extents(world, ccfg)
         lay = layout(world, spec.scenario, rng, cfg, models)
         if not lay.fresh:
             world.reset(lay.target, rebuild=True)
