@@ -285,11 +285,8 @@ validate:
     # no admissible draw of the rule (a palm-to-grasp segment too short to keep the distances
     # above, or the old place where the rule puts it): redrawn with the offset on either side
     # and the fraction clamped to obstacle_jump_to_target from the target, then with the offset
-    # up to this (m) on either side. Segment layout, cds: seed 0 obstacle_perturbed 16 of 20,
-    # jumped 20 of 20 (trial 9 was a 'no admissible obstacle jump' error, now a hand touch; 4,
-    # 5, 12 touch as before), seed 1000 16 of 20, jumped 20 (1009, 1016 jumped late, 0.15 /
-    # 0.42 s, and succeeded; now at their drawn time, forearm / thumb touches); cds_no_avoidance
-    # seed 0 jumped 20 of 20 (trial 1 did not: met the old place at 0.30 s), collided 20 of 20
+    # up to this (m) on either side (at 0.06, seed 0 trial 9, a 15 cm reach, found none while
+    # its hand moved: an error, not a perturbed trial)
     obstacle_jump_redraw_offset: 0.10
     max_layout_draws: 200
     # obstacle_layout segment (the default; a rule that consults no model): the obstacle on the

@@ -14,7 +14,10 @@ One :meth:`CDSController.step` per control step (``World.dt``, 60 Hz by default;
 * Arm: ``xi_a`` follows the eye-arm coupling and the arm DS (``alpha_a``, ``beta_a`` of the
   model); the new Cartesian palm reference ``attractor + xi_a`` goes to the world's IK with the
   rest posture ``E[q | x]`` of the learned :class:`~models.rest_posture.RestPostureModel` as the
-  null-space target (posture adaptation, section IV.B.3).
+  null-space target (posture adaptation, section IV.B.3), and the obstacle as the camera
+  estimates it (:meth:`~sim.robot.world.World.set_obstacle_estimate`): the IK's guard keeps
+  the hand off it, and in the phases of ``arm_clearance`` its null space keeps the arm off it
+  (:mod:`sim.robot.ik`; neither without obstacle handling).
 * Hand: ``xi_h`` follows the arm-hand coupling and the hand DS; its norm relative to the model's
   start hand state is the hand opening ``o`` and the 9 motor closures are
   ``q9 = q9_attractor + o (q9_open - q9_attractor)`` (the attractor is the contact pre-grasp
