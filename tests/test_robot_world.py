@@ -6,7 +6,7 @@ import re
 
 import numpy as np
 import pytest
-from _params import world_config
+from _params import config, world_config
 from scipy.spatial import ConvexHull
 
 from sim.robot.camera import interaction_matrix, project
@@ -470,3 +470,20 @@ def test_the_grasp_posture_puts_the_palm_at_the_grasp_point_and_leaves_the_robot
     world.reset((0.95, -0.06, 0.68))  # 95 cm in front of the robot
     with pytest.raises(RuntimeError, match="grasp posture"):
         world.grasp_posture()
+
+
+def test_unknown_clearance_modes_are_errors(world):
+    """``keep_clear`` of :meth:`World.set_palm_target` and ``arm_clearance`` of the controller
+    name their known values."""
+    from dataclasses import replace
+
+    from sim.robot.controller import ControllerConfig
+    from stages.validate import ValidateConfig
+
+    world.reset((0.30, -0.05, 0.70))
+    with pytest.raises(ValueError, match="'off', 'hand' or 'arm'"):
+        world.set_palm_target(world.grasp_point(), keep_clear="sometimes")
+    ccfg = config("validate", ValidateConfig).trial.controller
+    assert isinstance(ccfg, ControllerConfig)
+    with pytest.raises(ValueError, match="'off', 'grasp' or 'always'"):
+        replace(ccfg, arm_clearance="sometimes")
