@@ -261,29 +261,48 @@ validate:
     max_obstacle_depth: 0.02
     jump_progress: [0.3, 0.7]            # target_perturbed: jumps at this fraction of the way
     jump_distance: [0.04, 0.08]          # m
-    # obstacle_perturbed: at this fraction of the way to the grasp point the obstacle jumps onto
-    # the palm-to-grasp segment (then), at a seeded fraction of it and offset beside it (m, + =
-    # away from the body, where the open fingers sweep), redrawn until it stands this far from
-    # the robot, from the target axis and from its old place (m); no model is consulted
-    obstacle_jump_progress: [0.1, 0.3]
+    # obstacle_perturbed: at this time (s after the start, the hand moving; not a fraction of the
+    # distance covered, which a posterior detour keeps near 0 until the turn to the target) the
+    # obstacle jumps onto the palm-to-grasp segment (then), at a seeded fraction of it and offset
+    # beside it (m, + = away from the body, where the open fingers sweep), redrawn until it
+    # stands this far from the robot, from the target axis and from its old place (m; none in
+    # max_layout_draws: tried again at the next control step); no model is consulted
+    obstacle_jump_time: [0.08, 0.16]  # before the ablation meets the old place (0.18-0.30 s)
     obstacle_jump_fraction: [0.45, 0.65]
     obstacle_jump_side_offset: [0.0, 0.04]
     obstacle_jump_clearance: 0.04
+    # the robot's grasp posture (world.grasp_posture: its own kinematics, no learned model) keeps
+    # this far (m) from the jumped obstacle: at 0.10 m from the target axis alone a jump still
+    # landed inside the grasp posture's forearm (seed 0 trial 5: -34 mm) or 2.5 mm from the back
+    # of its hand (12), a grasp no plan can make; 0.04 (the clearance from the robot now) left
+    # 5 of 40 trials with no admissible place; 0.02 keeps the hand's guard (8 mm) and the arm's
+    # clearance task (3 cm) from deciding the grasp pose
+    obstacle_jump_grasp_clearance: 0.02
+    # from the target axis (m): the target's and the obstacle's radii and 4 cm between them; the
+    # back of the hand at the grasp pose is the grasp posture's check above (it was 0.10 m here)
     obstacle_jump_to_target: 0.08
     obstacle_jump_min: 0.03
+    # no admissible draw of the rule (a palm-to-grasp segment too short to keep the distances
+    # above, or the old place where the rule puts it): redrawn with the offset on either side
+    # and the fraction clamped to obstacle_jump_to_target from the target, then with the offset
+    # up to this (m) on either side (at 0.06, seed 0 trial 9, a 15 cm reach, found none while
+    # its hand moved: an error, not a perturbed trial)
+    obstacle_jump_redraw_offset: 0.10
     max_layout_draws: 200
-    # obstacle_layout segment (a rule that consults no model): the obstacle on the start-to-grasp
-    # segment at a seeded fraction of it, displaced perpendicular by a seeded offset (m, + = away
-    # from the body); predicted_path: the issue-7 layouts above, beside the model's predicted path.
-    # segment stays opt-in until it passes. Seed 0 / 1000 with the forward model that follows
-    # CDS.step (05310b4): obstacle 17 / 17 of 20 (2 / 1 obstacle collisions: the posterior side is
-    # the only open one, 12 of 20 plans of seed 0 keep < hand_clearance), obstacle_perturbed 1 / 5 of 20
-    # (10 / 10 "no admissible obstacle jump": behind a posterior detour the palm-to-grasp segment
-    # lies within the hand's reach; 9 / 5 collisions); before it (be4767f) obstacle 12 of 20,
-    # obstacle_perturbed 0 of 20 (seed 0)
+    # obstacle_layout segment (the default; a rule that consults no model): the obstacle on the
+    # start-to-grasp segment at a seeded fraction of it, displaced perpendicular by a seeded
+    # offset (m, + = away from the body), the target uniform in the workspace cube with no
+    # redraw; predicted_path: the issue-7 layouts above, beside the model's predicted path.
+    # What made it pass (seeds 0 / 1000, cds): the jump at a seeded time (obstacle_perturbed
+    # 14 / 13 of 20 before the rest); the arm's clearance task in the IK (forearm touches of the
+    # lift and hold, the elbow end on the obstacle's top rim); the hand guard from the perceived
+    # obstacle (world.ik.guard_*: hand touches after plans below hand_clearance, 12 of 20 plans of
+    # seed 0 keep less: the posterior side is the only open one); the jump kept off the robot's
+    # grasp posture (obstacle_jump_grasp_clearance) and its redraws. Obstacle 19 / 18 of 20,
+    # obstacle_perturbed 20 / 19 of 20 (failures: 2 drops, a knock, one forearm touch)
     obstacle_fraction: [0.4, 0.6]
     obstacle_side_offset: [-0.03, 0.03]
-    obstacle_layout: predicted_path
+    obstacle_layout: segment
     world:
       physics_hz: 240.0
       control_substeps: 4
@@ -331,7 +350,9 @@ validate:
       grasp_height: 0.045       # m, palm centre above the target centre
       grasp_gap: 0.003          # m, palm to cylinder surface
       ik: {gain: 0.5, orientation_gain: 0.5, orientation_weight: 0.3, damping: 0.02,
-           null_gain: 0.05, max_dq: 0.05, max_lead: 0.25}
+           null_gain: 0.05, max_dq: 0.05, max_lead: 0.25, avoid_clearance: 0.03,
+           avoid_gain: 1.0,       # m, 1/step: the arm off the obstacle (controller.arm_clearance)
+           guard_clearance: 0.008, guard_gain: 0.5, guard_weight: 10.0}  # the hand off it
       camera: {width: 320, height: 240, focal_px: 257.0, eye_weight: 1.0, neck_weight: 0.3,
                damping: 1.0}
       cache_dir: null           # folder of the rewritten URDF; null: the system temp folder
@@ -371,6 +392,7 @@ validate:
       gaze_feedback: 30.0
       # object positions from the eye camera: frame rate, detection delay, detector field (px)
       perception: {camera_hz: 30.0, delay_frames: 1, field_px: [560.0, 480.0]}
+      arm_clearance: always     # off | grasp | always: the IK keeps the arm off the obstacle
       planning:                 # section IV.B.3, with the hand's extent (sim.robot.via_planning)
         margin: 0.03            # m, the forearm's half-width in the forearm-slice check
         margin_z: 0.03          # m, above the cylinder top

@@ -6,7 +6,7 @@ import re
 
 import numpy as np
 import pytest
-from _params import world_config
+from _params import config, world_config
 from scipy.spatial import ConvexHull
 
 from sim.robot.camera import interaction_matrix, project
@@ -360,3 +360,130 @@ def test_table_contacts_are_read_at_every_physics_step(world):
     touched = world.step_contacts.table_links
     assert touched and touched <= set(world.links), touched
     assert 0 < steps <= world.step_contacts.n_physics_steps * 120
+
+
+def test_the_arm_clearance_task_moves_the_forearm_off_an_obstacle_not_the_palm(world):
+    """``avoid`` (the IK's arm-clearance task in the palm's null space): an obstacle 7 mm from
+    the forearm is pushed to at least 1.5 cm (``avoid_clearance`` 3 cm) while the palm stays
+    within 3 mm; without it the arm stays put. Kinematic: the joints are set, not simulated."""
+    import pybullet as pb
+
+    world.reset((0.30, -0.05, 0.70))
+    for _ in range(60):
+        world.set_palm_target(world.grasp_point())
+        world.step()
+    ik, c = world.ik, world.client
+    forearm = np.array(pb.getLinkState(world.robot, world.links["r_forearm"], physicsClientId=c)[4])
+    world.place_object("obstacle", (forearm[0], forearm[1] - 0.065, forearm[2]))
+    obstacle = world.objects["obstacle"]
+    q0, palm0, rot0 = world.reach_positions().copy(), world.palm_position(), world.palm_rotation()
+
+    def set_joints(q):
+        for j, v in zip(world._reach_idx, q, strict=True):
+            pb.resetJointState(world.robot, j, v, physicsClientId=c)
+        world._memo.clear()
+
+    def arm_clearance():
+        return min(
+            p[8]
+            for link in ik.arm_links
+            for p in pb.getClosestPoints(world.robot, obstacle, 0.1, link, physicsClientId=c)
+        )
+
+    before = arm_clearance()
+    assert 0.0 < before < 0.012
+    for avoid, low, high in ((None, before - 1e-4, before + 1e-4), (obstacle, 0.015, 0.05)):
+        set_joints(q0)
+        q = q0.copy()
+        for _ in range(80):
+            q = ik.update(q, palm0, None, rot0, avoid)
+            set_joints(q)
+        assert low <= arm_clearance() <= high, avoid
+        assert np.linalg.norm(world.palm_position() - palm0) < 0.003
+    set_joints(q0)
+
+
+def test_the_hand_guard_stops_the_hand_at_the_perceived_obstacle_and_only_there(world):
+    """``guard_clearance`` (the IK's hand task, stacked with the palm's): a palm target 4 cm
+    inside the *perceived* obstacle (:meth:`World.set_obstacle_estimate`, a body nothing
+    collides with) leaves the hand links at least ~guard_clearance from it, while without the
+    guard the hand goes into it; the guard reads the estimate, not the simulator's obstacle
+    (parked). Kinematic: the joints are set, not simulated."""
+    import pybullet as pb
+
+    world.reset((0.30, -0.05, 0.70))
+    for _ in range(60):
+        world.set_palm_target(world.grasp_point())
+        world.step()
+    ik, c = world.ik, world.client
+    assert ik.config.guard_clearance > 0.0 and ik.hand_links
+    palm0, rot0 = world.palm_position(), world.palm_rotation()
+    q0 = world.reach_positions().copy()
+    radius = world.config.obstacle.radius
+    est = palm0 + np.array([radius + 0.03, 0.0, 0.0])  # in front of the palm, along +x
+    world.set_obstacle_estimate(est)
+    assert not world.object_present("obstacle")
+    ghost = world.obstacle_estimate
+    goal = palm0 + np.array([0.07, 0.0, 0.0])  # 4 cm past the estimate's near surface
+
+    def set_joints(q):
+        for j, v in zip(world._reach_idx, q, strict=True):
+            pb.resetJointState(world.robot, j, v, physicsClientId=c)
+        world._memo.clear()
+
+    def hand_clearance():
+        pts = pb.getClosestPoints(world.robot, ghost, 0.2, physicsClientId=c)
+        return min(p[8] for p in pts if p[3] in ik.hand_links)
+
+    reached = {}
+    for avoid in (None, ghost):
+        set_joints(q0)
+        q = q0.copy()
+        for _ in range(120):
+            q = ik.update(q, goal, None, rot0, avoid, arm=False)
+            set_joints(q)
+        reached[avoid is not None] = (hand_clearance(), world.palm_position())
+    unguarded, guarded = reached[False][0], reached[True][0]
+    assert unguarded < 0.0  # the hand in the obstacle without the guard
+    assert guarded > 0.5 * ik.config.guard_clearance, guarded
+    # the guard holds the palm back along the push only: it still moves toward the goal
+    assert reached[True][1][0] - palm0[0] > 0.005
+    world.set_obstacle_estimate(None)
+    set_joints(q0)
+
+
+def test_the_grasp_posture_puts_the_palm_at_the_grasp_point_and_leaves_the_robot_as_it_was(world):
+    """:meth:`World.grasp_posture`: the palm IK iterated kinematically reaches the grasp point
+    (within 2 mm, in the grasp rotation) from the home posture, and the robot's joints are the
+    ones it had before; a goal out of the arm's reach raises."""
+    world.reset((0.28, -0.06, 0.68))
+    q_home, palm_home = world.reach_positions().copy(), world.palm_position()
+    goal = world.grasp_point()
+    assert np.linalg.norm(palm_home - goal) > 0.1  # the home palm is far from it
+    q = world.grasp_posture()
+    np.testing.assert_allclose(world.reach_positions(), q_home, atol=1e-9)
+    with world.posed(q):
+        assert np.linalg.norm(world.palm_position() - goal) <= 0.002
+        rot = world.grasp_rotation(world.config.approach_yaw)
+        assert np.linalg.norm(world.palm_rotation() - rot) < 0.1
+    np.testing.assert_allclose(world.palm_position(), palm_home, atol=1e-9)
+    world.reset((0.95, -0.06, 0.68))  # 95 cm in front of the robot
+    with pytest.raises(RuntimeError, match="grasp posture"):
+        world.grasp_posture()
+
+
+def test_unknown_clearance_modes_are_errors(world):
+    """``keep_clear`` of :meth:`World.set_palm_target` and ``arm_clearance`` of the controller
+    name their known values."""
+    from dataclasses import replace
+
+    from sim.robot.controller import ControllerConfig
+    from stages.validate import ValidateConfig
+
+    world.reset((0.30, -0.05, 0.70))
+    with pytest.raises(ValueError, match="'off', 'hand' or 'arm'"):
+        world.set_palm_target(world.grasp_point(), keep_clear="sometimes")
+    ccfg = config("validate", ValidateConfig).trial.controller
+    assert isinstance(ccfg, ControllerConfig)
+    with pytest.raises(ValueError, match="'off', 'grasp' or 'always'"):
+        replace(ccfg, arm_clearance="sometimes")

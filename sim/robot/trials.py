@@ -12,22 +12,36 @@ Scenarios (the target at a seeded random position in a 15 cm cube of the workspa
   sixth of its footprint, all heights);
 * ``target_perturbed``: the target jumps by ``jump_distance`` (seeded direction) once the palm
   has covered a seeded fraction ``jump_progress`` of its way (so always while it moves);
-* ``obstacle_perturbed``: the obstacle stands as in ``obstacle`` and, once the palm has covered
-  a seeded fraction ``obstacle_jump_progress`` of its start distance to the grasp point (the
-  same rule for every method, so early that the hand is still moving), jumps back onto the
-  path: by the layout rule that consults no model (:func:`obstacle_on_segment`), on the
-  straight horizontal segment from the palm's position at the jump to the grasp point, at a
-  seeded fraction ``obstacle_jump_fraction`` of it, a seeded ``obstacle_jump_side_offset``
+* ``obstacle_perturbed``: the obstacle stands as in ``obstacle`` and, at a seeded time
+  ``obstacle_jump_time`` after the start (the same rule for every method; a clock, not the
+  distance covered, which a detour away from the target leaves near zero until the hand turns
+  toward it, so that a jump at a fraction of it fell in the last part of the reach), jumps back
+  onto the path: by the layout rule that consults no model (:func:`obstacle_on_segment`), on
+  the straight horizontal segment from the palm's position at the jump to the grasp point, at
+  a seeded fraction ``obstacle_jump_fraction`` of it, a seeded ``obstacle_jump_side_offset``
   beside it. The plan is made again for its new place, in the hand's way.
 
-A jump that cannot land as drawn (outside the workspace, onto the hand or the target) is
-redrawn. The controller sees objects only through the eye camera (:mod:`sim.robot.perception`),
-so a jump reaches it one frame period and one frame of detection delay later.
+A jump that cannot land as drawn (outside the workspace, onto the hand, the target or the
+robot in its grasp posture) is redrawn. The obstacle's is redrawn first by the rule itself,
+then, when none of ``max_layout_draws`` draws is admissible (a palm-to-grasp segment too
+short for the fraction rule to keep ``obstacle_jump_to_target`` from the target and
+``obstacle_jump_clearance`` from the robot, or the old place where the rule would put it), by
+``max_layout_draws`` seeded draws on the same segment with the side offset on either side and
+the fraction clamped to where the place comes ``obstacle_jump_to_target`` near the target
+axis, then as many with the offset up to ``obstacle_jump_redraw_offset``
+(:func:`_obstacle_jump`; still between the hand and the target, the draws of a trial whose
+rule finds a place unchanged). An obstacle jump that finds no admissible place in any is
+tried again at the next control step (its place redrawn), as long as the hand still moves
+(faster than ``controller.approach.still_speed``) in the reach, so that every perturbed trial
+jumps while the hand moves or ends as an ``error`` (its cause: the palm-to-grasp distance and
+the rejected draws by condition). The controller sees objects only through the eye camera
+(:mod:`sim.robot.perception`), so a jump reaches it one frame period and one frame of
+detection delay later.
 
-Layout draws read only the home posture of a reset world (palm, grasp point), which is the
-same bit for bit with or without a rebuild of the simulation (checked in
-``tests/test_robot_world.py``), so they skip the rebuild; every plan and every trial runs in a
-freshly built simulation (an obstacle trial in the one its layout's plan was made in, which
+Obstacle layouts read the home posture (palm, grasp point) of the trial's own freshly built
+simulation (after a reset without a rebuild it depends on the trials run before in the
+process by ~1e-8 m, and so did the first trial of a process); every plan and every trial runs
+in a freshly built simulation (an obstacle trial in the one its layout was drawn in, which
 nothing has stepped or moved since: a second rebuild would give the same bits).
 
 Success: grasped and lifted by physics alone (:class:`sim.robot.grasp_check.GraspMonitor`:
@@ -53,7 +67,7 @@ from numpy.typing import NDArray
 
 from models.cds import CDS, convergence_lag
 from models.rest_posture import RestPostureModel
-from sim.robot.controller import CDSController, ControllerConfig
+from sim.robot.controller import CDSController, ControllerConfig, hand_extents
 from sim.robot.grasp_check import GraspCriteria, GraspMonitor
 from sim.robot.world import World, WorldConfig
 
@@ -134,19 +148,25 @@ class TrialConfig:
     #: a seeded fraction ``jump_progress`` of its start distance to the grasp point
     jump_progress: tuple[float, float]
     jump_distance: tuple[float, float]
-    #: obstacle_perturbed: once the palm has covered a seeded fraction ``obstacle_jump_progress``
-    #: of its start distance to the grasp point, the obstacle jumps onto the horizontal segment
-    #: from the palm (then) to the grasp point, at a seeded fraction ``obstacle_jump_fraction``
-    #: of it and ``obstacle_jump_side_offset`` (m) beside it (:func:`obstacle_on_segment`);
-    #: redrawn until it lands on the table, at least ``obstacle_jump_clearance`` (m) from every
-    #: robot link, ``obstacle_jump_to_target`` (m) from the target axis and
-    #: ``obstacle_jump_min`` (m) from where it stood
-    obstacle_jump_progress: tuple[float, float]
+    #: obstacle_perturbed: at a seeded time ``obstacle_jump_time`` (s after the start, while
+    #: the hand moves), the obstacle jumps onto the horizontal segment from the palm (then) to
+    #: the grasp point, at a seeded fraction ``obstacle_jump_fraction`` of it and
+    #: ``obstacle_jump_side_offset`` (m) beside it (:func:`obstacle_on_segment`); redrawn until
+    #: it lands on the table, at least ``obstacle_jump_clearance`` (m) from every robot link,
+    #: ``obstacle_jump_to_target`` (m) from the target axis and ``obstacle_jump_min`` (m) from
+    #: where it stood; none in ``max_layout_draws``: as many seeded redraws with the offset on
+    #: either side and the fraction clamped to keep ``obstacle_jump_to_target``, then as many
+    #: with the offset up to ``obstacle_jump_redraw_offset`` (m) on either side (none in them
+    #: either: tried again at the next control step); every draw also keeps
+    #: ``obstacle_jump_grasp_clearance`` (m) from the robot in its grasp posture
+    obstacle_jump_time: tuple[float, float]
     obstacle_jump_fraction: tuple[float, float]
     obstacle_jump_side_offset: tuple[float, float]
     obstacle_jump_clearance: float
     obstacle_jump_to_target: float
     obstacle_jump_min: float
+    obstacle_jump_redraw_offset: float
+    obstacle_jump_grasp_clearance: float
     max_layout_draws: int
     #: obstacle layouts (a rule that consults no model): the obstacle's axis stands on the
     #: horizontal segment from the start palm to the grasp point, at this fraction of its
@@ -195,8 +215,10 @@ class Layout:
 
     target: NDArray[np.float64]
     obstacle: NDArray[np.float64] | None = None
-    #: the fraction of the way (to the grasp point) at which the object jumps
+    #: the fraction of the way (to the grasp point) at which the target jumps
     jump_progress: float | None = None
+    #: the time (s after the start) at which the obstacle jumps
+    jump_time: float | None = None
     #: the world was rebuilt and reset with this target for the layout's own plan and nothing
     #: has stepped or moved since: the trial starts in it (a rebuild would give the same bits)
     fresh: bool = False
@@ -258,15 +280,17 @@ def layout(
         return Layout(target)
     if scenario == "target_perturbed":
         return Layout(target, jump_progress=float(rng.uniform(*cfg.jump_progress)))
-    world.reset(target, rebuild=False)  # the home posture only is read (module docstring)
+    # the trial's own world: rebuilt, so that the home posture read here does not depend on the
+    # trials run before in the process (after a reset without a rebuild it differs by ~1e-8 m)
+    world.reset(target, rebuild=True)
     start, goal = world.palm_position(), world.grasp_point()
     fraction = float(rng.uniform(*cfg.obstacle_fraction))
     side = float(rng.uniform(*cfg.obstacle_side_offset))
     obstacle = obstacle_on_segment(start, goal, fraction, side)
     if scenario == "obstacle":
-        return Layout(target, obstacle=obstacle)
-    progress = float(rng.uniform(*cfg.obstacle_jump_progress))
-    return Layout(target, obstacle=obstacle, jump_progress=progress)
+        return Layout(target, obstacle=obstacle, fresh=True)
+    jump_time = float(rng.uniform(*cfg.obstacle_jump_time))
+    return Layout(target, obstacle=obstacle, jump_time=jump_time, fresh=True)
 
 
 def _layout_on_predicted_path(
@@ -313,8 +337,8 @@ def _layout_on_predicted_path(
     obstacle = np.array([path[k, 0] + float(rng.uniform(*cfg.obstacle_offset)), c_y])
     if scenario == "obstacle":
         return Layout(target, obstacle=obstacle, fresh=True)
-    progress = float(rng.uniform(*cfg.obstacle_jump_progress))
-    return Layout(target, obstacle=obstacle, jump_progress=progress, fresh=True)
+    jump_time = float(rng.uniform(*cfg.obstacle_jump_time))
+    return Layout(target, obstacle=obstacle, jump_time=jump_time, fresh=True)
 
 
 def _target_jump(world: World, rng: np.random.Generator, cfg: TrialConfig) -> NDArray[np.float64]:
@@ -340,14 +364,63 @@ def _target_jump(world: World, rng: np.random.Generator, cfg: TrialConfig) -> ND
     raise RuntimeError(f"no admissible target jump in {cfg.max_layout_draws} draws")
 
 
-def _obstacle_jump(world: World, rng: np.random.Generator, cfg: TrialConfig) -> NDArray[np.float64]:
+def _fraction_before(
+    start: NDArray[np.float64],
+    goal: NDArray[np.float64],
+    side_offset: float,
+    centre: NDArray[np.float64],
+    radius: float,
+) -> float | None:
+    """The largest fraction ``f`` in [0, 1] of the horizontal segment ``start`` -> ``goal`` such
+    that every place :func:`obstacle_on_segment` gives (``side_offset`` beside it) from the
+    start up to ``f`` is at least ``radius`` (m) from ``centre`` (x, y); None when the start's
+    place itself is nearer."""
+    seg = np.asarray(goal, dtype=float)[:2] - np.asarray(start, dtype=float)[:2]
+    length2 = float(seg @ seg)
+    a = obstacle_on_segment(start, goal, 0.0, side_offset) - np.asarray(centre, dtype=float)[:2]
+    c = float(a @ a) - radius * radius
+    if c < 0.0:
+        return None
+    # |a + f seg| = radius: f^2 |seg|^2 + 2 f (a . seg) + c = 0, both roots of one sign (c >= 0)
+    b = float(a @ seg)
+    disc = b * b - length2 * c
+    if b >= 0.0 or disc < 0.0:  # moving away from the centre, or passing farther than radius
+        return 1.0
+    return min((-b - math.sqrt(disc)) / length2, 1.0)
+
+
+def _obstacle_jump(
+    world: World,
+    rng: np.random.Generator,
+    cfg: TrialConfig,
+    rejected: dict[str, int] | None = None,
+    grasp_q: NDArray[np.float64] | None = None,
+) -> NDArray[np.float64] | None:
     """A new obstacle centre (x, y) for a perturbation, by the model-free layout rule
     (:func:`obstacle_on_segment`) on the horizontal segment from the palm (now) to the grasp
-    point: at a seeded fraction ``obstacle_jump_fraction`` of it, ``obstacle_jump_side_offset``
-    beside it. Redrawn until it stands on the table, at least ``obstacle_jump_clearance`` from
-    every robot link (the obstacle is tried there), ``obstacle_jump_to_target`` from the target
-    axis and ``obstacle_jump_min`` from its old place; a RuntimeError after
-    ``max_layout_draws`` (the obstacle back where it stood)."""
+    point, admissible when it stands on the table, at least ``obstacle_jump_clearance`` from
+    every robot link (the obstacle is tried there) and ``obstacle_jump_grasp_clearance`` from
+    every link of the robot in its grasp posture ``grasp_q`` when given
+    (:meth:`World.grasp_posture`, the robot's own kinematics: a place the grasp itself reaches
+    cannot be avoided), ``obstacle_jump_to_target`` from the target axis and
+    ``obstacle_jump_min`` from its old place.
+
+    First ``max_layout_draws`` draws of the rule: a seeded fraction ``obstacle_jump_fraction``
+    of the segment, ``obstacle_jump_side_offset`` to its right. When none is admissible (a
+    segment too short for the fraction rule to keep ``obstacle_jump_to_target``, or the old
+    place where the rule would put it), ``max_layout_draws`` seeded redraws on the same
+    segment, still between the hand and the target: the offset on either side (a seeded sign
+    times a seeded ``obstacle_jump_side_offset``), the fraction a seeded
+    ``obstacle_jump_fraction`` clamped to at most the one where the place comes
+    ``obstacle_jump_to_target`` near the target axis (:func:`_fraction_before`); when none of
+    those either, ``max_layout_draws`` more with the offset uniform in
+    +-``obstacle_jump_redraw_offset`` (the body's side can be too cramped, the rule's side
+    blocked by the old place). A trial whose rule draws find a place draws the same numbers as
+    without the redraws, and one whose first redraws find one as without the wider ones.
+
+    None when none finds one (the obstacle back where it stood: the caller tries again
+    later). ``rejected``: counts of the rejected draws by condition (``table``, ``to_target``,
+    ``moved``, ``clearance``, ``grasp_posture``) are added to it."""
     wc = world.config
     old = world.object_position("obstacle")[:2]
     palm = world.palm_position()
@@ -355,21 +428,56 @@ def _obstacle_jump(world: World, rng: np.random.Generator, cfg: TrialConfig) -> 
     tgt = world.object_position("target")[:2]
     half = np.asarray(wc.table_size[:2]) / 2.0 - wc.obstacle.radius
     centre = np.asarray(wc.table_center_xy)
-    for _ in range(cfg.max_layout_draws):
+    counts = rejected if rejected is not None else {}
+
+    def reject(new: NDArray[np.float64]) -> str | None:
+        if np.any(np.abs(new - centre) > half):
+            return "table"
+        if float(np.hypot(*(new - tgt))) < cfg.obstacle_jump_to_target:
+            return "to_target"
+        if float(np.hypot(*(new - old))) < cfg.obstacle_jump_min:
+            return "moved"
+        world.place_object("obstacle", new)
+        if world.min_distance("robot", "obstacle", 0.5) < cfg.obstacle_jump_clearance:
+            return "clearance"
+        if grasp_q is not None:
+            with world.posed(grasp_q):
+                d = world.min_distance("robot", "obstacle", 0.5)
+                if d < cfg.obstacle_jump_grasp_clearance:
+                    return "grasp_posture"
+        return None
+
+    def admissible(new: NDArray[np.float64]) -> bool:
+        why = reject(new)
+        if why is not None:
+            counts[why] = counts.get(why, 0) + 1
+        return why is None
+
+    for _ in range(cfg.max_layout_draws):  # the rule
         fraction = float(rng.uniform(*cfg.obstacle_jump_fraction))
         side = float(rng.uniform(*cfg.obstacle_jump_side_offset))
         new = obstacle_on_segment(palm, goal, fraction, side)
-        if np.any(np.abs(new - centre) > half):
+        if admissible(new):
+            return new
+    # the redraws: either side, the fraction no nearer the target than obstacle_jump_to_target
+    # (a micrometre inside, against rounding); then a wider offset
+    wide = cfg.obstacle_jump_redraw_offset
+    for k in range(2 * cfg.max_layout_draws):
+        if k < cfg.max_layout_draws:
+            sign = 1.0 if rng.random() < 0.5 else -1.0
+            side = sign * float(rng.uniform(*cfg.obstacle_jump_side_offset))
+        else:
+            side = float(rng.uniform(-wide, wide))
+        fraction = float(rng.uniform(*cfg.obstacle_jump_fraction))
+        cap = _fraction_before(palm, goal, side, tgt, cfg.obstacle_jump_to_target + 1e-6)
+        if cap is None:
+            counts["to_target"] = counts.get("to_target", 0) + 1
             continue
-        if float(np.hypot(*(new - tgt))) < cfg.obstacle_jump_to_target:
-            continue
-        if float(np.hypot(*(new - old))) < cfg.obstacle_jump_min:
-            continue
-        world.place_object("obstacle", new)
-        if world.min_distance("robot", "obstacle", 0.5) >= cfg.obstacle_jump_clearance:
+        new = obstacle_on_segment(palm, goal, min(fraction, cap), side)
+        if admissible(new):
             return new
     world.place_object("obstacle", old)
-    raise RuntimeError(f"no admissible obstacle jump in {cfg.max_layout_draws} draws")
+    return None
 
 
 def _link_poses(world: World) -> NDArray[np.float64]:
@@ -430,6 +538,9 @@ def run_trial(
     links: list[NDArray[np.float64]] = []
     events: list[dict[str, Any]] = []
     try:
+        # the hand's footprints are cached per world, computed by moving the fingers and back:
+        # done before the trial's reset, so that a process's first trial runs like the others
+        hand_extents(world, ccfg)
         lay = layout(world, spec.scenario, rng, cfg, models)
         if not lay.fresh:
             world.reset(lay.target, rebuild=True)
@@ -442,28 +553,45 @@ def run_trial(
         if lay.obstacle is not None:
             row["obstacle_x"], row["obstacle_y"] = (float(v) for v in lay.obstacle)
         jump_tick = None
+        jump_rejected: dict[str, int] = {}  # obstacle jump draws, by condition
+        grasp_q = None  # the robot's grasp posture, for the obstacle jump's admissible places
         clearance = math.inf
         reach_end = None
         lift_start = None
         result = None
         # the perturbation fires once the palm has covered a seeded fraction of its start
-        # distance to the grasp point (the same rule with or without obstacle handling)
+        # distance to the grasp point (target_perturbed), the obstacle at a seeded time
+        # (obstacle_perturbed): the same rules with or without obstacle handling
         jump_ref = world.grasp_point()
         jump_d0 = float(np.linalg.norm(world.palm_position() - jump_ref))
+        palm_before = world.palm_position()
         while result is None and world.time < cfg.timeout_s:
             if lay.jump_progress is not None and jump_tick is None and ctl.phase == "reach":
                 left = float(np.linalg.norm(world.palm_position() - jump_ref))
                 if left <= (1.0 - lay.jump_progress) * jump_d0:
-                    if spec.scenario == "target_perturbed":
-                        new = _target_jump(world, rng, cfg)
-                        world.place_object("target", new)
-                        monitor.rebase()
-                        events.append({"t": world.time, "kind": "target_jump", "to": new})
-                    else:
-                        world.place_object("obstacle", _obstacle_jump(world, rng, cfg))
-                        to = world.object_position("obstacle")
-                        events.append({"t": world.time, "kind": "obstacle_jump", "to": to})
+                    new = _target_jump(world, rng, cfg)
+                    world.place_object("target", new)
+                    monitor.rebase()
+                    events.append({"t": world.time, "kind": "target_jump", "to": new})
                     jump_tick = ctl.tick
+            if lay.jump_time is not None and jump_tick is None and world.time >= lay.jump_time:
+                speed = float(np.linalg.norm(world.palm_position() - palm_before)) / world.dt
+                if ctl.phase != "reach" or speed < ccfg.approach.still_speed:
+                    seg = float(np.hypot(*(world.grasp_point() - world.palm_position())[:2]))
+                    raise RuntimeError(
+                        f"no admissible obstacle jump from {lay.jump_time:.2f} s while the "
+                        f"hand moved (until {world.time:.2f} s; palm-to-grasp {seg:.3f} m, "
+                        f"draws rejected: {jump_rejected})"
+                    )
+                if grasp_q is None:
+                    grasp_q = world.grasp_posture()
+                new = _obstacle_jump(world, rng, cfg, jump_rejected, grasp_q)
+                if new is not None:  # else: tried again at the next control step
+                    world.place_object("obstacle", new)
+                    to = world.object_position("obstacle")
+                    events.append({"t": world.time, "kind": "obstacle_jump", "to": to})
+                    jump_tick = ctl.tick
+            palm_before = world.palm_position()
             rec = ctl.step()
             world.step(clearance_below=clearance)  # distances only resolved below it
             result = monitor.update()
