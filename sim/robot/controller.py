@@ -175,6 +175,11 @@ class ControllerConfig:
             )
 
 
+#: m: a refinement's plan replaces an unclear re-plan's when its predicted clearance is this
+#: much larger (or it keeps hand_clearance): less would switch via-points for noise
+REFINE_GAIN_M = 0.002
+
+
 def model_references(cds: CDS) -> tuple[NDArray[np.float64], float]:
     """The model's typical start arm state (3,) (the eye-arm coupling at the largest gaze error
     of its components, anchored) and the norm of the hand state there (the opening unit)."""
@@ -297,7 +302,12 @@ class CDSController:
             phase=self.eye_phase,
         )  # fmt: skip
 
-    def _replan(self, objects: dict[str, NDArray[np.float64]]) -> None:
+    def _replan(self, objects: dict[str, NDArray[np.float64]], part: int | None = None) -> bool:
+        """Plan from the current state (the first plan, or a re-plan in mid-reach). ``part``: a
+        refinement, the ``part``-th part of a mid-reach re-plan's candidates
+        (:meth:`~sim.robot.via_planning.ReachPlanner.plan`), adopted only when it keeps
+        ``hand_clearance`` or :data:`REFINE_GAIN_M` more than the plan. Returns whether the
+        plan was adopted."""
         w = self.world
         if "target" not in objects:
             raise RuntimeError("the eye camera has not detected the target (outside its field)")
@@ -309,8 +319,14 @@ class CDSController:
         if not first:  # the reach goes on in a frame toward the new goal, at the same scale
             smap = self._smap(self.p_ref, self.grasp_goal)
             reach = (smap, smap.arm_to_model(self.p_ref - self.grasp_goal))
-        self.plan: Plan = self.planner.plan(scene, reach)
+        plan = self.planner.plan(scene, reach, 0 if part is None else part)
         self.plan_ms.append(1e3 * (time.process_time() - t0))
+        if part is not None:
+            if plan.via is None:
+                return False
+            if plan.clearance < self.plan.clearance + REFINE_GAIN_M and not plan.clear:
+                return False
+        self.plan: Plan = plan
         self.n_plans += 1
         self.collisions.append(self.plan.collision)
         if self.plan.via is not None:
@@ -323,6 +339,7 @@ class CDSController:
         else:
             self._enter_segment(2, self.grasp_goal, rescale=first)
             self.hand_attr = np.asarray(self.config.hand.contact, dtype=float)
+        return True
 
     def _enter_segment(
         self, segment: int, attractor: NDArray[np.float64], rescale: bool = False
@@ -366,6 +383,10 @@ class CDSController:
         self.plan_clearances: list[float] = []
         self.plan_clears: list[bool] = []
         self.replan_ticks: list[int] = []
+        #: ticks at which a refinement's plan replaced a re-plan's (:meth:`_refine_step`)
+        self.refine_ticks: list[int] = []
+        #: the next part of a mid-reach re-plan's candidates to try, None: nothing to refine
+        self._refine: int | None = None
         self.segment_ticks: list[int] = []
         self.tick = 0
         self.hand_attr = np.asarray(self.config.hand.contact, dtype=float)
@@ -402,6 +423,10 @@ class CDSController:
             self.hand_released = self.plan.via is None
             self.replan_ticks.append(self.tick)
             replanned = True
+            unclear = self.plan.via is not None and not self.plan.clear
+            self._refine = 1 if unclear and cfg.planning.replan_stride > 1 else None
+        elif self._refine is not None:
+            self._refine_step(objects)
         target = objects["target"]
         self.grasp_goal = w.grasp_point(centre=target)
         if self.phase == "reach":
@@ -425,6 +450,7 @@ class CDSController:
             "phase": self.phase,
             "segment": self.segment,
             "replanned": replanned,
+            "refined": bool(self.refine_ticks) and self.refine_ticks[-1] == self.tick,
             "ctrl_ms": ctrl_ms,
             "palm": palm,
             "palm_ref": self.p_ref.copy(),
@@ -443,6 +469,25 @@ class CDSController:
         }
         self.tick += 1
         return rec
+
+    def _refine_step(self, objects: dict[str, NDArray[np.float64]]) -> None:
+        """A re-plan in mid-reach tried one part of its candidates (one control period's
+        compute) and kept none clear: the next part, from the current state, one per control
+        period while the reach is in segment 1; a plan that keeps ``hand_clearance``, or
+        :data:`REFINE_GAIN_M` more than the current one, replaces it (until one is clear or
+        every part was tried)."""
+        if self.phase != "reach" or self.segment != 1:
+            self._refine = None
+            return
+        if self._replan(objects, self._refine):
+            self.hand_released = self.plan.via is None
+            self.refine_ticks.append(self.tick)
+            if self.plan.clear:
+                self._refine = None
+                return
+        self._refine += 1
+        if self._refine >= self.planner.replan_parts():
+            self._refine = None
 
     def _keep_clear(self) -> str:
         """The IK's clearance tasks now (:meth:`World.set_palm_target`): none without obstacle

@@ -34,7 +34,10 @@ footprint instead of a point:
    check last.
 4. A re-plan in mid-reach (an object moved) must fit one control period: it tries the side of
    the predicted collision only, with the pre-shape, and every ``replan_stride``-th shift and
-   distance (a quarter of the candidates of a first plan, at most 16 with the defaults).
+   distance (a quarter of the candidates of a first plan, at most 16 with the defaults). The
+   rest are its other parts (``part``, :meth:`ReachPlanner.replan_parts`): the other offsets
+   of that grid, the flexed hand, the other sides, one part per control period after it (the
+   controller's refinement, :mod:`sim.robot.controller`).
 
 The hand adaptation of the paper is the flexed obstacle configuration held from the start of
 segment 1 to the release point (the configuration at the predicted closest point; the
@@ -450,10 +453,21 @@ class ReachPlanner:
         return score, seg1, seg2, releases
 
     # -- plan -----------------------------------------------------------------------------------
-    def plan(self, scene: Scene, reach: tuple[StateMap, NDArray[np.float64]] | None) -> Plan:
+    def replan_parts(self) -> int:
+        """How many parts a re-plan in mid-reach is cut into (``plan(..., part=k)``): each
+        side, each hand shape, each of the ``replan_stride``**2 offsets of the strided grid."""
+        st = max(1, self.cfg.replan_stride)
+        return len(_allowed(self.cfg.directions)) * 2 * st * st
+
+    def plan(
+        self, scene: Scene, reach: tuple[StateMap, NDArray[np.float64]] | None, part: int = 0
+    ) -> Plan:
         """Plan the reach from ``scene``. ``reach``: the current reach frame and model arm
         state when the free reach continues (a re-plan in mid-reach); None when it starts a new
-        segment from the palm."""
+        segment from the palm. ``part`` (a re-plan in mid-reach only, ``0 <= part <
+        replan_parts()``): which part of the candidates it tries; 0, the side of the predicted
+        collision with the pre-shape on the grid's first offset, then the other offsets, the
+        flexed hand, the other sides."""
         cfg = self.cfg
         goal = np.asarray(scene.goal, dtype=float)
         objects = {k: np.asarray(v, dtype=float).copy() for k, v in scene.objects.items()}
@@ -481,8 +495,15 @@ class ReachPlanner:
         # a re-plan in mid-reach must fit one control period: the side of the predicted
         # collision only, the hand in its pre-shape, every replan_stride-th shift and distance
         replan = reach is not None and cfg.replan_stride > 1
+        st = cfg.replan_stride
+        offsets = [(0, 0), (st // 2, st // 2)] + [
+            (i, j) for i in range(st) for j in range(st) if (i, j) not in ((0, 0), (st // 2,) * 2)
+        ]
+        parts = [(s, f, o) for s in sides for f in (False, True) for o in offsets]
         if replan:
-            sides = sides[:1]
+            if not 0 <= part < len(parts):
+                raise ValueError(f"part {part}: a re-plan has {len(parts)} parts")
+            sides = [parts[part][0]]
         best = None
         n_cand = 0
         for side in sides:
@@ -491,12 +512,12 @@ class ReachPlanner:
             ws = ws / max(float(np.hypot(*ws)), 1e-9)
             # the pre-shape first: the flexed hand must open again between the obstacle and
             # the target, which few layouts leave room for
-            for flexed in (False,) if replan else (False, True):
+            for flexed in (parts[part][1],) if replan else (False, True):
                 fp = self.hands.obstacle if flexed else self.hands.reach
                 vias = self.candidates(cyl, side, ws, height, fp)
                 if replan:
-                    st = cfg.replan_stride
-                    vias = vias.reshape(-1, cfg.via_steps, 3)[::st, ::st].reshape(-1, 3)
+                    i0, j0 = parts[part][2]
+                    vias = vias.reshape(-1, cfg.via_steps, 3)[i0::st, j0::st].reshape(-1, 3)
                 score, seg1, seg2, rel = self.evaluate(scene, cyl, vias, flexed)
                 n_cand += len(vias)
                 ok = np.flatnonzero(score >= cfg.hand_clearance)
