@@ -316,6 +316,30 @@ def test_replan_search_fits_a_control_period(cds):
     assert not again.flexed and again.collision.side == first.collision.side
 
 
+def test_replan_parts_cover_every_candidate_of_a_first_plan_once(cds):
+    """The parts of a re-plan in mid-reach (``plan(..., part=k)``, one per control period in the
+    controller's refinement) split the first plan's candidates: each side and hand shape, the
+    strided grid at each offset; together they try every candidate once, part 0 being the
+    re-plan's own; a part out of range is an error."""
+    cfg = dataclasses.replace(_planning(forward_model="lookup"), d_safety=0.071)
+    planner = _planner(cds, cfg)
+    free = planner.plan(_scene([]), None)
+    mid = free.path[len(free.path) // 2]
+    scene = _scene([Cylinder((mid[0], mid[1], 0.70), 0.02, 0.20)])
+    smap = segment_frame(scene.palm, scene.goal, planner.arm_ref, None)
+    reach = (smap, smap.arm_to_model(scene.palm - scene.goal))
+    n = planner.replan_parts()
+    parts = [planner.plan(scene, reach, k) for k in range(n)]
+    again = planner.plan(scene, reach)
+    np.testing.assert_array_equal(parts[0].via, again.via)
+    per_side = len(cfg.via_shifts) * cfg.via_steps * 2  # both hand shapes
+    assert sum(p.n_candidates for p in parts) == per_side * n // (2 * cfg.replan_stride**2)
+    assert {p.flexed for p in parts} == {False, True}
+    assert len({p.collision.side for p in parts}) == n // (2 * cfg.replan_stride**2)
+    with pytest.raises(ValueError, match="parts"):
+        planner.plan(scene, reach, n)
+
+
 def test_preshape_plan_keeps_the_hand_off_the_target(cds):
     """A via-point candidate whose segment 1 sweeps the hand through the target scores below
     the hand clearance, however clear of the obstacle it is."""
