@@ -409,7 +409,10 @@ validate:
         via_step: 0.015         # m, via-point candidates: distances this far apart...
         via_steps: 8            # ... this many per shift ...
         via_shifts: [0.0, 0.02, 0.04, 0.06, 0.08]   # ... shifted this far (m) along the reach
-        replan_stride: 2        # re-plans in mid-reach: one side, pre-shape, every 2nd candidate
+        # re-plans in mid-reach: one side, pre-shape, every 2nd candidate; when none of them is
+        # clear, the other parts (grid offsets, the flexed hand, the other sides), one per
+        # control period, until one is (sim.robot.controller: the refinement)
+        replan_stride: 2
         transition_s: 0.6       # s, the fingers change closure within this time
         enabled: true           # obstacle handling (method cds_no_avoidance switches it off)
         forward_model: lookup   # lookup (tabulated, real time) | euler | multirate (peers)

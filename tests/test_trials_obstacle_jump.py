@@ -63,6 +63,15 @@ def _assert_on_the_way(cfg, palm, goal, target, old, new, tol=1e-9):
     assert np.hypot(*(new - np.asarray(old)[:2])) >= cfg.obstacle_jump_min - 1e-9
 
 
+def _reset_with_the_obstacle_off_the_way(world, target):
+    """The world reset with ``target``, the obstacle well off the way (beyond the target, away
+    from the body); returns its place (x, y)."""
+    world.reset(target, rebuild=False)
+    old = np.asarray(target)[:2] + np.array([0.12, 0.05])
+    world.place_object("obstacle", old)
+    return old
+
+
 def test_segment_coords_invert_the_layout_rule():
     start, goal = np.array([0.2, -0.25, 0.7]), np.array([0.25, 0.0, 0.7])
     p = obstacle_on_segment(start, goal, 0.4, 0.03)
@@ -79,11 +88,8 @@ def test_obstacle_jump_lands_on_the_palm_to_grasp_segment():
     with World(cfg.world) as world:
         for _ in range(6):
             target = rng.uniform(lo, lo + cfg.workspace_size)
-            world.reset(target, rebuild=False)
+            old = _reset_with_the_obstacle_off_the_way(world, target)
             palm, goal = world.palm_position(), world.grasp_point()
-            # the obstacle first stands well off the way (beyond the target, away from the body)
-            old = np.asarray(target)[:2] + np.array([0.12, 0.05])
-            world.place_object("obstacle", old)
             new = _obstacle_jump(world, rng, cfg)
             _assert_on_the_way(cfg, palm, goal, target, old, new)
             world.place_object("obstacle", new)
@@ -143,9 +149,7 @@ def test_obstacle_jump_without_an_admissible_place_returns_none_and_restores():
     lo = np.asarray(cfg.workspace_lo)
     with World(cfg.world) as world:
         target = lo + cfg.workspace_size / 2.0
-        world.reset(target, rebuild=False)
-        old = np.asarray(target)[:2] + np.array([0.12, 0.05])
-        world.place_object("obstacle", old)
+        old = _reset_with_the_obstacle_off_the_way(world, target)
         assert _obstacle_jump(world, np.random.default_rng(0), cfg) is None
         np.testing.assert_allclose(world.object_position("obstacle")[:2], old, atol=1e-9)
 
@@ -167,9 +171,8 @@ def test_obstacle_jump_keeps_clear_of_the_robot_s_grasp_posture():
         rng = np.random.default_rng(5)
         for _ in range(5):
             target = rng.uniform(lo, lo + cfg.workspace_size)
-            world.reset(target, rebuild=False)
+            old = _reset_with_the_obstacle_off_the_way(world, target)
             grasp_q = world.grasp_posture()
-            old = np.asarray(target)[:2] + np.array([0.12, 0.05])
             for posture in (None, grasp_q):
                 world.place_object("obstacle", old)
                 new = _obstacle_jump(world, np.random.default_rng(1), cfg, grasp_q=posture)
@@ -255,9 +258,7 @@ def test_obstacle_jump_keeps_the_rule_s_draws_where_the_rule_finds_a_place():
     with World(cfg.world) as world:
         for k in range(5):
             target = rng.uniform(lo, lo + cfg.workspace_size)
-            world.reset(target, rebuild=False)
-            old = np.asarray(target)[:2] + np.array([0.12, 0.05])
-            world.place_object("obstacle", old)
+            _reset_with_the_obstacle_off_the_way(world, target)
             ref = _rule_only(world, np.random.default_rng(k), cfg)
             assert ref is not None
             new = _obstacle_jump(world, np.random.default_rng(k), cfg)
@@ -275,11 +276,9 @@ def test_obstacle_jump_clamps_the_fraction_on_a_segment_too_short_for_the_rule()
     cfg = replace(_cfg(), obstacle_jump_fraction=(0.6, 0.8), obstacle_jump_to_target=0.10)
     target = np.array([0.20, -0.13, 0.70])  # the cube's near right corner: the shortest reach
     with World(cfg.world) as world:
-        world.reset(target, rebuild=False)
+        old = _reset_with_the_obstacle_off_the_way(world, target)
         palm, goal = world.palm_position(), world.grasp_point()
         assert np.hypot(*(goal - palm)[:2]) < 0.16
-        old = target[:2] + np.array([0.12, 0.05])
-        world.place_object("obstacle", old)
         assert _rule_only(world, np.random.default_rng(0), cfg) is None
         rejected = {}
         new = _obstacle_jump(world, np.random.default_rng(0), cfg, rejected)
