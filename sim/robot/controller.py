@@ -319,7 +319,10 @@ class CDSController:
         if not first:  # the reach goes on in a frame toward the new goal, at the same scale
             smap = self._smap(self.p_ref, self.grasp_goal)
             reach = (smap, smap.arm_to_model(self.p_ref - self.grasp_goal))
-        plan = self.planner.plan(scene, reach, 0 if part is None else part)
+        if part is None:
+            plan = self.planner.plan(scene, reach)
+        else:  # the objects have not moved since the plan: its collision holds
+            plan = self.planner.plan(scene, reach, part, like=self.plan)
         self.plan_ms.append(1e3 * (time.process_time() - t0))
         if part is not None:
             if plan.via is None:

@@ -141,6 +141,9 @@ class Plan:
     n_candidates: int = 0
     #: the hand takes the obstacle configuration in segment 1 (else it keeps the pre-shape)
     flexed: bool = True
+    #: the obstacle, its predicted collision with the free reach and the palm's height at the
+    #: closest point: what a refinement of this plan reuses (``ReachPlanner.plan(like=...)``)
+    context: tuple[Cylinder, Collision, float] | None = None
 
 
 def segment_frame(
@@ -460,34 +463,45 @@ class ReachPlanner:
         return len(_allowed(self.cfg.directions)) * 2 * st * st
 
     def plan(
-        self, scene: Scene, reach: tuple[StateMap, NDArray[np.float64]] | None, part: int = 0
+        self,
+        scene: Scene,
+        reach: tuple[StateMap, NDArray[np.float64]] | None,
+        part: int = 0,
+        like: Plan | None = None,
     ) -> Plan:
         """Plan the reach from ``scene``. ``reach``: the current reach frame and model arm
         state when the free reach continues (a re-plan in mid-reach); None when it starts a new
         segment from the palm. ``part`` (a re-plan in mid-reach only, ``0 <= part <
         replan_parts()``): which part of the candidates it tries; 0, the side of the predicted
         collision with the pre-shape on the grid's first offset, then the other offsets, the
-        flexed hand, the other sides."""
+        flexed hand, the other sides. ``like``: the plan of the re-plan a part refines (its free
+        reach and collision are reused, not predicted again)."""
         cfg = self.cfg
         goal = np.asarray(scene.goal, dtype=float)
         objects = {k: np.asarray(v, dtype=float).copy() for k, v in scene.objects.items()}
-        if reach is None:
-            path = self.segment_paths(
-                scene.palm[None], goal[None], scene.xi_e["target"][None], scene.phase
-            )[0]
+        if like is not None and like.context is not None:
+            # a refinement: the free reach and the collision of the re-plan it refines (the
+            # objects have not moved since), only the candidates are evaluated anew
+            path = like.path
+            cyl, col, height = like.context
         else:
-            smap, xi_a = reach
-            model = self.model_paths(scene.xi_e["target"][None], xi_a[None], scene.phase)[0]
-            path = goal + (model @ smap.r.T) * smap.arm_scale
-        if not cfg.enabled:
-            return Plan(None, None, path, objects)
-        found = [(c, self.check_free(path, c)) for c in scene.obstacles]
-        found = [(c, col) for c, col in found if col is not None]
-        if not found:
-            return Plan(None, None, path, objects)
-        cyl, col = min(found, key=lambda f: f[1].first_hit)
-        d = np.hypot(path[:, 0] - cyl.c[0], path[:, 1] - cyl.c[1])
-        height = float(path[int(np.argmin(d)), 2])
+            if reach is None:
+                path = self.segment_paths(
+                    scene.palm[None], goal[None], scene.xi_e["target"][None], scene.phase
+                )[0]
+            else:
+                smap, xi_a = reach
+                model = self.model_paths(scene.xi_e["target"][None], xi_a[None], scene.phase)[0]
+                path = goal + (model @ smap.r.T) * smap.arm_scale
+            if not cfg.enabled:
+                return Plan(None, None, path, objects)
+            found = [(c, self.check_free(path, c)) for c in scene.obstacles]
+            found = [(c, col) for c, col in found if col is not None]
+            if not found:
+                return Plan(None, None, path, objects)
+            cyl, col = min(found, key=lambda f: f[1].first_hit)
+            d = np.hypot(path[:, 0] - cyl.c[0], path[:, 1] - cyl.c[1])
+            height = float(path[int(np.argmin(d)), 2])
         w = goal[:2] - scene.palm[:2]
         w = w / max(float(np.hypot(*w)), 1e-9)
         allowed = _allowed(cfg.directions)
@@ -530,8 +544,9 @@ class ReachPlanner:
             if best[0] >= cfg.hand_clearance:
                 break
         clr, side, via, s1, s2, release, flexed = best
+        found_col = col
         col = Collision(col.name, col.kind, side, col.clearance, col.first_hit)
         return Plan(
             via, col, path, objects, cyl, (s1, s2), release, clr, clr >= cfg.hand_clearance,
-            n_cand, flexed,
+            n_cand, flexed, (cyl, found_col, height),
         )  # fmt: skip
