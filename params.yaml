@@ -298,8 +298,9 @@ validate:
     # lift and hold, the elbow end on the obstacle's top rim); the hand guard from the perceived
     # obstacle (world.ik.guard_*: hand touches after plans below hand_clearance, 12 of 20 plans of
     # seed 0 keep less: the posterior side is the only open one); the jump kept off the robot's
-    # grasp posture (obstacle_jump_grasp_clearance) and its redraws. Obstacle 19 / 18 of 20,
-    # obstacle_perturbed 20 / 19 of 20 (failures: 2 drops, a knock, one forearm touch)
+    # grasp posture (obstacle_jump_grasp_clearance) and its redraws; unclear mid-reach re-plans
+    # refined part by part (controller). Seeds 0 / 1000 / 2000 (20 each): obstacle 19 / 18 / 19,
+    # obstacle_perturbed 20 / 20 / 20, zero obstacle collisions (failures: 2 drops, 2 knocks)
     obstacle_fraction: [0.4, 0.6]
     obstacle_side_offset: [-0.03, 0.03]
     obstacle_layout: segment
