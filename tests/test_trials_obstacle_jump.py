@@ -72,6 +72,16 @@ def _reset_with_the_obstacle_off_the_way(world, target):
     return old
 
 
+def _targets_off_the_way(world, cfg, seed, n):
+    """``n`` seeded targets across the workspace, each with the world reset for it and the
+    obstacle off the way: yields (target, the obstacle's place)."""
+    rng = np.random.default_rng(seed)
+    lo = np.asarray(cfg.workspace_lo)
+    for _ in range(n):
+        target = rng.uniform(lo, lo + cfg.workspace_size)
+        yield target, _reset_with_the_obstacle_off_the_way(world, target)
+
+
 def test_segment_coords_invert_the_layout_rule():
     start, goal = np.array([0.2, -0.25, 0.7]), np.array([0.25, 0.0, 0.7])
     p = obstacle_on_segment(start, goal, 0.4, 0.03)
@@ -83,12 +93,9 @@ def test_obstacle_jump_lands_on_the_palm_to_grasp_segment():
     segment from the palm to the grasp point (seeded fraction and offset), on the table, clear
     of the robot by ``obstacle_jump_clearance`` and of the target."""
     cfg = _cfg()
-    rng = np.random.default_rng(3)
-    lo = np.asarray(cfg.workspace_lo)
+    rng = np.random.default_rng(4)  # the jumps' draws
     with World(cfg.world) as world:
-        for _ in range(6):
-            target = rng.uniform(lo, lo + cfg.workspace_size)
-            old = _reset_with_the_obstacle_off_the_way(world, target)
+        for target, old in _targets_off_the_way(world, cfg, 3, 6):
             palm, goal = world.palm_position(), world.grasp_point()
             new = _obstacle_jump(world, rng, cfg)
             _assert_on_the_way(cfg, palm, goal, target, old, new)
@@ -165,13 +172,9 @@ def test_obstacle_jump_keeps_clear_of_the_robot_s_grasp_posture():
         _cfg(), obstacle_jump_fraction=(0.5, 0.95), obstacle_jump_to_target=0.05,
         obstacle_jump_side_offset=(-0.06, 0.06),
     )  # fmt: skip
-    lo = np.asarray(cfg.workspace_lo)
     near_without, checked = 0, 0
     with World(cfg.world) as world:
-        rng = np.random.default_rng(5)
-        for _ in range(5):
-            target = rng.uniform(lo, lo + cfg.workspace_size)
-            old = _reset_with_the_obstacle_off_the_way(world, target)
+        for _, old in _targets_off_the_way(world, cfg, 5, 5):
             grasp_q = world.grasp_posture()
             for posture in (None, grasp_q):
                 world.place_object("obstacle", old)
@@ -253,12 +256,8 @@ def test_obstacle_jump_keeps_the_rule_s_draws_where_the_rule_finds_a_place():
     """Where the fraction rule finds a place, the jump is the rule's, draw for draw (the
     redraws change no trial the rule serves)."""
     cfg = _cfg()
-    rng = np.random.default_rng(5)
-    lo = np.asarray(cfg.workspace_lo)
     with World(cfg.world) as world:
-        for k in range(5):
-            target = rng.uniform(lo, lo + cfg.workspace_size)
-            _reset_with_the_obstacle_off_the_way(world, target)
+        for k, _ in enumerate(_targets_off_the_way(world, cfg, 5, 5)):
             ref = _rule_only(world, np.random.default_rng(k), cfg)
             assert ref is not None
             new = _obstacle_jump(world, np.random.default_rng(k), cfg)
