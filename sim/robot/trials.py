@@ -480,6 +480,35 @@ def _obstacle_jump(
     return None
 
 
+def _fire_obstacle_jump(
+    world: World,
+    rng: np.random.Generator,
+    cfg: TrialConfig,
+    jump_time: float,
+    moving: bool,
+    state: dict[str, Any],
+) -> NDArray[np.float64] | None:
+    """The obstacle_perturbed jump at this control step: the obstacle placed by
+    :func:`_obstacle_jump` and its new centre (3,) returned, or None when no place was
+    admissible (the caller tries again at the next step). Raises when the hand no longer moves
+    (``moving`` False): the trial cannot be perturbed. ``state`` carries the rejected draws by
+    condition and the robot's grasp posture (computed once) from step to step."""
+    if not moving:
+        seg = float(np.hypot(*(world.grasp_point() - world.palm_position())[:2]))
+        raise RuntimeError(
+            f"no admissible obstacle jump from {jump_time:.2f} s while the hand moved (until "
+            f"{world.time:.2f} s; palm-to-grasp {seg:.3f} m, draws rejected: "
+            f"{state['rejected']})"
+        )
+    if state["grasp_q"] is None:
+        state["grasp_q"] = world.grasp_posture()
+    new = _obstacle_jump(world, rng, cfg, state["rejected"], state["grasp_q"])
+    if new is None:
+        return None
+    world.place_object("obstacle", new)
+    return world.object_position("obstacle")
+
+
 def _link_poses(world: World) -> NDArray[np.float64]:
     """World poses of every robot link (n_links + 1, 7): base first; xyz then quaternion xyzw."""
     c, body = world.client, world.robot
@@ -553,8 +582,7 @@ def run_trial(
         if lay.obstacle is not None:
             row["obstacle_x"], row["obstacle_y"] = (float(v) for v in lay.obstacle)
         jump_tick = None
-        jump_rejected: dict[str, int] = {}  # obstacle jump draws, by condition
-        grasp_q = None  # the robot's grasp posture, for the obstacle jump's admissible places
+        jump_state: dict[str, Any] = {"rejected": {}, "grasp_q": None}
         clearance = math.inf
         reach_end = None
         lift_start = None
@@ -576,19 +604,9 @@ def run_trial(
                     jump_tick = ctl.tick
             if lay.jump_time is not None and jump_tick is None and world.time >= lay.jump_time:
                 speed = float(np.linalg.norm(world.palm_position() - palm_before)) / world.dt
-                if ctl.phase != "reach" or speed < ccfg.approach.still_speed:
-                    seg = float(np.hypot(*(world.grasp_point() - world.palm_position())[:2]))
-                    raise RuntimeError(
-                        f"no admissible obstacle jump from {lay.jump_time:.2f} s while the "
-                        f"hand moved (until {world.time:.2f} s; palm-to-grasp {seg:.3f} m, "
-                        f"draws rejected: {jump_rejected})"
-                    )
-                if grasp_q is None:
-                    grasp_q = world.grasp_posture()
-                new = _obstacle_jump(world, rng, cfg, jump_rejected, grasp_q)
-                if new is not None:  # else: tried again at the next control step
-                    world.place_object("obstacle", new)
-                    to = world.object_position("obstacle")
+                moving = ctl.phase == "reach" and speed >= ccfg.approach.still_speed
+                to = _fire_obstacle_jump(world, rng, cfg, lay.jump_time, moving, jump_state)
+                if to is not None:  # else: tried again at the next control step
                     events.append({"t": world.time, "kind": "obstacle_jump", "to": to})
                     jump_tick = ctl.tick
             palm_before = world.palm_position()
