@@ -324,18 +324,24 @@ class LinkJoints:
         )
 
     def point_jacobian(
-        self, point: np.ndarray, state=None, q: list[float] | None = None
+        self, point: np.ndarray, state=None, q: list[float] | None = None, link: int | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Linear and angular Jacobians (3, n_joints), world frame, of the world ``point`` (3,)
-        fixed to the link w.r.t. the group's joints (``state``, ``q``: the link's state and
-        all joint positions, to reuse)."""
-        s = self.link_state() if state is None else state
+        fixed to the link (or to another ``link`` of the body) w.r.t. the group's joints
+        (``state``, ``q``: that link's state and all joint positions, to reuse)."""
+        if link is None or link == self.link:
+            link = self.link
+            s = self.link_state() if state is None else state
+        else:
+            s = state or pb.getLinkState(
+                self.body, link, computeForwardKinematics=True, physicsClientId=self.client
+            )
         com_rot = np.array(pb.getMatrixFromQuaternion(s[1])).reshape(3, 3)
         local = com_rot.T @ (point - np.asarray(s[0]))  # calculateJacobian wants the COM frame
         q = self.all_positions() if q is None else q
         zeros = [0.0] * len(q)
         lin, ang = pb.calculateJacobian(
-            self.body, self.link, local.tolist(), q, zeros, zeros, physicsClientId=self.client
+            self.body, link, local.tolist(), q, zeros, zeros, physicsClientId=self.client
         )
         r_base = self.base_rotation()  # calculateJacobian works in the base frame
         return (r_base @ np.asarray(lin))[:, self.columns], (r_base @ np.asarray(ang))[

@@ -158,8 +158,6 @@ class PalmIK(LinkJoints):
         for p in pb.getClosestPoints(self.body, avoid, reach, physicsClientId=self.client):
             if p[3] not in nearest or p[8] < nearest[p[3]][8]:
                 nearest[p[3]] = p
-        zeros = [0.0] * len(q_all)
-        r_base = None
         for link, p in nearest.items():
             if link in self.hand_links and p[8] < cfg.guard_clearance:
                 rows, errs, err = out[0], out[1], cfg.guard_gain * (cfg.guard_clearance - p[8])
@@ -167,19 +165,9 @@ class PalmIK(LinkJoints):
                 rows, errs, err = out[2], out[3], cfg.avoid_gain * (cfg.avoid_clearance - p[8])
             else:
                 continue
-            if r_base is None:
-                r_base = self.base_rotation()
-            state = pb.getLinkState(
-                self.body, link, computeForwardKinematics=True, physicsClientId=self.client
-            )
-            com_rot = np.array(pb.getMatrixFromQuaternion(state[1])).reshape(3, 3)
-            local = com_rot.T @ (np.asarray(p[5]) - np.asarray(state[0]))
-            lin, _ = pb.calculateJacobian(
-                self.body, link, local.tolist(), list(q_all), zeros, zeros,
-                physicsClientId=self.client,
-            )  # fmt: skip
+            lin, _ = self.point_jacobian(np.asarray(p[5]), q=list(q_all), link=link)
             normal = np.asarray(p[7])  # on the avoided body, toward the robot
-            rows.append(normal @ (r_base @ np.asarray(lin))[:, self.columns])
+            rows.append(normal @ lin)
             errs.append(err)
         return out
 

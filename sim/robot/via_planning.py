@@ -456,11 +456,18 @@ class ReachPlanner:
         return score, seg1, seg2, releases
 
     # -- plan -----------------------------------------------------------------------------------
-    def replan_parts(self) -> int:
-        """How many parts a re-plan in mid-reach is cut into (``plan(..., part=k)``): each
-        side, each hand shape, each of the ``replan_stride``**2 offsets of the strided grid."""
+    def _parts(self, sides: list[str]) -> list[tuple[str, bool, tuple[int, int]]]:
+        """The parts of a re-plan in mid-reach, in the order they are tried: (side, flexed,
+        grid offset) for each side, each hand shape, each of the ``replan_stride``**2 offsets
+        of the strided grid (the first, then the middle one, then the rest)."""
         st = max(1, self.cfg.replan_stride)
-        return len(_allowed(self.cfg.directions)) * 2 * st * st
+        grid = [(0, 0), (st // 2, st // 2)] + [(i, j) for i in range(st) for j in range(st)]
+        offsets = list(dict.fromkeys(grid))
+        return [(s, f, o) for s in sides for f in (False, True) for o in offsets]
+
+    def replan_parts(self) -> int:
+        """How many parts a re-plan in mid-reach is cut into (``plan(..., part=k)``)."""
+        return len(self._parts(_allowed(self.cfg.directions)))
 
     def plan(
         self,
@@ -510,10 +517,7 @@ class ReachPlanner:
         # collision only, the hand in its pre-shape, every replan_stride-th shift and distance
         replan = reach is not None and cfg.replan_stride > 1
         st = cfg.replan_stride
-        offsets = [(0, 0), (st // 2, st // 2)] + [
-            (i, j) for i in range(st) for j in range(st) if (i, j) not in ((0, 0), (st // 2,) * 2)
-        ]
-        parts = [(s, f, o) for s in sides for f in (False, True) for o in offsets]
+        parts = self._parts(sides)
         if replan:
             if not 0 <= part < len(parts):
                 raise ValueError(f"part {part}: a re-plan has {len(parts)} parts")

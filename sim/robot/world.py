@@ -749,21 +749,28 @@ class World:
         """Number of user constraints in the world (always 0: no welds)."""
         return pb.getNumConstraints(physicsClientId=self.client)
 
-    @contextlib.contextmanager
-    def posed(self, q_reach: ArrayLike) -> Iterator[None]:
-        """The arm and torso set to ``q_reach`` (REACH_JOINTS, rad) inside the block, for
-        kinematic queries (distances); positions and velocities restored after it."""
-        c, body = self.client, self.robot
-        saved = pb.getJointStates(body, self._reach_idx, physicsClientId=c)
+    def _set_joints(self, indices: list[int], q: ArrayLike) -> None:
+        for j, v in zip(indices, np.asarray(q, dtype=float), strict=True):
+            pb.resetJointState(self.robot, j, float(v), 0.0, physicsClientId=self.client)
         self._memo.clear()
+
+    @contextlib.contextmanager
+    def _joints_set(self, indices: list[int], q: ArrayLike) -> Iterator[None]:
+        """Joints ``indices`` set to ``q`` (rad, at rest) inside the block; their positions and
+        velocities restored after it, so the simulation goes on as before."""
+        saved = pb.getJointStates(self.robot, indices, physicsClientId=self.client)
         try:
-            for j, q in zip(self._reach_idx, np.asarray(q_reach, dtype=float), strict=True):
-                pb.resetJointState(body, j, float(q), 0.0, physicsClientId=c)
+            self._set_joints(indices, q)
             yield
         finally:
-            for j, st in zip(self._reach_idx, saved, strict=True):
-                pb.resetJointState(body, j, st[0], st[1], physicsClientId=c)
+            for j, st in zip(indices, saved, strict=True):
+                pb.resetJointState(self.robot, j, st[0], st[1], physicsClientId=self.client)
             self._memo.clear()
+
+    def posed(self, q_reach: ArrayLike) -> contextlib.AbstractContextManager[None]:
+        """The arm and torso set to ``q_reach`` (REACH_JOINTS, rad) inside the block, for
+        kinematic queries (distances); positions and velocities restored after it."""
+        return self._joints_set(self._reach_idx, q_reach)
 
     def grasp_posture(self, iterations: int = 150, tol: float = 0.002) -> NDArray[np.float64]:
         """REACH_JOINTS (10,) that put the palm at :meth:`grasp_point` in the grasp rotation:
@@ -773,12 +780,13 @@ class World:
         goal = self.grasp_point()
         rot = _grasp_rotation(float(self.config.approach_yaw))
         q = self.reach_positions()
-        for _ in range(iterations):
-            with self.posed(q):
-                if float(np.linalg.norm(self.palm_position() - goal)) <= tol:
+        with self.posed(q):
+            for _ in range(iterations):
+                err = float(np.linalg.norm(self.palm_position() - goal))
+                if err <= tol:
                     return q
                 q = self.ik.update(q, goal, None, rot)
-        with self.posed(q):
+                self._set_joints(self._reach_idx, q)
             err = float(np.linalg.norm(self.palm_position() - goal))
         if err > tol:
             raise RuntimeError(f"the grasp posture's palm stays {err * 1e3:.1f} mm from the goal")
@@ -829,15 +837,11 @@ class World:
         from sim.robot.collision_shapes import HAND_EXTENT_LINKS, primitive_points
 
         c, body = self.client, self.robot
-        saved = pb.getJointStates(body, self._hand_idx, physicsClientId=c)
         motor = hand_map.closure_to_motor(np.clip(np.asarray(q9, dtype=float), 0.0, 1.0))
         q = hand_map.motor_to_joints(motor, self._hand_lower, self._hand_upper)
-        for k, j in zip(self._hand_cols, self._hand_idx, strict=True):
-            pb.resetJointState(body, j, q[k], 0.0, physicsClientId=c)
         links = [self.links[n] for n in HAND_EXTENT_LINKS]
-        states = pb.getLinkStates(body, links, computeForwardKinematics=True, physicsClientId=c)
-        for st, j in zip(saved, self._hand_idx, strict=True):
-            pb.resetJointState(body, j, st[0], st[1], physicsClientId=c)
+        with self._joints_set(self._hand_idx, np.asarray(q)[self._hand_cols]):
+            states = pb.getLinkStates(body, links, computeForwardKinematics=True, physicsClientId=c)
         palm, rot = self.ik.palm_pose()
         to_grasp = self.grasp_rotation(self.config.approach_yaw) @ rot.T  # palm -> grasp frame
         pts = []
